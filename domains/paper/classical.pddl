@@ -1,0 +1,38 @@
+; Classical twin of domain.pddl for planners without durative actions or
+; arithmetic cost expressions (Fast Downward). The renderer precomputes
+; (action-cost ?a ?l) = base-cost + knowledge + motivation + capacity at ?l.
+(define (domain hrc-boxes-classical)
+  (:requirements :strips :typing :action-costs :numeric-fluents)
+  (:types robot human - agent
+          agent box - locatable
+          location)
+  (:predicates
+    (at ?x - locatable ?l - location)
+    (holding ?a - agent ?b - box)
+    (hand-free ?a - agent))
+  (:functions
+    (action-cost ?a - agent ?l - location) - number
+    (total-cost) - number)
+
+  (:action move
+    :parameters (?a - agent ?from ?to - location)
+    :precondition (at ?a ?from)
+    :effect (and (not (at ?a ?from))
+                 (at ?a ?to)
+                 (increase (total-cost) (action-cost ?a ?to))))
+
+  (:action grasp
+    :parameters (?a - agent ?b - box ?l - location)
+    :precondition (and (hand-free ?a) (at ?b ?l) (at ?a ?l))
+    :effect (and (not (hand-free ?a))
+                 (not (at ?b ?l))
+                 (holding ?a ?b)
+                 (increase (total-cost) (action-cost ?a ?l))))
+
+  (:action place
+    :parameters (?a - agent ?b - box ?l - location)
+    :precondition (and (holding ?a ?b) (at ?a ?l))
+    :effect (and (not (holding ?a ?b))
+                 (at ?b ?l)
+                 (hand-free ?a)
+                 (increase (total-cost) (action-cost ?a ?l)))))

@@ -1,0 +1,3 @@
+from hrcplan.cli import main
+
+main()

@@ -1,0 +1,215 @@
+"""Domains: a directory with the durative domain, its classical twin and a template.
+
+The action semantics the simulator and the scheduler use are read from the
+domain files themselves (the durative one with pddlpy, the classical twin with
+the ``pddl`` package), so a new domain that follows the agent-state convention
+works without code changes:
+
+- types ``robot`` and ``human`` (subtypes of ``agent``) and ``location``;
+- ``(at ?x ?l)`` says where an agent or an object is;
+- functions ``(knowledge ?a)``, ``(motivation ?a)``, ``(capacity ?a ?l)`` and
+  ``(base-cost)`` in the durative domain, ``(action-cost ?a ?l)`` in the twin;
+- every action's first parameter is the agent that performs it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import pddl
+from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
+from antlr4.error.ErrorListener import ErrorListener
+from pddl.exceptions import PDDLValidationError
+from pddlpy.pddl import DomainListener
+from pddlpy.pddlLexer import pddlLexer
+from pddlpy.pddlParser import pddlParser
+
+from hrcplan.errors import DomainError, InputError
+from hrcplan.scenario import Atom, Scenario
+
+DOMAIN_FILE = "domain.pddl"
+CLASSICAL_FILE = "classical.pddl"
+TEMPLATE_FILE = "problem.pddl.j2"
+STATE_FUNCTIONS = ("knowledge", "motivation", "capacity", "base-cost")
+
+
+@dataclass(frozen=True)
+class GroundAction:
+    """One action with its arguments, and what it needs and does, split by time point.
+
+    ``start``/``over``/``end`` hold the positive and negative conditions; an
+    effect is applied at start or at end. Instantaneous actions use ``end``.
+    """
+
+    name: str
+    args: tuple[str, ...]
+    duration: float
+    cond_pos: Mapping[str, frozenset[Atom]]
+    cond_neg: Mapping[str, frozenset[Atom]]
+    add: Mapping[str, frozenset[Atom]]
+    delete: Mapping[str, frozenset[Atom]]
+
+    @property
+    def agent(self) -> str:
+        return self.args[0]
+
+    def reads(self) -> frozenset[Atom]:
+        return frozenset().union(*self.cond_pos.values(), *self.cond_neg.values())
+
+    def writes(self) -> frozenset[Atom]:
+        return frozenset().union(*self.add.values(), *self.delete.values())
+
+
+@dataclass(frozen=True)
+class ActionSchema:
+    """A lifted action of the durative domain."""
+
+    name: str
+    parameters: tuple[tuple[str, str], ...]
+    duration: float
+    cond_pos: Mapping[str, frozenset[Atom]]
+    cond_neg: Mapping[str, frozenset[Atom]]
+    add: Mapping[str, frozenset[Atom]]
+    delete: Mapping[str, frozenset[Atom]]
+
+    def ground(self, args: tuple[str, ...]) -> GroundAction:
+        if len(args) != len(self.parameters):
+            raise ValueError(f"{self.name} takes {len(self.parameters)} arguments, got {args}")
+        binding = {var: arg for (var, _), arg in zip(self.parameters, args, strict=True)}
+
+        def sub(parts: Mapping[str, frozenset[Atom]]) -> dict[str, frozenset[Atom]]:
+            return {when: frozenset(tuple(binding.get(t, t) for t in atom) for atom in atoms)
+                    for when, atoms in parts.items()}
+
+        return GroundAction(self.name, args, self.duration, sub(self.cond_pos),
+                            sub(self.cond_neg), sub(self.add), sub(self.delete))
+
+
+@dataclass(frozen=True)
+class Domain:
+    """A domain directory, checked against the agent-state convention."""
+
+    name: str
+    classical_name: str
+    directory: Path
+    types: Mapping[str, str]
+    predicates: Mapping[str, int]
+    actions: Mapping[str, ActionSchema]
+
+    @property
+    def pddl_path(self) -> Path:
+        return self.directory / DOMAIN_FILE
+
+    @property
+    def classical_path(self) -> Path:
+        return self.directory / CLASSICAL_FILE
+
+    @property
+    def template_path(self) -> Path:
+        return self.directory / TEMPLATE_FILE
+
+    def file(self, classical: bool) -> Path:
+        return self.classical_path if classical else self.pddl_path
+
+    def ground(self, name: str, args: tuple[str, ...]) -> GroundAction:
+        return self.actions[name].ground(args)
+
+    def is_subtype(self, kind: str, ancestor: str) -> bool:
+        while kind != ancestor:
+            if kind not in self.types:
+                return False
+            kind = self.types[kind]
+        return True
+
+
+class _RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,  # noqa: N802
+                    msg: str, e: Any) -> None:
+        raise DomainError(f"{self.path}: line {line}, column {column + 1}: {msg}")
+
+
+def _parse_durative(path: Path) -> tuple[str, DomainListener]:
+    """The domain's name and pddlpy's model of it; a syntax error raises DomainError."""
+    parser = pddlParser(CommonTokenStream(pddlLexer(InputStream(path.read_text("utf-8")))))
+    parser.removeErrorListeners()
+    parser.addErrorListener(_RaiseOnSyntaxError(path))
+    tree = parser.domain()
+    listener = DomainListener()
+    ParseTreeWalker().walk(listener, tree)
+    return str(tree.domainName().name().getText()).lower(), listener
+
+
+def _freeze(parts: Mapping[str, Any]) -> dict[str, frozenset[Atom]]:
+    return {when: frozenset(tuple(a.predicate) for a in atoms) for when, atoms in parts.items()}
+
+
+@cache
+def load_domain(directory: Path) -> Domain:
+    """Read and check the domain in ``directory`` (cached per directory)."""
+    directory = directory.resolve()
+    for needed in (DOMAIN_FILE, CLASSICAL_FILE, TEMPLATE_FILE):
+        if not (directory / needed).is_file():
+            raise DomainError(f"{directory}: no {needed}; a domain directory needs "
+                              f"{DOMAIN_FILE}, {CLASSICAL_FILE} and {TEMPLATE_FILE}")
+    name, durative = _parse_durative(directory / DOMAIN_FILE)
+    try:
+        classical = pddl.parse_domain(str(directory / CLASSICAL_FILE))
+    except (PDDLValidationError, Exception) as e:  # the pddl parser raises lark errors too
+        raise DomainError(f"{directory / CLASSICAL_FILE}: cannot parse: {e}") from None
+    missing = [f for f in STATE_FUNCTIONS if f not in durative.functions]
+    if missing:
+        raise DomainError(f"{directory / DOMAIN_FILE}: missing the agent-state functions "
+                          f"{', '.join(missing)}; see the convention in the README")
+    schemas: dict[str, ActionSchema] = {}
+    for action, op in {**durative.operators, **durative.durative_operators}.items():
+        params = tuple(op.variable_list.items())
+        if not params:
+            raise DomainError(f"{directory / DOMAIN_FILE}: action {action} has no parameters; "
+                              "its first parameter must be the acting agent")
+        instantaneous = action in durative.operators
+        schemas[action] = ActionSchema(
+            name=action, parameters=params, duration=0.0 if instantaneous else float(op.duration),
+            cond_pos=_freeze({"end": op.precondition_pos} if instantaneous else op.condition_pos),
+            cond_neg=_freeze({"end": op.precondition_neg} if instantaneous else op.condition_neg),
+            add=_freeze({"end": op.effect_pos} if instantaneous else op.effect_pos),
+            delete=_freeze({"end": op.effect_neg} if instantaneous else op.effect_neg),
+        )
+    twin_actions = {a.name for a in classical.actions}
+    if twin_actions != set(schemas):
+        raise DomainError(f"{directory}: {CLASSICAL_FILE} has actions {sorted(twin_actions)} "
+                          f"but {DOMAIN_FILE} has {sorted(schemas)}; the twin must match")
+    types = {str(k): str(v) for k, v in classical.types.items() if v is not None}
+    return Domain(
+        name=name,
+        classical_name=str(classical.name),
+        directory=directory,
+        types=types,
+        predicates={str(p.name): len(p.terms) for p in classical.predicates},
+        actions=schemas,
+    )
+
+
+def check_scenario(scenario: Scenario, domain: Domain) -> None:
+    """Check the scenario's types and facts against the domain's vocabulary."""
+    where = scenario.path
+    for i, thing in enumerate(scenario.objects):
+        if thing.type not in domain.types:
+            raise InputError(f"{where}: objects[{i}].type: {thing.type!r} is not a type of "
+                             f"domain {domain.name}; its types: {', '.join(sorted(domain.types))}")
+    for section, facts in (("init", scenario.init), ("goal", scenario.goal)):
+        for i, fact in enumerate(facts):
+            arity = domain.predicates.get(fact[0])
+            if arity is None:
+                raise InputError(f"{where}: {section}[{i}]: {fact[0]!r} is not a predicate of "
+                                 f"domain {domain.name}; its predicates: "
+                                 f"{', '.join(sorted(domain.predicates))}")
+            if arity != len(fact) - 1:
+                raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}) gives "
+                                 f"{len(fact) - 1} arguments; {fact[0]} takes {arity}")

@@ -1,0 +1,76 @@
+"""One exception tree for everything hrcplan reports to a user.
+
+Each error carries the exit code the command line ends with and, for planner
+outcomes, the status that ``--json`` reports. Messages say what failed, where,
+and what to try.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+
+class PlanStatus(str, Enum):
+    """The outcome of asking a planner for a plan."""
+
+    SOLVED = "solved"
+    UNSOLVABLE = "unsolvable"
+    TIMEOUT = "timeout"
+    ERROR = "error"
+
+
+class HrcplanError(Exception):
+    """Root of hrcplan's errors."""
+
+    exit_code = 1
+    status = PlanStatus.ERROR
+
+
+class InputError(HrcplanError):
+    """A scenario, agent-state or timeline file is missing or wrong."""
+
+    exit_code = 2
+
+
+class DomainError(HrcplanError):
+    """A domain directory or PDDL file cannot be used."""
+
+    exit_code = 3
+
+
+class PlannerNotFound(HrcplanError):
+    """The planner (or validator) binary is not installed or not on PATH."""
+
+    exit_code = 4
+
+
+class PlannerTimeout(HrcplanError):
+    """The planner did not finish within its time limit."""
+
+    exit_code = 5
+    status = PlanStatus.TIMEOUT
+
+
+class PlannerCrashed(HrcplanError):
+    """The planner exited abnormally without a plan."""
+
+    exit_code = 6
+
+
+class PlanParseError(HrcplanError):
+    """The planner printed something that is not a plan in its format."""
+
+    exit_code = 7
+
+
+class Unsolvable(HrcplanError):
+    """The planner found no plan (proved unsolvable or gave up)."""
+
+    exit_code = 8
+    status = PlanStatus.UNSOLVABLE
+
+
+class InvalidPlan(HrcplanError):
+    """VAL rejected the plan a planner returned."""
+
+    exit_code = 9

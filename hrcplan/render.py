@@ -1,0 +1,79 @@
+"""Render a PDDL problem from a scenario, a world state and an agent state.
+
+Each domain has its own Jinja2 template beside it. The template receives:
+``name``, ``domain`` (the PDDL domain name), ``objects`` (pairs of type and
+sorted names), ``facts`` (sorted ground atoms), ``goal``, ``locations``,
+``state`` (pairs of agent and AgentState), ``base_cost``, ``time_weight``,
+``classical`` and, for the classical twin, ``action_costs`` (agent, location,
+precomputed cost).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterable
+
+import jinja2
+
+from hrcplan.domain import Domain
+from hrcplan.errors import DomainError
+from hrcplan.scenario import Atom, Scenario, StateModel
+
+
+def pddl_number(value: float) -> str:
+    """A number as PDDL reads it: no exponent, no trailing zeros."""
+    if float(value).is_integer():
+        return str(int(value))
+    return f"{value:.6f}".rstrip("0")
+
+
+def _environment(domain: Domain) -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(domain.directory),
+        undefined=jinja2.StrictUndefined,
+        keep_trailing_newline=True,
+        autoescape=False,  # PDDL, not HTML
+    )
+    env.filters["pddl_number"] = pddl_number
+    return env
+
+
+def render_problem(
+    scenario: Scenario,
+    domain: Domain,
+    *,
+    facts: Iterable[Atom] | None = None,
+    state: StateModel | None = None,
+    classical: bool = False,
+) -> str:
+    """The problem text; ``facts`` and ``state`` default to the scenario's initial ones."""
+    facts = scenario.initial_facts() if facts is None else facts
+    state = scenario.state if state is None else state
+    grouped: dict[str, list[str]] = defaultdict(list)
+    for agent in scenario.agents:
+        grouped[agent.kind.value].append(agent.name)
+    grouped["location"].extend(scenario.locations)
+    for thing in scenario.objects:
+        grouped[thing.type].append(thing.name)
+    agents = [(a.name, state.of(a.name)) for a in scenario.agents]
+    action_costs = [(name, loc, scenario.base_cost + s.cost_at(loc))
+                    for name, s in agents for loc in scenario.locations]
+    try:
+        template = _environment(domain).get_template(domain.template_path.name)
+        return template.render(
+            name=scenario.name,
+            domain=domain.classical_name if classical else domain.name,
+            objects=sorted((t, sorted(names)) for t, names in grouped.items()),
+            facts=sorted(facts),
+            goal=list(scenario.goal),
+            locations=list(scenario.locations),
+            state=agents,
+            base_cost=scenario.base_cost,
+            time_weight=scenario.time_weight,
+            classical=classical,
+            action_costs=action_costs,
+        )
+    except jinja2.TemplateError as e:
+        line = getattr(e, "lineno", None)
+        where = f"line {line}: " if line else ""
+        raise DomainError(f"{domain.template_path}: {where}{e}") from None
