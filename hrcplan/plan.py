@@ -1,0 +1,194 @@
+"""Plans: the model, the parsers of each planner's output, and scheduling.
+
+Parsing is strict: blank and ``;`` lines are skipped, every other line of a
+plan must match the format's one regular expression, and anything else raises
+a PlanParseError that quotes the line and names the planner.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from hrcplan.domain import Domain
+from hrcplan.errors import PlanParseError
+
+
+Step = tuple[str, tuple[str, ...]]
+"""An action of a sequential plan: its name and arguments."""
+
+
+@dataclass(frozen=True)
+class PlanAction:
+    """One action of a plan, scheduled: it runs from ``start`` for ``duration``."""
+
+    start: float
+    duration: float
+    name: str
+    args: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        if self.start < 0 or self.duration < 0:
+            raise ValueError(f"negative start or duration in {self}")
+        if not self.args:
+            raise ValueError(f"action {self.name} has no agent argument")
+
+    @property
+    def agent(self) -> str:
+        """The acting agent: by convention the first argument."""
+        return self.args[0]
+
+    @property
+    def end(self) -> float:
+        return self.start + self.duration
+
+    def pddl(self) -> str:
+        return f"({' '.join((self.name, *self.args))})"
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A schedule of actions in start order, and the cost the planner claimed.
+
+    ``sequence`` keeps a classical planner's own sequential plan.
+    """
+
+    actions: tuple[PlanAction, ...]
+    planner_cost: float | None = None
+    sequence: tuple[Step, ...] = ()
+
+    def __post_init__(self) -> None:
+        starts = [a.start for a in self.actions]
+        if starts != sorted(starts):
+            raise ValueError("plan actions must be in start order")
+
+    @property
+    def makespan(self) -> float:
+        return max((a.end for a in self.actions), default=0.0)
+
+    def for_agent(self, agent: str) -> tuple[PlanAction, ...]:
+        return tuple(a for a in self.actions if a.agent == agent)
+
+    def to_val(self) -> str:
+        """The plan in the timed format VAL reads."""
+        return "".join(f"{a.start:.4f}: {a.pddl()} [{a.duration:.4f}]\n" for a in self.actions)
+
+
+def in_start_order(actions: Iterable[PlanAction]) -> tuple[PlanAction, ...]:
+    # Sorting is stable, so actions with equal starts keep the planner's order.
+    return tuple(sorted(actions, key=lambda a: a.start))
+
+
+TIMED = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*:\s*\(\s*([^()\s][^()]*?)\s*\)\s*\[(\d+(?:\.\d*)?)\]\s*$")
+LPG_TIMED = re.compile(
+    r"^\s*(\d+(?:\.\d*)?)\s*:\s*\(\s*([^()\s][^()]*?)\s*\)\s*\[(\d+(?:\.\d*)?)\]\s*\)?\s*$"
+)
+SEQUENTIAL = re.compile(r"^\s*\(\s*([^()\s][^()]*?)\s*\)\s*$")
+POPF_HEADER = ";;;; Solution Found"
+POPF_COST = re.compile(r"^;\s*Cost:\s*(-?[\d.]+)")
+FD_COST = re.compile(r"^;\s*cost\s*=\s*(-?[\d.]+)")
+ACTION_LIKE = re.compile(r"^\s*(\d+(?:\.\d*)?\s*:|\()")
+
+
+def _timed(match: re.Match[str]) -> PlanAction:
+    name, *args = match.group(2).lower().split()
+    return PlanAction(float(match.group(1)), float(match.group(3)), name, tuple(args))
+
+
+def _complete_lines(text: str) -> list[str]:
+    """The output's lines without a last one cut off mid-write (a killed planner)."""
+    lines = text.split("\n")
+    return lines[:-1] if lines else []
+
+
+def parse_popf(text: str, planner: str) -> Plan | None:
+    """POPF/OPTIC/Kairos output: the last complete ``;;;; Solution Found`` block wins.
+
+    Returns None when the output holds no complete plan. Chatter before a
+    block and after it (the search reporting progress) is not part of a plan.
+    """
+    lines = _complete_lines(text)
+    best: Plan | None = None
+    i = 0
+    while i < len(lines):
+        if not lines[i].startswith(POPF_HEADER):
+            i += 1
+            continue
+        i += 1
+        actions, cost = [], None
+        while i < len(lines) and not lines[i].startswith(POPF_HEADER):
+            line = lines[i]
+            cost_match = POPF_COST.match(line)
+            if cost_match:
+                cost = float(cost_match.group(1))
+            elif not line.strip() or line.lstrip().startswith(";"):
+                pass
+            elif match := TIMED.match(line):
+                actions.append(_timed(match))
+            elif ACTION_LIKE.match(line):
+                raise PlanParseError(f"{planner}: cannot read plan line {i + 1}: {line.strip()!r};"
+                                     " expected 'TIME: (action args) [DURATION]'")
+            else:
+                break  # the block ended; what follows is search output
+            i += 1
+        best = Plan(in_start_order(actions), cost)
+    return best
+
+
+def parse_lpg(text: str, planner: str) -> Plan:
+    """An LPG plan file: ``TIME: (ACTION ARGS) [DURATION]``, upper case, maybe a stray ``)``."""
+    actions = []
+    for number, line in enumerate(text.splitlines(), 1):
+        if not line.strip() or line.lstrip().startswith(";"):
+            continue
+        match = LPG_TIMED.match(line)
+        if not match:
+            raise PlanParseError(f"{planner}: cannot read plan line {number}: {line.strip()!r}; "
+                                 "expected 'TIME: (ACTION ARGS) [DURATION]'")
+        actions.append(_timed(match))
+    return Plan(in_start_order(actions))
+
+
+def parse_sequential(text: str, planner: str) -> tuple[list[Step], float | None]:
+    """A Fast Downward plan file: ``(action args)`` lines and ``; cost = N``."""
+    steps, cost = [], None
+    for number, line in enumerate(text.splitlines(), 1):
+        if cost_match := FD_COST.match(line):
+            cost = float(cost_match.group(1))
+            continue
+        if not line.strip() or line.lstrip().startswith(";"):
+            continue
+        match = SEQUENTIAL.match(line)
+        if not match:
+            raise PlanParseError(f"{planner}: cannot read plan line {number}: {line.strip()!r}; "
+                                 "expected '(action args)'")
+        name, *args = match.group(1).lower().split()
+        steps.append((name, tuple(args)))
+    return steps, cost
+
+
+def schedule(steps: Iterable[Step], domain: Domain,
+             planner: str, cost: float | None = None) -> Plan:
+    """Turn a sequential plan into a parallel one, with durations from the durative domain.
+
+    Each action starts as soon as its agent is free and every earlier action
+    it interferes with (one writes a fact the other reads or writes) has ended.
+    """
+    steps = tuple(steps)
+    placed: list[tuple[PlanAction, frozenset[tuple[str, ...]], frozenset[tuple[str, ...]]]] = []
+    free_at: dict[str, float] = {}
+    for name, args in steps:
+        if name not in domain.actions:
+            raise PlanParseError(f"{planner}: plan uses action {name!r}, which domain "
+                                 f"{domain.name} does not have")
+        ground = domain.ground(name, args)
+        reads, writes = ground.reads(), ground.writes()
+        start = free_at.get(ground.agent, 0.0)
+        for earlier, e_reads, e_writes in placed:
+            if writes & (e_reads | e_writes) or reads & e_writes:
+                start = max(start, earlier.end)
+        action = PlanAction(start, ground.duration, name, args)
+        free_at[ground.agent] = action.end
+        placed.append((action, reads, writes))
+    return Plan(in_start_order(a for a, _, _ in placed), cost, steps)

@@ -1,0 +1,285 @@
+"""Planners behind one small interface, and the one runner they share.
+
+An adapter supplies only its command line and how to read its outcome; the
+runner does the temporary directory, the subprocess, the time limit and the
+parsing. ``PLANNERS`` feeds the ``--planner`` choices.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Protocol
+
+from hrcplan.domain import Domain
+from hrcplan.errors import (
+    PlannerCrashed,
+    PlannerNotFound,
+    PlannerTimeout,
+    PlanStatus,
+    Unsolvable,
+)
+from hrcplan.files import write_whole
+from hrcplan.plan import Plan, parse_lpg, parse_popf, parse_sequential, schedule
+
+KAIROS_STATUS = re.compile(r"^kairos: ([a-z][a-z ]*)", re.MULTILINE)
+GRACE_S = 5.0
+"""How long past its own time limit a planner may run before it is killed."""
+
+
+@dataclass(frozen=True)
+class Options:
+    timeout_s: float = 30.0
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class Finished:
+    """What a planner process left behind."""
+
+    returncode: int | None  # None: killed at the time limit
+    output: str
+    workdir: Path
+    wall_time_s: float
+
+    def tail(self, lines: int = 8) -> str:
+        return "\n".join(self.output.strip().splitlines()[-lines:]) or "(no output)"
+
+
+@dataclass(frozen=True)
+class PlannerRun:
+    """A plan and the planner run that produced it."""
+
+    planner: str
+    plan: Plan
+    wall_time_s: float
+    log: str
+    stopped_at_limit: bool = False
+
+
+class Adapter(Protocol):
+    name: str
+    classical: bool
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        """The command line; the working directory is the run's own temporary one."""
+        ...
+
+    def outcome(self, run: Finished, domain: Domain) -> Plan | None:
+        """The plan the run produced, None if it produced none, or raise an outcome."""
+        ...
+
+
+def package_file(package: str, *parts: str) -> Path:
+    spec = importlib.util.find_spec(package)
+    if spec is None or spec.origin is None:
+        raise PlannerNotFound(f"the Python package {package} is not installed; "
+                              "run 'make install' (or pip install hrcplan)")
+    path = Path(spec.origin).parent.joinpath(*parts)
+    if not path.exists():
+        raise PlannerNotFound(f"{path} is missing from the installed {package}; reinstall it")
+    return path
+
+
+def _script(name: str) -> str:
+    """A console script of this environment, or else one on PATH."""
+    here = Path(sysconfig.get_path("scripts")) / name
+    found = str(here) if here.exists() else shutil.which(name)
+    if found is None:
+        raise PlannerNotFound(f"{name} is not installed; run 'make install'")
+    return found
+
+
+def _no_plan_or_crash(name: str, run: Finished) -> None:
+    if run.returncode not in (0, None):
+        raise PlannerCrashed(f"{name} exited with code {run.returncode} and no plan; "
+                             f"its last output:\n{run.tail()}")
+
+
+class Kairos:
+    """Kairos, temporal and numeric; prints the best plan in POPF format."""
+
+    name = "kairos"
+    classical = False
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        return [_script("kairos"), str(domain), str(problem), "--format", "popf",
+                "--timeout", f"{options.timeout_s:g}", "--threads", "1",
+                "--seed", str(options.seed)]
+
+    def outcome(self, run: Finished, domain: Domain) -> Plan | None:
+        plan = parse_popf(run.output, self.name)
+        if plan is not None:
+            return plan
+        # With --format popf Kairos exits 0 whatever happened, as POPF does; its
+        # closing 'kairos: STATUS' line on stderr says what it was.
+        status = KAIROS_STATUS.findall(run.output)
+        last = status[-1] if status else ""
+        if last.startswith(("unsolvable", "no plan")):
+            raise Unsolvable(f"kairos found no plan ({last}): {run.tail(3)}")
+        if last.startswith("timeout"):
+            raise PlannerTimeout("kairos reached its time limit without a plan; raise --timeout")
+        if run.returncode is None:
+            return None
+        raise PlannerCrashed(f"kairos failed ({last or f'exit code {run.returncode}'}): "
+                             f"{run.tail()}")
+
+
+class Lpg:
+    """LPG-td, temporal; writes its plan to a file."""
+
+    name = "lpg"
+    classical = False
+    plan_file = "plan.lpg"
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        return [str(package_file("up_lpg", "lpg")), "-o", str(domain), "-f", str(problem),
+                "-quality", "-out", self.plan_file, "-seed", str(options.seed)]
+
+    def outcome(self, run: Finished, domain: Domain) -> Plan | None:
+        plan_path = run.workdir / self.plan_file
+        if plan_path.exists():
+            return parse_lpg(plan_path.read_text(errors="replace"), self.name)
+        _no_plan_or_crash(self.name, run)
+        if "unsolvable" in run.output.lower() or "no solution" in run.output.lower():
+            raise Unsolvable(f"lpg found no plan: {run.tail(2)}")
+        return None
+
+
+class FastDownward:
+    """Fast Downward, classical, on the domain's classical twin; the plan is then scheduled."""
+
+    name = "fast-downward"
+    classical = True
+    plan_file = "sas_plan"
+
+    def __init__(self, alias: str = "seq-opt-lmcut") -> None:
+        self.alias = alias
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        driver = package_file("up_fast_downward", "downward", "fast-downward.py")
+        return [sys.executable, str(driver), "--overall-time-limit", f"{options.timeout_s:g}s",
+                "--alias", self.alias, "--plan-file", self.plan_file, str(domain), str(problem)]
+
+    def prepare_domain(self, text: str) -> str:
+        # The twin declares :numeric-fluents for the pddl package; Fast Downward's
+        # translator rejects that requirement but reads static cost fluents
+        # under :action-costs alone.
+        return re.sub(r"\s:numeric-fluents\b", "", text, count=1)
+
+    def outcome(self, run: Finished, domain: Domain) -> Plan | None:
+        # Anytime searches write sas_plan.1, sas_plan.2, ...: the last is the best.
+        files = sorted(run.workdir.glob(self.plan_file + "*"),
+                       key=lambda p: int(p.suffix[1:]) if p.suffix[1:].isdigit() else 0)
+        if files:
+            steps, cost = parse_sequential(files[-1].read_text(errors="replace"), self.name)
+            return schedule(steps, domain, self.name, cost)
+        if run.returncode in (11, 12):  # the driver's "unsolvable" exit codes
+            raise Unsolvable(f"fast-downward proved the problem unsolvable: {run.tail(2)}")
+        if run.returncode == 23:
+            raise PlannerTimeout("fast-downward reached its time limit; raise --timeout")
+        _no_plan_or_crash(self.name, run)
+        return None
+
+
+class CommandTemplate:
+    """A user's POPF/OPTIC-compatible planner, ROSPlan-style: ``"optic-clp DOMAIN PROBLEM"``."""
+
+    classical = False
+
+    def __init__(self, template: str) -> None:
+        words = shlex.split(template)
+        if not words or "DOMAIN" not in words or "PROBLEM" not in words:
+            raise PlannerNotFound(f"planner command {template!r} must name a program and "
+                                  "contain the words DOMAIN and PROBLEM, e.g. "
+                                  "'optic-clp DOMAIN PROBLEM'")
+        self.words = words
+        self.name = Path(words[0]).name
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        program = shutil.which(self.words[0])
+        if program is None:
+            raise PlannerNotFound(f"{self.words[0]} (from --planner-cmd) is not on PATH; "
+                                  "install it or give its full path")
+        values = {"DOMAIN": str(domain), "PROBLEM": str(problem)}
+        return [program] + [values.get(w, w) for w in self.words[1:]]
+
+    def outcome(self, run: Finished, domain: Domain) -> Plan | None:
+        plan = parse_popf(run.output, self.name)
+        if plan is not None:
+            return plan
+        _no_plan_or_crash(self.name, run)
+        if re.search(r"unsolvable|no solution|no plan", run.output, re.IGNORECASE):
+            raise Unsolvable(f"{self.name} found no plan: {run.tail(2)}")
+        return None
+
+
+PLANNERS: dict[str, Adapter] = {
+    "kairos": Kairos(),
+    "lpg": Lpg(),
+    "fast-downward": FastDownward(),
+}
+DEFAULT_PLANNER = "kairos"
+
+
+def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished:
+    """Run a command in ``workdir``; on timeout kill its process group, keep its output."""
+    began = time.perf_counter()
+    try:
+        process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
+                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                   start_new_session=True)
+    except FileNotFoundError:
+        raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
+    except PermissionError:
+        raise PlannerNotFound(f"{command[0]}: not executable") from None
+    try:
+        raw, _ = process.communicate(timeout=timeout_s)
+        code: int | None = process.returncode
+    except subprocess.TimeoutExpired:
+        os.killpg(process.pid, signal.SIGKILL)
+        raw, _ = process.communicate()
+        code = None
+    return Finished(code, raw.decode(errors="replace"), workdir, time.perf_counter() - began)
+
+
+def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
+                options: Options, keep: Path | None = None) -> PlannerRun:
+    """Solve one problem; raise the outcome (timeout, unsolvable, crash, ...) if no plan.
+
+    ``keep``, if given, receives the domain, problem and raw output files.
+    """
+    domain_text = domain.file(adapter.classical).read_text(encoding="utf-8")
+    prepare = getattr(adapter, "prepare_domain", None)
+    if prepare is not None:
+        domain_text = prepare(domain_text)
+    with tempfile.TemporaryDirectory(prefix="hrcplan-") as tmp:
+        workdir = Path(tmp)
+        (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
+        (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
+        command = adapter.command(workdir / "domain.pddl", workdir / "problem.pddl", options)
+        finished = run_process(command, workdir, options.timeout_s + GRACE_S)
+        if keep is not None:
+            (workdir / "planner-output.txt").write_text(finished.output, encoding="utf-8")
+            for name in ("domain.pddl", "problem.pddl", "planner-output.txt"):
+                write_whole(keep / name, (workdir / name).read_text(encoding="utf-8"))
+        plan = adapter.outcome(finished, domain)
+    if plan is None:
+        if finished.returncode is None:
+            raise PlannerTimeout(f"{adapter.name} was killed after {options.timeout_s:g} s "
+                                 "without a plan; raise --timeout")
+        raise Unsolvable(f"{adapter.name} finished without a plan; its last output:\n"
+                         f"{finished.tail()}")
+    return PlannerRun(adapter.name, plan, finished.wall_time_s, finished.output,
+                      stopped_at_limit=finished.returncode is None)
