@@ -130,7 +130,7 @@ class _RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
     def __init__(self, path: Path) -> None:
         self.path = path
 
-    def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,  # noqa: N802
+    def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,
                     msg: str, e: Any) -> None:
         raise DomainError(f"{self.path}: line {line}, column {column + 1}: {msg}")
 

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from hrcplan.domain import Domain
 from hrcplan.errors import PlanParseError
 
-
 Step = tuple[str, tuple[str, ...]]
 """An action of a sequential plan: its name and arguments."""
 
@@ -80,10 +79,9 @@ def in_start_order(actions: Iterable[PlanAction]) -> tuple[PlanAction, ...]:
     return tuple(sorted(actions, key=lambda a: a.start))
 
 
-TIMED = re.compile(r"^\s*(\d+(?:\.\d*)?)\s*:\s*\(\s*([^()\s][^()]*?)\s*\)\s*\[(\d+(?:\.\d*)?)\]\s*$")
-LPG_TIMED = re.compile(
-    r"^\s*(\d+(?:\.\d*)?)\s*:\s*\(\s*([^()\s][^()]*?)\s*\)\s*\[(\d+(?:\.\d*)?)\]\s*\)?\s*$"
-)
+_TIMED = r"^\s*(\d+(?:\.\d*)?)\s*:\s*\(\s*([^()\s][^()]*?)\s*\)\s*\[(\d+(?:\.\d*)?)\]\s*"
+TIMED = re.compile(_TIMED + "$")
+LPG_TIMED = re.compile(_TIMED + r"\)?\s*$")  # LPG may end a line in a stray ')'
 SEQUENTIAL = re.compile(r"^\s*\(\s*([^()\s][^()]*?)\s*\)\s*$")
 POPF_HEADER = ";;;; Solution Found"
 POPF_COST = re.compile(r"^;\s*Cost:\s*(-?[\d.]+)")
@@ -96,19 +94,16 @@ def _timed(match: re.Match[str]) -> PlanAction:
     return PlanAction(float(match.group(1)), float(match.group(3)), name, tuple(args))
 
 
-def _complete_lines(text: str) -> list[str]:
-    """The output's lines without a last one cut off mid-write (a killed planner)."""
-    lines = text.split("\n")
-    return lines[:-1] if lines else []
-
-
-def parse_popf(text: str, planner: str) -> Plan | None:
+def parse_popf(text: str, planner: str, finished: bool = True) -> Plan | None:
     """POPF/OPTIC/Kairos output: the last complete ``;;;; Solution Found`` block wins.
 
     Returns None when the output holds no complete plan. Chatter before a
     block and after it (the search reporting progress) is not part of a plan.
+    A block that runs to the end of the output of a planner that did not
+    finish (it was killed at its time limit) may be cut short, so it does not
+    count.
     """
-    lines = _complete_lines(text)
+    lines = text.splitlines()
     best: Plan | None = None
     i = 0
     while i < len(lines):
@@ -116,7 +111,7 @@ def parse_popf(text: str, planner: str) -> Plan | None:
             i += 1
             continue
         i += 1
-        actions, cost = [], None
+        actions, cost, ended = [], None, False
         while i < len(lines) and not lines[i].startswith(POPF_HEADER):
             line = lines[i]
             cost_match = POPF_COST.match(line)
@@ -126,13 +121,18 @@ def parse_popf(text: str, planner: str) -> Plan | None:
                 pass
             elif match := TIMED.match(line):
                 actions.append(_timed(match))
+            elif not finished and i == len(lines) - 1:
+                i += 1  # a line cut off when the planner was killed
+                break
             elif ACTION_LIKE.match(line):
                 raise PlanParseError(f"{planner}: cannot read plan line {i + 1}: {line.strip()!r};"
                                      " expected 'TIME: (action args) [DURATION]'")
             else:
-                break  # the block ended; what follows is search output
+                ended = True  # what follows is search output
+                break
             i += 1
-        best = Plan(in_start_order(actions), cost)
+        if ended or finished or i < len(lines):  # stopped at chatter or at the next header
+            best = Plan(in_start_order(actions), cost)
     return best
 
 

@@ -27,7 +27,7 @@ from hrcplan.errors import (
     PlannerCrashed,
     PlannerNotFound,
     PlannerTimeout,
-    PlanStatus,
+    PlanParseError,
     Unsolvable,
 )
 from hrcplan.files import write_whole
@@ -35,7 +35,7 @@ from hrcplan.plan import Plan, parse_lpg, parse_popf, parse_sequential, schedule
 
 KAIROS_STATUS = re.compile(r"^kairos: ([a-z][a-z ]*)", re.MULTILINE)
 GRACE_S = 5.0
-"""How long past its own time limit a planner may run before it is killed."""
+"""How long past its own time limit a planner that has one may run before it is killed."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,7 @@ class PlannerRun:
 class Adapter(Protocol):
     name: str
     classical: bool
+    grace_s: float  # GRACE_S for planners that stop at their own time limit, else 0
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         """The command line; the working directory is the run's own temporary one."""
@@ -92,10 +93,16 @@ def package_file(package: str, *parts: str) -> Path:
     return path
 
 
-def _script(name: str) -> str:
-    """A console script of this environment, or else one on PATH."""
+def find_program(name: str) -> str | None:
+    """A program of hrcplan's own environment, or else one on PATH (or a path)."""
     here = Path(sysconfig.get_path("scripts")) / name
-    found = str(here) if here.exists() else shutil.which(name)
+    if "/" not in name and here.exists():
+        return str(here)
+    return shutil.which(name)
+
+
+def _script(name: str) -> str:
+    found = find_program(name)
     if found is None:
         raise PlannerNotFound(f"{name} is not installed; run 'make install'")
     return found
@@ -112,6 +119,7 @@ class Kairos:
 
     name = "kairos"
     classical = False
+    grace_s = GRACE_S
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         return [_script("kairos"), str(domain), str(problem), "--format", "popf",
@@ -119,7 +127,7 @@ class Kairos:
                 "--seed", str(options.seed)]
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
-        plan = parse_popf(run.output, self.name)
+        plan = parse_popf(run.output, self.name, finished=run.returncode is not None)
         if plan is not None:
             return plan
         # With --format popf Kairos exits 0 whatever happened, as POPF does; its
@@ -141,6 +149,7 @@ class Lpg:
 
     name = "lpg"
     classical = False
+    grace_s = 0.0
     plan_file = "plan.lpg"
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
@@ -152,7 +161,7 @@ class Lpg:
         if plan_path.exists():
             return parse_lpg(plan_path.read_text(errors="replace"), self.name)
         _no_plan_or_crash(self.name, run)
-        if "unsolvable" in run.output.lower() or "no solution" in run.output.lower():
+        if re.search(r"can not be reached|unsolvable|no solution", run.output, re.IGNORECASE):
             raise Unsolvable(f"lpg found no plan: {run.tail(2)}")
         return None
 
@@ -162,6 +171,7 @@ class FastDownward:
 
     name = "fast-downward"
     classical = True
+    grace_s = GRACE_S
     plan_file = "sas_plan"
 
     def __init__(self, alias: str = "seq-opt-lmcut") -> None:
@@ -197,6 +207,7 @@ class CommandTemplate:
     """A user's POPF/OPTIC-compatible planner, ROSPlan-style: ``"optic-clp DOMAIN PROBLEM"``."""
 
     classical = False
+    grace_s = 0.0
 
     def __init__(self, template: str) -> None:
         words = shlex.split(template)
@@ -208,7 +219,7 @@ class CommandTemplate:
         self.name = Path(words[0]).name
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
-        program = shutil.which(self.words[0])
+        program = find_program(self.words[0])
         if program is None:
             raise PlannerNotFound(f"{self.words[0]} (from --planner-cmd) is not on PATH; "
                                   "install it or give its full path")
@@ -216,7 +227,7 @@ class CommandTemplate:
         return [program] + [values.get(w, w) for w in self.words[1:]]
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
-        plan = parse_popf(run.output, self.name)
+        plan = parse_popf(run.output, self.name, finished=run.returncode is not None)
         if plan is not None:
             return plan
         _no_plan_or_crash(self.name, run)
@@ -269,7 +280,7 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
         (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
         (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
         command = adapter.command(workdir / "domain.pddl", workdir / "problem.pddl", options)
-        finished = run_process(command, workdir, options.timeout_s + GRACE_S)
+        finished = run_process(command, workdir, options.timeout_s + adapter.grace_s)
         if keep is not None:
             (workdir / "planner-output.txt").write_text(finished.output, encoding="utf-8")
             for name in ("domain.pddl", "problem.pddl", "planner-output.txt"):
@@ -279,7 +290,8 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
         if finished.returncode is None:
             raise PlannerTimeout(f"{adapter.name} was killed after {options.timeout_s:g} s "
                                  "without a plan; raise --timeout")
-        raise Unsolvable(f"{adapter.name} finished without a plan; its last output:\n"
-                         f"{finished.tail()}")
+        raise PlanParseError(f"{adapter.name} finished but printed no plan that hrcplan can "
+                             f"read, nor said the problem is unsolvable; its last output:\n"
+                             f"{finished.tail()}")
     return PlannerRun(adapter.name, plan, finished.wall_time_s, finished.output,
                       stopped_at_limit=finished.returncode is None)

@@ -73,8 +73,12 @@ class AgentState:
 
     def with_component(self, component: str, value: float, location: str | None) -> AgentState:
         """A copy with one component changed (capacity at one location, or everywhere)."""
-        if component != "capacity":
-            return replace(self, **{component: value})
+        if component not in COMPONENTS:
+            raise ValueError(f"unknown state component {component!r}")
+        if component == "knowledge":
+            return replace(self, knowledge=value)
+        if component == "motivation":
+            return replace(self, motivation=value)
         if location is None:
             return replace(self, capacity_default=value, capacity=())
         overrides = dict(self.capacity)
@@ -232,7 +236,8 @@ def parse_state(data: Any, fields: _Fields, where: str, agents: Iterable[str],
     for name, entry in fields.mapping(data.get("agents", {}), f"{prefix}agents").items():
         at = f"{prefix}agents.{name}"
         if name not in known_agents:
-            raise fields.fail(at, f"unknown agent {name!r}; known: {', '.join(sorted(known_agents))}")
+            raise fields.fail(at, f"unknown agent {name!r}; "
+                              f"known: {', '.join(sorted(known_agents))}")
         entry = fields.mapping(entry, at)
         fields.only(entry, COMPONENTS, at)
         values = {c: fields.number(entry[c], f"{at}.{c}", 0, max_cost)

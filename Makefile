@@ -1,0 +1,37 @@
+# hrcplan's front door: the README's commands are these targets.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.DEFAULT_GOAL := help
+.PHONY: help install demo test lint check bench clean
+
+help: ## Show the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $@
+
+install: $(STAMP) ## Create .venv and install hrcplan, its planners and VAL
+
+demo: $(STAMP) ## Plan the paper's scenario with Kairos and validate it with VAL
+	$(BIN)/hrcplan plan problems/paper.yaml
+
+lint: $(STAMP) ## ruff and mypy (strict)
+	$(BIN)/ruff check hrcplan tests bench
+	$(BIN)/mypy
+
+test: lint ## Lint, then run the whole test suite with the real planners
+	$(BIN)/python -m pytest; status=$$?; \
+	if [ $$status -eq 5 ]; then echo "pytest collected no tests: that is a failure here"; exit 1; fi; \
+	exit $$status
+
+bench: $(STAMP) ## Benchmarks (bench/): hrcplan against the planners alone
+	$(BIN)/python bench/plan_overhead.py
+
+clean: ## Remove the virtual environment and caches
+	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

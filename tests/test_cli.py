@@ -1,0 +1,133 @@
+"""The command line as users see it: golden output, JSON, errors and exit codes."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pddl
+import pytest
+
+from hrcplan import __version__
+from hrcplan.errors import InputError, PlannerNotFound, PlanParseError, Unsolvable
+from hrcplan.scenario import load_scenario
+from tests.conftest import PAPER, SCENARIOS, mask
+from tests.test_planners import fake
+
+Cli = Callable[..., Any]
+
+
+@pytest.mark.parametrize("classical", [False, True], ids=["durative", "classical"])
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_render_golden_and_parses_back(cli: Cli, golden: Callable[[str, str], None],
+                                       tmp_path: Path, path: Path, classical: bool) -> None:
+    args = ["render", path, *(["--classical"] if classical else [])]
+    result = cli(*args)
+    assert result.exit_code == 0, result.output
+    golden(f"render-{path.stem}{'-classical' if classical else ''}.pddl", result.stdout)
+    out = tmp_path / "problem.pddl"
+    assert cli(*args, "-o", out).exit_code == 0
+    assert out.read_text() == result.stdout
+    problem = pddl.parse_problem(str(out))  # the pddl package reads what we render
+    scenario = load_scenario(path)
+    names = {a.name for a in scenario.agents} | set(scenario.locations)
+    assert {o.name for o in problem.objects} == names | {o.name for o in scenario.objects}
+    assert {str(g) for g in problem.goal.operands} == {f"({' '.join(g)})" for g in scenario.goal}
+
+
+def test_plan_table_golden(cli: Cli, golden: Callable[[str, str], None]) -> None:
+    result = cli("plan", PAPER)
+    assert result.exit_code == 0, result.output
+    golden("plan-paper.txt", mask(result.stdout))
+
+
+def test_plan_json_golden(cli: Cli, golden: Callable[[str, str], None]) -> None:
+    result = cli("plan", PAPER, "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["status"] == "solved" and data["valid"] is True
+    assert data["assigned"]["human"] > 0 and data["assigned"]["robot"] > 0
+    assert [a["start"] for a in data["actions"]] == sorted(a["start"] for a in data["actions"])
+    golden("plan-paper.json", mask(result.stdout))
+
+
+@pytest.mark.parametrize("planner", ["lpg", "fast-downward"])
+def test_plan_json_other_planners(cli: Cli, planner: str) -> None:
+    data = json.loads(cli("plan", PAPER, "--json", "--planner", planner).stdout)
+    assert data["status"] == "solved" and data["valid"] is True and data["planner"] == planner
+    assert {a["agent"] for a in data["actions"]} == {"robot", "human"}
+
+
+def test_plan_with_unmotivated_human(cli: Cli, tmp_path: Path) -> None:
+    state = tmp_path / "state.yaml"
+    state.write_text("agents:\n  human: {motivation: 10}\n")
+    data = json.loads(cli("plan", PAPER, "--state", state, "--json").stdout)
+    assert data["assigned"] == {"robot": 8, "human": 0}
+
+
+def test_plan_out_dir(cli: Cli, tmp_path: Path) -> None:
+    assert cli("plan", PAPER, "--out", tmp_path / "run").exit_code == 0
+    assert (tmp_path / "run" / "plan.txt").read_text().startswith("0.0000: (")
+
+
+def test_version_and_help(cli: Cli) -> None:
+    assert cli("--version").stdout.strip() == f"hrcplan {__version__}"
+    for args in (["-h"], ["plan", "--help"], ["render", "-h"]):
+        result = cli(*args)
+        assert result.exit_code == 0 and "Usage" in result.stdout
+
+
+def _script_error(cli: Cli, *args: Any) -> Any:
+    result = cli(*args)
+    assert result.stdout == "" or result.stdout.startswith("{"), "no partial output"
+    assert "Traceback" not in result.output
+    return result
+
+
+@pytest.mark.parametrize(("args", "code", "message"), [
+    (["plan", "missing.yaml"], InputError.exit_code, "missing.yaml: no such file"),
+    (["plan", PAPER, "--planner", "optic"], InputError.exit_code,
+     "--planner: unknown planner 'optic'"),
+    (["plan", PAPER, "--planner-cmd", "no-such-planner DOMAIN PROBLEM"],
+     PlannerNotFound.exit_code, "no-such-planner (from --planner-cmd) is not on PATH"),
+    (["render", PAPER, "--state", "missing-state.yaml"], InputError.exit_code,
+     "missing-state.yaml: no such file"),
+])
+def test_errors_are_one_clear_line(cli: Cli, args: list[Any], code: int, message: str) -> None:
+    result = _script_error(cli, *args)
+    assert result.exit_code == code
+    assert message in result.stderr
+    assert result.stderr.startswith("error: ")
+
+
+@pytest.mark.parametrize(("mode", "status", "code"), [
+    ("noplan", "unsolvable", Unsolvable.exit_code),
+    ("garbage", "error", PlanParseError.exit_code),
+])
+def test_planner_failures_in_json(cli: Cli, mode: str, status: str, code: int) -> None:
+    template = " ".join(fake(mode).words)
+    result = _script_error(cli, "plan", PAPER, "--planner-cmd", template, "--json")
+    assert result.exit_code == code
+    data = json.loads(result.stdout)
+    assert data["status"] == status and data["valid"] is False and data["error"]
+
+
+def test_render_error_writes_no_file(cli: Cli, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(PAPER.read_text().replace("at: wp4}", "at: wp9}"))
+    out = tmp_path / "problem.pddl"
+    result = _script_error(cli, "render", bad, "-o", out)
+    assert result.exit_code == InputError.exit_code
+    assert "agents[1].at: unknown location 'wp9'" in result.stderr
+    assert not out.exists()
+
+
+def test_python_dash_m_works() -> None:
+    import subprocess
+
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "--version"], capture_output=True,
+                          text=True, check=True)
+    assert done.stdout.strip() == f"hrcplan {__version__}"

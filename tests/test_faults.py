@@ -1,0 +1,74 @@
+"""Planner faults a real planner will not produce on demand, through a stand-in script."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from hrcplan.errors import (
+    PlannerCrashed,
+    PlannerNotFound,
+    PlannerTimeout,
+    PlanParseError,
+    Unsolvable,
+)
+from hrcplan.pipeline import solve
+from hrcplan.planners import CommandTemplate, Options
+from hrcplan.scenario import load_scenario
+from tests.conftest import PAPER
+from tests.test_planners import fake
+
+
+def _solve(template: CommandTemplate, timeout_s: float = 30) -> None:
+    solve(load_scenario(PAPER), template, Options(timeout_s=timeout_s))
+
+
+def test_crash() -> None:
+    with pytest.raises(PlannerCrashed, match=r"(?s)exited with code 3 .*Segmentation fault"):
+        _solve(fake("crash"))
+
+
+def test_garbage_output() -> None:
+    with pytest.raises(PlanParseError, match=r"(?s)printed no plan that hrcplan can read.*not a"):
+        _solve(fake("garbage"))
+
+
+def test_unreadable_plan_line() -> None:
+    with pytest.raises(PlanParseError, match=r"cannot read plan line 3: '0\.000: \(move"):
+        _solve(fake("badline"))
+
+
+def test_planner_says_unsolvable() -> None:
+    with pytest.raises(Unsolvable, match=r"found no plan"):
+        _solve(fake("noplan"))
+
+
+def test_missing_program() -> None:
+    with pytest.raises(PlannerNotFound, match=r"no-such-planner .* is not on PATH"):
+        _solve(CommandTemplate("no-such-planner DOMAIN PROBLEM"))
+
+
+def test_template_must_name_domain_and_problem() -> None:
+    with pytest.raises(PlannerNotFound, match=r"must .* contain the words DOMAIN and PROBLEM"):
+        CommandTemplate("optic-clp")
+
+
+def test_hang_is_killed_with_its_whole_process_group(tmp_path: Path) -> None:
+    pidfile = tmp_path / "child.pid"
+    began = time.monotonic()
+    # The hanging planner printed a plan block but was cut off: it does not count.
+    with pytest.raises(PlannerTimeout, match=r"killed after 1 s without a plan"):
+        _solve(fake("hang", str(pidfile)), timeout_s=1)
+    assert time.monotonic() - began < 20
+    child = int(pidfile.read_text())
+    for _ in range(50):  # the orphaned child is reaped by init shortly after the kill
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail(f"the planner's child process {child} survived the timeout")

@@ -1,0 +1,75 @@
+"""The real planners on every scenario, VAL on every plan, and the paper's allocations."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+from pathlib import Path
+
+import pytest
+
+from hrcplan.pipeline import PlanResult, solve
+from hrcplan.planners import PLANNERS, CommandTemplate, Options
+from hrcplan.scenario import AgentState, load_scenario
+from tests.conftest import PAPER, SCENARIOS
+
+OPTIONS = Options(timeout_s=60, seed=1)
+
+
+def _solve(path: Path, planner: str, **state: AgentState) -> PlanResult:
+    scenario = load_scenario(path)
+    model = scenario.state
+    for agent, agent_state in state.items():
+        model = model.with_agent(agent, agent_state)
+    return solve(scenario.with_state(model), PLANNERS[planner], OPTIONS)
+
+
+@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_every_planner_solves_every_scenario(path: Path, planner: str) -> None:
+    result = _solve(path, planner)
+    assert result.plan.actions, "the goal does not hold initially, so a plan has actions"
+    assert result.cost > 0  # VAL accepted the plan and gave its value
+
+
+@pytest.mark.parametrize("planner", sorted(PLANNERS))
+def test_paper_plan_uses_both_agents(planner: str) -> None:
+    plan = _solve(PAPER, planner).plan
+    assert plan.for_agent("human") and plan.for_agent("robot")
+
+
+def test_all_costs_zero_gives_the_papers_optimal_parallel_plan() -> None:
+    plan = _solve(PAPER, "kairos", human=AgentState(), robot=AgentState()).plan
+    human = [(a.name, a.args[1:]) for a in plan.for_agent("human")]
+    robot = [(a.name, a.args[1:]) for a in plan.for_agent("robot")]
+    assert human == [("grasp", ("blue", "wp4")), ("move", ("wp4", "wp5")),
+                     ("place", ("blue", "wp5"))]
+    assert robot == [("move", ("wp1", "wp3")), ("grasp", ("green", "wp3")),
+                     ("move", ("wp3", "wp2")), ("place", ("green", "wp2"))]
+    assert plan.makespan < sum(a.duration for a in plan.actions)  # the agents overlap
+
+
+@pytest.mark.parametrize("planner", sorted(PLANNERS))
+def test_unmotivated_human_gets_no_action(planner: str) -> None:
+    plan = _solve(PAPER, planner, human=AgentState(motivation=10)).plan
+    assert plan.for_agent("human") == ()
+    assert len(plan.for_agent("robot")) == 8
+
+
+def test_own_planner_through_a_command_template() -> None:
+    template = CommandTemplate("kairos DOMAIN PROBLEM --format popf --threads 1")
+    template_plan = solve(load_scenario(PAPER), template, OPTIONS).plan
+    assert template_plan.actions == _solve(PAPER, "kairos").plan.actions
+
+
+def test_out_dir_keeps_the_planner_files(tmp_path: Path) -> None:
+    solve(load_scenario(PAPER), PLANNERS["kairos"], OPTIONS, keep=tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "domain.pddl", "plan.txt", "planner-output.txt", "problem.pddl"]
+    assert ";;;; Solution Found" in (tmp_path / "planner-output.txt").read_text()
+
+
+def fake(mode: str, *extra: str) -> CommandTemplate:
+    script = Path(__file__).parent / "fakes" / "planner.py"
+    words = [sys.executable, str(script), mode, "DOMAIN", "PROBLEM", *extra]
+    return CommandTemplate(shlex.join(words))
