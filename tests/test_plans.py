@@ -81,7 +81,7 @@ def test_fast_downward_plan_files() -> None:
     assert cost == 73
     assert steps[0] == ("grasp", ("human", "blue", "wp4"))
     assert len(steps) == 7
-    with pytest.raises(PlanParseError, match=r"expected '\\(action args\\)'"):
+    with pytest.raises(PlanParseError, match=r"expected '\(action args\)'"):
         parse_sequential("(move robot wp1 wp3)\nmove robot\n", "fd")
 
 
