@@ -33,6 +33,7 @@ from hrcplan.errors import (
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan, parse_lpg, parse_popf, parse_sequential, schedule
 
+LPG_ACTIONS = re.compile(r"^Actions:\s*(\d+)", re.MULTILINE)
 KAIROS_STATUS = re.compile(r"^kairos: ([a-z][a-z ]*)", re.MULTILINE)
 GRACE_S = 5.0
 """How long past its own time limit a planner that has one may run before it is killed."""
@@ -68,10 +69,15 @@ class PlannerRun:
     stopped_at_limit: bool = False
 
 
+class PlannerFlaked(PlannerCrashed):
+    """A run that failed by chance, not because of the problem: worth repeating."""
+
+
 class Adapter(Protocol):
     name: str
     classical: bool
     grace_s: float  # GRACE_S for planners that stop at their own time limit, else 0
+    attempts: int  # runs to try when a run flakes (PlannerFlaked)
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         """The command line; the working directory is the run's own temporary one."""
@@ -120,6 +126,7 @@ class Kairos:
     name = "kairos"
     classical = False
     grace_s = GRACE_S
+    attempts = 1
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         return [_script("kairos"), str(domain), str(problem), "--format", "popf",
@@ -145,11 +152,17 @@ class Kairos:
 
 
 class Lpg:
-    """LPG-td, temporal; writes its plan to a file."""
+    """LPG-td, temporal; writes its plan to a file.
+
+    Now and then (about 1 run in 10 here, whatever the seed) LPG reports a
+    plan of N actions but writes a plan without them; that run is repeated.
+    Otherwise the same seed gives the same plan.
+    """
 
     name = "lpg"
     classical = False
     grace_s = 0.0
+    attempts = 5
     plan_file = "plan.lpg"
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
@@ -159,7 +172,11 @@ class Lpg:
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
         plan_path = run.workdir / self.plan_file
         if plan_path.exists():
-            return parse_lpg(plan_path.read_text(errors="replace"), self.name)
+            plan = parse_lpg(plan_path.read_text(errors="replace"), self.name)
+            reported = LPG_ACTIONS.search(run.output)
+            if not plan.actions and reported and int(reported.group(1)) > 0:
+                raise PlannerFlaked(f"lpg reported {reported.group(1)} actions but wrote none")
+            return plan
         _no_plan_or_crash(self.name, run)
         if re.search(r"can not be reached|unsolvable|no solution", run.output, re.IGNORECASE):
             raise Unsolvable(f"lpg found no plan: {run.tail(2)}")
@@ -172,6 +189,7 @@ class FastDownward:
     name = "fast-downward"
     classical = True
     grace_s = GRACE_S
+    attempts = 1
     plan_file = "sas_plan"
 
     def __init__(self, alias: str = "seq-opt-lmcut") -> None:
@@ -208,6 +226,7 @@ class CommandTemplate:
 
     classical = False
     grace_s = 0.0
+    attempts = 1
 
     def __init__(self, template: str) -> None:
         words = shlex.split(template)
@@ -275,17 +294,15 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
     prepare = getattr(adapter, "prepare_domain", None)
     if prepare is not None:
         domain_text = prepare(domain_text)
-    with tempfile.TemporaryDirectory(prefix="hrcplan-") as tmp:
-        workdir = Path(tmp)
-        (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
-        (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
-        command = adapter.command(workdir / "domain.pddl", workdir / "problem.pddl", options)
-        finished = run_process(command, workdir, options.timeout_s + adapter.grace_s)
-        if keep is not None:
-            (workdir / "planner-output.txt").write_text(finished.output, encoding="utf-8")
-            for name in ("domain.pddl", "problem.pddl", "planner-output.txt"):
-                write_whole(keep / name, (workdir / name).read_text(encoding="utf-8"))
-        plan = adapter.outcome(finished, domain)
+    attempt = 1
+    while True:
+        try:
+            finished, plan = _attempt(adapter, domain, domain_text, problem_text, options, keep)
+            break
+        except PlannerFlaked:
+            if attempt >= adapter.attempts:
+                raise
+            attempt += 1
     if plan is None:
         if finished.returncode is None:
             raise PlannerTimeout(f"{adapter.name} was killed after {options.timeout_s:g} s "
@@ -295,3 +312,18 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
                              f"{finished.tail()}")
     return PlannerRun(adapter.name, plan, finished.wall_time_s, finished.output,
                       stopped_at_limit=finished.returncode is None)
+
+
+def _attempt(adapter: Adapter, domain: Domain, domain_text: str, problem_text: str,
+             options: Options, keep: Path | None) -> tuple[Finished, Plan | None]:
+    with tempfile.TemporaryDirectory(prefix="hrcplan-") as tmp:
+        workdir = Path(tmp)
+        (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
+        (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
+        command = adapter.command(workdir / "domain.pddl", workdir / "problem.pddl", options)
+        finished = run_process(command, workdir, options.timeout_s + adapter.grace_s)
+        if keep is not None:
+            write_whole(keep / "domain.pddl", domain_text)
+            write_whole(keep / "problem.pddl", problem_text)
+            write_whole(keep / "planner-output.txt", finished.output)
+        return finished, adapter.outcome(finished, domain)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from hrcplan.domain import load_domain
 from hrcplan.errors import (
     PlannerCrashed,
     PlannerNotFound,
@@ -16,7 +17,7 @@ from hrcplan.errors import (
     Unsolvable,
 )
 from hrcplan.pipeline import solve
-from hrcplan.planners import CommandTemplate, Options
+from hrcplan.planners import CommandTemplate, Finished, Lpg, Options, PlannerFlaked
 from hrcplan.scenario import load_scenario
 from tests.conftest import PAPER
 from tests.test_planners import fake
@@ -72,3 +73,12 @@ def test_hang_is_killed_with_its_whole_process_group(tmp_path: Path) -> None:
         time.sleep(0.1)
     else:
         pytest.fail(f"the planner's child process {child} survived the timeout")
+
+
+def test_lpg_run_that_reports_a_plan_but_writes_none_is_repeated(tmp_path: Path) -> None:
+    (tmp_path / Lpg.plan_file).write_text("; Version LPG-td-1.4\n; MetricValue 74.20\n\n")
+    run = Finished(0, "Solution found:\nActions:         7\n", tmp_path, 0.01)
+    domain = load_domain(load_scenario(PAPER).domain_dir)
+    with pytest.raises(PlannerFlaked, match="reported 7 actions but wrote none"):
+        Lpg().outcome(run, domain)
+    assert Lpg.attempts > 1
