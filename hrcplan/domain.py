@@ -8,7 +8,7 @@ works without code changes:
 - types ``robot`` and ``human`` (subtypes of ``agent``) and ``location``;
 - ``(at ?x ?l)`` says where an agent or an object is;
 - functions ``(knowledge ?a)``, ``(motivation ?a)``, ``(capacity ?a ?l)`` and
-  ``(base-cost)`` in the durative domain, ``(action-cost ?a ?l)`` in the twin;
+  ``(base-cost)`` in the durative domain, ``(cost-ACTION ?a ?l)`` per action in the twin;
 - every action's first parameter is the agent that performs it.
 """
 

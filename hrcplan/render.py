@@ -4,8 +4,9 @@ Each domain has its own Jinja2 template beside it. The template receives:
 ``name``, ``domain`` (the PDDL domain name), ``objects`` (pairs of type and
 sorted names), ``facts`` (sorted ground atoms), ``goal``, ``locations``,
 ``state`` (pairs of agent and AgentState), ``base_cost``, ``time_weight``,
-``classical`` and, for the classical twin, ``action_costs`` (agent, location,
-precomputed cost).
+``classical`` and, for the classical twin, ``action_costs``: tuples of
+(``cost-ACTION``, agent, location, cost) with cost = base cost + the agent's
+state cost at the location + time_weight * the action's duration.
 """
 
 from __future__ import annotations
@@ -56,8 +57,12 @@ def render_problem(
     for thing in scenario.objects:
         grouped[thing.type].append(thing.name)
     agents = [(a.name, state.of(a.name)) for a in scenario.agents]
-    action_costs = [(name, loc, scenario.base_cost + s.cost_at(loc))
-                    for name, s in agents for loc in scenario.locations]
+    action_costs = [
+        (f"cost-{action.name}", name, loc,
+         scenario.base_cost + s.cost_at(loc) + scenario.time_weight * action.duration)
+        for action in sorted(domain.actions.values(), key=lambda a: a.name)
+        for name, s in agents for loc in scenario.locations
+    ]
     try:
         template = _environment(domain).get_template(domain.template_path.name)
         return template.render(

@@ -115,8 +115,8 @@ class Scenario:
     init: tuple[Atom, ...]
     goal: tuple[Atom, ...]
     state: StateModel = field(default_factory=StateModel)
-    base_cost: float = 10.0
-    time_weight: float = 0.01
+    base_cost: float = 1.0
+    time_weight: float = 0.1
 
     def __post_init__(self) -> None:
         names = [a.name for a in self.agents] + list(self.locations)
@@ -318,8 +318,8 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
         name=name, path=path, domain_dir=(path.parent / domain),
         agents=tuple(agents), locations=locations, objects=tuple(objects),
         init=init, goal=goal, state=state,
-        base_cost=f.number(data.get("base_cost", 10), "base_cost", 0, float("inf")),
-        time_weight=f.number(data.get("time_weight", 0.01), "time_weight", 0, float("inf")),
+        base_cost=f.number(data.get("base_cost", 1), "base_cost", 0, float("inf")),
+        time_weight=f.number(data.get("time_weight", 0.1), "time_weight", 0, float("inf")),
     )
     _check_references(scenario, f)
     return scenario

@@ -2,8 +2,8 @@
 # green box from wp3 to wp2 and the blue box from wp4 to wp5.
 name: paper
 domain: ../domains/paper
-base_cost: 10        # added to every action's cost
-time_weight: 0.01    # weight of total-time in the metric: prefers parallel plans
+base_cost: 1        # added to every action's cost
+time_weight: 0.1    # weight of total-time in the metric: prefers parallel plans
 locations: [wp1, wp2, wp3, wp4, wp5]
 agents:
   - {name: robot, type: robot, at: wp1}

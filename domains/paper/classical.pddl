@@ -1,6 +1,8 @@
 ; Classical twin of domain.pddl for planners without durative actions or
-; arithmetic cost expressions (Fast Downward). The renderer precomputes
-; (action-cost ?a ?l) = base-cost + knowledge + motivation + capacity at ?l.
+; arithmetic cost expressions (Fast Downward). The renderer precomputes, for
+; each action A, (cost-A ?a ?l) = base-cost + knowledge + motivation +
+; capacity at ?l + time_weight * the duration of A: the durative metric's
+; total-time term becomes the sum of durations, which a sequential plan has.
 (define (domain hrc-boxes-classical)
   (:requirements :strips :typing :action-costs :numeric-fluents)
   (:types robot human - agent
@@ -11,7 +13,9 @@
     (holding ?a - agent ?b - box)
     (hand-free ?a - agent))
   (:functions
-    (action-cost ?a - agent ?l - location) - number
+    (cost-move ?a - agent ?l - location) - number
+    (cost-grasp ?a - agent ?l - location) - number
+    (cost-place ?a - agent ?l - location) - number
     (total-cost) - number)
 
   (:action move
@@ -19,7 +23,7 @@
     :precondition (at ?a ?from)
     :effect (and (not (at ?a ?from))
                  (at ?a ?to)
-                 (increase (total-cost) (action-cost ?a ?to))))
+                 (increase (total-cost) (cost-move ?a ?to))))
 
   (:action grasp
     :parameters (?a - agent ?b - box ?l - location)
@@ -27,7 +31,7 @@
     :effect (and (not (hand-free ?a))
                  (not (at ?b ?l))
                  (holding ?a ?b)
-                 (increase (total-cost) (action-cost ?a ?l))))
+                 (increase (total-cost) (cost-grasp ?a ?l))))
 
   (:action place
     :parameters (?a - agent ?b - box ?l - location)
@@ -35,4 +39,4 @@
     :effect (and (not (holding ?a ?b))
                  (at ?b ?l)
                  (hand-free ?a)
-                 (increase (total-cost) (action-cost ?a ?l)))))
+                 (increase (total-cost) (cost-place ?a ?l)))))

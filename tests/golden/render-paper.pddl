@@ -13,7 +13,7 @@
     (hand-free human)
     (hand-free robot)
     (= (total-cost) 0)
-    (= (base-cost) 10)
+    (= (base-cost) 1)
     (= (knowledge robot) 0)
     (= (motivation robot) 0)
     (= (capacity robot wp1) 0)
@@ -32,4 +32,4 @@
     (at green wp2)
     (at blue wp5)))
   ; total-time breaks ties between plans of equal cost in favour of parallel ones.
-  (:metric minimize (+ (total-cost) (* 0.01 (total-time)))))
+  (:metric minimize (+ (total-cost) (* 0.1 (total-time)))))
