@@ -33,6 +33,8 @@ from hrcplan.errors import (
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan, parse_lpg, parse_popf, parse_sequential, schedule
 
+LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
+                            r"reached", re.IGNORECASE)
 LPG_ACTIONS = re.compile(r"^Actions:\s*(\d+)", re.MULTILINE)
 KAIROS_STATUS = re.compile(r"^kairos: ([a-z][a-z ]*)", re.MULTILINE)
 GRACE_S = 5.0
@@ -170,17 +172,17 @@ class Lpg:
                 "-quality", "-out", self.plan_file, "-seed", str(options.seed)]
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
+        if LPG_UNSOLVABLE.search(run.output):
+            raise Unsolvable(f"lpg proved the problem unsolvable: {run.tail(1)}")
         plan_path = run.workdir / self.plan_file
-        if plan_path.exists():
-            plan = parse_lpg(plan_path.read_text(errors="replace"), self.name)
-            reported = LPG_ACTIONS.search(run.output)
-            if not plan.actions and reported and int(reported.group(1)) > 0:
-                raise PlannerFlaked(f"lpg reported {reported.group(1)} actions but wrote none")
-            return plan
-        _no_plan_or_crash(self.name, run)
-        if re.search(r"can not be reached|unsolvable|no solution", run.output, re.IGNORECASE):
-            raise Unsolvable(f"lpg found no plan: {run.tail(2)}")
-        return None
+        if not plan_path.exists():
+            _no_plan_or_crash(self.name, run)
+            return None
+        plan = parse_lpg(plan_path.read_text(errors="replace"), self.name)
+        reported = LPG_ACTIONS.search(run.output)
+        if not plan.actions and reported and int(reported.group(1)) > 0:
+            raise PlannerFlaked(f"lpg reported {reported.group(1)} actions but wrote none")
+        return plan
 
 
 class FastDownward:
@@ -214,7 +216,8 @@ class FastDownward:
             steps, cost = parse_sequential(files[-1].read_text(errors="replace"), self.name)
             return schedule(steps, domain, self.name, cost)
         if run.returncode in (11, 12):  # the driver's "unsolvable" exit codes
-            raise Unsolvable(f"fast-downward proved the problem unsolvable: {run.tail(2)}")
+            raise Unsolvable(f"fast-downward proved the problem unsolvable "
+                             f"(exit code {run.returncode})")
         if run.returncode == 23:
             raise PlannerTimeout("fast-downward reached its time limit; raise --timeout")
         _no_plan_or_crash(self.name, run)

@@ -12,7 +12,13 @@ import pddl
 import pytest
 
 from hrcplan import __version__
-from hrcplan.errors import InputError, PlannerNotFound, PlanParseError, Unsolvable
+from hrcplan.errors import (
+    InputError,
+    PlannerNotFound,
+    PlannerTimeout,
+    PlanParseError,
+    Unsolvable,
+)
 from hrcplan.scenario import load_scenario
 from tests.conftest import PAPER, SCENARIOS, mask
 from tests.test_planners import fake
@@ -131,3 +137,11 @@ def test_python_dash_m_works() -> None:
     done = subprocess.run([sys.executable, "-m", "hrcplan", "--version"], capture_output=True,
                           text=True, check=True)
     assert done.stdout.strip() == f"hrcplan {__version__}"
+
+
+def test_planner_timeout_exit_code(cli: Cli, tmp_path: Path) -> None:
+    template = " ".join(fake("hang", str(tmp_path / "pid")).words)
+    result = _script_error(cli, "plan", PAPER, "--planner-cmd", template, "--timeout", "0.5",
+                           "--json")
+    assert result.exit_code == PlannerTimeout.exit_code
+    assert json.loads(result.stdout)["status"] == "timeout"

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from hrcplan.errors import PlannerTimeout, Unsolvable
 from hrcplan.pipeline import PlanResult, solve
 from hrcplan.planners import PLANNERS, CommandTemplate, Options
 from hrcplan.scenario import AgentState, load_scenario
@@ -73,3 +74,18 @@ def fake(mode: str, *extra: str) -> CommandTemplate:
     script = Path(__file__).parent / "fakes" / "planner.py"
     words = [sys.executable, str(script), mode, "DOMAIN", "PROBLEM", *extra]
     return CommandTemplate(shlex.join(words))
+
+
+UNSOLVABLE = Path(__file__).parent / "fixtures" / "unsolvable.yaml"
+
+
+@pytest.mark.parametrize("planner", ["lpg", "fast-downward"])
+def test_unsolvable_problem_is_reported_as_such(planner: str) -> None:
+    with pytest.raises(Unsolvable, match=f"{planner} proved the problem unsolvable"):
+        solve(load_scenario(UNSOLVABLE), PLANNERS[planner], OPTIONS)
+
+
+def test_kairos_cannot_prove_it_and_times_out() -> None:
+    # Kairos searches the (finite) state space rather than proving the goals mutex.
+    with pytest.raises(PlannerTimeout, match="kairos reached its time limit"):
+        solve(load_scenario(UNSOLVABLE), PLANNERS["kairos"], Options(timeout_s=1))
