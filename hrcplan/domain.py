@@ -35,6 +35,8 @@ DOMAIN_FILE = "domain.pddl"
 CLASSICAL_FILE = "classical.pddl"
 TEMPLATE_FILE = "problem.pddl.j2"
 STATE_FUNCTIONS = ("knowledge", "motivation", "capacity", "base-cost")
+CONDITION_POINTS = ("start", "over", "end")
+EFFECT_POINTS = ("start", "end")
 
 
 @dataclass(frozen=True)
@@ -42,7 +44,8 @@ class GroundAction:
     """One action with its arguments, and what it needs and does, split by time point.
 
     ``start``/``over``/``end`` hold the positive and negative conditions; an
-    effect is applied at start or at end. Instantaneous actions use ``end``.
+    effect is applied at ``start`` or at ``end``. An instantaneous action has
+    its preconditions at start and its effects at end.
     """
 
     name: str
@@ -99,6 +102,8 @@ class Domain:
     types: Mapping[str, str]
     predicates: Mapping[str, int]
     actions: Mapping[str, ActionSchema]
+    cost_location: Mapping[str, int]
+    """Per action, the index of the argument whose capacity counts (a move's destination)."""
 
     @property
     def pddl_path(self) -> Path:
@@ -146,8 +151,8 @@ def _parse_durative(path: Path) -> tuple[str, DomainListener]:
     return str(tree.domainName().name().getText()).lower(), listener
 
 
-def _freeze(parts: Mapping[str, Any]) -> dict[str, frozenset[Atom]]:
-    return {when: frozenset(tuple(a.predicate) for a in atoms) for when, atoms in parts.items()}
+def _freeze(parts: Mapping[str, Any], points: tuple[str, ...]) -> dict[str, frozenset[Atom]]:
+    return {when: frozenset(tuple(a.predicate) for a in parts.get(when, ())) for when in points}
 
 
 @cache
@@ -176,12 +181,18 @@ def load_domain(directory: Path) -> Domain:
         instantaneous = action in durative.operators
         schemas[action] = ActionSchema(
             name=action, parameters=params, duration=0.0 if instantaneous else float(op.duration),
-            cond_pos=_freeze({"end": op.precondition_pos} if instantaneous else op.condition_pos),
-            cond_neg=_freeze({"end": op.precondition_neg} if instantaneous else op.condition_neg),
-            add=_freeze({"end": op.effect_pos} if instantaneous else op.effect_pos),
-            delete=_freeze({"end": op.effect_neg} if instantaneous else op.effect_neg),
+            cond_pos=_freeze({"start": op.precondition_pos} if instantaneous
+                             else op.condition_pos, CONDITION_POINTS),
+            cond_neg=_freeze({"start": op.precondition_neg} if instantaneous
+                             else op.condition_neg, CONDITION_POINTS),
+            add=_freeze({"end": op.effect_pos} if instantaneous else op.effect_pos,
+                        EFFECT_POINTS),
+            delete=_freeze({"end": op.effect_neg} if instantaneous else op.effect_neg,
+                           EFFECT_POINTS),
         )
     twin_actions = {a.name for a in classical.actions}
+    cost_location = {a.name: _cost_location(a, directory / CLASSICAL_FILE)
+                     for a in classical.actions}
     if twin_actions != set(schemas):
         raise DomainError(f"{directory}: {CLASSICAL_FILE} has actions {sorted(twin_actions)} "
                           f"but {DOMAIN_FILE} has {sorted(schemas)}; the twin must match")
@@ -193,7 +204,24 @@ def load_domain(directory: Path) -> Domain:
         types=types,
         predicates={str(p.name): len(p.terms) for p in classical.predicates},
         actions=schemas,
+        cost_location=cost_location,
     )
+
+
+def _cost_location(action: Any, path: Path) -> int:
+    """Which parameter of a twin action names the location in its ``(cost-A ?a ?l)``."""
+    effects = getattr(action.effect, "operands", [action.effect])
+    for effect in effects:
+        if type(effect).__name__ != "Increase":
+            continue
+        function = effect.operands[1]
+        terms = [str(t) for t in getattr(function, "terms", ())]
+        params = [str(p) for p in action.parameters]
+        if str(getattr(function, "name", "")) == f"cost-{action.name}" and len(terms) == 2:
+            if terms[0] == params[0] and terms[1] in params:
+                return params.index(terms[1])
+    raise DomainError(f"{path}: action {action.name} must add (cost-{action.name} ?agent "
+                      "?location) to total-cost, ?agent its first parameter; see the README")
 
 
 def check_scenario(scenario: Scenario, domain: Domain) -> None:
