@@ -217,9 +217,9 @@ def _cost_location(action: Any, path: Path) -> int:
         function = effect.operands[1]
         terms = [str(t) for t in getattr(function, "terms", ())]
         params = [str(p) for p in action.parameters]
-        if str(getattr(function, "name", "")) == f"cost-{action.name}" and len(terms) == 2:
-            if terms[0] == params[0] and terms[1] in params:
-                return params.index(terms[1])
+        named = str(getattr(function, "name", "")) == f"cost-{action.name}"
+        if named and len(terms) == 2 and terms[0] == params[0] and terms[1] in params:
+            return params.index(terms[1])
     raise DomainError(f"{path}: action {action.name} must add (cost-{action.name} ?agent "
                       "?location) to total-cost, ?agent its first parameter; see the README")
 
