@@ -16,8 +16,12 @@ from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
 from hrcplan.render import render_problem
-from hrcplan.report import dumps, error_json, plan_json, print_plan
+from hrcplan.gantt import draw_gantt
+from hrcplan.report import dumps, error_json, plan_json, print_plan, print_run, run_json
 from hrcplan.scenario import load_scenario
+from hrcplan.simulate import DEFAULT_MAX_REPLANS, Settings
+from hrcplan.simulate import simulate as run_simulation
+from hrcplan.timeline import Timeline, load_timeline
 
 app = typer.Typer(
     help="Human-robot collaborative task planning that anticipates failures.",
@@ -126,6 +130,51 @@ def plan(
             console.print_json(dumps(plan_json(result, loaded)))
         else:
             print_plan(console, result, loaded)
+
+
+@app.command()
+def simulate(
+    scenario: ScenarioArg,
+    state: StateOpt = None,
+    timeline: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--timeline", help="Timeline YAML of state-change events, e.g. "
+        "problems/timelines/paper-distracted.yaml.")] = None,
+    seed: SeedOpt = 1,
+    no_model: Annotated[bool, typer.Option(
+        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure."
+    )] = False,
+    max_replans: Annotated[int, typer.Option(
+        "--max-replans", min=0, help="The run fails when it needs more replans than this.")
+    ] = DEFAULT_MAX_REPLANS,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    planner_cmd: PlannerCmdOpt = None,
+    timeout: TimeoutOpt = 30.0,
+    json_output: JsonOpt = False,
+    gantt: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--gantt", help="Draw the run as a Gantt chart in this PNG file.")] = None,
+    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
+    )] = None,
+) -> None:
+    """Simulate executing a scenario while agents' states change, replanning as needed."""
+    with _reported(json_output, planner_cmd or planner):
+        loaded = load_scenario(scenario, state)
+        events = Timeline()
+        if timeline is not None:
+            events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
+        adapter = _adapter(planner, planner_cmd)
+        settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
+                            options=Options(timeout_s=timeout, seed=seed))
+        run = run_simulation(loaded, events, adapter, settings, keep=out)
+        data = run_json(run)
+        if out is not None:
+            write_whole(out / "run.json", dumps(data) + "\n")
+        if gantt is not None:
+            draw_gantt(run, gantt)
+        if json_output:
+            console.print_json(dumps(data))
+        else:
+            print_run(console, run, loaded)
 
 
 def main() -> None:

@@ -13,6 +13,7 @@ from hrcplan.errors import HrcplanError
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
+from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
 
 
 def _num(value: float) -> str:
@@ -72,3 +73,92 @@ def error_json(error: HrcplanError, planner: str | None) -> dict[str, Any]:
 
 def dumps(data: dict[str, Any]) -> str:
     return json.dumps(data, indent=2, sort_keys=False)
+
+
+# -- simulation runs ----------------------------------------------------------
+
+
+def _at(t: float) -> str:
+    return f"t={t:7.2f}"
+
+
+def print_run(console: Console, run: Run, scenario: Scenario) -> None:
+    """The run as a story: each plan, each action's outcome, state changes, replans."""
+    mode = "with the agent-state model" if run.settings.model else "without the model"
+    console.print(f"Simulation of {scenario.name} {mode}, planner {run.planner}, "
+                  f"seed {run.settings.seed}", soft_wrap=True)
+    story: list[tuple[float, int, int, object]] = []
+    for plan in run.plans:
+        story.append((plan.time, 2, plan.index, plan))
+    for i, done in enumerate(run.executed):
+        story.append((done.action.end, 0, i, done))
+    for i, change in enumerate(run.state_changes):
+        story.append((change.time, 1, i, change))
+    for _, _, _, item in sorted(story, key=lambda s: s[:3]):
+        if isinstance(item, PlanRecord):
+            console.print()
+            title = ("Plan 0 (initial)" if item.reason is Reason.INITIAL else
+                     f"Replan {item.index} at t={item.time:g} ({item.reason.value}: {item.why})")
+            console.print(escape(title), soft_wrap=True)
+            console.print(plan_table(Plan(tuple(item.actions)), scenario))
+            console.print(f"cost {_num(item.cost)}, planner time {item.planner_time_s:.3f} s",
+                          soft_wrap=True)
+        elif isinstance(item, Executed):
+            mark = "ok    " if item.outcome is Outcome.SUCCEEDED else "FAILED"
+            a = item.action
+            console.print(escape(f"  {_at(a.end)}  {mark}  {a.pddl()} "
+                                 f"[{a.start:g}-{a.end:g}]  ({item.why})"), soft_wrap=True)
+        elif isinstance(item, StateChange):
+            seen = ("sensed: replan when the running actions end" if item.sensed
+                    else "not modelled: the planner keeps the nominal state")
+            console.print(escape(f"  {_at(item.time)}  state   {item.event}; {seen}"),
+                          soft_wrap=True)
+    console.print()
+    console.print(escape(f"{'SUCCESS' if run.success else 'FAILURE'}: {run.ended}"),
+                  soft_wrap=True)
+    console.print(run_summary(run))
+    console.print(f"replans {run.replans}   makespan {_num(run.makespan)}   "
+                  f"planner time {run.planner_time_s:.3f} s", soft_wrap=True)
+
+
+def run_summary(run: Run) -> Table:
+    """Actions assigned to, succeeded and failed by each agent."""
+    table = Table()
+    table.add_column("")
+    for agent in run.agents:
+        table.add_column(agent, justify="right")
+    table.add_column("all", justify="right")
+    assigned, succeeded = run.assigned(), run.succeeded()
+    table.add_row("assigned", *(str(assigned[a]) for a in run.agents),
+                  str(sum(assigned.values())))
+    table.add_row("succeeded", *(str(succeeded[a]) for a in run.agents),
+                  str(sum(succeeded.values())))
+    table.add_row("failed", *(str(assigned[a] - succeeded[a]) for a in run.agents),
+                  str(run.failed))
+    return table
+
+
+def run_json(run: Run) -> dict[str, Any]:
+    return {
+        "scenario": run.scenario,
+        "planner": run.planner,
+        "model": run.settings.model,
+        "seed": run.settings.seed,
+        "max_replans": run.settings.max_replans,
+        "success": run.success,
+        "ended": run.ended,
+        "replans": run.replans,
+        "executed": len(run.executed),
+        "failed": run.failed,
+        "assigned": run.assigned(),
+        "succeeded": run.succeeded(),
+        "makespan": run.makespan,
+        "planner_time_s": round(run.planner_time_s, 6),
+        "plans": [{"index": p.index, "reason": p.reason.value, "time": p.time, "why": p.why,
+                   "cost": p.cost, "actions": action_json(Plan(p.actions))} for p in run.plans],
+        "actions": [{"plan": e.plan, "start": e.action.start, "end": e.action.end,
+                     "name": e.action.name, "args": list(e.action.args), "agent": e.agent,
+                     "outcome": e.outcome.value, "why": e.why} for e in run.executed],
+        "state_changes": [{"time": c.time, "event": c.event, "sensed": c.sensed}
+                          for c in run.state_changes],
+    }

@@ -27,6 +27,7 @@ import random
 from collections import Counter
 from dataclasses import dataclass, field
 from enum import Enum
+from pathlib import Path
 
 from hrcplan.domain import GroundAction
 from hrcplan.errors import (
@@ -163,8 +164,9 @@ class _Simulation:
     """One run's mutable state; ``run()`` drives it and returns the frozen Run."""
 
     def __init__(self, scenario: Scenario, timeline: Timeline, adapter: Adapter,
-                 settings: Settings) -> None:
+                 settings: Settings, keep: Path | None) -> None:
         self.scenario, self.adapter, self.settings = scenario, adapter, settings
+        self.keep = keep
         self.domain = scenario_domain(scenario)
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
@@ -197,8 +199,9 @@ class _Simulation:
                                            f"replans) and another was needed: {why}")
             planning_state = self.true if self.settings.model else self.nominal
             try:
+                keep = self.keep / f"plan-{len(self.plans)}" if self.keep else None
                 result = solve(self.scenario, self.adapter, self.settings.options,
-                               facts=self.facts, state=planning_state)
+                               facts=self.facts, state=planning_state, keep=keep)
             except NO_PLAN as e:
                 return self._finish(False, f"no plan at t={self.time:g}: {e}")
             actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
@@ -319,7 +322,10 @@ class _Simulation:
 
 
 def simulate(scenario: Scenario, timeline: Timeline, adapter: Adapter,
-             settings: Settings) -> Run:
-    """Simulate executing the scenario's task under the plan controller."""
-    return _Simulation(scenario, timeline, adapter, settings).run()
+             settings: Settings, keep: Path | None = None) -> Run:
+    """Simulate executing the scenario's task under the plan controller.
+
+    ``keep``, if given, receives each plan's planner files in ``plan-N/``.
+    """
+    return _Simulation(scenario, timeline, adapter, settings, keep).run()
 
