@@ -83,6 +83,8 @@ _TIMED = r"^\s*(\d+(?:\.\d*)?)\s*:\s*\(\s*([^()\s][^()]*?)\s*\)\s*\[(\d+(?:\.\d*
 TIMED = re.compile(_TIMED + "$")
 LPG_TIMED = re.compile(_TIMED + r"\)?\s*$")  # LPG may end a line in a stray ')'
 SEQUENTIAL = re.compile(r"^\s*\(\s*([^()\s][^()]*?)\s*\)\s*$")
+SEPARATION = 0.01
+"""Time between dependent actions in a schedule: more than VAL's tolerance (0.001)."""
 POPF_HEADER = ";;;; Solution Found"
 POPF_COST = re.compile(r"^;\s*Cost:\s*(-?[\d.]+)")
 FD_COST = re.compile(r"^;\s*cost\s*=\s*(-?[\d.]+)")
@@ -173,7 +175,9 @@ def schedule(steps: Iterable[Step], domain: Domain,
     """Turn a sequential plan into a parallel one, with durations from the durative domain.
 
     Each action starts as soon as its agent is free and every earlier action
-    it interferes with (one writes a fact the other reads or writes) has ended.
+    it interferes with (one writes a fact the other reads or writes) has ended,
+    SEPARATION after it: PDDL 2.1 (and VAL) require dependent happenings to
+    be apart.
     """
     steps = tuple(steps)
     placed: list[tuple[PlanAction, frozenset[tuple[str, ...]], frozenset[tuple[str, ...]]]] = []
@@ -187,7 +191,7 @@ def schedule(steps: Iterable[Step], domain: Domain,
         start = free_at.get(ground.agent, 0.0)
         for earlier, e_reads, e_writes in placed:
             if writes & (e_reads | e_writes) or reads & e_writes:
-                start = max(start, earlier.end)
+                start = max(start, earlier.end + SEPARATION)
         action = PlanAction(start, ground.duration, name, args)
         free_at[ground.agent] = action.end
         placed.append((action, reads, writes))

@@ -1,24 +1,32 @@
 """Render a PDDL problem from a scenario, a world state and an agent state.
 
-Each domain has its own Jinja2 template beside it. The template receives:
+Each domain has its own Jinja2 template beside it, which may extend the
+convention's template shipped with hrcplan (``agent-state-problem.pddl.j2``).
+The template receives:
 ``name``, ``domain`` (the PDDL domain name), ``objects`` (pairs of type and
 sorted names), ``facts`` (sorted ground atoms), ``goal``, ``locations``,
 ``state`` (pairs of agent and AgentState), ``base_cost``, ``time_weight``,
 ``classical`` and, for the classical twin, ``action_costs``: tuples of
-(``cost-ACTION``, agent, location, cost) with cost = base cost + the agent's
-state cost at the location + time_weight * the action's duration.
+(``cost-ACTION``, agent, location, cost) with cost = CLASSICAL_COST_SCALE *
+(base cost + the agent's state cost at the location + time_weight * the
+action's duration), rounded: classical planners (Fast Downward) take only
+whole numbers as action costs.
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterable
+from pathlib import Path
 
 import jinja2
 
 from hrcplan.domain import Domain
 from hrcplan.errors import DomainError
 from hrcplan.scenario import Atom, Scenario, StateModel
+
+
+CLASSICAL_COST_SCALE = 100
 
 
 def pddl_number(value: float) -> str:
@@ -30,7 +38,7 @@ def pddl_number(value: float) -> str:
 
 def _environment(domain: Domain) -> jinja2.Environment:
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(domain.directory),
+        loader=jinja2.FileSystemLoader([domain.directory, Path(__file__).parent / "templates"]),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,  # PDDL, not HTML
@@ -58,8 +66,8 @@ def render_problem(
         grouped[thing.type].append(thing.name)
     agents = [(a.name, state.of(a.name)) for a in scenario.agents]
     action_costs = [
-        (f"cost-{action.name}", name, loc,
-         scenario.base_cost + s.cost_at(loc) + scenario.time_weight * action.duration)
+        (f"cost-{action.name}", name, loc, round(CLASSICAL_COST_SCALE * (
+            scenario.base_cost + s.cost_at(loc) + scenario.time_weight * action.duration)))
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]

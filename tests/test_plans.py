@@ -89,9 +89,14 @@ def test_sequential_plan_becomes_a_parallel_schedule() -> None:
     domain = load_domain(load_scenario(PAPER).domain_dir)
     steps, cost = parse_sequential((FIXTURES / "fd-lama-paper.2.txt").read_text(), "fd")
     plan = schedule(steps, domain, "fd", cost)
-    # Each agent's actions follow one another; the two agents run side by side.
-    assert sorted(_starts(plan)) == sorted(PAPER_SPLIT)
-    assert plan.makespan == 120.0
+    # Each agent's actions follow one another, SEPARATION apart; the two agents
+    # run side by side.
+    assert [(round(a.start, 6), a.name, a.args) for a in plan.actions] == [
+        (0.0, "grasp", ("human", "blue", "wp4")), (0.0, "move", ("robot", "wp1", "wp3")),
+        (10.01, "move", ("human", "wp4", "wp5")), (50.01, "grasp", ("robot", "green", "wp3")),
+        (60.02, "place", ("human", "blue", "wp5")), (60.02, "move", ("robot", "wp3", "wp2")),
+        (110.03, "place", ("robot", "green", "wp2"))]
+    assert plan.makespan == pytest.approx(120.03)
     assert plan.sequence == tuple(steps)
 
 
@@ -102,10 +107,10 @@ def test_schedule_waits_for_the_actions_it_depends_on() -> None:
              ("move", ("human", "wp4", "wp3")), ("place", ("robot", "blue", "wp3")),
              ("grasp", ("human", "blue", "wp3"))]
     plan = schedule(steps, domain, "fd")
-    start = {(a.name, a.agent): a.start for a in plan.actions}
+    start = {(a.name, a.agent): round(a.start, 6) for a in plan.actions}
     assert start[("move", "human")] == 0.0
-    assert start[("place", "robot")] == 60.0
-    assert start[("grasp", "human")] == 70.0
+    assert start[("place", "robot")] == 60.02
+    assert start[("grasp", "human")] == 70.03
 
 
 def test_schedule_rejects_unknown_actions() -> None:

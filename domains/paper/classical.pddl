@@ -1,8 +1,9 @@
 ; Classical twin of domain.pddl for planners without durative actions or
 ; arithmetic cost expressions (Fast Downward). The renderer precomputes, for
-; each action A, (cost-A ?a ?l) = base-cost + knowledge + motivation +
-; capacity at ?l + time_weight * the duration of A: the durative metric's
-; total-time term becomes the sum of durations, which a sequential plan has.
+; each action A, (cost-A ?a ?l) = 100 * (base-cost + knowledge + motivation +
+; capacity at ?l + time_weight * the duration of A), rounded to a whole number
+; as Fast Downward requires: the durative metric's total-time term becomes the
+; sum of durations, which a sequential plan has.
 (define (domain hrc-boxes-classical)
   (:requirements :strips :typing :action-costs :numeric-fluents)
   (:types robot human - agent
