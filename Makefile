@@ -18,8 +18,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP) ## Create .venv and install hrcplan, its planners and VAL
 
-demo: $(STAMP) ## Plan the paper's scenario with Kairos and validate it with VAL
-	$(BIN)/hrcplan plan problems/paper.yaml
+demo: $(STAMP) ## The paper's example (Fig. 4) simulated with the model, then without it
+	$(BIN)/hrcplan simulate problems/paper.yaml --timeline problems/timelines/paper-distracted.yaml --seed 1
+	@echo
+	@echo "=== the same run without the agent-state model (the baseline) ==="
+	$(BIN)/hrcplan simulate problems/paper.yaml --timeline problems/timelines/paper-distracted.yaml --seed 1 --no-model
 
 lint: $(STAMP) ## ruff and mypy (strict)
 	$(BIN)/ruff check hrcplan tests bench
@@ -30,8 +33,9 @@ test: lint ## Lint, then run the whole test suite with the real planners
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests: that is a failure here"; exit 1; fi; \
 	exit $$status
 
-bench: $(STAMP) ## Benchmarks (bench/): hrcplan against the planners alone
+bench: $(STAMP) ## Benchmarks (bench/): hrcplan against the planners alone, simulator time
 	$(BIN)/python bench/plan_overhead.py
+	$(BIN)/python bench/simulator_overhead.py
 
 clean: ## Remove the virtual environment and caches
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

@@ -44,7 +44,7 @@ def golden(request: pytest.FixtureRequest) -> Callable[[str, str], None]:
 def mask(text: str) -> str:
     """Hide what changes from run to run: timings and temporary paths."""
     text = re.sub(r'("planner_time_s": )[0-9.e-]+', r"\1<time>", text)
-    text = re.sub(r"(planner time: )[0-9.]+ s", r"\1<time> s", text)
+    text = re.sub(r"(planner time:? )[0-9.]+ s", r"\1<time> s", text)
     return re.sub(r"/tmp/[^\s'\"]+", "<tmp>", text)
 
 

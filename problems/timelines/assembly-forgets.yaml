@@ -1,7 +1,9 @@
-# In the assembly scenario, the human forgets how the product goes together
-# right after mounting a first part: knowledge 9, so every later human action
-# will very likely fail. With the model the robot takes over the rest.
+# In the assembly scenario, one second in, the human forgets how the product
+# goes together: knowledge 9, so every human action from then on fails with
+# probability 0.9 (the pick already under way included: an action's outcome
+# follows the state at its end). With the model the robot takes over the
+# rest of the work; without it the human keeps being given the cover.
 events:
-  - after: {agent: human, action: mount}
+  - at: 1.0
     agent: human
     knowledge: 9

@@ -1,0 +1,209 @@
+"""The simulator and the plan controller, on the paper's example and the assembly task."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from hrcplan.errors import InputError
+from hrcplan.pipeline import scenario_domain
+from hrcplan.plan import PlanAction
+from hrcplan.planners import PLANNERS, Options
+from hrcplan.scenario import AgentState, load_scenario
+from hrcplan.simulate import (
+    Outcome,
+    Reason,
+    Run,
+    Settings,
+    _Simulation,
+    simulate,
+    success_probability,
+)
+from hrcplan.timeline import Change, Event, Timeline, load_timeline
+from tests.conftest import PAPER, PROBLEMS, mask
+
+DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
+ASSEMBLY = PROBLEMS / "assembly.yaml"
+FORGETS = PROBLEMS / "timelines" / "assembly-forgets.yaml"
+Cli = Callable[..., Any]
+
+
+def _run(scenario: Path, timeline: Path | None, model: bool = True, seed: int = 1) -> Run:
+    loaded = load_scenario(scenario)
+    events = Timeline()
+    if timeline is not None:
+        events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
+    settings = Settings(model=model, seed=seed, options=Options(timeout_s=60, seed=seed))
+    return simulate(loaded, events, PLANNERS["kairos"], settings)
+
+
+def test_distracted_human_with_the_model_one_replan_and_the_robot_takes_over() -> None:
+    run = _run(PAPER, DISTRACTED)
+    assert run.success and run.replans == 1
+    assert [p.reason for p in run.plans] == [Reason.INITIAL, Reason.STATE_CHANGE]
+    # The controller waited for the robot's move to end (t=50) before replanning.
+    assert run.plans[1].time == 50.0
+    human = [e for e in run.executed if e.agent == "human"]
+    assert [e.action.pddl() for e in human] == ["(grasp human blue wp4)",
+                                                "(place human blue wp4)"]
+    robot_last = [e.action.pddl() for e in run.executed if e.agent == "robot"][-4:]
+    assert robot_last == ["(move robot wp2 wp4)", "(grasp robot blue wp4)",
+                          "(move robot wp4 wp5)", "(place robot blue wp5)"]
+    assert run.failed == 0
+    assert run.state_changes[0].time == 10.0 and run.state_changes[0].sensed
+
+
+def test_distracted_human_without_the_model_fails_after_five_replans() -> None:
+    run = _run(PAPER, DISTRACTED, model=False)
+    assert not run.success and run.replans == 5
+    assert "replan limit" in run.ended
+    assert all(p.reason is Reason.FAILURE for p in run.plans[1:])
+    failed = [e for e in run.executed if e.outcome is Outcome.FAILED]
+    # The human's move to wp5 keeps being assigned and keeps failing (p = 0).
+    assert {e.action.pddl() for e in failed} == {"(move human wp4 wp5)"}
+    assert len(failed) == 6
+    # A failed move changes nothing: every new plan starts the human from wp4.
+    for plan in run.plans[1:]:
+        first = next(a for a in plan.actions if a.agent == "human")
+        assert first.pddl() == "(move human wp4 wp5)"
+
+
+def test_same_seed_same_run_byte_for_byte(cli: Cli) -> None:
+    args = ["simulate", PAPER, "--timeline", DISTRACTED, "--seed", "7"]
+    for extra in ([], ["--json"]):
+        first, second = cli(*args, *extra), cli(*args, *extra)
+        assert first.exit_code == 0, first.output
+        assert mask(first.stdout) == mask(second.stdout)  # only planner times differ
+
+
+def test_a_different_seed_can_change_the_outcomes() -> None:
+    draws = {tuple(e.why for e in _run(PAPER, None, seed=s).executed) for s in (1, 2, 3)}
+    assert len(draws) > 1
+
+
+def test_second_domain_simulates_with_no_code_of_its_own() -> None:
+    with_model, without = _run(ASSEMBLY, FORGETS), _run(ASSEMBLY, FORGETS, model=False)
+    assert with_model.success
+    assert with_model.plans[1].reason is Reason.STATE_CHANGE
+    # After the change every action goes to the robot.
+    assert {a.agent for a in with_model.plans[1].actions} == {"robot"}
+    assert with_model.replans <= without.replans
+    assert without.plans[1].reason is Reason.FAILURE
+    names = {e.action.name for e in with_model.executed}
+    assert names <= {"walk", "pick", "mount", "inspect"} and "mount" in names
+
+
+def test_outcome_model() -> None:
+    assert success_probability(AgentState(), "wp1", 10) == 1.0
+    state = AgentState(knowledge=2, motivation=5, capacity_default=0, capacity=(("wp5", 10),))
+    assert success_probability(state, "wp1", 10) == pytest.approx(0.8 * 0.5)
+    assert success_probability(state, "wp5", 10) == 0.0
+    assert success_probability(AgentState(motivation=12), "wp1", 10) == 0.0
+
+
+def test_robot_actions_always_succeed() -> None:
+    loaded = load_scenario(PAPER)
+    robot_broken = loaded.state.with_agent("robot", AgentState(knowledge=10))
+    run = simulate(loaded.with_state(robot_broken), Timeline(), PLANNERS["kairos"],
+                   Settings())
+    assert run.success
+    assert all(e.outcome is Outcome.SUCCEEDED for e in run.executed if e.agent == "robot")
+
+
+def test_an_action_whose_conditions_do_not_hold_is_a_failure() -> None:
+    sim = _Simulation(load_scenario(PAPER), Timeline(), PLANNERS["kairos"], Settings(), None)
+    assert sim._start(PlanAction(0, 10, "grasp", ("robot", "blue", "wp4"))) is None
+    (done,) = sim.executed
+    assert done.outcome is Outcome.FAILED
+    assert done.why == "conditions did not hold at its start: (at robot wp4)"
+    assert sim.trigger is not None and sim.trigger[0] is Reason.FAILURE
+
+
+def test_time_events_change_the_true_state_without_the_model() -> None:
+    loaded = load_scenario(PAPER)
+    timeline = Timeline((Event("human", (Change("motivation", 10),), at=5.0),))
+    run = simulate(loaded, timeline, PLANNERS["kairos"], Settings(model=False))
+    assert run.state_changes[0].time == 5.0 and not run.state_changes[0].sensed
+    grasp = run.executed[0] if run.executed[0].agent == "human" else run.executed[1]
+    assert grasp.outcome is Outcome.FAILED  # motivation 10 at its end: certain failure
+
+
+def test_replan_limit_zero() -> None:
+    loaded = load_scenario(PAPER)
+    events = load_timeline(DISTRACTED, loaded, scenario_domain(loaded).actions)
+    run = simulate(loaded, events, PLANNERS["kairos"], Settings(model=False, max_replans=0))
+    assert not run.success and run.replans == 0
+
+
+def test_simulate_story_golden(cli: Cli, golden: Callable[[str, str], None]) -> None:
+    for name, extra in (("with-model", []), ("no-model", ["--no-model"])):
+        result = cli("simulate", PAPER, "--timeline", DISTRACTED, *extra)
+        assert result.exit_code == 0, result.output
+        golden(f"simulate-paper-distracted-{name}.txt", mask(result.stdout))
+
+
+def test_simulate_json_golden(cli: Cli, golden: Callable[[str, str], None],
+                              tmp_path: Path) -> None:
+    result = cli("simulate", PAPER, "--timeline", DISTRACTED, "--seed", "1", "--json",
+                 "--gantt", tmp_path / "run.png", "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["success"] is True and data["replans"] == 1
+    assert [a for a in data["actions"] if a["agent"] == "human"][-1]["name"] == "place"
+    assert [p["reason"] for p in data["plans"]] == ["initial", "state-change"]
+    golden("simulate-paper-distracted.json", mask(result.stdout))
+    assert (tmp_path / "run.png").read_bytes().startswith(b"\x89PNG")
+    assert json.loads((tmp_path / "out" / "run.json").read_text()) == data
+    assert (tmp_path / "out" / "plan-1" / "problem.pddl").exists()
+    no_model = json.loads(cli("simulate", PAPER, "--timeline", DISTRACTED, "--seed", "1",
+                              "--json", "--no-model").stdout)
+    assert no_model["success"] is False and no_model["replans"] == 5
+
+
+def _timeline(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "timeline.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("text", "expected"), [
+    ("events:\n  - {agent: human, motivation: 5}\n",
+     r"events\[0\]: give exactly one of 'at: TIME' or 'after"),
+    ("events:\n  - {at: 5, after: {agent: human, action: grasp}, agent: human, motivation: 5}\n",
+     r"events\[0\]: give exactly one of"),
+    ("events:\n  - {at: 5, agent: alien, motivation: 5}\n",
+     r"events\[0\]\.agent: unknown agent 'alien'"),
+    ("events:\n  - {at: 5, agent: human, motivation: 11}\n",
+     r"events\[0\]\.motivation: 11 is outside \[0, 10\]"),
+    ("events:\n  - {at: -1, agent: human, motivation: 1}\n",
+     r"events\[0\]\.at: -1 is outside"),
+    ("events:\n  - {at: 5, agent: human}\n",
+     r"events\[0\]: an event must set knowledge, motivation or capacity"),
+    ("events:\n  - {at: 5, agent: human, capacity: {wp9: 1}}\n",
+     r"events\[0\]\.capacity\.wp9: unknown location 'wp9'"),
+    ("events:\n  - {after: {agent: human, action: fly}, agent: human, motivation: 1}\n",
+     r"events\[0\]\.after\.action: 'fly' is not an action of the domain"),
+    ("events:\n  - {after: {agent: human, action: grasp, count: 0}, agent: human, "
+     "motivation: 1}\n", r"events\[0\]\.after\.count: expected a whole number from 1"),
+    ("events:\n  - {at: 5, agent: human, mood: 3}\n", r"events\[0\]: unknown field 'mood'"),
+    ("events: [\n", r"line \d+, column \d+: not valid YAML"),
+    ("{}\n", "top level: missing field 'events'"),
+])
+def test_bad_timeline_names_file_and_field(tmp_path: Path, text: str, expected: str) -> None:
+    loaded = load_scenario(PAPER)
+    path = _timeline(tmp_path, text)
+    with pytest.raises(InputError, match=expected) as raised:
+        load_timeline(path, loaded, scenario_domain(loaded).actions)
+    assert str(raised.value).startswith(f"{path}: ")
+
+
+def test_bad_timeline_through_the_cli(cli: Cli, tmp_path: Path) -> None:
+    path = _timeline(tmp_path, "events:\n  - {at: 5, agent: alien, motivation: 5}\n")
+    result = cli("simulate", PAPER, "--timeline", path)
+    assert result.exit_code == InputError.exit_code
+    assert result.stdout == ""
+    assert "unknown agent 'alien'" in result.stderr
