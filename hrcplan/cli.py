@@ -13,10 +13,10 @@ from rich.console import Console
 from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.files import write_whole
+from hrcplan.gantt import draw_gantt
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
 from hrcplan.render import render_problem
-from hrcplan.gantt import draw_gantt
 from hrcplan.report import dumps, error_json, plan_json, print_plan, print_run, run_json
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Settings

@@ -25,7 +25,6 @@ from hrcplan.domain import Domain
 from hrcplan.errors import DomainError
 from hrcplan.scenario import Atom, Scenario, StateModel
 
-
 CLASSICAL_COST_SCALE = 100
 
 
