@@ -6,6 +6,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+from hrcplan.cache import PlanCache, plan_from_data, plan_to_data
 from hrcplan.domain import Domain, check_scenario, load_domain
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan
@@ -50,11 +51,13 @@ def solve(
     facts: Iterable[Atom] | None = None,
     state: StateModel | None = None,
     keep: Path | None = None,
+    cache: PlanCache | None = None,
 ) -> PlanResult:
     """Plan from ``facts`` (default: the initial world) with ``state`` costs, and validate.
 
     ``keep``, if given, is a directory that receives the domain, the problem,
-    the planner's raw output and the plan.
+    the planner's raw output and the plan (and the cache is not used);
+    ``cache`` returns a validated plan of an identical problem solved before.
     """
     domain = scenario_domain(scenario)
     facts = scenario.initial_facts() if facts is None else frozenset(facts)
@@ -63,6 +66,15 @@ def solve(
     if adapter.classical:
         planner_problem = render_problem(scenario, domain, facts=facts, state=state,
                                          classical=True)
+    key = None
+    if cache is not None and keep is None:
+        placeholder = adapter.command(Path("DOMAIN"), Path("PROBLEM"), options)
+        key = cache.key(placeholder, domain.file(adapter.classical).read_text("utf-8"),
+                        domain.pddl_path.read_text("utf-8"), planner_problem, problem)
+        if (hit := cache.get(key)) is not None:
+            return PlanResult(hit["planner"], plan_from_data(hit["plan"]),
+                              Validation(hit["value"], "(from the plan cache)"),
+                              hit["planner_time_s"], problem, hit["stopped_at_limit"])
     run = run_planner(adapter, domain, planner_problem, options, keep=keep)
     if adapter.classical:
         sequential = "".join(f"({' '.join((name, *args))})\n" for name, args in run.plan.sequence)
@@ -70,5 +82,9 @@ def solve(
     verdict = validate(domain.pddl_path, problem, run.plan.to_val())
     if keep is not None:
         write_whole(keep / "plan.txt", run.plan.to_val())
+    if cache is not None and key is not None:
+        cache.put(key, {"planner": run.planner, "plan": plan_to_data(run.plan),
+                        "value": verdict.value, "planner_time_s": run.wall_time_s,
+                        "stopped_at_limit": run.stopped_at_limit})
     return PlanResult(run.planner, run.plan, verdict, run.wall_time_s, problem,
                       run.stopped_at_limit)

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
 
+from hrcplan.cache import PlanCache
 from hrcplan.domain import GroundAction
 from hrcplan.errors import (
     InvalidPlan,
@@ -164,9 +165,9 @@ class _Simulation:
     """One run's mutable state; ``run()`` drives it and returns the frozen Run."""
 
     def __init__(self, scenario: Scenario, timeline: Timeline, adapter: Adapter,
-                 settings: Settings, keep: Path | None) -> None:
+                 settings: Settings, keep: Path | None, cache: PlanCache | None) -> None:
         self.scenario, self.adapter, self.settings = scenario, adapter, settings
-        self.keep = keep
+        self.keep, self.cache = keep, cache
         self.domain = scenario_domain(scenario)
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
@@ -183,6 +184,8 @@ class _Simulation:
         self.executed: list[Executed] = []
         self.changes: list[StateChange] = []
         self.trigger: tuple[Reason, str] | None = None
+        self.running: dict[str, _Running] = {}
+        self.dropping: set[str] = set()
 
     # -- the controller -------------------------------------------------------
 
@@ -201,7 +204,8 @@ class _Simulation:
             try:
                 keep = self.keep / f"plan-{len(self.plans)}" if self.keep else None
                 result = solve(self.scenario, self.adapter, self.settings.options,
-                               facts=self.facts, state=planning_state, keep=keep)
+                               facts=self.facts, state=planning_state, keep=keep,
+                               cache=self.cache)
             except NO_PLAN as e:
                 return self._finish(False, f"no plan at t={self.time:g}: {e}")
             actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
@@ -223,7 +227,7 @@ class _Simulation:
     def _execute(self, actions: tuple[PlanAction, ...]) -> tuple[Reason, str] | None:
         """Run a plan until the goal holds (None) or the controller must replan (why)."""
         queues = {a: [x for x in actions if x.agent == a] for a in self.order}
-        running: dict[str, _Running] = {}
+        running = self.running
         self.trigger = None
         while True:
             ends = [r.action.end for r in running.values()]
@@ -241,6 +245,7 @@ class _Simulation:
             for agent in self.order:
                 if agent in running and running[agent].action.end <= now:
                     self._end(running.pop(agent))
+                    self._drop_if_idle(agent)
             if self._goal_holds():
                 return None
             while self.timed and (self.timed[0].at or 0.0) <= now:
@@ -285,10 +290,12 @@ class _Simulation:
             self.facts -= running.added
             self.facts |= running.removed
             self._fail(action, why)
+            self._drop_if_idle(action.agent)
             return
         self.facts -= ground.delete["end"]
         self.facts |= ground.add["end"]
         self.executed.append(Executed(len(self.plans) - 1, action, Outcome.SUCCEEDED, why))
+        self._drop_if_idle(action.agent)
         self.successes[(action.agent, action.name)] += 1
         for event in list(self.after):
             after = event.after
@@ -307,8 +314,34 @@ class _Simulation:
         new = event.apply(old)
         self.true = self.true.with_agent(event.agent, new)
         self.changes.append(StateChange(self.time, event.describe(), self.settings.model))
+        if event.drop:
+            self.dropping.add(event.agent)
+            self._drop_if_idle(event.agent)
         if self.settings.model and new != old and self.trigger is None:
             self.trigger = (Reason.STATE_CHANGE, event.describe())
+
+    def _drop_if_idle(self, agent: str) -> None:
+        """An agent that stops contributing puts down what it holds, once its action ends.
+
+        By the convention, ``(holding ?a ?o)`` becomes ``(at ?o ?l)`` at the
+        agent's location ``(at ?a ?l)``, and ``(hand-free ?a)`` holds again
+        if the domain has it.
+        """
+        if agent not in self.dropping or agent in self.running:
+            return
+        self.dropping.discard(agent)
+        where = [f[2] for f in self.facts if f[0] == "at" and f[1] == agent]
+        held = sorted(f for f in self.facts if f[0] == "holding" and f[1] == agent)
+        if not where or not held:
+            return
+        for fact in held:
+            self.facts.discard(fact)
+            self.facts.add(("at", fact[2], where[0]))
+        if "hand-free" in self.domain.predicates:
+            self.facts.add(("hand-free", agent))
+        self.changes.append(StateChange(
+            self.time, f"{agent} puts down {', '.join(f[2] for f in held)} at {where[0]}",
+            self.settings.model))
 
     def _unmet(self, ground: GroundAction, when: tuple[str, ...]) -> str:
         missing = [f"({' '.join(a)})" for w in when for a in sorted(ground.cond_pos[w])
@@ -322,10 +355,12 @@ class _Simulation:
 
 
 def simulate(scenario: Scenario, timeline: Timeline, adapter: Adapter,
-             settings: Settings, keep: Path | None = None) -> Run:
+             settings: Settings, keep: Path | None = None,
+             cache: PlanCache | None = None) -> Run:
     """Simulate executing the scenario's task under the plan controller.
 
-    ``keep``, if given, receives each plan's planner files in ``plan-N/``.
+    ``keep``, if given, receives each plan's planner files in ``plan-N/``;
+    ``cache`` reuses plans of identical problems.
     """
-    return _Simulation(scenario, timeline, adapter, settings, keep).run()
+    return _Simulation(scenario, timeline, adapter, settings, keep, cache).run()
 

@@ -3,7 +3,8 @@
 An event fires at a simulated time (``at: 65.0``) or right after an agent's
 N-th successful completion of a named action (``after: {agent: human,
 action: grasp}``, N = ``count``, default 1), and sets one or more of the
-agent's state components.
+agent's state components. ``drop: true`` also has the agent put down what it
+holds where it stands, once its current action ends.
 """
 
 from __future__ import annotations
@@ -53,10 +54,14 @@ class After:
 
 @dataclass(frozen=True)
 class Event:
+    """A change of an agent's true state; with ``drop`` the agent also puts down
+    what it holds where it stands (as a human who stops contributing would)."""
+
     agent: str
     changes: tuple[Change, ...]
     at: float | None = None
     after: After | None = None
+    drop: bool = False
 
     def __post_init__(self) -> None:
         if (self.at is None) == (self.after is None):
@@ -76,7 +81,8 @@ class Event:
             when = f"after {self.after.agent}'s {self.after.action}{nth}"
         else:
             when = f"at t={self.at:g}"
-        return f"{self.agent}: {changes} ({when})"
+        drop = ", puts down what it holds" if self.drop else ""
+        return f"{self.agent}: {changes}{drop} ({when})"
 
 
 @dataclass(frozen=True)
@@ -97,20 +103,23 @@ def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Tim
     for i, entry in enumerate(f.items(f.required(data, "events", ""), "events")):
         at = f"events[{i}]"
         entry = f.mapping(entry, at)
-        f.only(entry, ("at", "after", "agent", *COMPONENTS), at)
+        f.only(entry, ("at", "after", "agent", "drop", *COMPONENTS), at)
+        drop = entry.get("drop", False)
+        if not isinstance(drop, bool):
+            raise f.fail(f"{at}.drop", f"expected true or false, got {drop!r}")
         agent = _agent(f, f.required(entry, "agent", at), f"{at}.agent", agents)
         changes = _changes(f, entry, at, scenario, max_cost)
         if ("at" in entry) == ("after" in entry):
             raise f.fail(at, "give exactly one of 'at: TIME' or 'after: {agent: A, action: X}'")
         if "at" in entry:
             time = f.number(entry["at"], f"{at}.at", 0, float("inf"))
-            events.append(Event(agent, changes, at=time))
+            events.append(Event(agent, changes, at=time, drop=drop))
         else:
             after = _after(f, entry["after"], f"{at}.after", agents)
             if after.action not in known_actions:
                 raise f.fail(f"{at}.after.action", f"{after.action!r} is not an action of the "
                              f"domain; its actions: {', '.join(sorted(known_actions))}")
-            events.append(Event(agent, changes, after=after))
+            events.append(Event(agent, changes, after=after, drop=drop))
     return Timeline(tuple(events), path)
 
 

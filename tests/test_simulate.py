@@ -115,7 +115,8 @@ def test_robot_actions_always_succeed() -> None:
 
 
 def test_an_action_whose_conditions_do_not_hold_is_a_failure() -> None:
-    sim = _Simulation(load_scenario(PAPER), Timeline(), PLANNERS["kairos"], Settings(), None)
+    sim = _Simulation(load_scenario(PAPER), Timeline(), PLANNERS["kairos"], Settings(), None,
+                      None)
     assert sim._start(PlanAction(0, 10, "grasp", ("robot", "blue", "wp4"))) is None
     (done,) = sim.executed
     assert done.outcome is Outcome.FAILED
