@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Any, Optional
 
 import typer
 from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
@@ -17,10 +26,38 @@ from hrcplan.gantt import draw_gantt
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
 from hrcplan.render import render_problem
-from hrcplan.report import dumps, error_json, plan_json, print_plan, print_run, run_json
+from hrcplan.report import (
+    dumps,
+    error_json,
+    fig5_table,
+    plan_json,
+    points_csv,
+    points_table,
+    print_plan,
+    print_run,
+    run_json,
+    table1_csv,
+    table1_json,
+    table1_table,
+)
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Settings
 from hrcplan.simulate import simulate as run_simulation
+from hrcplan.sweep import (
+    CASES,
+    RUNS_FILE,
+    Execution,
+    RunSpec,
+    aggregate,
+    draw_fig5,
+    fig5_points,
+    fig5_specs,
+    grid_specs,
+    grouped,
+    rows_csv,
+    run_sweep,
+    table1_specs,
+)
 from hrcplan.timeline import Timeline, load_timeline
 
 app = typer.Typer(
@@ -175,6 +212,183 @@ def simulate(
             console.print_json(dumps(data))
         else:
             print_run(console, run, loaded)
+
+
+sweep_app = typer.Typer(
+    help="Many seeded runs: the paper's Table I and Figure 5, and general grids.",
+    context_settings={"help_option_names": ["-h", "--help"]},
+    no_args_is_help=True,
+)
+app.add_typer(sweep_app, name="sweep")
+
+RunsOpt = Annotated[int, typer.Option("--runs", min=1, help="Runs per case / point.")]
+WorkersOpt = Annotated[int, typer.Option(
+    "--workers", min=1, help="Runs at once (processes); default: all cores.")]
+ExecutorOpt = Annotated[str, typer.Option(
+    "--executor", help="local (processes on this machine) or dask (a Dask cluster).")]
+SchedulerOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--scheduler", help="Dask scheduler address for --executor dask, e.g. tcp://host:8786.")]
+NoCacheOpt = Annotated[bool, typer.Option(
+    "--no-cache", help="Solve every planning problem anew (results are the same).")]
+CacheDirOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
+    "--cache-dir", help="Plan cache directory; default OUT/cache. Several sweeps may share it.")]
+ResumeOpt = Annotated[bool, typer.Option(
+    "--resume", help="Complete an interrupted sweep in --out: run only what is missing.")]
+ScenarioOpt = Annotated[Path, typer.Option("--scenario", help="The scenario of the experiment.")]
+CPUS = os.cpu_count() or 1
+
+
+def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str, Any],
+               resume: bool) -> list[dict[str, Any]]:
+    """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
+        task = progress.add_task(f"{config['kind']} runs", total=len(specs))
+
+        def report(done: int, total: int) -> None:
+            progress.update(task, completed=done, total=total)
+
+        try:
+            return run_sweep(specs, out, how, config, resume, report)
+        except KeyboardInterrupt:
+            kept = sum(1 for _ in (out / RUNS_FILE).open()) if (out / RUNS_FILE).exists() else 0
+            errors.print(f"interrupted: {kept} finished runs are kept in {out / RUNS_FILE}; "
+                         "run the same command with --resume to complete the sweep")
+            raise typer.Exit(130) from None
+
+
+def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
+               cache_dir: Path | None, out: Path) -> Execution:
+    cache = None if no_cache else (cache_dir or out / "cache")
+    return Execution(workers, executor, scheduler, cache)
+
+
+@sweep_app.command("table1")
+def sweep_table1(
+    runs: RunsOpt = 40,
+    seed: SeedOpt = 1,
+    workers: WorkersOpt = CPUS,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    no_cache: NoCacheOpt = False,
+    cache_dir: CacheDirOpt = None,
+    resume: ResumeOpt = False,
+    json_output: JsonOpt = False,
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/table1"),
+) -> None:
+    """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
+    contribution), without (a) and with (b) the agent-state model."""
+    with _reported(json_output, planner):
+        _adapter(planner, None)
+        loaded = load_scenario(scenario)
+        agents = [a.name for a in loaded.agents]
+        specs = table1_specs(scenario, runs, seed, planner, timeout)
+        config = {"kind": "table1", "scenario": str(scenario), "runs": runs, "seed": seed,
+                  "planner": planner, "timeout": timeout}
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        rows = _run_specs(specs, out, how, config, resume)
+        groups = grouped(rows)
+        table = {case: aggregate(groups[case], agents) for case in CASES}
+        write_whole(out / "table1.json", dumps(table1_json(table, agents)) + "\n")
+        write_whole(out / "table1.csv", table1_csv(table, agents))
+        write_whole(out / "runs.csv", rows_csv(rows, agents))
+        if json_output:
+            console.print_json(dumps(table1_json(table, agents)))
+        else:
+            console.print(table1_table(table, agents))
+            console.print(f"results: {out}/table1.csv, table1.json, runs.csv", soft_wrap=True)
+
+
+def _costs(text: str) -> list[float]:
+    try:
+        if ":" in text:
+            start, stop, step, *rest = [float(p) for p in text.split(":")] + [1.0]
+            if step <= 0 or stop < start or len(rest) > 1:
+                raise ValueError
+            count = round((stop - start) / step) + 1
+            return [round(start + i * step, 6) for i in range(count)]
+        return [float(p) for p in text.split(",")]
+    except ValueError:
+        raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
+                         "(e.g. 0,5,10) of numbers from 0") from None
+
+
+@sweep_app.command("fig5")
+def sweep_fig5(
+    costs: Annotated[str, typer.Option(
+        "--costs", help="Motivation costs: START:STOP[:STEP] or a list, e.g. 0,5,10.")] = "0:12",
+    runs: RunsOpt = 10,
+    seed: SeedOpt = 1,
+    workers: WorkersOpt = CPUS,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    no_cache: NoCacheOpt = False,
+    cache_dir: CacheDirOpt = None,
+    resume: ResumeOpt = False,
+    json_output: JsonOpt = False,
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/fig5"),
+) -> None:
+    """The paper's Figure 5: the human's motivation cost raised early in the run to each
+    value; the share of actions allocated to the human, as data and a PNG plot."""
+    with _reported(json_output, planner):
+        _adapter(planner, None)
+        values = _costs(costs)
+        loaded = load_scenario(scenario)
+        agents = [a.name for a in loaded.agents]
+        specs = fig5_specs(scenario, values, runs, seed, planner, timeout)
+        config = {"kind": "fig5", "scenario": str(scenario), "costs": values, "runs": runs,
+                  "seed": seed, "planner": planner, "timeout": timeout}
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        rows = _run_specs(specs, out, how, config, resume)
+        human = next(a.name for a in loaded.agents if a.kind.value == "human")
+        points = fig5_points(rows, agents, human)
+        write_whole(out / "fig5.json", dumps({"points": points}) + "\n")
+        write_whole(out / "fig5.csv", points_csv(points))
+        write_whole(out / "runs.csv", rows_csv(rows, agents))
+        draw_fig5(points, out / "fig5.png", human)
+        if json_output:
+            console.print_json(dumps({"points": points}))
+        else:
+            console.print(fig5_table(points))
+            console.print(f"results: {out}/fig5.png, fig5.csv, fig5.json, runs.csv",
+                          soft_wrap=True)
+
+
+@sweep_app.command("grid")
+def sweep_grid(
+    config_file: Annotated[Path, typer.Argument(help="Sweep config YAML (see the README).")],
+    workers: WorkersOpt = CPUS,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    no_cache: NoCacheOpt = False,
+    cache_dir: CacheDirOpt = None,
+    resume: ResumeOpt = False,
+    json_output: JsonOpt = False,
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/grid"),
+) -> None:
+    """A general sweep: scenarios x every combination of the varied parameters x runs."""
+    with _reported(json_output):
+        specs, config = grid_specs(config_file)
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        rows = _run_specs(specs, out, how, config, resume)
+        agents = sorted({a for r in rows for a in r["assigned"]})
+        points = [{**{k: v for k, v in members[0].items() if k in dict(specs[0].params)
+                      or k == "scenario"}, **aggregate(members, agents)}
+                  for members in grouped(rows).values()]
+        write_whole(out / "points.json", dumps({"points": points}) + "\n")
+        write_whole(out / "points.csv", points_csv(points))
+        write_whole(out / "runs.csv", rows_csv(rows, agents))
+        if json_output:
+            console.print_json(dumps({"points": points}))
+        else:
+            console.print(points_table(points))
+            console.print(f"results: {out}/points.csv, points.json, runs.csv", soft_wrap=True)
 
 
 def main() -> None:

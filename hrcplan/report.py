@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 from typing import Any
 
@@ -14,6 +16,7 @@ from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
+from hrcplan.sweep import PAPER_TABLE1
 
 
 def _num(value: float) -> str:
@@ -162,3 +165,115 @@ def run_json(run: Run) -> dict[str, Any]:
         "state_changes": [{"time": c.time, "event": c.event, "sensed": c.sensed}
                           for c in run.state_changes],
     }
+
+
+# -- sweeps -------------------------------------------------------------------------
+
+
+def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> str:
+    numbers = list(values) if isinstance(values, tuple) else [values[a] for a in agents]
+    return "/".join(f"{v:.2f}" for v in numbers)
+
+
+def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, Any]:
+    """Ours per case, with the paper's row beside (its pairs are human / robot)."""
+    out = {}
+    for case, ours in table.items():
+        paper = PAPER_TABLE1[case]
+        out[case] = {**ours, "paper": {
+            "success_rate": paper.success_rate, "replans": paper.replans,
+            "failed_pct": paper.failed_pct,
+            "assigned_pct": dict(zip(("human", "robot"), paper.assigned_pct, strict=True)),
+            "succeeded_pct": dict(zip(("human", "robot"), paper.succeeded_pct, strict=True)),
+        }}
+    return out
+
+
+def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
+    order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
+    who = "/".join(a[0].upper() for a in order)
+    runs = sorted({ours["runs"] for ours in table.values()})
+    result = Table(title=f"Table I, {'/'.join(map(str, runs))} runs per case, beside the "
+                   "paper's (ROSPlan + POPF, 40 runs); all but replans in %",
+                   title_justify="left")
+    for column in ("case", "", "success %", "replans", "failed %", f"assigned {who}",
+                   f"successful {who}"):
+        result.add_column(column, justify="left" if column in ("case", "") else "right")
+    for case, ours in table.items():
+        paper = PAPER_TABLE1[case]
+        result.add_row(case, "ours", f"{ours['success_rate']:.2f}", f"{ours['replans']:.2f}",
+                       f"{ours['failed_pct']:.2f}", _pair(ours["assigned_pct"], order),
+                       _pair(ours["succeeded_pct"], order))
+        result.add_row("", "paper", f"{paper.success_rate:.2f}", f"{paper.replans:.2f}",
+                       f"{paper.failed_pct:.2f}", _pair(paper.assigned_pct, order),
+                       _pair(paper.succeeded_pct, order), style="dim", end_section=True)
+    return result
+
+
+def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
+    lines = ["case,source,runs,success_rate,replans,failed_pct,"
+             + ",".join(f"assigned_{a}" for a in agents) + ","
+             + ",".join(f"succeeded_{a}" for a in agents)]
+    for case, ours in table.items():
+        lines.append(",".join([case, "ours", str(ours["runs"]), f"{ours['success_rate']}",
+                               f"{ours['replans']}", f"{ours['failed_pct']}",
+                               *(f"{ours['assigned_pct'][a]}" for a in agents),
+                               *(f"{ours['succeeded_pct'][a]}" for a in agents)]))
+        paper = PAPER_TABLE1[case]
+        assigned = dict(zip(("human", "robot"), paper.assigned_pct, strict=True))
+        succeeded = dict(zip(("human", "robot"), paper.succeeded_pct, strict=True))
+        lines.append(",".join([case, "paper", "40", f"{paper.success_rate}", f"{paper.replans}",
+                               f"{paper.failed_pct}",
+                               *(f"{assigned.get(a, '')}" for a in agents),
+                               *(f"{succeeded.get(a, '')}" for a in agents)]))
+    return "\n".join(lines) + "\n"
+
+
+def points_csv(points: list[dict[str, Any]]) -> str:
+    """Points as CSV; per-agent maps become one column per agent."""
+    flat = []
+    for point in points:
+        line: dict[str, Any] = {}
+        for key, value in point.items():
+            if isinstance(value, dict):
+                line.update({f"{key}_{k}": v for k, v in value.items()})
+            else:
+                line[key] = value
+        flat.append(line)
+    buffer = io.StringIO()
+    columns = list(dict.fromkeys(k for line in flat for k in line))
+    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(flat)
+    return buffer.getvalue()
+
+
+def fig5_table(points: list[dict[str, Any]]) -> Table:
+    table = Table(title="Figure 5: actions allocated to the human", title_justify="left")
+    for column in ("motivation cost", "runs", "human share %", "after 1st replan %",
+                   "success %"):
+        table.add_column(column, justify="right")
+    for p in points:
+        after = p["human_share_after_first_replan_pct"]
+        table.add_row(f"{p['cost']:g}", str(p["runs"]), f"{p['human_share_pct']:.2f}",
+                      "-" if after is None else f"{after:.2f}", f"{p['success_rate']:.2f}")
+    return table
+
+
+def points_table(points: list[dict[str, Any]]) -> Table:
+    table = Table(title="Sweep: aggregates per point", title_justify="left")
+    if not points:
+        return table
+    for column in points[0]:
+        table.add_column(column.replace("_", " "))
+    for p in points:
+        table.add_row(*(escape(_cell(v)) for v in p.values()))
+    return table
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, dict):
+        return " / ".join(f"{k} {v:g}" for k, v in value.items())
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)

@@ -260,17 +260,24 @@ def rows_csv(rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> str:
 
 # -- the paper's experiments ---------------------------------------------------------
 
+@dataclass(frozen=True)
+class PaperRow:
+    """A row of the paper's Table I; pairs are human / robot."""
+
+    success_rate: float
+    replans: float
+    failed_pct: float
+    assigned_pct: tuple[float, float]
+    succeeded_pct: tuple[float, float]
+
+
 PAPER_TABLE1 = {
-    "1a": {"success_rate": 25.00, "replans": 3.75, "failed_pct": 44.50,
-           "assigned_pct": (65.60, 34.40), "succeeded_pct": (14.17, 85.83)},
-    "1b": {"success_rate": 100.00, "replans": 0.93, "failed_pct": 8.50,
-           "assigned_pct": (31.92, 68.08), "succeeded_pct": (19.03, 80.97)},
-    "2a": {"success_rate": 37.50, "replans": 3.13, "failed_pct": 36.75,
-           "assigned_pct": (63.10, 36.90), "succeeded_pct": (21.25, 78.75)},
-    "2b": {"success_rate": 95.00, "replans": 1.48, "failed_pct": 10.98,
-           "assigned_pct": (41.18, 58.82), "succeeded_pct": (27.65, 72.35)},
+    "1a": PaperRow(25.00, 3.75, 44.50, (65.60, 34.40), (14.17, 85.83)),
+    "1b": PaperRow(100.00, 0.93, 8.50, (31.92, 68.08), (19.03, 80.97)),
+    "2a": PaperRow(37.50, 3.13, 36.75, (63.10, 36.90), (21.25, 78.75)),
+    "2b": PaperRow(95.00, 1.48, 10.98, (41.18, 58.82), (27.65, 72.35)),
 }
-"""The paper's Table I (ROSPlan + POPF, 40 runs per case); pairs are human / robot."""
+"""The paper's Table I (ROSPlan + POPF, 40 runs per case)."""
 CASES = ("1a", "1b", "2a", "2b")
 
 
