@@ -241,20 +241,21 @@ CPUS = os.cpu_count() or 1
 def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str, Any],
                resume: bool) -> list[dict[str, Any]]:
     """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
-        task = progress.add_task(f"{config['kind']} runs", total=len(specs))
+    try:
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
+            task = progress.add_task(f"{config['kind']} runs", total=len(specs))
 
-        def report(done: int, total: int) -> None:
-            progress.update(task, completed=done, total=total)
+            def report(done: int, total: int) -> None:
+                progress.update(task, completed=done, total=total)
 
-        try:
             return run_sweep(specs, out, how, config, resume, report)
-        except KeyboardInterrupt:
-            kept = sum(1 for _ in (out / RUNS_FILE).open()) if (out / RUNS_FILE).exists() else 0
-            errors.print(f"interrupted: {kept} finished runs are kept in {out / RUNS_FILE}; "
-                         "run the same command with --resume to complete the sweep")
-            raise typer.Exit(130) from None
+    except KeyboardInterrupt:
+        runs = out / RUNS_FILE
+        kept = len(runs.read_text(encoding="utf-8").splitlines()) if runs.exists() else 0
+        errors.print(f"interrupted: {kept} finished runs are kept in {runs}; run the same "
+                     "command with --resume to complete the sweep", soft_wrap=True)
+        raise typer.Exit(130) from None
 
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,

@@ -355,6 +355,7 @@ def fig5_points(rows: Sequence[dict[str, Any]], agents: Sequence[str],
         points.append({
             "cost": members[0]["cost"], "runs": len(members),
             "human_share_pct": summary["assigned_pct"][human],
+            "assigned_pct": summary["assigned_pct"],
             "human_share_after_first_replan_pct": (
                 _pct(sum(a[human] for a in replanned), after_total) if replanned else None),
             "runs_replanned": len(replanned),
@@ -372,7 +373,7 @@ def draw_fig5(points: Sequence[dict[str, Any]], path: Path, human: str) -> None:
     costs = [p["cost"] for p in points]
     fig, ax = plt.subplots(figsize=(6.5, 4))
     ax.plot(costs, [p["human_share_pct"] for p in points], marker="o",
-            label="whole run (all plans)")
+            label="dispatched over the whole run")
     after = [(p["cost"], p["human_share_after_first_replan_pct"]) for p in points
              if p["human_share_after_first_replan_pct"] is not None]
     if after:

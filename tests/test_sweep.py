@@ -1,0 +1,221 @@
+"""Sweeps: Table I, Figure 5 and grids; parallel, cached, resumable, reproducible."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from hrcplan.errors import InputError
+from hrcplan.sweep import Execution, grid_specs, table1_specs
+from tests.conftest import PAPER, ROOT
+
+Cli = Callable[..., Any]
+UNSOLVABLE = Path(__file__).parent / "fixtures" / "unsolvable.yaml"
+
+
+def _rows(out: Path) -> list[dict[str, Any]]:
+    rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    for row in rows:
+        row.pop("planner_time_s")  # wall clock: the one field that may differ
+    return sorted(rows, key=lambda r: r["key"])
+
+
+def _table1(cli: Cli, out: Path, *extra: str) -> dict[str, Any]:
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
+                 "--out", out, "--json", *extra)
+    assert result.exit_code == 0, result.output
+    data: dict[str, Any] = json.loads(result.stdout)
+    return data
+
+
+def test_table1_is_the_same_with_one_or_two_workers_and_with_or_without_cache(
+        cli: Cli, tmp_path: Path) -> None:
+    one = _table1(cli, tmp_path / "one", "--workers", "1", "--no-cache")
+    two = _table1(cli, tmp_path / "two", "--workers", "2")
+    again = _table1(cli, tmp_path / "again", "--workers", "2",
+                    "--cache-dir", tmp_path / "two" / "cache")  # every plan from the cache
+    assert one == two == again
+    assert sorted(one) == ["1a", "1b", "2a", "2b"]
+    for case in one.values():
+        assert {"runs", "success_rate", "replans", "failed_pct", "assigned_pct",
+                "succeeded_pct", "paper"} <= set(case)
+        assert set(case["assigned_pct"]) == {"robot", "human"}
+    texts = {(tmp_path / d / "table1.json").read_bytes() for d in ("one", "two", "again")}
+    assert len(texts) == 1  # byte for byte
+    assert _rows(tmp_path / "one") == _rows(tmp_path / "two") == _rows(tmp_path / "again")
+    assert any((tmp_path / "two" / "cache").rglob("*.json"))
+
+
+def test_table1_draws_are_paired_and_fixed_by_the_seed() -> None:
+    specs = table1_specs(PAPER, 3, 1, "kairos", 30)
+    by_key = {s.key: s for s in specs}
+    for i in range(3):
+        a, b = by_key[f"1a/{i:04d}"], by_key[f"1b/{i:04d}"]
+        assert (a.events, a.seed) == (b.events, b.seed) and not a.model and b.model
+        (event,) = a.events
+        assert event.drop and event.changes[0].value == 10 and 0 <= (event.at or 0) <= 120
+    assert table1_specs(PAPER, 3, 1, "kairos", 30) == specs
+    assert table1_specs(PAPER, 3, 2, "kairos", 30) != specs
+
+
+def test_table1_shows_the_papers_pattern(cli: Cli, tmp_path: Path) -> None:
+    result = cli("sweep", "table1", "--runs", "12", "--out", tmp_path, "--json")
+    table = json.loads(result.stdout)
+    for a, b in (("1a", "1b"), ("2a", "2b")):
+        assert table[b]["success_rate"] > table[a]["success_rate"]
+        assert table[b]["replans"] < table[a]["replans"]
+        assert table[b]["failed_pct"] < table[a]["failed_pct"]
+    assert table["1b"]["success_rate"] == 100.0
+    assert (tmp_path / "table1.csv").read_text().startswith("case,source,runs,success_rate")
+    assert "1b,paper,40,100.0" in (tmp_path / "table1.csv").read_text()
+
+
+def test_an_earlier_sweep_is_not_overwritten_and_resume_checks_the_settings(
+        cli: Cli, tmp_path: Path) -> None:
+    _table1(cli, tmp_path, "--workers", "1")
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
+                 "--out", tmp_path)
+    assert result.exit_code == InputError.exit_code
+    assert "holds results of an earlier sweep; add --resume" in result.stderr
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "4", "--scenario", PAPER,
+                 "--out", tmp_path, "--resume")
+    assert result.exit_code == InputError.exit_code
+    assert "from a sweep with other settings (seed)" in result.stderr
+
+
+def test_resume_completes_only_what_is_missing(cli: Cli, tmp_path: Path) -> None:
+    full = _table1(cli, tmp_path / "full", "--workers", "1")
+    part = tmp_path / "part"
+    _table1(cli, part, "--workers", "1")
+    lines = (part / "runs.jsonl").read_text().splitlines(keepends=True)
+    # As a crash leaves it: six runs done, the seventh cut off mid-line.
+    (part / "runs.jsonl").write_text("".join(lines[:6]) + lines[6][:40])
+    kept = [json.loads(line)["key"] for line in lines[:6]]
+    assert _table1(cli, part, "--workers", "2", "--resume") == full
+    rows = (part / "runs.jsonl").read_text().splitlines()
+    assert [json.loads(line)["key"] for line in rows[:6]] == kept
+    assert len(rows) == 16
+    assert _rows(part) == _rows(tmp_path / "full")
+
+
+def test_ctrl_c_keeps_what_finished(tmp_path: Path) -> None:
+    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "40",
+               "--workers", "1", "--no-cache", "--scenario", str(PAPER), "--out", str(tmp_path)]
+    env = {**os.environ, "COLUMNS": "100"}
+    process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    runs = tmp_path / "runs.jsonl"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not runs.exists() or
+                                           len(runs.read_text().splitlines()) < 3):
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert "run the same command with --resume" in stderr
+    kept = len(runs.read_text().splitlines())
+    assert 3 <= kept < 160
+    done = subprocess.run([*command, "--resume"], cwd=ROOT, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert len(runs.read_text().splitlines()) == 160
+
+
+def test_fig5_share_falls_and_is_zero_after_the_replan_from_10(cli: Cli,
+                                                               tmp_path: Path) -> None:
+    result = cli("sweep", "fig5", "--costs", "0,5,10,12", "--runs", "6", "--out", tmp_path,
+                 "--json")
+    assert result.exit_code == 0, result.output
+    points = {p["cost"]: p for p in json.loads(result.stdout)["points"]}
+    assert points[0.0]["human_share_pct"] > points[5.0]["human_share_pct"] \
+        > points[10.0]["human_share_pct"]
+    assert points[10.0]["human_share_after_first_replan_pct"] == 0.0
+    assert points[12.0]["human_share_after_first_replan_pct"] == 0.0
+    assert (tmp_path / "fig5.png").read_bytes().startswith(b"\x89PNG")
+    assert (tmp_path / "fig5.csv").read_text().splitlines()[0].startswith("cost,runs,")
+
+
+@pytest.mark.parametrize(("costs", "message"), [("12:0", "--costs: '12:0'"),
+                                                ("a,b", "--costs: 'a,b'")])
+def test_fig5_bad_costs(cli: Cli, tmp_path: Path, costs: str, message: str) -> None:
+    result = cli("sweep", "fig5", "--costs", costs, "--out", tmp_path)
+    assert result.exit_code == InputError.exit_code and message in result.stderr
+
+
+def _grid(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "grid.yaml"
+    path.write_text(text)
+    return path
+
+
+GRID = f"""
+scenarios: [{PAPER}]
+timeline: {ROOT / "problems" / "timelines" / "paper-distracted.yaml"}
+runs: 2
+seed: 5
+vary:
+  human.motivation: [0, 10]
+  model: [true, false]
+"""
+
+
+def test_grid_runs_every_point(cli: Cli, tmp_path: Path) -> None:
+    result = cli("sweep", "grid", _grid(tmp_path, GRID), "--out", tmp_path / "out", "--json")
+    assert result.exit_code == 0, result.output
+    points = json.loads(result.stdout)["points"]
+    assert [(p["human.motivation"], p["model"], p["runs"]) for p in points] == [
+        (0, True, 2), (0, False, 2), (10, True, 2), (10, False, 2)]
+    unmotivated = [p for p in points if p["human.motivation"] == 10]
+    assert all(p["assigned_pct"]["human"] == 0 for p in unmotivated)
+    runs_csv = (tmp_path / "out" / "runs.csv").read_text().splitlines()
+    assert len(runs_csv) == 1 + 8 and "assigned_human" in runs_csv[0]
+    assert (tmp_path / "out" / "points.csv").exists()
+
+
+def test_a_run_whose_planner_fails_is_a_failed_run(cli: Cli, tmp_path: Path) -> None:
+    config = _grid(tmp_path, f"scenarios: [{UNSOLVABLE}]\nruns: 1\ntimeout: 0.5\n")
+    result = cli("sweep", "grid", config, "--out", tmp_path / "out", "--json")
+    assert result.exit_code == 0, result.output
+    (row,) = [json.loads(x) for x in (tmp_path / "out" / "runs.jsonl").read_text().splitlines()]
+    assert row["success"] is False and "no plan" in row["ended"]
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("runs: 2\n", "top level: missing field 'scenarios'"),
+    (f"scenarios: [{PAPER}]\nvary:\n  human.mood: [1]\n", r"vary\.human\.mood: vary model"),
+    (f"scenarios: [{PAPER}]\nvary:\n  alien.motivation: [1]\n", "no agent 'alien'"),
+    (f"scenarios: [{PAPER}]\nvary:\n  human.motivation: [11]\n", r"11 is outside \[0, 10\]"),
+    (f"scenarios: [{PAPER}]\nvary:\n  planner: [optic]\n", "unknown planner 'optic'"),
+    (f"scenarios: [{PAPER}]\nvary:\n  model: []\n", "give at least one value"),
+])
+def test_bad_grid_config(tmp_path: Path, text: str, message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        grid_specs(_grid(tmp_path, text))
+
+
+def test_execution_settings_are_checked() -> None:
+    with pytest.raises(InputError, match="needs --scheduler"):
+        Execution(executor="dask")
+    with pytest.raises(InputError, match="use local or dask"):
+        Execution(executor="slurm")
+
+
+def test_dask_cluster_gives_the_same_table(cli: Cli, tmp_path: Path) -> None:
+    from distributed import LocalCluster
+
+    local = _table1(cli, tmp_path / "local", "--workers", "1", "--no-cache")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        remote = _table1(cli, tmp_path / "dask", "--executor", "dask",
+                         "--scheduler", cluster.scheduler_address)
+    assert remote == local
+    assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
