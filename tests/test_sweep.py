@@ -29,7 +29,7 @@ def _rows(out: Path) -> list[dict[str, Any]]:
     return sorted(rows, key=lambda r: r["key"])
 
 
-def _table1(cli: Cli, out: Path, *extra: str) -> dict[str, Any]:
+def _table1(cli: Cli, out: Path, *extra: str | Path) -> dict[str, Any]:
     result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
                  "--out", out, "--json", *extra)
     assert result.exit_code == 0, result.output
@@ -214,7 +214,7 @@ def test_dask_cluster_gives_the_same_table(cli: Cli, tmp_path: Path) -> None:
 
     local = _table1(cli, tmp_path / "local", "--workers", "1", "--no-cache")
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:
+                      dashboard_address=None) as cluster:  # type: ignore[no-untyped-call]
         remote = _table1(cli, tmp_path / "dask", "--executor", "dask",
                          "--scheduler", cluster.scheduler_address)
     assert remote == local
