@@ -43,8 +43,17 @@ GRACE_S = 5.0
 
 @dataclass(frozen=True)
 class Options:
+    """How to run a planner.
+
+    ``patience_s``: an anytime planner (Kairos) stops when no better plan has
+    come for this long. Small problems (the paper's) are searched to the end
+    in milliseconds, so their plans do not depend on it or on the machine;
+    on larger ones an anytime search stops on time, and its plan can.
+    """
+
     timeout_s: float = 30.0
     seed: int = 1
+    patience_s: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -133,7 +142,7 @@ class Kairos:
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         return [_script("kairos"), str(domain), str(problem), "--format", "popf",
                 "--timeout", f"{options.timeout_s:g}", "--threads", "1",
-                "--seed", str(options.seed)]
+                "--seed", str(options.seed), "--no-improvement", f"{options.patience_s:g}"]
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
         plan = parse_popf(run.output, self.name, finished=run.returncode is not None)

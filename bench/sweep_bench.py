@@ -1,0 +1,81 @@
+"""Sweep performance: Table I wall time by workers and plan cache; scaling with size.
+
+In one script run, on this machine:
+  1. `sweep table1` (40 runs per case, 160 runs) with 1 and 2 workers, without
+     the cache, with a cold cache and with a warm one; times and ratios to
+     1 worker without the cache; the planner's share of the 1-worker time.
+  2. Time to plan and to simulate one run for a generated family of
+     scenarios (bench/family.py): 2 to 10 boxes, 2 to 4 agents.
+
+    python bench/sweep_bench.py [--runs 40] [--sizes 2x2,4x2,6x3,8x3,10x4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from family import write_scenario
+
+from hrcplan.planners import PLANNERS, Options
+from hrcplan.scenario import load_scenario
+from hrcplan.simulate import Settings, simulate
+from hrcplan.sweep import Execution, run_sweep, table1_specs
+from hrcplan.timeline import Timeline
+
+PAPER = Path("problems/paper.yaml")
+
+
+def table1_wall(runs: int, workers: int, cache: Path | None) -> tuple[float, float]:
+    """Seconds for the whole Table I, and the planner's seconds summed over its runs."""
+    with tempfile.TemporaryDirectory() as out:
+        began = time.perf_counter()
+        specs = table1_specs(PAPER, runs, 1, "kairos", 30)
+        rows = run_sweep(specs, Path(out), Execution(workers, cache_dir=cache),
+                         {"kind": "bench"}, resume=False)
+        return time.perf_counter() - began, sum(r["planner_time_s"] for r in rows)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=40)
+    parser.add_argument("--sizes", default="2x2,4x2,6x3,8x3,10x4",
+                        help="BOXESxAGENTS, comma-separated")
+    args = parser.parse_args()
+    print(f"Table I, {args.runs} runs per case ({4 * args.runs} runs)\n")
+    print(f"{'workers':>7} {'cache':>6} {'wall':>8} {'ratio':>6} {'planner share':>14}")
+    base = None
+    cache_root = Path(tempfile.mkdtemp(prefix="hrcplan-bench-cache-"))
+    try:
+        for workers, cache in ((1, "none"), (2, "none"), (1, "cold"), (2, "cold"),
+                               (2, "warm")):
+            cache_dir = None
+            if cache != "none":
+                cache_dir = cache_root / f"w{workers}" if cache == "cold" else cache_root / "w2"
+            wall, planner = table1_wall(args.runs, workers, cache_dir)
+            base = base or wall
+            share = f"{planner / wall:>13.0%}" if workers == 1 and cache == "none" else ""
+            print(f"{workers:>7} {cache:>6} {wall:>6.2f} s {base / wall:>5.2f}x {share:>14}",
+                  flush=True)
+    finally:
+        shutil.rmtree(cache_root)
+    print("\nscaling (kairos, patience 1 s; one plan, then one simulated run, no timeline)\n")
+    print(f"{'boxes':>5} {'agents':>6} {'actions':>7} {'plan':>8} {'run':>8} {'plans':>5}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for size in args.sizes.split(","):
+            boxes, agents = (int(x) for x in size.split("x"))
+            scenario = load_scenario(write_scenario(Path(tmp), boxes, agents))
+            began = time.perf_counter()
+            run = simulate(scenario, Timeline(), PLANNERS["kairos"],
+                           Settings(options=Options(timeout_s=60)))
+            wall = time.perf_counter() - began
+            print(f"{boxes:>5} {agents:>6} {len(run.plans[0].actions):>7} "
+                  f"{run.plans[0].planner_time_s:>6.2f} s {wall:>6.2f} s {len(run.plans):>5}",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
