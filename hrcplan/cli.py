@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any, Optional
@@ -18,6 +18,7 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
+from rich.table import Table
 
 from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
@@ -54,6 +55,7 @@ from hrcplan.sweep import (
     fig5_specs,
     grid_specs,
     grouped,
+    parse_costs,
     rows_csv,
     run_sweep,
     table1_specs,
@@ -258,6 +260,18 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
         raise typer.Exit(130) from None
 
 
+def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Table,
+             json_output: bool, drawn: tuple[str, ...] = ()) -> None:
+    """Write a sweep's result files (each whole), then show its table or JSON."""
+    for name, text in files.items():
+        write_whole(out / name, text)
+    if json_output:
+        console.print_json(dumps(data))
+    else:
+        console.print(table)
+        console.print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
+
+
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
                cache_dir: Path | None, out: Path) -> Execution:
     cache = None if no_cache else (cache_dir or out / "cache")
@@ -293,28 +307,10 @@ def sweep_table1(
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)
         table = {case: aggregate(groups[case], agents) for case in CASES}
-        write_whole(out / "table1.json", dumps(table1_json(table, agents)) + "\n")
-        write_whole(out / "table1.csv", table1_csv(table, agents))
-        write_whole(out / "runs.csv", rows_csv(rows, agents))
-        if json_output:
-            console.print_json(dumps(table1_json(table, agents)))
-        else:
-            console.print(table1_table(table, agents))
-            console.print(f"results: {out}/table1.csv, table1.json, runs.csv", soft_wrap=True)
-
-
-def _costs(text: str) -> list[float]:
-    try:
-        if ":" in text:
-            start, stop, step, *rest = [float(p) for p in text.split(":")] + [1.0]
-            if step <= 0 or stop < start or len(rest) > 1:
-                raise ValueError
-            count = round((stop - start) / step) + 1
-            return [round(start + i * step, 6) for i in range(count)]
-        return [float(p) for p in text.split(",")]
-    except ValueError:
-        raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
-                         "(e.g. 0,5,10) of numbers from 0") from None
+        data = table1_json(table, agents)
+        _publish(out, {"table1.csv": table1_csv(table, agents), "table1.json": dumps(data) + "\n",
+                       "runs.csv": rows_csv(rows, agents)},
+                 data, table1_table(table, agents), json_output)
 
 
 @sweep_app.command("fig5")
@@ -339,7 +335,7 @@ def sweep_fig5(
     value; the share of actions allocated to the human, as data and a PNG plot."""
     with _reported(json_output, planner):
         _adapter(planner, None)
-        values = _costs(costs)
+        values = parse_costs(costs)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout)
@@ -349,16 +345,11 @@ def sweep_fig5(
         rows = _run_specs(specs, out, how, config, resume)
         human = next(a.name for a in loaded.agents if a.kind.value == "human")
         points = fig5_points(rows, agents, human)
-        write_whole(out / "fig5.json", dumps({"points": points}) + "\n")
-        write_whole(out / "fig5.csv", points_csv(points))
-        write_whole(out / "runs.csv", rows_csv(rows, agents))
         draw_fig5(points, out / "fig5.png", human)
-        if json_output:
-            console.print_json(dumps({"points": points}))
-        else:
-            console.print(fig5_table(points))
-            console.print(f"results: {out}/fig5.png, fig5.csv, fig5.json, runs.csv",
-                          soft_wrap=True)
+        data = {"points": points}
+        _publish(out, {"fig5.csv": points_csv(points), "fig5.json": dumps(data) + "\n",
+                       "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points),
+                 json_output, drawn=("fig5.png",))
 
 
 @sweep_app.command("grid")
@@ -382,19 +373,13 @@ def sweep_grid(
         points = [{**{k: v for k, v in members[0].items() if k in dict(specs[0].params)
                       or k == "scenario"}, **aggregate(members, agents)}
                   for members in grouped(rows).values()]
-        write_whole(out / "points.json", dumps({"points": points}) + "\n")
-        write_whole(out / "points.csv", points_csv(points))
-        write_whole(out / "runs.csv", rows_csv(rows, agents))
-        if json_output:
-            console.print_json(dumps({"points": points}))
-        else:
-            console.print(points_table(points))
-            console.print(f"results: {out}/points.csv, points.json, runs.csv", soft_wrap=True)
+        data = {"points": points}
+        _publish(out, {"points.csv": points_csv(points), "points.json": dumps(data) + "\n",
+                       "runs.csv": rows_csv(rows, agents)}, data, points_table(points),
+                 json_output)
 
 
 def main() -> None:
     """Entry point of the ``hrcplan`` console script."""
     app()
 
-
-_: Callable[..., None] = main

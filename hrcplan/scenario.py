@@ -141,7 +141,7 @@ class Scenario:
         return replace(self, state=state)
 
 
-class _Fields:
+class Fields:
     """Reads fields out of parsed YAML, naming file and field in every error."""
 
     def __init__(self, path: Path) -> None:
@@ -222,7 +222,7 @@ def read_yaml(path: Path) -> Any:
         raise InputError(f"{path}: {where}: not valid YAML: {problem}") from None
 
 
-def parse_state(data: Any, fields: _Fields, where: str, agents: Iterable[str],
+def parse_state(data: Any, fields: Fields, where: str, agents: Iterable[str],
                 locations: Iterable[str]) -> StateModel:
     """Read an agent-state mapping: ``max_cost`` and ``agents: {name: {...}}``."""
     prefix = f"{where}." if where else ""
@@ -266,7 +266,7 @@ SCENARIO_FIELDS = ("name", "domain", "base_cost", "time_weight", "locations", "a
 
 def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
     """Load and check a scenario; ``state_path`` replaces its ``state`` section."""
-    f = _Fields(path)
+    f = Fields(path)
     data = f.mapping(read_yaml(path), "top level")
     f.only(data, SCENARIO_FIELDS, "")
     name = f.name(data.get("name", _default_name(path)), "name")
@@ -310,7 +310,7 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
                  for i, v in enumerate(f.items(f.required(data, "goal", ""), "goal")))
     agent_names = [a.name for a in agents]
     if state_path is not None:
-        state = parse_state(read_yaml(state_path), _Fields(state_path), "", agent_names,
+        state = parse_state(read_yaml(state_path), Fields(state_path), "", agent_names,
                             locations)
     else:
         state = parse_state(data.get("state", {}), f, "state", agent_names, locations)
@@ -330,7 +330,7 @@ def _default_name(path: Path) -> str:
     return stem if NAME.match(stem) else f"p-{stem}"
 
 
-def _check_references(scenario: Scenario, f: _Fields) -> None:
+def _check_references(scenario: Scenario, f: Fields) -> None:
     """Every argument of a fact must be a declared agent, location or object."""
     known = {a.name for a in scenario.agents} | set(scenario.locations)
     known |= {o.name for o in scenario.objects}

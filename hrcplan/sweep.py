@@ -26,7 +26,7 @@ from hrcplan.errors import HrcplanError, InputError
 from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import PLANNERS, Options
-from hrcplan.scenario import COMPONENTS, AgentKind, Scenario, _Fields, load_scenario, read_yaml
+from hrcplan.scenario import COMPONENTS, AgentKind, Fields, Scenario, load_scenario, read_yaml
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
 from hrcplan.timeline import Change, Event, Timeline, load_timeline
 
@@ -327,6 +327,24 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     return sorted(specs, key=lambda s: s.key)
 
 
+def parse_costs(text: str) -> list[float]:
+    """``START:STOP[:STEP]`` (inclusive, step 1 by default) or a list ``0,5,10``."""
+    try:
+        if ":" in text:
+            start, stop, step, *rest = [*(float(p) for p in text.split(":")), 1.0]
+            if step <= 0 or stop < start or len(rest) > 1 or start < 0:
+                raise ValueError
+            count = round((stop - start) / step) + 1
+            return [round(start + i * step, 6) for i in range(count)]
+        values = [float(p) for p in text.split(",")]
+        if any(v < 0 for v in values):
+            raise ValueError
+        return values
+    except ValueError:
+        raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
+                         "(e.g. 0,5,10) of numbers from 0") from None
+
+
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
                planner: str, timeout_s: float, at: float = 1.0) -> list[RunSpec]:
     """The human's motivation raised at ``at`` (early) to each cost, with the model."""
@@ -400,7 +418,7 @@ RUN_PARAMETERS = ("model", "planner", "max_replans")
 
 def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
     """The runs of a grid config: every combination of the ``vary`` values, ``runs`` each."""
-    f = _Fields(config_path)
+    f = Fields(config_path)
     data = f.mapping(read_yaml(config_path), "top level")
     f.only(data, GRID_FIELDS, "")
     base = config_path.parent
@@ -448,7 +466,7 @@ def _override(name: str, value: Any) -> Override:
     return agent, component, location[0] if location else None, float(value)
 
 
-def _check_parameter(f: _Fields, name: str, values: list[Any],
+def _check_parameter(f: Fields, name: str, values: list[Any],
                      scenarios: Sequence[Scenario]) -> None:
     where = f"vary.{name}"
     if name == "model":

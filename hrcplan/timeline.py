@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hrcplan.scenario import COMPONENTS, AgentState, Scenario, _Fields, read_yaml
+from hrcplan.scenario import COMPONENTS, AgentState, Fields, Scenario, read_yaml
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ class Timeline:
 
 def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Timeline:
     """Load a timeline; check agents, locations, values and action names (the domain's)."""
-    f = _Fields(path)
+    f = Fields(path)
     data = f.mapping(read_yaml(path), "top level")
     f.only(data, ("events",), "")
     agents = {a.name for a in scenario.agents}
@@ -123,14 +123,14 @@ def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Tim
     return Timeline(tuple(events), path)
 
 
-def _agent(f: _Fields, value: Any, where: str, agents: set[str]) -> str:
+def _agent(f: Fields, value: Any, where: str, agents: set[str]) -> str:
     name = f.name(value, where)
     if name not in agents:
         raise f.fail(where, f"unknown agent {name!r}; known: {', '.join(sorted(agents))}")
     return name
 
 
-def _after(f: _Fields, value: Any, where: str, agents: set[str]) -> After:
+def _after(f: Fields, value: Any, where: str, agents: set[str]) -> After:
     entry = f.mapping(value, where)
     f.only(entry, ("agent", "action", "count"), where)
     count = entry.get("count", 1)
@@ -140,7 +140,7 @@ def _after(f: _Fields, value: Any, where: str, agents: set[str]) -> After:
                  f.name(f.required(entry, "action", where), f"{where}.action"), count)
 
 
-def _changes(f: _Fields, entry: dict[str, Any], where: str, scenario: Scenario,
+def _changes(f: Fields, entry: dict[str, Any], where: str, scenario: Scenario,
              max_cost: float) -> tuple[Change, ...]:
     changes = []
     for component in ("knowledge", "motivation"):
