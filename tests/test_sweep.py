@@ -214,7 +214,7 @@ def test_dask_cluster_gives_the_same_table(cli: Cli, tmp_path: Path) -> None:
 
     local = _table1(cli, tmp_path / "local", "--workers", "1", "--no-cache")
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster:  # type: ignore[no-untyped-call]
+                      dashboard_address=":0") as cluster:  # type: ignore[no-untyped-call]
         remote = _table1(cli, tmp_path / "dask", "--executor", "dask",
                          "--scheduler", cluster.scheduler_address)
     assert remote == local
