@@ -23,7 +23,7 @@ from rich.table import Table
 from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.files import write_whole
-from hrcplan.gantt import draw_gantt
+from hrcplan.gantt import draw_plan, draw_run
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
 from hrcplan.render import render_problem
@@ -159,12 +159,17 @@ def plan(
     out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--out", help="Keep the domain, problem, raw planner output and plan in this directory."
     )] = None,
+    gantt: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--gantt", help="Draw the plan as a Gantt chart in this PNG file.")] = None,
 ) -> None:
     """Plan a scenario with a real planner, validate the plan with VAL and show it."""
     with _reported(json_output, planner_cmd or planner):
         loaded = load_scenario(scenario, state)
         adapter = _adapter(planner, planner_cmd)
         result = solve(loaded, adapter, Options(timeout_s=timeout, seed=seed), keep=out)
+        if gantt is not None:
+            draw_plan(result.plan, [a.name for a in loaded.agents],
+                      f"{loaded.name}: plan from {result.planner}, cost {result.cost:g}", gantt)
         if json_output:
             console.print_json(dumps(plan_json(result, loaded)))
         else:
@@ -209,7 +214,7 @@ def simulate(
         if out is not None:
             write_whole(out / "run.json", dumps(data) + "\n")
         if gantt is not None:
-            draw_gantt(run, gantt)
+            draw_run(run, gantt)
         if json_output:
             console.print_json(dumps(data))
         else:

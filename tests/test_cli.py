@@ -74,9 +74,11 @@ def test_plan_with_unmotivated_human(cli: Cli, tmp_path: Path) -> None:
     assert data["assigned"] == {"robot": 8, "human": 0}
 
 
-def test_plan_out_dir(cli: Cli, tmp_path: Path) -> None:
-    assert cli("plan", PAPER, "--out", tmp_path / "run").exit_code == 0
+def test_plan_out_dir_and_gantt(cli: Cli, tmp_path: Path) -> None:
+    assert cli("plan", PAPER, "--out", tmp_path / "run", "--gantt", tmp_path / "plan.png"
+               ).exit_code == 0
     assert (tmp_path / "run" / "plan.txt").read_text().startswith("0.0000: (")
+    assert (tmp_path / "plan.png").read_bytes().startswith(b"\x89PNG")
 
 
 def test_version_and_help(cli: Cli) -> None:

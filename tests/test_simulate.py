@@ -208,3 +208,16 @@ def test_bad_timeline_through_the_cli(cli: Cli, tmp_path: Path) -> None:
     assert result.exit_code == InputError.exit_code
     assert result.stdout == ""
     assert "unknown agent 'alien'" in result.stderr
+
+
+def test_model_invariants() -> None:
+    with pytest.raises(ValueError, match="either at a time or after an action"):
+        Event("human", (Change("motivation", 1),))
+    with pytest.raises(ValueError, match="at least one component"):
+        Event("human", (), at=1.0)
+    with pytest.raises(ValueError, match="only capacity is per location"):
+        Change("motivation", 1, "wp1")
+    with pytest.raises(ValueError, match="unknown state component"):
+        Change("mood", 1)
+    with pytest.raises(ValueError, match="max_replans"):
+        Settings(max_replans=-1)
