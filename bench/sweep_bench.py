@@ -23,7 +23,7 @@ from family import write_scenario
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import Settings, simulate
-from hrcplan.sweep import Execution, run_sweep, table1_specs
+from hrcplan.sweep import Execution, open_results, run_sweep, table1_specs
 from hrcplan.timeline import Timeline
 
 PAPER = Path("problems/paper.yaml")
@@ -34,8 +34,8 @@ def table1_wall(runs: int, workers: int, cache: Path | None) -> tuple[float, flo
     with tempfile.TemporaryDirectory() as out:
         began = time.perf_counter()
         specs = table1_specs(PAPER, runs, 1, "kairos", 30)
-        rows = run_sweep(specs, Path(out), Execution(workers, cache_dir=cache),
-                         {"kind": "bench"}, resume=False)
+        done = open_results(Path(out), {"kind": "bench"}, resume=False)
+        rows = run_sweep(specs, Path(out), Execution(workers, cache_dir=cache), done)
         return time.perf_counter() - began, sum(r["planner_time_s"] for r in rows)
 
 

@@ -55,6 +55,7 @@ from hrcplan.sweep import (
     fig5_specs,
     grid_specs,
     grouped,
+    open_results,
     parse_costs,
     rows_csv,
     run_sweep,
@@ -101,6 +102,11 @@ def _reported(json_output: bool = False, planner: str | None = None) -> Iterator
         else:
             errors.print(f"[bold red]error:[/] {e}", markup=True, soft_wrap=True)
         raise typer.Exit(e.exit_code) from None
+
+
+def _png(path: Path | None, option: str) -> None:
+    if path is not None and path.suffix.lower() != ".png":
+        raise InputError(f"{option}: {path} does not end in .png; the chart is a PNG file")
 
 
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
@@ -164,6 +170,7 @@ def plan(
 ) -> None:
     """Plan a scenario with a real planner, validate the plan with VAL and show it."""
     with _reported(json_output, planner_cmd or planner):
+        _png(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         adapter = _adapter(planner, planner_cmd)
         result = solve(loaded, adapter, Options(timeout_s=timeout, seed=seed), keep=out)
@@ -202,6 +209,7 @@ def simulate(
 ) -> None:
     """Simulate executing a scenario while agents' states change, replanning as needed."""
     with _reported(json_output, planner_cmd or planner):
+        _png(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         events = Timeline()
         if timeline is not None:
@@ -241,13 +249,19 @@ CacheDirOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
     "--cache-dir", help="Plan cache directory; default OUT/cache. Several sweeps may share it.")]
 ResumeOpt = Annotated[bool, typer.Option(
     "--resume", help="Complete an interrupted sweep in --out: run only what is missing.")]
-ScenarioOpt = Annotated[Path, typer.Option("--scenario", help="The scenario of the experiment.")]
+ScenarioOpt = Annotated[Path, typer.Option(
+    "--scenario", help="The scenario of the experiment (the default is relative to the "
+    "directory you run in: the project's root).")]
 CPUS = os.cpu_count() or 1
 
 
 def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str, Any],
                resume: bool) -> list[dict[str, Any]]:
     """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
+    done = open_results(out, config, resume)
+    if resume and not done:
+        errors.print(f"note: {out} held no finished runs; running the whole sweep",
+                     soft_wrap=True)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
@@ -256,7 +270,7 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
             def report(done: int, total: int) -> None:
                 progress.update(task, completed=done, total=total)
 
-            return run_sweep(specs, out, how, config, resume, report)
+            return run_sweep(specs, out, how, done, report)
     except KeyboardInterrupt:
         runs = out / RUNS_FILE
         kept = len(runs.read_text(encoding="utf-8").splitlines()) if runs.exists() else 0

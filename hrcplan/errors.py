@@ -74,3 +74,15 @@ class InvalidPlan(HrcplanError):
     """VAL rejected the plan a planner returned."""
 
     exit_code = 9
+
+
+class OutputError(HrcplanError):
+    """An output file or directory cannot be written."""
+
+    exit_code = 10
+
+
+class ExecutorError(HrcplanError):
+    """The machines that should run a sweep cannot be reached."""
+
+    exit_code = 11

@@ -24,6 +24,7 @@ from typing import Protocol
 
 from hrcplan.domain import Domain
 from hrcplan.errors import (
+    InputError,
     PlannerCrashed,
     PlannerNotFound,
     PlannerTimeout,
@@ -243,7 +244,7 @@ class CommandTemplate:
     def __init__(self, template: str) -> None:
         words = shlex.split(template)
         if not words or "DOMAIN" not in words or "PROBLEM" not in words:
-            raise PlannerNotFound(f"planner command {template!r} must name a program and "
+            raise InputError(f"--planner-cmd: {template!r} must name a program and "
                                   "contain the words DOMAIN and PROBLEM, e.g. "
                                   "'optic-clp DOMAIN PROBLEM'")
         self.words = words

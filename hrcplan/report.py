@@ -110,7 +110,7 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
             mark = "ok    " if item.outcome is Outcome.SUCCEEDED else "FAILED"
             a = item.action
             console.print(escape(f"  {_at(a.end)}  {mark}  {a.pddl()} "
-                                 f"[{a.start:g}-{a.end:g}]  ({item.why})"), soft_wrap=True)
+                                 f"[{a.start:.2f}-{a.end:.2f}]  ({item.why})"), soft_wrap=True)
         elif isinstance(item, StateChange):
             seen = ("sensed: replan when the running actions end" if item.sensed
                     else "not modelled: the planner keeps the nominal state")
@@ -193,9 +193,8 @@ def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
     order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
     who = "/".join(a[0].upper() for a in order)
     runs = sorted({ours["runs"] for ours in table.values()})
-    result = Table(title=f"Table I, {'/'.join(map(str, runs))} runs per case, beside the "
-                   "paper's (ROSPlan + POPF, 40 runs); all but replans in %",
-                   title_justify="left")
+    result = Table(title=f"Table I ({'/'.join(map(str, runs))} runs a case) beside the "
+                   "paper's (40); in %", title_justify="left")
     for column in ("case", "", "success %", "replans", "failed %", f"assigned {who}",
                    f"successful {who}"):
         result.add_column(column, justify="left" if column in ("case", "") else "right")
@@ -261,19 +260,27 @@ def fig5_table(points: list[dict[str, Any]]) -> Table:
 
 
 def points_table(points: list[dict[str, Any]]) -> Table:
-    table = Table(title="Sweep: aggregates per point", title_justify="left")
-    if not points:
-        return table
-    for column in points[0]:
-        table.add_column(column.replace("_", " "))
+    """Per point, what it varies and its Table I columns (all of them in points.csv)."""
+    table = Table(title="Sweep: aggregates per point (in %)", title_justify="left")
+    for column in ("point", "runs", "success", "replans", "failed", "assigned",
+                   "successful"):
+        table.add_column(column, justify="left" if column == "point" else "right")
     for p in points:
-        table.add_row(*(escape(_cell(v)) for v in p.values()))
+        varied = {k: v for k, v in p.items() if k not in AGGREGATE_KEYS}
+        table.add_row(escape(" ".join(f"{k}={_cell(v)}" for k, v in varied.items())),
+                      str(p["runs"]), f"{p['success_rate']:.1f}", f"{p['replans']:.2f}",
+                      f"{p['failed_pct']:.1f}", escape(_cell(p["assigned_pct"])),
+                      escape(_cell(p["succeeded_pct"])))
     return table
+
+
+AGGREGATE_KEYS = ("runs", "success_rate", "replans", "failed_pct", "assigned_pct",
+                  "succeeded_pct")
 
 
 def _cell(value: Any) -> str:
     if isinstance(value, dict):
-        return " / ".join(f"{k} {v:g}" for k, v in value.items())
+        return " ".join(f"{k} {v:g}" for k, v in value.items())
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)

@@ -273,6 +273,9 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
     domain = f.required(data, "domain", "")
     if not isinstance(domain, str):
         raise f.fail("domain", "expected the path of a domain directory, e.g. ../domains/paper")
+    if not (path.parent / domain).is_dir():
+        raise f.fail("domain", f"{path.parent / domain} is not a directory; give the domain "
+                     "directory's path relative to this file, e.g. ../domains/paper")
     locations = tuple(f.name(v, f"locations[{i}]")
                       for i, v in enumerate(f.items(f.required(data, "locations", ""),
                                                     "locations")))

@@ -22,14 +22,15 @@ from pathlib import Path
 from typing import Any
 
 from hrcplan.cache import PlanCache
-from hrcplan.errors import HrcplanError, InputError
-from hrcplan.files import write_whole
+from hrcplan.errors import ExecutorError, HrcplanError, InputError, OutputError
+from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import COMPONENTS, AgentKind, Fields, Scenario, load_scenario, read_yaml
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
 from hrcplan.timeline import Change, Event, Timeline, load_timeline
 
+DASK_CONNECT_S = 10
 RUNS_FILE = "runs.jsonl"
 SWEEP_FILE = "sweep.json"
 Override = tuple[str, str, str | None, float]
@@ -116,57 +117,77 @@ class Execution:
 
 
 def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, Any]]:
+    """Each spec's row, in the order the runs finish."""
     cache = str(how.cache_dir) if how.cache_dir else None
     if how.executor == "dask":
-        from distributed import Client
-        from distributed import as_completed as dask_completed
-
-        with Client(how.scheduler) as client:  # type: ignore[no-untyped-call]
-            futures = client.map(execute, list(specs), cache_dir=cache, pure=False)
-            for future in dask_completed(futures):  # type: ignore[no-untyped-call]
-                yield future.result()
-        return
-    if how.workers == 1:
+        yield from _dask_completed(specs, how, cache)
+    elif how.workers == 1:
         for spec in specs:
             yield execute(spec, cache)
-        return
-    with ProcessPoolExecutor(max_workers=how.workers) as pool:
-        futures = [pool.submit(execute, spec, cache) for spec in specs]
-        try:
-            for future in as_completed(futures):
-                yield future.result()
-        finally:
-            for future in futures:
-                future.cancel()
-
-
-def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution, config: dict[str, Any],
-              resume: bool, progress: Callable[[int, int], None] | None = None,
-              ) -> list[dict[str, Any]]:
-    """Run what is missing from ``out``, appending each row as it finishes.
-
-    Returns every row, in spec order. ``config`` describes the sweep; a
-    resumed sweep must have the same.
-    """
-    out.mkdir(parents=True, exist_ok=True)
-    runs_path, config_path = out / RUNS_FILE, out / SWEEP_FILE
-    done: dict[str, dict[str, Any]] = {}
-    if runs_path.exists() or config_path.exists():
-        if not resume:
-            raise InputError(f"{out}: holds results of an earlier sweep; add --resume to "
-                             "complete it, or choose another --out")
-        _check_config(config_path, config)
-        done = _read_rows(runs_path)
     else:
+        with ProcessPoolExecutor(max_workers=how.workers) as pool:
+            futures = [pool.submit(execute, spec, cache) for spec in specs]
+            try:
+                for future in as_completed(futures):
+                    yield future.result()
+            finally:
+                for future in futures:
+                    future.cancel()
+
+
+def _dask_completed(specs: Sequence[RunSpec], how: Execution,
+                    cache: str | None) -> Iterator[dict[str, Any]]:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    try:
+        client = Client(how.scheduler, timeout=DASK_CONNECT_S)  # type: ignore[no-untyped-call]
+    except OSError as e:
+        raise ExecutorError(f"--scheduler {how.scheduler}: cannot reach the Dask scheduler "
+                            f"({e}); check the address and that the scheduler runs") from None
+    with client:
+        futures = client.map(execute, list(specs), cache_dir=cache, pure=False)
+        for future in dask_completed(futures):  # type: ignore[no-untyped-call]
+            yield future.result()
+
+
+def open_results(out: Path, config: dict[str, Any], resume: bool) -> dict[str, dict[str, Any]]:
+    """Make ``out`` ready for a sweep; return the rows an earlier run of it finished.
+
+    ``config`` describes the sweep: a resumed sweep must have the same, and a
+    directory that holds results is only reused with ``resume``.
+    """
+    make_dir(out)
+    runs_path, config_path = out / RUNS_FILE, out / SWEEP_FILE
+    if not (runs_path.exists() or config_path.exists()):
         write_whole(config_path, json.dumps(config, indent=2, sort_keys=True) + "\n")
+        return {}
+    if not resume:
+        raise InputError(f"{out}: holds results of an earlier sweep; add --resume to "
+                         "complete it, or choose another --out (or delete this directory)")
+    _check_config(config_path, config)
+    return _read_rows(runs_path)
+
+
+def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution,
+              done: dict[str, dict[str, Any]],
+              progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
+    """Run the specs not ``done``, appending each row to ``out`` as it finishes.
+
+    Returns every row, in spec order.
+    """
     keys = {s.key for s in specs}
     done = {k: v for k, v in done.items() if k in keys}
     missing = [s for s in specs if s.key not in done]
     if progress:
         progress(len(done), len(specs))
-    with runs_path.open("a", encoding="utf-8") as sink:
+    try:
+        sink = (out / RUNS_FILE).open("a", encoding="utf-8")
+    except OSError as e:
+        raise OutputError(f"{out / RUNS_FILE}: cannot write: {e.strerror}") from None
+    with sink:
         for row in _completed(missing, how):
-            sink.write(json.dumps(row, sort_keys=True) + "\n")  # one write: a whole line
+            sink.write(json.dumps(row) + "\n")  # one write: a whole line
             sink.flush()
             os.fsync(sink.fileno())
             done[row["key"]] = row
@@ -185,7 +206,8 @@ def _check_config(path: Path, config: dict[str, Any]) -> None:
         changed = sorted(k for k in set(earlier) | set(config)
                          if earlier.get(k) != config.get(k))
         raise InputError(f"{path}: these results come from a sweep with other settings "
-                         f"({', '.join(changed)}); use the same settings or another --out")
+                         f"({', '.join(changed)}); use the same settings, or another --out "
+                         "(or delete that directory)")
 
 
 def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
@@ -426,8 +448,16 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
                  for i, s in enumerate(f.items(f.required(data, "scenarios", ""), "scenarios"))]
     if not scenarios:
         raise f.fail("scenarios", "give at least one scenario file")
-    loaded = [load_scenario(Path(s)) for s in scenarios]
+    loaded = []
+    for i, path in enumerate(scenarios):
+        if not Path(path).is_file():
+            raise f.fail(f"scenarios[{i}]", f"{path}: no such file; paths are relative to "
+                         "this config file")
+        loaded.append(load_scenario(Path(path)))
     timeline = str(base / data["timeline"]) if data.get("timeline") else None
+    for scenario in loaded:  # the timeline must fit every scenario, before any run starts
+        if timeline is not None:
+            load_timeline(Path(timeline), scenario, scenario_domain(scenario).actions)
     runs = int(f.number(data.get("runs", 10), "runs", 1, 1e6))
     seed = int(f.number(data.get("seed", 1), "seed", 0, 2**31))
     timeout = f.number(data.get("timeout", 30), "timeout", 0.1, 1e6)

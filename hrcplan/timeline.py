@@ -66,8 +66,8 @@ class Event:
     def __post_init__(self) -> None:
         if (self.at is None) == (self.after is None):
             raise ValueError("an event fires either at a time or after an action")
-        if not self.changes:
-            raise ValueError("an event changes at least one component")
+        if not self.changes and not self.drop:
+            raise ValueError("an event changes at least one component, or drops")
 
     def apply(self, state: AgentState) -> AgentState:
         for change in self.changes:
@@ -75,7 +75,7 @@ class Event:
         return state
 
     def describe(self) -> str:
-        changes = ", ".join(c.describe() for c in self.changes)
+        changes = ", ".join(c.describe() for c in self.changes) or "no state change"
         if self.after is not None:
             nth = "" if self.after.count == 1 else f" #{self.after.count}"
             when = f"after {self.after.agent}'s {self.after.action}{nth}"
@@ -104,11 +104,13 @@ def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Tim
         at = f"events[{i}]"
         entry = f.mapping(entry, at)
         f.only(entry, ("at", "after", "agent", "drop", *COMPONENTS), at)
+        agent = _agent(f, f.required(entry, "agent", at), f"{at}.agent", agents)
+        changes = _changes(f, entry, at, scenario, max_cost)
         drop = entry.get("drop", False)
         if not isinstance(drop, bool):
             raise f.fail(f"{at}.drop", f"expected true or false, got {drop!r}")
-        agent = _agent(f, f.required(entry, "agent", at), f"{at}.agent", agents)
-        changes = _changes(f, entry, at, scenario, max_cost)
+        if not changes and not drop:
+            raise f.fail(at, "an event must set knowledge, motivation or capacity, or drop")
         if ("at" in entry) == ("after" in entry):
             raise f.fail(at, "give exactly one of 'at: TIME' or 'after: {agent: A, action: X}'")
         if "at" in entry:
@@ -160,6 +162,4 @@ def _changes(f: Fields, entry: dict[str, Any], where: str, scenario: Scenario,
             changes.append(Change("capacity", f.number(value, at, 0, max_cost), loc))
     elif capacity is not None:
         changes.append(Change("capacity", f.number(capacity, f"{where}.capacity", 0, max_cost)))
-    if not changes:
-        raise f.fail(where, "an event must set knowledge, motivation or capacity")
     return tuple(changes)

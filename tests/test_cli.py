@@ -14,6 +14,7 @@ import pytest
 from hrcplan import __version__
 from hrcplan.errors import (
     InputError,
+    OutputError,
     PlannerNotFound,
     PlannerTimeout,
     PlanParseError,
@@ -125,7 +126,8 @@ def test_planner_failures_in_json(cli: Cli, mode: str, status: str, code: int) -
 
 def test_render_error_writes_no_file(cli: Cli, tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
-    bad.write_text(PAPER.read_text().replace("at: wp4}", "at: wp9}"))
+    text = PAPER.read_text().replace("../domains/paper", str(PAPER.parent.parent / "domains/paper"))
+    bad.write_text(text.replace("at: wp4}", "at: wp9}"))
     out = tmp_path / "problem.pddl"
     result = _script_error(cli, "render", bad, "-o", out)
     assert result.exit_code == InputError.exit_code
@@ -147,3 +149,36 @@ def test_planner_timeout_exit_code(cli: Cli, tmp_path: Path) -> None:
                            "--json")
     assert result.exit_code == PlannerTimeout.exit_code
     assert json.loads(result.stdout)["status"] == "timeout"
+
+
+@pytest.mark.parametrize("args", [
+    ["render", PAPER, "-o", "{blocker}/problem.pddl"],
+    ["plan", PAPER, "--out", "{blocker}"],
+    ["simulate", PAPER, "--gantt", "{blocker}/run.png"],
+])
+def test_unwritable_output_is_one_clear_error(cli: Cli, tmp_path: Path, args: list[Any]) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory")
+    result = _script_error(cli, *[str(a).format(blocker=blocker) for a in args])
+    assert result.exit_code == OutputError.exit_code
+    assert "choose another path" in result.stderr
+
+
+def test_gantt_must_be_png(cli: Cli, tmp_path: Path) -> None:
+    result = _script_error(cli, "plan", PAPER, "--gantt", tmp_path / "chart.txt")
+    assert result.exit_code == InputError.exit_code
+    assert "does not end in .png" in result.stderr
+
+
+def test_bad_planner_template_is_an_input_error(cli: Cli) -> None:
+    result = _script_error(cli, "plan", PAPER, "--planner-cmd", "cat DOMAIN")
+    assert result.exit_code == InputError.exit_code
+    assert "--planner-cmd: 'cat DOMAIN' must" in result.stderr
+
+
+def test_missing_domain_directory_names_the_field(cli: Cli, tmp_path: Path) -> None:
+    bad = tmp_path / "scenario.yaml"
+    bad.write_text(PAPER.read_text().replace("../domains/paper", "../domains/nope"))
+    result = _script_error(cli, "plan", bad)
+    assert result.exit_code == InputError.exit_code
+    assert f"{bad}: domain: " in result.stderr and "is not a directory" in result.stderr

@@ -10,6 +10,7 @@ import pytest
 
 from hrcplan.domain import load_domain
 from hrcplan.errors import (
+    InputError,
     PlannerCrashed,
     PlannerNotFound,
     PlannerTimeout,
@@ -53,7 +54,7 @@ def test_missing_program() -> None:
 
 
 def test_template_must_name_domain_and_problem() -> None:
-    with pytest.raises(PlannerNotFound, match=r"must .* contain the words DOMAIN and PROBLEM"):
+    with pytest.raises(InputError, match=r"must .* contain the words DOMAIN and PROBLEM"):
         CommandTemplate("optic-clp")
 
 

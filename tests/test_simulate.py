@@ -183,7 +183,7 @@ def _timeline(tmp_path: Path, text: str) -> Path:
     ("events:\n  - {at: -1, agent: human, motivation: 1}\n",
      r"events\[0\]\.at: -1 is outside"),
     ("events:\n  - {at: 5, agent: human}\n",
-     r"events\[0\]: an event must set knowledge, motivation or capacity"),
+     r"events\[0\]: an event must set knowledge, motivation or capacity, or drop"),
     ("events:\n  - {at: 5, agent: human, capacity: {wp9: 1}}\n",
      r"events\[0\]\.capacity\.wp9: unknown location 'wp9'"),
     ("events:\n  - {after: {agent: human, action: fly}, agent: human, motivation: 1}\n",
@@ -213,7 +213,7 @@ def test_bad_timeline_through_the_cli(cli: Cli, tmp_path: Path) -> None:
 def test_model_invariants() -> None:
     with pytest.raises(ValueError, match="either at a time or after an action"):
         Event("human", (Change("motivation", 1),))
-    with pytest.raises(ValueError, match="at least one component"):
+    with pytest.raises(ValueError, match="at least one component, or drops"):
         Event("human", (), at=1.0)
     with pytest.raises(ValueError, match="only capacity is per location"):
         Change("motivation", 1, "wp1")

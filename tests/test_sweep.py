@@ -189,8 +189,25 @@ def test_a_run_whose_planner_fails_is_a_failed_run(cli: Cli, tmp_path: Path) -> 
     assert row["success"] is False and "no plan" in row["ended"]
 
 
+def test_resuming_a_finished_sweep_changes_no_byte(cli: Cli, tmp_path: Path) -> None:
+    config = _grid(tmp_path, GRID)
+    assert cli("sweep", "grid", config, "--out", tmp_path / "out").exit_code == 0
+    files = {p.name: p.read_bytes() for p in (tmp_path / "out").glob("*.*")}
+    result = cli("sweep", "grid", config, "--out", tmp_path / "out", "--resume")
+    assert result.exit_code == 0, result.output
+    assert {p.name: p.read_bytes() for p in (tmp_path / "out").glob("*.*")} == files
+
+
+def test_grid_checks_the_timeline_against_every_scenario_first(tmp_path: Path) -> None:
+    assembly = ROOT / "problems" / "assembly.yaml"
+    config = _grid(tmp_path, GRID.replace(f"[{PAPER}]", f"[{PAPER}, {assembly}]"))
+    with pytest.raises(InputError, match=r"paper-distracted\.yaml: events\[0\]\.capacity\.wp5"):
+        grid_specs(config)
+
+
 @pytest.mark.parametrize(("text", "message"), [
     ("runs: 2\n", "top level: missing field 'scenarios'"),
+    ("scenarios: [nope.yaml]\n", r"grid\.yaml: scenarios\[0\]: .*nope\.yaml: no such file"),
     (f"scenarios: [{PAPER}]\nvary:\n  human.mood: [1]\n", r"vary\.human\.mood: vary model"),
     (f"scenarios: [{PAPER}]\nvary:\n  alien.motivation: [1]\n", "no agent 'alien'"),
     (f"scenarios: [{PAPER}]\nvary:\n  human.motivation: [11]\n", r"11 is outside \[0, 10\]"),
