@@ -103,7 +103,7 @@ def parse_popf(text: str, planner: str, finished: bool = True) -> Plan | None:
     block and after it (the search reporting progress) is not part of a plan.
     A block that runs to the end of the output of a planner that did not
     finish (it was killed at its time limit) may be cut short, so it does not
-    count.
+    count; one that search output follows is whole.
     """
     lines = text.splitlines()
     best: Plan | None = None
@@ -123,8 +123,8 @@ def parse_popf(text: str, planner: str, finished: bool = True) -> Plan | None:
                 pass
             elif match := TIMED.match(line):
                 actions.append(_timed(match))
-            elif not finished and i == len(lines) - 1:
-                i += 1  # a line cut off when the planner was killed
+            elif not finished and i == len(lines) - 1 and ACTION_LIKE.match(line):
+                i += 1  # an action line cut off when the planner was killed
                 break
             elif ACTION_LIKE.match(line):
                 raise PlanParseError(f"{planner}: cannot read plan line {i + 1}: {line.strip()!r};"

@@ -7,6 +7,7 @@ parsing. ``PLANNERS`` feeds the ``--planner`` choices.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 import re
@@ -20,7 +21,6 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
 
 from hrcplan.domain import Domain
 from hrcplan.errors import (
@@ -37,7 +37,7 @@ from hrcplan.plan import Plan, parse_lpg, parse_popf, parse_sequential, schedule
 LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
                             r"reached", re.IGNORECASE)
 LPG_ACTIONS = re.compile(r"^Actions:\s*(\d+)", re.MULTILINE)
-KAIROS_STATUS = re.compile(r"^kairos: ([a-z][a-z ]*)", re.MULTILINE)
+KAIROS_STATUS = re.compile(r"^kairos: ([a-z]+(?: [a-z]+)*)", re.MULTILINE)
 GRACE_S = 5.0
 """How long past its own time limit a planner that has one may run before it is killed."""
 
@@ -85,19 +85,25 @@ class PlannerFlaked(PlannerCrashed):
     """A run that failed by chance, not because of the problem: worth repeating."""
 
 
-class Adapter(Protocol):
+class Adapter:
+    """What a planner needs: its command line and how to read its outcome."""
+
     name: str
-    classical: bool
-    grace_s: float  # GRACE_S for planners that stop at their own time limit, else 0
-    attempts: int  # runs to try when a run flakes (PlannerFlaked)
+    classical = False  # plans on the domain's classical twin
+    grace_s = 0.0  # GRACE_S for planners that stop at their own time limit
+    attempts = 1  # runs to try when a run flakes (PlannerFlaked)
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         """The command line; the working directory is the run's own temporary one."""
-        ...
+        raise NotImplementedError
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
         """The plan the run produced, None if it produced none, or raise an outcome."""
-        ...
+        raise NotImplementedError
+
+    def prepare_domain(self, text: str) -> str:
+        """The domain text as this planner must be given it."""
+        return text
 
 
 def package_file(package: str, *parts: str) -> Path:
@@ -132,13 +138,11 @@ def _no_plan_or_crash(name: str, run: Finished) -> None:
                              f"its last output:\n{run.tail()}")
 
 
-class Kairos:
+class Kairos(Adapter):
     """Kairos, temporal and numeric; prints the best plan in POPF format."""
 
     name = "kairos"
-    classical = False
     grace_s = GRACE_S
-    attempts = 1
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         return [_script("kairos"), str(domain), str(problem), "--format", "popf",
@@ -163,7 +167,7 @@ class Kairos:
                              f"{run.tail()}")
 
 
-class Lpg:
+class Lpg(Adapter):
     """LPG-td, temporal; writes its plan to a file.
 
     Now and then (about 1 run in 10 here, whatever the seed) LPG reports a
@@ -172,8 +176,6 @@ class Lpg:
     """
 
     name = "lpg"
-    classical = False
-    grace_s = 0.0
     attempts = 5
     plan_file = "plan.lpg"
 
@@ -195,17 +197,15 @@ class Lpg:
         return plan
 
 
-class FastDownward:
+class FastDownward(Adapter):
     """Fast Downward, classical, on the domain's classical twin; the plan is then scheduled."""
 
     name = "fast-downward"
     classical = True
     grace_s = GRACE_S
-    attempts = 1
     plan_file = "sas_plan"
 
-    def __init__(self, alias: str = "seq-opt-lmcut") -> None:
-        self.alias = alias
+    alias = "seq-opt-lmcut"
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         driver = package_file("up_fast_downward", "downward", "fast-downward.py")
@@ -225,24 +225,30 @@ class FastDownward:
         if files:
             steps, cost = parse_sequential(files[-1].read_text(errors="replace"), self.name)
             return schedule(steps, domain, self.name, cost)
-        if run.returncode in (11, 12):  # the driver's "unsolvable" exit codes
+        # The driver's exit codes (driver/returncodes.py).
+        if run.returncode in (10, 11, 13):
             raise Unsolvable(f"fast-downward proved the problem unsolvable "
                              f"(exit code {run.returncode})")
-        if run.returncode == 23:
+        if run.returncode == 12:
+            raise Unsolvable("fast-downward's search ended without a plan, without proving "
+                             "there is none (exit code 12)")
+        if run.returncode in (21, 23, 24):
             raise PlannerTimeout("fast-downward reached its time limit; raise --timeout")
+        if run.returncode in (20, 22):
+            raise PlannerCrashed("fast-downward ran out of memory (exit code "
+                                 f"{run.returncode})")
         _no_plan_or_crash(self.name, run)
         return None
 
 
-class CommandTemplate:
+class CommandTemplate(Adapter):
     """A user's POPF/OPTIC-compatible planner, ROSPlan-style: ``"optic-clp DOMAIN PROBLEM"``."""
 
-    classical = False
-    grace_s = 0.0
-    attempts = 1
-
     def __init__(self, template: str) -> None:
-        words = shlex.split(template)
+        try:
+            words = shlex.split(template)
+        except ValueError as e:
+            raise InputError(f"--planner-cmd: {template!r}: {e}; check its quotes") from None
         if not words or "DOMAIN" not in words or "PROBLEM" not in words:
             raise InputError(f"--planner-cmd: {template!r} must name a program and "
                                   "contain the words DOMAIN and PROBLEM, e.g. "
@@ -262,9 +268,9 @@ class CommandTemplate:
         plan = parse_popf(run.output, self.name, finished=run.returncode is not None)
         if plan is not None:
             return plan
-        _no_plan_or_crash(self.name, run)
         if re.search(r"unsolvable|no solution|no plan", run.output, re.IGNORECASE):
             raise Unsolvable(f"{self.name} found no plan: {run.tail(2)}")
+        _no_plan_or_crash(self.name, run)
         return None
 
 
@@ -291,10 +297,19 @@ def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished
         raw, _ = process.communicate(timeout=timeout_s)
         code: int | None = process.returncode
     except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)
+        _kill_group(process)
         raw, _ = process.communicate()
         code = None
+    except BaseException:  # Ctrl-C: the planner's own session does not get the signal
+        _kill_group(process)
+        process.communicate()
+        raise
     return Finished(code, raw.decode(errors="replace"), workdir, time.perf_counter() - began)
+
+
+def _kill_group(process: subprocess.Popen[bytes]) -> None:
+    with contextlib.suppress(ProcessLookupError):  # the group may have gone already
+        os.killpg(process.pid, signal.SIGKILL)
 
 
 def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
@@ -303,10 +318,7 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
 
     ``keep``, if given, receives the domain, problem and raw output files.
     """
-    domain_text = domain.file(adapter.classical).read_text(encoding="utf-8")
-    prepare = getattr(adapter, "prepare_domain", None)
-    if prepare is not None:
-        domain_text = prepare(domain_text)
+    domain_text = adapter.prepare_domain(domain.file(adapter.classical).read_text("utf-8"))
     attempt = 1
     while True:
         try:

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -83,3 +86,27 @@ def test_lpg_run_that_reports_a_plan_but_writes_none_is_repeated(tmp_path: Path)
     with pytest.raises(PlannerFlaked, match="reported 7 actions but wrote none"):
         Lpg().outcome(run, domain)
     assert Lpg.attempts > 1
+
+
+def test_ctrl_c_kills_the_planner_too(tmp_path: Path) -> None:
+    pidfile = tmp_path / "child.pid"
+    script = Path(__file__).parent / "fakes" / "planner.py"
+    code = ("import pathlib, sys; from hrcplan.planners import run_process; "
+            f"run_process([sys.executable, {str(script)!r}, 'hang', 'D', 'P', {str(pidfile)!r}],"
+            " pathlib.Path('.'), 600)")
+    process = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path,
+                               stderr=subprocess.PIPE)
+    for _ in range(200):
+        if pidfile.exists() and pidfile.read_text():
+            break
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    process.wait(timeout=30)
+    child = int(pidfile.read_text())
+    for _ in range(50):
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    pytest.fail(f"the planner's child process {child} survived Ctrl-C")

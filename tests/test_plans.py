@@ -126,3 +126,10 @@ def test_plan_invariants() -> None:
         PlanAction(-1, 1, "a", ("x",))
     with pytest.raises(ValueError, match=r"no agent"):
         PlanAction(0, 1, "a", ())
+
+
+def test_popf_block_followed_by_search_output_is_whole_even_if_killed() -> None:
+    block = (FIXTURES / "kairos-paper.txt").read_text()
+    plan = parse_popf(block + "b (7.000 | 10.000)", "optic", finished=False)
+    assert plan is not None and plan.planner_cost == 74.2
+    assert parse_popf(block, "optic", finished=False) is None  # may have been cut short
