@@ -53,6 +53,7 @@ from hrcplan.sweep import (
     draw_fig5,
     fig5_points,
     fig5_specs,
+    grid_points,
     grid_specs,
     grouped,
     open_results,
@@ -389,9 +390,7 @@ def sweep_grid(
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         agents = sorted({a for r in rows for a in r["assigned"]})
-        points = [{**{k: v for k, v in members[0].items() if k in dict(specs[0].params)
-                      or k == "scenario"}, **aggregate(members, agents)}
-                  for members in grouped(rows).values()]
+        points = grid_points(specs, rows, agents)
         data = {"points": points}
         _publish(out, {"points.csv": points_csv(points), "points.json": dumps(data) + "\n",
                        "runs.csv": rows_csv(rows, agents)}, data, points_table(points),

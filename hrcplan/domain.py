@@ -123,12 +123,6 @@ class Domain:
     def ground(self, name: str, args: tuple[str, ...]) -> GroundAction:
         return self.actions[name].ground(args)
 
-    def is_subtype(self, kind: str, ancestor: str) -> bool:
-        while kind != ancestor:
-            if kind not in self.types:
-                return False
-            kind = self.types[kind]
-        return True
 
 
 class _RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
@@ -197,6 +191,16 @@ def load_domain(directory: Path) -> Domain:
         raise DomainError(f"{directory}: {CLASSICAL_FILE} has actions {sorted(twin_actions)} "
                           f"but {DOMAIN_FILE} has {sorted(schemas)}; the twin must match")
     types = {str(k): str(v) for k, v in classical.types.items() if v is not None}
+    for action in classical.actions:
+        durative = [t for _, t in schemas[action.name].parameters]
+        twin = ["/".join(sorted(p.type_tags)) for p in action.parameters]
+        if durative != twin:
+            raise DomainError(f"{directory}: action {action.name} takes ({' '.join(durative)}) "
+                              f"in {DOMAIN_FILE} but ({' '.join(twin)}) in {CLASSICAL_FILE}; "
+                              "the twin's parameters must be the same, in the same order")
+        if not _is_subtype(types, durative[0], "agent"):
+            raise DomainError(f"{directory / DOMAIN_FILE}: action {action.name}'s first "
+                              f"parameter is a {durative[0]}; it must be the acting agent")
     return Domain(
         name=name,
         classical_name=str(classical.name),
@@ -206,6 +210,14 @@ def load_domain(directory: Path) -> Domain:
         actions=schemas,
         cost_location=cost_location,
     )
+
+
+def _is_subtype(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
+    while kind != ancestor:
+        if kind not in types:
+            return False
+        kind = types[kind]
+    return True
 
 
 def _cost_location(action: Any, path: Path) -> int:

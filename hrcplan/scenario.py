@@ -293,7 +293,7 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
         entry = f.mapping(entry, at)
         f.only(entry, ("name", "type", "at"), at)
         kind = f.required(entry, "type", at)
-        if kind not in {k.value for k in AgentKind}:
+        if not isinstance(kind, str) or kind not in {k.value for k in AgentKind}:
             raise f.fail(f"{at}.type", f"{kind!r} is not an agent type; use robot or human")
         agents.append(Agent(f.name(f.required(entry, "name", at), f"{at}.name"),
                             AgentKind(kind), location(f.required(entry, "at", at), f"{at}.at")))

@@ -245,7 +245,6 @@ class _Simulation:
             for agent in self.order:
                 if agent in running and running[agent].action.end <= now:
                     self._end(running.pop(agent))
-                    self._drop_if_idle(agent)
             if self._goal_holds():
                 return None
             while self.timed and (self.timed[0].at or 0.0) <= now:
@@ -273,6 +272,12 @@ class _Simulation:
         return _Running(action, ground, added, removed)
 
     def _end(self, running: _Running) -> None:
+        """An action ends: its outcome, then its effects (or the undoing of its start).
+
+        Undoing restores the facts its start removed and removes those it added:
+        this assumes no other agent changed them meanwhile, which a valid plan
+        of a domain whose start effects guard shared facts (the shipped ones) ensures.
+        """
         action, ground = running.action, running.ground
         missing = self._unmet(ground, ("over", "end"))
         if missing:
@@ -339,9 +344,10 @@ class _Simulation:
             self.facts.add(("at", fact[2], where[0]))
         if "hand-free" in self.domain.predicates:
             self.facts.add(("hand-free", agent))
-        self.changes.append(StateChange(
-            self.time, f"{agent} puts down {', '.join(f[2] for f in held)} at {where[0]}",
-            self.settings.model))
+        what = f"{agent} puts down {', '.join(f[2] for f in held)} at {where[0]}"
+        self.changes.append(StateChange(self.time, what, self.settings.model))
+        if self.settings.model and self.trigger is None:  # the world changed: a sensed change
+            self.trigger = (Reason.STATE_CHANGE, what)
 
     def _unmet(self, ground: GroundAction, when: tuple[str, ...]) -> str:
         missing = [f"({' '.join(a)})" for w in when for a in sorted(ground.cond_pos[w])

@@ -10,6 +10,7 @@ from the rows in spec order, so they do not depend on the order runs finish.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import itertools
 import json
@@ -22,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from hrcplan.cache import PlanCache
-from hrcplan.errors import ExecutorError, HrcplanError, InputError, OutputError
+from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import PLANNERS, Options
@@ -33,8 +34,8 @@ from hrcplan.timeline import Change, Event, Timeline, load_timeline
 DASK_CONNECT_S = 10
 RUNS_FILE = "runs.jsonl"
 SWEEP_FILE = "sweep.json"
-Override = tuple[str, str, str | None, float]
-"""A change to the scenario's state: agent, component, location (capacity), value."""
+EXTENSIBLE = ("runs", "costs")
+"""Settings a resumed sweep may change: more runs or more points add runs."""
 
 
 @dataclass(frozen=True)
@@ -50,20 +51,18 @@ class RunSpec:
     max_replans: int = DEFAULT_MAX_REPLANS
     planner_seed: int = 1
     timeout_s: float = 30.0
-    overrides: tuple[Override, ...] = ()
     events: tuple[Event, ...] = ()
     timeline: str | None = None
     params: tuple[tuple[str, Any], ...] = ()
 
 
 def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
-    """Run one spec (in any process) and return its row."""
+    """Run one spec (in any process) and return its row.
+
+    A planner that finds no plan, times out or crashes makes a failed run (the
+    simulator records why); anything else wrong stops the sweep.
+    """
     scenario = load_scenario(Path(spec.scenario))
-    state = scenario.state
-    for agent, component, location, value in spec.overrides:
-        state = state.with_agent(agent, state.of(agent).with_component(component, value,
-                                                                        location))
-    scenario = scenario.with_state(state)
     events = spec.events
     if spec.timeline is not None:
         loaded = load_timeline(Path(spec.timeline), scenario, scenario_domain(scenario).actions)
@@ -71,18 +70,14 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
     settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
                         options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
-    row: dict[str, Any] = {"key": spec.key, "group": spec.group, **dict(spec.params),
-                           "model": spec.model, "seed": spec.seed}
-    try:
-        run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings,
-                       cache=cache)
-    except HrcplanError as e:  # recorded as a failed run, not a crashed sweep
-        agents = [a.name for a in scenario.agents]
-        return {**row, "success": False, "replans": 0, "executed": 0, "failed": 0,
-                "assigned": dict.fromkeys(agents, 0), "succeeded": dict.fromkeys(agents, 0),
-                "first_replan_assigned": None, "makespan": 0.0, "planner_time_s": 0.0,
-                "ended": f"error: {e}"}
-    return {**row, **run_row(run)}
+    run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache)
+    return {"key": spec.key, "spec": spec_hash(spec), "group": spec.group,
+            **dict(spec.params), "model": spec.model, "seed": spec.seed, **run_row(run)}
+
+
+def spec_hash(spec: RunSpec) -> str:
+    """What a run was made of: a resumed sweep reruns a key whose spec changed."""
+    return hashlib.sha256(repr(spec).encode("utf-8")).hexdigest()[:16]
 
 
 def run_row(run: Run) -> dict[str, Any]:
@@ -166,6 +161,7 @@ def open_results(out: Path, config: dict[str, Any], resume: bool) -> dict[str, d
         raise InputError(f"{out}: holds results of an earlier sweep; add --resume to "
                          "complete it, or choose another --out (or delete this directory)")
     _check_config(config_path, config)
+    write_whole(config_path, json.dumps(config, indent=2, sort_keys=True) + "\n")
     return _read_rows(runs_path)
 
 
@@ -176,8 +172,8 @@ def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution,
 
     Returns every row, in spec order.
     """
-    keys = {s.key for s in specs}
-    done = {k: v for k, v in done.items() if k in keys}
+    current = {s.key: spec_hash(s) for s in specs}
+    done = {k: v for k, v in done.items() if current.get(k) == v.get("spec")}
     missing = [s for s in specs if s.key not in done]
     if progress:
         progress(len(done), len(specs))
@@ -202,9 +198,10 @@ def _check_config(path: Path, config: dict[str, Any]) -> None:
     except (FileNotFoundError, json.JSONDecodeError):
         raise InputError(f"{path}: missing or unreadable; cannot tell which sweep these "
                          "results belong to; choose another --out") from None
-    if earlier != json.loads(json.dumps(config, sort_keys=True)):
-        changed = sorted(k for k in set(earlier) | set(config)
-                         if earlier.get(k) != config.get(k))
+    now = json.loads(json.dumps(config))
+    changed = sorted(k for k in set(earlier) | set(now)
+                     if k not in EXTENSIBLE and earlier.get(k) != now.get(k))
+    if changed:
         raise InputError(f"{path}: these results come from a sweep with other settings "
                          f"({', '.join(changed)}); use the same settings, or another --out "
                          "(or delete that directory)")
@@ -268,7 +265,7 @@ def rows_csv(rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> str:
     flat = []
     for row in rows:
         line = {k: v for k, v in row.items()
-                if k not in ("assigned", "succeeded", "first_replan_assigned")}
+                if k not in ("spec", "assigned", "succeeded", "first_replan_assigned")}
         for a in agents:
             line[f"assigned_{a}"] = row["assigned"].get(a, 0)
             line[f"succeeded_{a}"] = row["succeeded"].get(a, 0)
@@ -378,7 +375,7 @@ def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int
             run_seed = random.Random(f"fig5/{seed}/{cost:g}/{i}").randrange(2**31)
             event = Event(human, (Change("motivation", float(cost)),), at=at)
             specs.append(RunSpec(
-                key=f"{cost:08.3f}/{i:04d}", group=f"{cost:g}", scenario=str(scenario_path),
+                key=f"{cost!r}/{i:04d}", group=repr(cost), scenario=str(scenario_path),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
                 events=(event,), params=(("cost", float(cost)),)))
     return specs
@@ -444,7 +441,7 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
     data = f.mapping(read_yaml(config_path), "top level")
     f.only(data, GRID_FIELDS, "")
     base = config_path.parent
-    scenarios = [str(base / f.required({"s": s}, "s", f"scenarios[{i}]"))
+    scenarios = [str(base / _path(f, s, f"scenarios[{i}]"))
                  for i, s in enumerate(f.items(f.required(data, "scenarios", ""), "scenarios"))]
     if not scenarios:
         raise f.fail("scenarios", "give at least one scenario file")
@@ -454,7 +451,8 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
             raise f.fail(f"scenarios[{i}]", f"{path}: no such file; paths are relative to "
                          "this config file")
         loaded.append(load_scenario(Path(path)))
-    timeline = str(base / data["timeline"]) if data.get("timeline") else None
+    timeline = str(base / _path(f, data["timeline"], "timeline")) if data.get("timeline") \
+        else None
     for scenario in loaded:  # the timeline must fit every scenario, before any run starts
         if timeline is not None:
             load_timeline(Path(timeline), scenario, scenario_domain(scenario).actions)
@@ -474,7 +472,7 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         for combo in itertools.product(*(values for _, values in axes)):
             params = tuple(zip((n for n, _ in axes), combo, strict=True))
             settings = {k: v for k, v in params if k in RUN_PARAMETERS}
-            overrides = tuple(_override(k, v) for k, v in params if k not in RUN_PARAMETERS)
+            states = tuple(_state_event(k, v) for k, v in params if k not in RUN_PARAMETERS)
             group = " ".join([Path(path).stem, *(f"{k}={v}" for k, v in params)])
             for i in range(runs):
                 run_seed = random.Random(f"grid/{seed}/{group}/{i}").randrange(2**31)
@@ -483,17 +481,33 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
                     model=bool(settings.get("model", True)),
                     planner=str(settings.get("planner", "kairos")),
                     max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
-                    planner_seed=seed, timeout_s=timeout, overrides=overrides,
-                    timeline=timeline,
+                    planner_seed=seed, timeout_s=timeout, events=states, timeline=timeline,
                     params=(("scenario", Path(path).stem), *params)))
     config = {"kind": "grid", "scenarios": scenarios, "timeline": timeline, "runs": runs,
               "seed": seed, "timeout": timeout, "vary": {k: v for k, v in axes}}
     return specs, config
 
 
-def _override(name: str, value: Any) -> Override:
+def grid_points(specs: Sequence[RunSpec], rows: Sequence[dict[str, Any]],
+                agents: Sequence[str]) -> list[dict[str, Any]]:
+    """Per point of the grid: what it sets, and Table I's aggregates over its runs."""
+    params = {s.group: dict(s.params) for s in specs}
+    return [{**params[group], **aggregate(members, agents)}
+            for group, members in grouped(rows).items()]
+
+
+def _state_event(name: str, value: Any) -> Event:
+    """A varied state component is the agent's true state from the start: with the model
+    the planner sees it, without it the planner keeps the scenario's nominal state."""
     agent, component, *location = name.split(".")
-    return agent, component, location[0] if location else None, float(value)
+    return Event(agent, (Change(component, float(value), location[0] if location else None),),
+                 at=0.0)
+
+
+def _path(f: Fields, value: Any, where: str) -> str:
+    if not isinstance(value, str) or not value:
+        raise f.fail(where, f"expected a file path, got {value!r}")
+    return value
 
 
 def _check_parameter(f: Fields, name: str, values: list[Any],
@@ -505,7 +519,7 @@ def _check_parameter(f: Fields, name: str, values: list[Any],
         return
     if name == "planner":
         for v in values:
-            if v not in PLANNERS:
+            if not isinstance(v, str) or v not in PLANNERS:
                 raise f.fail(where, f"unknown planner {v!r}; choose from {', '.join(PLANNERS)}")
         return
     if name == "max_replans":

@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 
 from hrcplan.errors import InputError
-from hrcplan.sweep import Execution, grid_specs, table1_specs
+from hrcplan.sweep import Execution, fig5_specs, grid_specs, table1_specs
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -174,8 +174,11 @@ def test_grid_runs_every_point(cli: Cli, tmp_path: Path) -> None:
     points = json.loads(result.stdout)["points"]
     assert [(p["human.motivation"], p["model"], p["runs"]) for p in points] == [
         (0, True, 2), (0, False, 2), (10, True, 2), (10, False, 2)]
-    unmotivated = [p for p in points if p["human.motivation"] == 10]
-    assert all(p["assigned_pct"]["human"] == 0 for p in unmotivated)
+    # A varied component is the true state: the model sees it, the baseline does not.
+    seen, unseen = (p for p in points if p["human.motivation"] == 10)
+    assert seen["model"] and seen["assigned_pct"]["human"] == 0
+    assert not unseen["model"] and unseen["assigned_pct"]["human"] > 0
+    assert unseen["failed_pct"] > seen["failed_pct"]
     runs_csv = (tmp_path / "out" / "runs.csv").read_text().splitlines()
     assert len(runs_csv) == 1 + 8 and "assigned_human" in runs_csv[0]
     assert (tmp_path / "out" / "points.csv").exists()
@@ -213,6 +216,8 @@ def test_grid_checks_the_timeline_against_every_scenario_first(tmp_path: Path) -
     (f"scenarios: [{PAPER}]\nvary:\n  human.motivation: [11]\n", r"11 is outside \[0, 10\]"),
     (f"scenarios: [{PAPER}]\nvary:\n  planner: [optic]\n", "unknown planner 'optic'"),
     (f"scenarios: [{PAPER}]\nvary:\n  model: []\n", "give at least one value"),
+    ("scenarios: [5]\n", r"scenarios\[0\]: expected a file path, got 5"),
+    (f"scenarios: [{PAPER}]\nvary:\n  planner: [[1]]\n", r"unknown planner \[1\]"),
 ])
 def test_bad_grid_config(tmp_path: Path, text: str, message: str) -> None:
     with pytest.raises(InputError, match=message):
@@ -236,3 +241,17 @@ def test_dask_cluster_gives_the_same_table(cli: Cli, tmp_path: Path) -> None:
                          "--scheduler", cluster.scheduler_address)
     assert remote == local
     assert _rows(tmp_path / "dask") == _rows(tmp_path / "local")
+
+
+def test_a_resumed_sweep_can_add_runs(cli: Cli, tmp_path: Path) -> None:
+    args = ["sweep", "fig5", "--costs", "0,10", "--out", tmp_path, "--json"]
+    assert cli(*args, "--runs", "1").exit_code == 0
+    result = cli(*args, "--runs", "2", "--resume")
+    assert result.exit_code == 0, result.output
+    assert [p["runs"] for p in json.loads(result.stdout)["points"]] == [2, 2]
+    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 4
+
+
+def test_fig5_keys_tell_close_costs_apart() -> None:
+    specs = fig5_specs(PAPER, [0.0, 0.0004, 0.0008], 1, 1, "kairos", 30)
+    assert len({s.key for s in specs}) == 3
