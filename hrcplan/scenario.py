@@ -128,9 +128,6 @@ class Scenario:
                 "every agent, location and object needs its own name"
             )
 
-    def agent(self, name: str) -> Agent:
-        return next(a for a in self.agents if a.name == name)
-
     def initial_facts(self) -> frozenset[Atom]:
         """The world at time 0: where agents and objects are, plus ``init``."""
         facts = {("at", a.name, a.location) for a in self.agents}
