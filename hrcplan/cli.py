@@ -10,6 +10,7 @@ from typing import Annotated, Any, Optional
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -101,7 +102,7 @@ def _reported(json_output: bool = False, planner: str | None = None) -> Iterator
         if json_output:
             console.print_json(dumps(error_json(e, planner)))
         else:
-            errors.print(f"[bold red]error:[/] {e}", markup=True, soft_wrap=True)
+            errors.print(f"[bold red]error:[/] {escape(str(e))}", markup=True, soft_wrap=True)
         raise typer.Exit(e.exit_code) from None
 
 
