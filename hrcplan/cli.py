@@ -57,6 +57,7 @@ from hrcplan.sweep import (
     grid_points,
     grid_specs,
     grouped,
+    human_of,
     open_results,
     parse_costs,
     rows_csv,
@@ -64,6 +65,8 @@ from hrcplan.sweep import (
     table1_specs,
 )
 from hrcplan.timeline import Timeline, load_timeline
+
+MAX_TIMEOUT_S = 7 * 24 * 3600.0
 
 app = typer.Typer(
     help="Human-robot collaborative task planning that anticipates failures.",
@@ -130,9 +133,10 @@ PlannerOpt = Annotated[str, typer.Option(
 PlannerCmdOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
     "--planner-cmd", help="Your own POPF/OPTIC-compatible planner, as a command with the words "
     "DOMAIN and PROBLEM, e.g. 'optic-clp DOMAIN PROBLEM'. Overrides --planner.")]
-TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.1,
+TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.1, max=MAX_TIMEOUT_S,
                                            help="Planner time limit in seconds.")]
-SeedOpt = Annotated[int, typer.Option("--seed", help="Random seed (planner and simulation).")]
+SeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
+                                      help="Random seed (planner and simulation).")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")]
 
 
@@ -364,7 +368,7 @@ def sweep_fig5(
                   "seed": seed, "planner": planner, "timeout": timeout}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
-        human = next(a.name for a in loaded.agents if a.kind.value == "human")
+        human = human_of(loaded)
         points = fig5_points(rows, agents, human)
         draw_fig5(points, out / "fig5.png", human)
         data = {"points": points}

@@ -112,8 +112,13 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
             console.print(escape(f"  {_at(a.end)}  {mark}  {a.pddl()} "
                                  f"[{a.start:.2f}-{a.end:.2f}]  ({item.why})"), soft_wrap=True)
         elif isinstance(item, StateChange):
-            seen = ("sensed: replan when the running actions end" if item.sensed
-                    else "not modelled: the planner keeps the nominal state")
+            if item.replan:
+                seen = "sensed: replan when the running actions end"
+            elif item.sensed:
+                seen = "sensed before the first plan" if item.time == 0 \
+                    else "sensed; a replan is already due, or nothing changed"
+            else:
+                seen = "not modelled: the planner keeps the nominal state"
             console.print(escape(f"  {_at(item.time)}  state   {item.event}; {seen}"),
                           soft_wrap=True)
     console.print()
@@ -162,8 +167,8 @@ def run_json(run: Run) -> dict[str, Any]:
         "actions": [{"plan": e.plan, "start": e.action.start, "end": e.action.end,
                      "name": e.action.name, "args": list(e.action.args), "agent": e.agent,
                      "outcome": e.outcome.value, "why": e.why} for e in run.executed],
-        "state_changes": [{"time": c.time, "event": c.event, "sensed": c.sensed}
-                          for c in run.state_changes],
+        "state_changes": [{"time": c.time, "event": c.event, "sensed": c.sensed,
+                           "replan": c.replan} for c in run.state_changes],
     }
 
 

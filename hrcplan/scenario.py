@@ -9,6 +9,7 @@ certain failure.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
@@ -169,9 +170,18 @@ class Fields:
     def number(self, value: Any, where: str, low: float, high: float) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(where, f"expected a number, got {_kind(value)}")
+        if not math.isfinite(value):
+            raise self.fail(where, f"expected a finite number, got {value}")
         if not low <= value <= high:
             raise self.fail(where, f"{value} is outside [{low:g}, {high:g}]")
         return float(value)
+
+    def whole(self, value: Any, where: str, low: int, high: int) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise self.fail(where, f"expected a whole number, got {_kind(value)}")
+        if not low <= value <= high:
+            raise self.fail(where, f"{value} is outside [{low}, {high}]")
+        return value
 
     def only(self, data: Mapping[str, Any], allowed: Iterable[str], where: str) -> None:
         unknown = sorted(set(data) - set(allowed))

@@ -78,9 +78,16 @@ class Executed:
 
 @dataclass(frozen=True)
 class StateChange:
+    """A change of the true state (or of the world, when an agent puts things down).
+
+    ``sensed``: the controller saw it (the model is on); ``replan``: it made the
+    controller replan (a sensed change while no replan was already due).
+    """
+
     time: float
     event: str
     sensed: bool
+    replan: bool
 
 
 @dataclass(frozen=True)
@@ -186,13 +193,14 @@ class _Simulation:
         self.trigger: tuple[Reason, str] | None = None
         self.running: dict[str, _Running] = {}
         self.dropping: set[str] = set()
+        self.started = False  # before the first plan, changes are the starting state
 
     # -- the controller -------------------------------------------------------
 
     def run(self) -> Run:
         while self.timed and (self.timed[0].at or 0.0) <= 0.0:
             self._change(self.timed.pop(0))  # events at t=0 are the starting state
-        self.trigger = None
+        self.started = True
         reason, why = Reason.INITIAL, "start"
         while True:
             if self._goal_holds():
@@ -262,8 +270,9 @@ class _Simulation:
     def _start(self, action: PlanAction) -> _Running | None:
         ground = self.domain.ground(action.name, action.args)
         missing = self._unmet(ground, ("start", "over"))
-        if missing:
-            self._fail(action, f"conditions did not hold at its start: {missing}")
+        if missing:  # it fails at once, taking no time
+            self._fail(PlanAction(action.start, 0.0, action.name, action.args),
+                       f"conditions did not hold at its start: {missing}")
             return None
         removed = frozenset(ground.delete["start"] & self.facts)
         added = frozenset(ground.add["start"] - self.facts)
@@ -318,12 +327,14 @@ class _Simulation:
         old = self.true.of(event.agent)
         new = event.apply(old)
         self.true = self.true.with_agent(event.agent, new)
-        self.changes.append(StateChange(self.time, event.describe(), self.settings.model))
+        replan = self.settings.model and new != old and self.trigger is None and self.started
+        if replan:
+            self.trigger = (Reason.STATE_CHANGE, event.describe())
+        self.changes.append(StateChange(self.time, event.describe(), self.settings.model,
+                                        replan))
         if event.drop:
             self.dropping.add(event.agent)
             self._drop_if_idle(event.agent)
-        if self.settings.model and new != old and self.trigger is None:
-            self.trigger = (Reason.STATE_CHANGE, event.describe())
 
     def _drop_if_idle(self, agent: str) -> None:
         """An agent that stops contributing puts down what it holds, once its action ends.
@@ -345,9 +356,10 @@ class _Simulation:
         if "hand-free" in self.domain.predicates:
             self.facts.add(("hand-free", agent))
         what = f"{agent} puts down {', '.join(f[2] for f in held)} at {where[0]}"
-        self.changes.append(StateChange(self.time, what, self.settings.model))
-        if self.settings.model and self.trigger is None:  # the world changed: a sensed change
+        replan = self.settings.model and self.trigger is None  # the world changed
+        if replan:
             self.trigger = (Reason.STATE_CHANGE, what)
+        self.changes.append(StateChange(self.time, what, self.settings.model, replan))
 
     def _unmet(self, ground: GroundAction, when: tuple[str, ...]) -> str:
         missing = [f"({' '.join(a)})" for w in when for a in sorted(ground.cond_pos[w])

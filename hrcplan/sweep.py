@@ -14,6 +14,7 @@ import hashlib
 import io
 import itertools
 import json
+import math
 import os
 import random
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -32,6 +33,8 @@ from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
 from hrcplan.timeline import Change, Event, Timeline, load_timeline
 
 DASK_CONNECT_S = 10
+MAX_COSTS = 1000
+MAX_COST_VALUE = 1e6
 RUNS_FILE = "runs.jsonl"
 SWEEP_FILE = "sweep.json"
 EXTENSIBLE = ("runs", "costs")
@@ -76,8 +79,20 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
 
 
 def spec_hash(spec: RunSpec) -> str:
-    """What a run was made of: a resumed sweep reruns a key whose spec changed."""
-    return hashlib.sha256(repr(spec).encode("utf-8")).hexdigest()[:16]
+    """What a run is made of, its input files' contents included: a resumed sweep
+    reruns a key whose spec or inputs changed."""
+    files = [spec.scenario, *([spec.timeline] if spec.timeline else [])]
+    digest = hashlib.sha256(repr(spec).encode("utf-8"))
+    for text in _input_texts(tuple(files)):
+        digest.update(text.encode("utf-8"))
+    return digest.hexdigest()[:16]
+
+
+def _input_texts(files: tuple[str, ...]) -> tuple[str, ...]:
+    """The texts of a run's input files and of its scenario's domain files."""
+    domain = load_scenario(Path(files[0])).domain_dir
+    paths = [Path(f) for f in files] + sorted(p for p in domain.iterdir() if p.is_file())
+    return tuple(p.read_text(encoding="utf-8") for p in paths)
 
 
 def run_row(run: Run) -> dict[str, Any]:
@@ -137,7 +152,7 @@ def _dask_completed(specs: Sequence[RunSpec], how: Execution,
 
     try:
         client = Client(how.scheduler, timeout=DASK_CONNECT_S)  # type: ignore[no-untyped-call]
-    except OSError as e:
+    except (OSError, ValueError) as e:
         raise ExecutorError(f"--scheduler {how.scheduler}: cannot reach the Dask scheduler "
                             f"({e}); check the address and that the scheduler runs") from None
     with client:
@@ -154,7 +169,8 @@ def open_results(out: Path, config: dict[str, Any], resume: bool) -> dict[str, d
     """
     make_dir(out)
     runs_path, config_path = out / RUNS_FILE, out / SWEEP_FILE
-    if not (runs_path.exists() or config_path.exists()):
+    if not runs_path.exists() or not runs_path.read_text(encoding="utf-8").strip():
+        # Nothing finished here (a sweep that never ran a run): start afresh.
         write_whole(config_path, json.dumps(config, indent=2, sort_keys=True) + "\n")
         return {}
     if not resume:
@@ -217,7 +233,9 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
     for number, line in enumerate(lines, 1):
         try:
             row = json.loads(line)
-        except json.JSONDecodeError:
+            if not isinstance(row, dict) or "key" not in row:
+                raise ValueError
+        except ValueError:  # json.JSONDecodeError is one
             if number == len(lines):
                 break
             raise InputError(f"{path}: line {number} is not a result row; the file was "
@@ -300,7 +318,7 @@ PAPER_TABLE1 = {
 CASES = ("1a", "1b", "2a", "2b")
 
 
-def _human(scenario: Scenario) -> str:
+def human_of(scenario: Scenario) -> str:
     humans = [a.name for a in scenario.agents if a.kind is AgentKind.HUMAN]
     if not humans:
         raise InputError(f"{scenario.path}: the paper's experiments need a human agent")
@@ -325,7 +343,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     Each run's outcome seed is drawn too; all draws come from the sweep's seed.
     """
     scenario = load_scenario(scenario_path)
-    human, top = _human(scenario), scenario.state.max_cost
+    human, top = human_of(scenario), scenario.state.max_cost
     window = nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed))
     specs = []
     for i in range(runs):
@@ -341,7 +359,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
             for suffix, model in (("a", False), ("b", True)):
                 specs.append(RunSpec(
                     key=f"{case}{suffix}/{i:04d}", group=f"{case}{suffix}",
-                    scenario=str(scenario_path), seed=run_seed_, model=model, planner=planner,
+                    scenario=str(scenario_path.resolve()), seed=run_seed_, model=model,
+                    planner=planner,
                     planner_seed=seed, timeout_s=timeout_s, events=(event,)))
     return sorted(specs, key=lambda s: s.key)
 
@@ -351,31 +370,35 @@ def parse_costs(text: str) -> list[float]:
     try:
         if ":" in text:
             start, stop, step, *rest = [*(float(p) for p in text.split(":")), 1.0]
-            if step <= 0 or stop < start or len(rest) > 1 or start < 0:
+            if not all(math.isfinite(v) for v in (start, stop, step)) or step <= 0 \
+                    or stop < start or len(rest) > 1 or start < 0 \
+                    or (stop - start) / step >= MAX_COSTS:
                 raise ValueError
-            count = round((stop - start) / step) + 1
-            return [round(start + i * step, 6) for i in range(count)]
-        values = [float(p) for p in text.split(",")]
-        if any(v < 0 for v in values):
+            values = [round(start + i * step, 6) for i in range(round((stop - start) / step) + 1)]
+        else:
+            values = [float(p) for p in text.split(",")]
+        if not values or len(values) > MAX_COSTS or \
+                any(not math.isfinite(v) or not 0 <= v <= MAX_COST_VALUE for v in values):
             raise ValueError
         return values
     except ValueError:
         raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
-                         "(e.g. 0,5,10) of numbers from 0") from None
+                         f"(e.g. 0,5,10): at most {MAX_COSTS} numbers from 0 to "
+                         f"{MAX_COST_VALUE:g}") from None
 
 
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
                planner: str, timeout_s: float, at: float = 1.0) -> list[RunSpec]:
     """The human's motivation raised at ``at`` (early) to each cost, with the model."""
     scenario = load_scenario(scenario_path)
-    human = _human(scenario)
+    human = human_of(scenario)
     specs = []
     for cost in costs:
         for i in range(runs):
             run_seed = random.Random(f"fig5/{seed}/{cost:g}/{i}").randrange(2**31)
             event = Event(human, (Change("motivation", float(cost)),), at=at)
             specs.append(RunSpec(
-                key=f"{cost!r}/{i:04d}", group=repr(cost), scenario=str(scenario_path),
+                key=f"{cost!r}/{i:04d}", group=repr(cost), scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
                 events=(event,), params=(("cost", float(cost)),)))
     return specs
@@ -441,39 +464,46 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
     data = f.mapping(read_yaml(config_path), "top level")
     f.only(data, GRID_FIELDS, "")
     base = config_path.parent
-    scenarios = [str(base / _path(f, s, f"scenarios[{i}]"))
-                 for i, s in enumerate(f.items(f.required(data, "scenarios", ""), "scenarios"))]
-    if not scenarios:
+    names = [_path(f, s, f"scenarios[{i}]")
+             for i, s in enumerate(f.items(f.required(data, "scenarios", ""), "scenarios"))]
+    if not names:
         raise f.fail("scenarios", "give at least one scenario file")
-    loaded = []
-    for i, path in enumerate(scenarios):
-        if not Path(path).is_file():
-            raise f.fail(f"scenarios[{i}]", f"{path}: no such file; paths are relative to "
-                         "this config file")
-        loaded.append(load_scenario(Path(path)))
+    loaded: list[Scenario] = []
+    for i, name in enumerate(names):
+        if not (base / name).is_file():
+            raise f.fail(f"scenarios[{i}]", f"{base / name}: no such file; paths are relative "
+                         "to this config file")
+        if (base / name).resolve() in {s.path.resolve() for s in loaded}:
+            raise f.fail(f"scenarios[{i}]", f"{name} is listed twice")
+        loaded.append(load_scenario(base / name))
     timeline = str(base / _path(f, data["timeline"], "timeline")) if data.get("timeline") \
         else None
     for scenario in loaded:  # the timeline must fit every scenario, before any run starts
         if timeline is not None:
             load_timeline(Path(timeline), scenario, scenario_domain(scenario).actions)
-    runs = int(f.number(data.get("runs", 10), "runs", 1, 1e6))
-    seed = int(f.number(data.get("seed", 1), "seed", 0, 2**31))
+    runs = f.whole(data.get("runs", 10), "runs", 1, 10**6)
+    seed = f.whole(data.get("seed", 1), "seed", 0, 2**31 - 1)
     timeout = f.number(data.get("timeout", 30), "timeout", 0.1, 1e6)
     vary = f.mapping(data.get("vary", {}), "vary")
     axes: list[tuple[str, list[Any]]] = []
     for name, values in vary.items():
+        if not isinstance(name, str):
+            raise f.fail(f"vary.{name}", "a parameter's name is text, e.g. human.motivation")
         values = f.items(values, f"vary.{name}")
         if not values:
             raise f.fail(f"vary.{name}", "give at least one value")
         _check_parameter(f, name, values, loaded)
+        if len({repr(v) for v in values}) < len(values):
+            raise f.fail(f"vary.{name}", f"a value is listed twice in {values}")
         axes.append((name, values))
     specs = []
-    for path in scenarios:
+    for name, scenario in zip(names, loaded, strict=True):
+        path = str(scenario.path.resolve())
         for combo in itertools.product(*(values for _, values in axes)):
             params = tuple(zip((n for n, _ in axes), combo, strict=True))
             settings = {k: v for k, v in params if k in RUN_PARAMETERS}
             states = tuple(_state_event(k, v) for k, v in params if k not in RUN_PARAMETERS)
-            group = " ".join([Path(path).stem, *(f"{k}={v}" for k, v in params)])
+            group = " ".join([name, *(f"{k}={v}" for k, v in params)])
             for i in range(runs):
                 run_seed = random.Random(f"grid/{seed}/{group}/{i}").randrange(2**31)
                 specs.append(RunSpec(
@@ -482,8 +512,8 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
                     planner=str(settings.get("planner", "kairos")),
                     max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
                     planner_seed=seed, timeout_s=timeout, events=states, timeline=timeline,
-                    params=(("scenario", Path(path).stem), *params)))
-    config = {"kind": "grid", "scenarios": scenarios, "timeline": timeline, "runs": runs,
+                    params=(("scenario", name), *params)))
+    config = {"kind": "grid", "scenarios": names, "timeline": timeline, "runs": runs,
               "seed": seed, "timeout": timeout, "vary": {k: v for k, v in axes}}
     return specs, config
 

@@ -135,9 +135,7 @@ def _agent(f: Fields, value: Any, where: str, agents: set[str]) -> str:
 def _after(f: Fields, value: Any, where: str, agents: set[str]) -> After:
     entry = f.mapping(value, where)
     f.only(entry, ("agent", "action", "count"), where)
-    count = entry.get("count", 1)
-    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
-        raise f.fail(f"{where}.count", f"expected a whole number from 1, got {count!r}")
+    count = f.whole(entry.get("count", 1), f"{where}.count", 1, 10**6)
     return After(_agent(f, f.required(entry, "agent", where), f"{where}.agent", agents),
                  f.name(f.required(entry, "action", where), f"{where}.action"), count)
 
@@ -151,7 +149,8 @@ def _changes(f: Fields, entry: dict[str, Any], where: str, scenario: Scenario,
             changes.append(Change(component, value))
     capacity = entry.get("capacity")
     if isinstance(capacity, dict):
-        for loc, value in capacity.items():
+        # The default first: setting it clears the per-location values.
+        for loc, value in sorted(capacity.items(), key=lambda item: item[0] != "default"):
             at = f"{where}.capacity.{loc}"
             if loc == "default":
                 changes.append(Change("capacity", f.number(value, at, 0, max_cost)))

@@ -182,3 +182,9 @@ def test_missing_domain_directory_names_the_field(cli: Cli, tmp_path: Path) -> N
     result = _script_error(cli, "plan", bad)
     assert result.exit_code == InputError.exit_code
     assert f"{bad}: domain: " in result.stderr and "is not a directory" in result.stderr
+
+
+@pytest.mark.parametrize("args", [["--seed", "-5"], ["--timeout", "inf"]])
+def test_out_of_range_options_are_usage_errors(cli: Cli, args: list[str]) -> None:
+    result = cli("simulate", PAPER, *args)
+    assert result.exit_code == 2 and "Traceback" not in result.output

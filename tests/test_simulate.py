@@ -119,7 +119,7 @@ def test_an_action_whose_conditions_do_not_hold_is_a_failure() -> None:
                       None)
     assert sim._start(PlanAction(0, 10, "grasp", ("robot", "blue", "wp4"))) is None
     (done,) = sim.executed
-    assert done.outcome is Outcome.FAILED
+    assert done.outcome is Outcome.FAILED and done.action.duration == 0
     assert done.why == "conditions did not hold at its start: (at robot wp4)"
     assert sim.trigger is not None and sim.trigger[0] is Reason.FAILURE
 
@@ -189,7 +189,7 @@ def _timeline(tmp_path: Path, text: str) -> Path:
     ("events:\n  - {after: {agent: human, action: fly}, agent: human, motivation: 1}\n",
      r"events\[0\]\.after\.action: 'fly' is not an action of the domain"),
     ("events:\n  - {after: {agent: human, action: grasp, count: 0}, agent: human, "
-     "motivation: 1}\n", r"events\[0\]\.after\.count: expected a whole number from 1"),
+     "motivation: 1}\n", r"events\[0\]\.after\.count: 0 is outside \[1, 1000000\]"),
     ("events:\n  - {at: 5, agent: human, mood: 3}\n", r"events\[0\]: unknown field 'mood'"),
     ("events: [\n", r"line \d+, column \d+: not valid YAML"),
     ("{}\n", "top level: missing field 'events'"),
@@ -221,3 +221,21 @@ def test_model_invariants() -> None:
         Change("mood", 1)
     with pytest.raises(ValueError, match="max_replans"):
         Settings(max_replans=-1)
+
+
+def test_capacity_default_then_locations_whatever_the_order(tmp_path: Path) -> None:
+    loaded = load_scenario(PAPER)
+    path = _timeline(tmp_path, "events:\n  - {at: 5, agent: human, capacity: {wp5: 10, "
+                     "default: 3}}\n")
+    (event,) = load_timeline(path, loaded, scenario_domain(loaded).actions).events
+    state = event.apply(AgentState())
+    assert (state.capacity_at("wp5"), state.capacity_at("wp1")) == (10, 3)
+
+
+def test_a_change_that_changes_nothing_does_not_replan() -> None:
+    loaded = load_scenario(PAPER)
+    timeline = Timeline((Event("human", (Change("motivation", 0),), at=5.0),))
+    run = simulate(loaded, timeline, PLANNERS["kairos"], Settings(seed=3))
+    (change,) = run.state_changes
+    assert change.sensed and not change.replan
+    assert Reason.STATE_CHANGE not in {p.reason for p in run.plans}

@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
-from hrcplan.errors import InputError
-from hrcplan.sweep import Execution, fig5_specs, grid_specs, table1_specs
+from hrcplan.errors import ExecutorError, InputError
+from hrcplan.sweep import Execution, fig5_specs, grid_specs, parse_costs, table1_specs
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -255,3 +255,54 @@ def test_a_resumed_sweep_can_add_runs(cli: Cli, tmp_path: Path) -> None:
 def test_fig5_keys_tell_close_costs_apart() -> None:
     specs = fig5_specs(PAPER, [0.0, 0.0004, 0.0008], 1, 1, "kairos", 30)
     assert len({s.key for s in specs}) == 3
+
+
+@pytest.mark.parametrize("costs", ["nan", "0:inf", "0:1e9", "1e400", ""])
+def test_fig5_costs_must_be_finite_and_few(costs: str) -> None:
+    with pytest.raises(InputError, match="--costs"):
+        parse_costs(costs)
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    (f"scenarios: [{PAPER}, {PAPER}]\n", r"scenarios\[1\]: .* is listed twice"),
+    (f"scenarios: [{PAPER}]\nvary:\n  model: [true, true]\n", "a value is listed twice"),
+    (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "a parameter's name is text"),
+    (f"scenarios: [{PAPER}]\nruns: 1.5\n", r"runs: expected a whole number, got float 1\.5"),
+    (f"scenarios: [{PAPER}]\ntimeout: .inf\n", "timeout: expected a finite number"),
+])
+def test_more_bad_grid_configs(tmp_path: Path, text: str, message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        grid_specs(_grid(tmp_path, text))
+
+
+def test_resume_reruns_runs_whose_inputs_changed(cli: Cli, tmp_path: Path) -> None:
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(PAPER.read_text().replace("../domains/paper",
+                                                  str(ROOT / "domains" / "paper")))
+    args = ["sweep", "fig5", "--costs", "0", "--runs", "2", "--scenario", scenario,
+            "--out", tmp_path / "out", "--json"]
+    before = json.loads(cli(*args).stdout)["points"][0]
+    scenario.write_text(scenario.read_text().replace("knowledge: 1, motivation: 0",
+                                                     "knowledge: 9, motivation: 0"))
+    after = json.loads(cli(*args, "--resume").stdout)["points"][0]
+    assert before["human_share_pct"] > after["human_share_pct"]
+    assert len((tmp_path / "out" / "runs.jsonl").read_text().splitlines()) == 4  # 2 reruns
+
+
+def test_a_sweep_that_finished_no_run_leaves_nothing_in_the_way(cli: Cli,
+                                                                tmp_path: Path) -> None:
+    result = cli("sweep", "table1", "--runs", "1", "--scenario", PAPER, "--out", tmp_path,
+                 "--executor", "dask", "--scheduler", "nonsense-address")
+    assert result.exit_code == ExecutorError.exit_code
+    assert "cannot reach the Dask scheduler" in result.stderr
+    assert _table1(cli, tmp_path, "--workers", "1")  # no --resume needed
+
+
+def test_a_damaged_results_file_is_a_clear_error(cli: Cli, tmp_path: Path) -> None:
+    _table1(cli, tmp_path, "--workers", "1")
+    lines = (tmp_path / "runs.jsonl").read_text().splitlines(keepends=True)
+    (tmp_path / "runs.jsonl").write_text('{"x": 1}\n' + "".join(lines))
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
+                 "--out", tmp_path, "--resume")
+    assert result.exit_code == InputError.exit_code
+    assert "line 1 is not a result row" in result.stderr
