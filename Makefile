@@ -33,9 +33,10 @@ test: lint ## Lint, then run the whole test suite with the real planners
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests: that is a failure here"; exit 1; fi; \
 	exit $$status
 
-bench: $(STAMP) ## Benchmarks (bench/): hrcplan against the planners alone, simulator time
+bench: $(STAMP) ## Benchmarks (bench/): overhead against the planners, simulator, sweeps
 	$(BIN)/python bench/plan_overhead.py
 	$(BIN)/python bench/simulator_overhead.py
+	$(BIN)/python bench/sweep_bench.py
 
 clean: ## Remove the virtual environment and caches
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

@@ -23,7 +23,6 @@ from typing import Any
 import pddl
 from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
 from antlr4.error.ErrorListener import ErrorListener
-from pddl.exceptions import PDDLValidationError
 from pddlpy.pddl import DomainListener
 from pddlpy.pddlLexer import pddlLexer
 from pddlpy.pddlParser import pddlParser
@@ -160,7 +159,7 @@ def load_domain(directory: Path) -> Domain:
     name, durative = _parse_durative(directory / DOMAIN_FILE)
     try:
         classical = pddl.parse_domain(str(directory / CLASSICAL_FILE))
-    except (PDDLValidationError, Exception) as e:  # the pddl parser raises lark errors too
+    except Exception as e:  # the pddl package raises its own errors and lark's
         raise DomainError(f"{directory / CLASSICAL_FILE}: cannot parse: {e}") from None
     missing = [f for f in STATE_FUNCTIONS if f not in durative.functions]
     if missing:
