@@ -20,10 +20,11 @@ from pathlib import Path
 
 from family import write_scenario
 
+from hrcplan.experiments import table1_specs
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import Settings, simulate
-from hrcplan.sweep import Execution, open_results, run_sweep, table1_specs
+from hrcplan.sweep import Execution, open_results, run_sweep
 from hrcplan.timeline import Timeline
 
 PAPER = Path("problems/paper.yaml")

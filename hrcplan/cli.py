@@ -23,6 +23,17 @@ from rich.table import Table
 
 from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
+from hrcplan.experiments import (
+    CASES,
+    draw_fig5,
+    fig5_points,
+    fig5_specs,
+    grid_points,
+    grid_specs,
+    human_of,
+    parse_costs,
+    table1_specs,
+)
 from hrcplan.files import write_whole
 from hrcplan.gantt import draw_plan, draw_run
 from hrcplan.pipeline import scenario_domain, solve
@@ -46,23 +57,14 @@ from hrcplan.scenario import load_scenario
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Settings
 from hrcplan.simulate import simulate as run_simulation
 from hrcplan.sweep import (
-    CASES,
     RUNS_FILE,
     Execution,
     RunSpec,
     aggregate,
-    draw_fig5,
-    fig5_points,
-    fig5_specs,
-    grid_points,
-    grid_specs,
     grouped,
-    human_of,
     open_results,
-    parse_costs,
     rows_csv,
     run_sweep,
-    table1_specs,
 )
 from hrcplan.timeline import Timeline, load_timeline
 

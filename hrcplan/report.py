@@ -12,11 +12,11 @@ from rich.markup import escape
 from rich.table import Table
 
 from hrcplan.errors import HrcplanError
+from hrcplan.experiments import PAPER_TABLE1
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
-from hrcplan.sweep import PAPER_TABLE1
 
 
 def _num(value: float) -> str:

@@ -15,7 +15,8 @@ from typing import Any
 import pytest
 
 from hrcplan.errors import ExecutorError, InputError
-from hrcplan.sweep import Execution, fig5_specs, grid_specs, parse_costs, table1_specs
+from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
+from hrcplan.sweep import Execution
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
