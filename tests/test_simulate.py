@@ -239,3 +239,13 @@ def test_a_change_that_changes_nothing_does_not_replan() -> None:
     (change,) = run.state_changes
     assert change.sensed and not change.replan
     assert Reason.STATE_CHANGE not in {p.reason for p in run.plans}
+
+
+@pytest.mark.parametrize("planner", sorted(PLANNERS))
+def test_every_planner_shows_the_papers_example(planner: str) -> None:
+    loaded = load_scenario(PAPER)
+    events = load_timeline(DISTRACTED, loaded, scenario_domain(loaded).actions)
+    for model in (True, False):
+        run = simulate(loaded, events, PLANNERS[planner], Settings(model=model))
+        assert run.success is model
+        assert run.replans == (1 if model else 5)
