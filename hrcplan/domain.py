@@ -99,6 +99,7 @@ class Domain:
     classical_name: str
     directory: Path
     types: Mapping[str, str]
+    """Every type of the domain and its parent (``object`` for the roots)."""
     predicates: Mapping[str, int]
     actions: Mapping[str, ActionSchema]
     cost_location: Mapping[str, int]
@@ -130,7 +131,11 @@ class _RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
 
     def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,
                     msg: str, e: Any) -> None:
-        raise DomainError(f"{self.path}: line {line}, column {column + 1}: {msg}")
+        # ANTLR's message repeats all the input it read; the token is what helps.
+        token = getattr(offending, "text", None)
+        what = f"unexpected {token!r}" if token else msg[:80]
+        raise DomainError(f"{self.path}: line {line}, column {column + 1}: {what}; "
+                          "check the parentheses and keywords there")
 
 
 def _parse_durative(path: Path) -> tuple[str, DomainListener]:
@@ -189,7 +194,7 @@ def load_domain(directory: Path) -> Domain:
     if twin_actions != set(schemas):
         raise DomainError(f"{directory}: {CLASSICAL_FILE} has actions {sorted(twin_actions)} "
                           f"but {DOMAIN_FILE} has {sorted(schemas)}; the twin must match")
-    types = {str(k): str(v) for k, v in classical.types.items() if v is not None}
+    types = {str(k): str(v) if v is not None else "object" for k, v in classical.types.items()}
     for action in classical.actions:
         durative = [t for _, t in schemas[action.name].parameters]
         twin = ["/".join(sorted(p.type_tags)) for p in action.parameters]

@@ -208,9 +208,13 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         loaded.append(load_scenario(base / name))
     timeline = str(base / _path(f, data["timeline"], "timeline")) if data.get("timeline") \
         else None
-    for scenario in loaded:  # the timeline must fit every scenario, before any run starts
+    for i, scenario in enumerate(loaded):  # the timeline must fit every scenario, up front
         if timeline is not None:
-            load_timeline(Path(timeline), scenario, scenario_domain(scenario).actions)
+            try:
+                load_timeline(Path(timeline), scenario, scenario_domain(scenario).actions)
+            except InputError as e:
+                raise f.fail("timeline", f"does not fit scenarios[{i}] ({names[i]}): {e}"
+                             ) from None
     runs = f.whole(data.get("runs", 10), "runs", 1, 10**6)
     seed = f.whole(data.get("seed", 1), "seed", 0, 2**31 - 1)
     timeout = f.number(data.get("timeout", 30), "timeout", 0.1, 1e6)

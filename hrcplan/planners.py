@@ -158,7 +158,8 @@ class Kairos(Adapter):
         status = KAIROS_STATUS.findall(run.output)
         last = status[-1] if status else ""
         if last.startswith(("unsolvable", "no plan")):
-            raise Unsolvable(f"kairos found no plan ({last}): {run.tail(3)}")
+            raise Unsolvable(f"kairos found no plan ({last}); check that the goal can be "
+                             "reached from the initial facts")
         if last.startswith("timeout"):
             raise PlannerTimeout("kairos reached its time limit without a plan; raise --timeout")
         if run.returncode is None:
@@ -185,7 +186,8 @@ class Lpg(Adapter):
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
         if LPG_UNSOLVABLE.search(run.output):
-            raise Unsolvable(f"lpg proved the problem unsolvable: {run.tail(1)}")
+            raise Unsolvable("lpg proved the problem unsolvable: its goals are unreachable or "
+                             "exclude one another")
         plan_path = run.workdir / self.plan_file
         if not plan_path.exists():
             _no_plan_or_crash(self.name, run)

@@ -265,16 +265,18 @@ def fig5_table(points: list[dict[str, Any]]) -> Table:
 
 
 def points_table(points: list[dict[str, Any]]) -> Table:
-    """Per point, what it varies and its Table I columns (all of them in points.csv)."""
-    table = Table(title="Sweep: aggregates per point (in %)", title_justify="left")
-    for column in ("point", "runs", "success", "replans", "failed", "assigned",
-                   "successful"):
-        table.add_column(column, justify="left" if column == "point" else "right")
+    """Per point, what it sets (a line each) and its Table I columns (all in points.csv)."""
+    runs = sorted({p["runs"] for p in points})
+    table = Table(title=f"Sweep: {'/'.join(map(str, runs))} runs a point; in %",
+                  title_justify="left", show_lines=True)
+    for column in ("point", "success", "replans", "failed", "assigned", "successful"):
+        table.add_column(column, justify="left" if column == "point" else "right",
+                         overflow="fold")
     for p in points:
         varied = {k: v for k, v in p.items() if k not in AGGREGATE_KEYS}
-        table.add_row(escape(" ".join(f"{k}={_cell(v)}" for k, v in varied.items())),
-                      str(p["runs"]), f"{p['success_rate']:.1f}", f"{p['replans']:.2f}",
-                      f"{p['failed_pct']:.1f}", escape(_cell(p["assigned_pct"])),
+        table.add_row(escape("\n".join(f"{k}={_cell(v)}" for k, v in varied.items())),
+                      f"{p['success_rate']:.2f}", f"{p['replans']:.2f}",
+                      f"{p['failed_pct']:.2f}", escape(_cell(p["assigned_pct"])),
                       escape(_cell(p["succeeded_pct"])))
     return table
 
@@ -285,7 +287,7 @@ AGGREGATE_KEYS = ("runs", "success_rate", "replans", "failed_pct", "assigned_pct
 
 def _cell(value: Any) -> str:
     if isinstance(value, dict):
-        return " ".join(f"{k} {v:g}" for k, v in value.items())
+        return "\n".join(f"{k} {v:.2f}" for k, v in value.items())
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)
