@@ -42,7 +42,7 @@ def bench_planner(name: str, adapter: Adapter, scenario: Scenario, path: Path,
     with tempfile.TemporaryDirectory() as tmp:
         workdir = Path(tmp)
         domain_file, problem_file = workdir / "domain.pddl", workdir / "problem.pddl"
-        domain_file.write_text(adapter.prepare_domain(domain.file(adapter.classical).read_text()))
+        domain_file.write_text(adapter.prepare_domain(domain.text(adapter.classical)))
         problem_file.write_text(render_problem(scenario, domain, classical=adapter.classical))
         command = adapter.command(domain_file, problem_file, options)
         alone = median_s(lambda: run_process(command, workdir, 60), repeat)

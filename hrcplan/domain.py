@@ -15,14 +15,14 @@ works without code changes:
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any
 
-import pddl
 from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
 from antlr4.error.ErrorListener import ErrorListener
+from pddl.parser.domain import DomainParser
 from pddlpy.pddl import DomainListener
 from pddlpy.pddlLexer import pddlLexer
 from pddlpy.pddlParser import pddlParser
@@ -104,6 +104,8 @@ class Domain:
     actions: Mapping[str, ActionSchema]
     cost_location: Mapping[str, int]
     """Per action, the index of the argument whose capacity counts (a move's destination)."""
+    durative_text: str = field(repr=False, default="")
+    classical_text: str = field(repr=False, default="")
 
     @property
     def pddl_path(self) -> Path:
@@ -117,8 +119,9 @@ class Domain:
     def template_path(self) -> Path:
         return self.directory / TEMPLATE_FILE
 
-    def file(self, classical: bool) -> Path:
-        return self.classical_path if classical else self.pddl_path
+    def text(self, classical: bool) -> str:
+        """The PDDL of the durative domain or of its classical twin, as read at load."""
+        return self.classical_text if classical else self.durative_text
 
     def ground(self, name: str, args: tuple[str, ...]) -> GroundAction:
         return self.actions[name].ground(args)
@@ -138,9 +141,9 @@ class _RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
                           "check the parentheses and keywords there")
 
 
-def _parse_durative(path: Path) -> tuple[str, DomainListener]:
+def _parse_durative(path: Path, text: str) -> tuple[str, DomainListener]:
     """The domain's name and pddlpy's model of it; a syntax error raises DomainError."""
-    parser = pddlParser(CommonTokenStream(pddlLexer(InputStream(path.read_text("utf-8")))))
+    parser = pddlParser(CommonTokenStream(pddlLexer(InputStream(text))))
     parser.removeErrorListeners()
     parser.addErrorListener(_RaiseOnSyntaxError(path))
     tree = parser.domain()
@@ -161,9 +164,11 @@ def load_domain(directory: Path) -> Domain:
         if not (directory / needed).is_file():
             raise DomainError(f"{directory}: no {needed}; a domain directory needs "
                               f"{DOMAIN_FILE}, {CLASSICAL_FILE} and {TEMPLATE_FILE}")
-    name, durative = _parse_durative(directory / DOMAIN_FILE)
+    durative_text = (directory / DOMAIN_FILE).read_text(encoding="utf-8")
+    classical_text = (directory / CLASSICAL_FILE).read_text(encoding="utf-8")
+    name, durative = _parse_durative(directory / DOMAIN_FILE, durative_text)
     try:
-        classical = pddl.parse_domain(str(directory / CLASSICAL_FILE))
+        classical = DomainParser()(classical_text)
     except Exception as e:  # the pddl package raises its own errors and lark's
         raise DomainError(f"{directory / CLASSICAL_FILE}: cannot parse: {e}") from None
     missing = [f for f in STATE_FUNCTIONS if f not in durative.functions]
@@ -213,6 +218,8 @@ def load_domain(directory: Path) -> Domain:
         predicates={str(p.name): len(p.terms) for p in classical.predicates},
         actions=schemas,
         cost_location=cost_location,
+        durative_text=durative_text,
+        classical_text=classical_text,
     )
 
 

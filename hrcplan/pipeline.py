@@ -69,8 +69,8 @@ def solve(
     key = None
     if cache is not None and keep is None:
         placeholder = adapter.command(Path("DOMAIN"), Path("PROBLEM"), options)
-        key = cache.key(placeholder, domain.file(adapter.classical).read_text("utf-8"),
-                        domain.pddl_path.read_text("utf-8"), planner_problem, problem)
+        key = cache.key(placeholder, domain.text(adapter.classical), domain.text(False),
+                        planner_problem, problem)
         if (hit := cache.get(key)) is not None:
             return PlanResult(hit["planner"], plan_from_data(hit["plan"]),
                               Validation(hit["value"], "(from the plan cache)"),

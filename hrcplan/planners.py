@@ -320,7 +320,7 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
 
     ``keep``, if given, receives the domain, problem and raw output files.
     """
-    domain_text = adapter.prepare_domain(domain.file(adapter.classical).read_text("utf-8"))
+    domain_text = adapter.prepare_domain(domain.text(adapter.classical))
     attempt = 1
     while True:
         try:
