@@ -69,25 +69,30 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
                         options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
     run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache)
-    return {"key": spec.key, "spec": spec_hash(spec), "group": spec.group,
-            **dict(spec.params), "model": spec.model, "seed": spec.seed, **run_row(run)}
+    return {"key": spec.key, "group": spec.group, **dict(spec.params), "model": spec.model,
+            "seed": spec.seed, **run_row(run)}
 
 
-def spec_hash(spec: RunSpec) -> str:
-    """What a run is made of, its input files' contents included: a resumed sweep
-    reruns a key whose spec or inputs changed."""
-    files = [spec.scenario, *([spec.timeline] if spec.timeline else [])]
-    digest = hashlib.sha256(repr(spec).encode("utf-8"))
-    for text in _input_texts(tuple(files)):
-        digest.update(text.encode("utf-8"))
-    return digest.hexdigest()[:16]
+def spec_hashes(specs: Sequence[RunSpec]) -> dict[str, str]:
+    """Per key, what its run is made of, input files' contents included: a resumed
+    sweep reruns a key whose spec or inputs changed. Each set of input files
+    (scenario, timeline, the scenario's domain) is read once."""
+    inputs: dict[tuple[str, str | None], bytes] = {}
+    hashes = {}
+    for spec in specs:
+        files = (spec.scenario, spec.timeline)
+        if files not in inputs:
+            inputs[files] = _input_digest(*files)
+        digest = hashlib.sha256(repr(spec).encode("utf-8") + inputs[files])
+        hashes[spec.key] = digest.hexdigest()[:16]
+    return hashes
 
 
-def _input_texts(files: tuple[str, ...]) -> tuple[str, ...]:
-    """The texts of a run's input files and of its scenario's domain files."""
-    domain = load_scenario(Path(files[0])).domain_dir
-    paths = [Path(f) for f in files] + sorted(p for p in domain.iterdir() if p.is_file())
-    return tuple(p.read_text(encoding="utf-8") for p in paths)
+def _input_digest(scenario: str, timeline: str | None) -> bytes:
+    domain = load_scenario(Path(scenario)).domain_dir
+    paths = [Path(scenario), *([Path(timeline)] if timeline else []),
+             *sorted(p for p in domain.iterdir() if p.is_file())]
+    return hashlib.sha256(b"".join(p.read_bytes() for p in paths)).digest()
 
 
 def run_row(run: Run) -> dict[str, Any]:
@@ -183,7 +188,7 @@ def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution,
 
     Returns every row, in spec order.
     """
-    current = {s.key: spec_hash(s) for s in specs}
+    current = spec_hashes(specs)
     done = {k: v for k, v in done.items() if current.get(k) == v.get("spec")}
     missing = [s for s in specs if s.key not in done]
     if progress:
@@ -194,6 +199,7 @@ def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution,
         raise OutputError(f"{out / RUNS_FILE}: cannot write: {e.strerror}") from None
     with sink:
         for row in _completed(missing, how):
+            row = {"key": row["key"], "spec": current[row["key"]], **row}
             sink.write(json.dumps(row) + "\n")  # one write: a whole line
             sink.flush()
             os.fsync(sink.fileno())
