@@ -8,7 +8,7 @@ a PlanParseError that quotes the line and names the planner.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 from hrcplan.domain import Domain
@@ -87,7 +87,7 @@ SEPARATION = 0.01
 """Time between dependent actions in a schedule: more than VAL's tolerance (0.001)."""
 POPF_HEADER = ";;;; Solution Found"
 POPF_COST = re.compile(r"^;\s*Cost:\s*(-?[\d.]+)")
-FD_COST = re.compile(r"^;\s*cost\s*=\s*(-?[\d.]+)")
+FD_COST = re.compile(r"^;\s*cost\s*=\s*(-?[\d.]+)", re.MULTILINE)
 ACTION_LIKE = re.compile(r"^\s*(\d+(?:\.\d*)?\s*:|\()")
 
 
@@ -138,36 +138,33 @@ def parse_popf(text: str, planner: str, finished: bool = True) -> Plan | None:
     return best
 
 
-def parse_lpg(text: str, planner: str) -> Plan:
-    """An LPG plan file: ``TIME: (ACTION ARGS) [DURATION]``, upper case, maybe a stray ``)``."""
-    actions = []
+def _plan_lines(text: str, pattern: re.Pattern[str], planner: str,
+                expected: str) -> Iterator[re.Match[str]]:
+    """Each plan line matched by ``pattern``; blank and ``;`` lines skipped, others an error."""
     for number, line in enumerate(text.splitlines(), 1):
         if not line.strip() or line.lstrip().startswith(";"):
             continue
-        match = LPG_TIMED.match(line)
+        match = pattern.match(line)
         if not match:
             raise PlanParseError(f"{planner}: cannot read plan line {number}: {line.strip()!r}; "
-                                 "expected 'TIME: (ACTION ARGS) [DURATION]'")
-        actions.append(_timed(match))
-    return Plan(in_start_order(actions))
+                                 f"expected {expected!r}")
+        yield match
+
+
+def parse_lpg(text: str, planner: str) -> Plan:
+    """An LPG plan file: ``TIME: (ACTION ARGS) [DURATION]``, upper case, maybe a stray ``)``."""
+    lines = _plan_lines(text, LPG_TIMED, planner, "TIME: (ACTION ARGS) [DURATION]")
+    return Plan(in_start_order(_timed(match) for match in lines))
 
 
 def parse_sequential(text: str, planner: str) -> tuple[list[Step], float | None]:
     """A Fast Downward plan file: ``(action args)`` lines and ``; cost = N``."""
-    steps, cost = [], None
-    for number, line in enumerate(text.splitlines(), 1):
-        if cost_match := FD_COST.match(line):
-            cost = float(cost_match.group(1))
-            continue
-        if not line.strip() or line.lstrip().startswith(";"):
-            continue
-        match = SEQUENTIAL.match(line)
-        if not match:
-            raise PlanParseError(f"{planner}: cannot read plan line {number}: {line.strip()!r}; "
-                                 "expected '(action args)'")
+    steps = []
+    for match in _plan_lines(text, SEQUENTIAL, planner, "(action args)"):
         name, *args = match.group(1).lower().split()
         steps.append((name, tuple(args)))
-    return steps, cost
+    costs = FD_COST.findall(text)
+    return steps, float(costs[-1]) if costs else None
 
 
 def schedule(steps: Iterable[Step], domain: Domain,
