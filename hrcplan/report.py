@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from typing import Any
 
@@ -17,6 +15,7 @@ from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
+from hrcplan.sweep import records_csv
 
 
 def _num(value: float) -> str:
@@ -244,12 +243,7 @@ def points_csv(points: list[dict[str, Any]]) -> str:
             else:
                 line[key] = value
         flat.append(line)
-    buffer = io.StringIO()
-    columns = list(dict.fromkeys(k for line in flat for k in line))
-    writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(flat)
-    return buffer.getvalue()
+    return records_csv(flat)
 
 
 def fig5_table(points: list[dict[str, Any]]) -> Table:

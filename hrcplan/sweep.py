@@ -281,7 +281,6 @@ def grouped(rows: Iterable[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
 
 def rows_csv(rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> str:
     """One line per run; per-agent counts in their own columns."""
-    buffer = io.StringIO()
     flat = []
     for row in rows:
         line = {k: v for k, v in row.items()
@@ -290,8 +289,14 @@ def rows_csv(rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> str:
             line[f"assigned_{a}"] = row["assigned"].get(a, 0)
             line[f"succeeded_{a}"] = row["succeeded"].get(a, 0)
         flat.append(line)
-    columns = list(dict.fromkeys(k for line in flat for k in line))
+    return records_csv(flat)
+
+
+def records_csv(records: Sequence[dict[str, Any]]) -> str:
+    """Records as CSV, columns in the order they first appear."""
+    buffer = io.StringIO()
+    columns = list(dict.fromkeys(k for record in records for k in record))
     writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
-    writer.writerows(flat)
+    writer.writerows(records)
     return buffer.getvalue()
