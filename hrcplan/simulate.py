@@ -7,24 +7,33 @@ does comes from the domain file (at start, over all, at end). Planning takes
 no simulated time.
 
 Outcome model (the paper's): robot actions always succeed; a human action
-succeeds with probability (1 - k/M)(1 - m/M)(1 - c/M) for the human's true
-knowledge k, motivation m and capacity c at the action's location, M =
-max_cost: the three are independent causes of failure. An action whose
-conditions do not hold when due fails too. A failed action changes nothing in
-the world. All randomness comes from one generator seeded with the run's seed.
+fails only through the run's failure causes. A cause is a state component
+that a timeline event set (knowledge, motivation, or capacity everywhere or
+at one location); a human action succeeds with probability the product, over
+the causes that bear on it, of (1 - v/M) for the cause's true value v, M =
+max_cost. The scenario's nominal values are costs the planner weighs, not
+failures the world draws: with no event, every human action succeeds (the
+paper's Fig. 4A), and a component set to level L fails an action with
+probability exactly L/M. An action whose conditions do not hold when due
+fails too. A failed action changes nothing in the world. All randomness
+comes from one generator seeded with the run's seed.
 
 The controller: with the model, sensing is perfect, so a change of the true
 state is a sensed change; the controller then dispatches nothing more, waits
 for the running actions (the robot's current one, and the human's if under
 way) to end, and replans from the world as it is with the new costs. Without
 the model the planner always sees the nominal state and a replan happens only
-after a failure. A failure triggers a replan in both modes.
+after a failure. Changes of the world (an agent putting down what it holds)
+are seen by both controllers, as a knowledge base would see them; only the
+agents' state is the model's. A failure, or a world change, triggers a
+replan in both modes.
 """
 
 from __future__ import annotations
 
 import random
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -54,6 +63,7 @@ class Reason(str, Enum):
 
     INITIAL = "initial"
     STATE_CHANGE = "state-change"
+    WORLD_CHANGE = "world-change"
     FAILURE = "failure"
 
 
@@ -80,8 +90,9 @@ class Executed:
 class StateChange:
     """A change of the true state (or of the world, when an agent puts things down).
 
-    ``sensed``: the controller saw it (the model is on); ``replan``: it made the
-    controller replan (a sensed change while no replan was already due).
+    ``sensed``: the controller saw it (a state change with the model on, or
+    any world change); ``replan``: it made the controller replan (a sensed
+    change while no replan was already due).
     """
 
     time: float
@@ -152,11 +163,23 @@ class Run:
         return {a: counts[a] for a in self.agents}
 
 
-def success_probability(state: AgentState, location: str, max_cost: float) -> float:
-    """The paper's outcome model for a human action at ``location``."""
+Cause = tuple[str, str | None]
+"""A failure cause: a state component, and for capacity its location (None: everywhere)."""
+
+
+def success_probability(state: AgentState, location: str, max_cost: float,
+                        causes: Iterable[Cause]) -> float:
+    """The paper's outcome model for a human action at ``location``.
+
+    The product, over the ``causes`` that bear on the action, of 1 - value /
+    max_cost: independent causes; components that are not causes never fail.
+    """
+    causes = set(causes)
     p = 1.0
-    for cost in (state.knowledge, state.motivation, state.capacity_at(location)):
-        p *= 1.0 - min(cost, max_cost) / max_cost
+    for component, value in (("knowledge", state.knowledge), ("motivation", state.motivation),
+                             ("capacity", state.capacity_at(location))):
+        if (component, None) in causes or (component, location) in causes:
+            p *= 1.0 - min(value, max_cost) / max_cost
     return p
 
 
@@ -184,6 +207,7 @@ class _Simulation:
         self.rng = random.Random(settings.seed)
         self.time = 0.0
         self.successes: Counter[tuple[str, str]] = Counter()
+        self.causes: dict[str, set[Cause]] = {a: set() for a in self.order}
         self.timed = sorted((e for e in timeline.events if e.at is not None),
                             key=lambda e: e.at or 0.0)
         self.after = [e for e in timeline.events if e.after is not None]
@@ -294,7 +318,8 @@ class _Simulation:
             success = False
         elif action.agent in self.humans:
             location = action.args[self.domain.cost_location[action.name]]
-            p = success_probability(self.true.of(action.agent), location, self.true.max_cost)
+            p = success_probability(self.true.of(action.agent), location, self.true.max_cost,
+                                    self.causes[action.agent])
             draw = self.rng.random()
             success = draw < p
             why = f"p(success) {p:.2f}, drew {draw:.2f}"
@@ -327,6 +352,7 @@ class _Simulation:
         old = self.true.of(event.agent)
         new = event.apply(old)
         self.true = self.true.with_agent(event.agent, new)
+        self.causes[event.agent].update((c.component, c.location) for c in event.changes)
         replan = self.settings.model and new != old and self.trigger is None and self.started
         if replan:
             self.trigger = (Reason.STATE_CHANGE, event.describe())
@@ -356,10 +382,10 @@ class _Simulation:
         if "hand-free" in self.domain.predicates:
             self.facts.add(("hand-free", agent))
         what = f"{agent} puts down {', '.join(f[2] for f in held)} at {where[0]}"
-        replan = self.settings.model and self.trigger is None  # the world changed
+        replan = self.trigger is None  # a change of the world: both controllers see it
         if replan:
-            self.trigger = (Reason.STATE_CHANGE, what)
-        self.changes.append(StateChange(self.time, what, self.settings.model, replan))
+            self.trigger = (Reason.WORLD_CHANGE, what)
+        self.changes.append(StateChange(self.time, what, True, replan))
 
     def _unmet(self, ground: GroundAction, when: tuple[str, ...]) -> str:
         missing = [f"({' '.join(a)})" for w in when for a in sorted(ground.cond_pos[w])

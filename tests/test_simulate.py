@@ -23,7 +23,7 @@ from hrcplan.simulate import (
     simulate,
     success_probability,
 )
-from hrcplan.timeline import Change, Event, Timeline, load_timeline
+from hrcplan.timeline import After, Change, Event, Timeline, load_timeline
 from tests.conftest import PAPER, PROBLEMS, mask
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
@@ -81,8 +81,19 @@ def test_same_seed_same_run_byte_for_byte(cli: Cli) -> None:
 
 
 def test_a_different_seed_can_change_the_outcomes() -> None:
-    draws = {tuple(e.why for e in _run(PAPER, None, seed=s).executed) for s in (1, 2, 3)}
-    assert len(draws) > 1
+    loaded = load_scenario(PAPER)
+    half = Timeline((Event("human", (Change("motivation", 5),), at=0.0),))
+    outcomes = {tuple((e.action.pddl(), e.outcome) for e in simulate(
+        loaded, half, PLANNERS["kairos"], Settings(model=False, seed=s)).executed)
+        for s in range(1, 6)}
+    assert len(outcomes) > 1
+
+
+@pytest.mark.parametrize("seed", range(1, 11))
+def test_the_nominal_paper_run_has_no_failure(seed: int) -> None:
+    run = _run(PAPER, None, seed=seed)
+    assert run.success and run.replans == 0 and run.failed == 0
+    assert run.assigned()["human"] > 0  # the human still works: nominal values are costs
 
 
 def test_second_domain_simulates_with_no_code_of_its_own() -> None:
@@ -98,11 +109,35 @@ def test_second_domain_simulates_with_no_code_of_its_own() -> None:
 
 
 def test_outcome_model() -> None:
-    assert success_probability(AgentState(), "wp1", 10) == 1.0
     state = AgentState(knowledge=2, motivation=5, capacity_default=0, capacity=(("wp5", 10),))
-    assert success_probability(state, "wp1", 10) == pytest.approx(0.8 * 0.5)
-    assert success_probability(state, "wp5", 10) == 0.0
-    assert success_probability(AgentState(motivation=12), "wp1", 10) == 0.0
+    everything = [("knowledge", None), ("motivation", None), ("capacity", None)]
+    assert success_probability(AgentState(), "wp1", 10, everything) == 1.0
+    assert success_probability(state, "wp1", 10, everything) == pytest.approx(0.8 * 0.5)
+    assert success_probability(state, "wp5", 10, everything) == 0.0
+    assert success_probability(AgentState(motivation=12), "wp1", 10, everything) == 0.0
+    # Only the causes count: nominal values are costs, not failures.
+    assert success_probability(state, "wp5", 10, []) == 1.0
+    assert success_probability(state, "wp1", 10, [("capacity", "wp5")]) == 1.0
+    assert success_probability(state, "wp5", 10, [("capacity", "wp5")]) == 0.0
+    assert success_probability(state, "wp1", 10, [("motivation", None)]) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("component", ["knowledge", "motivation", "capacity"])
+def test_a_level_fails_with_probability_level_over_max(component: str) -> None:
+    """Case 2: one component at level L fails a human action with probability L / 10,
+    whatever the scenario's nominal values of the others."""
+    state = load_scenario(PAPER).state.of("human").with_component(component, 3.0, None)
+    assert success_probability(state, "wp4", 10, [(component, None)]) == pytest.approx(0.7)
+
+
+def test_a_put_down_is_seen_without_the_model() -> None:
+    loaded = load_scenario(PAPER)
+    stop = Timeline((Event("human", (Change("motivation", 10),), after=After("human", "grasp"),
+                           drop=True),))
+    run = simulate(loaded, stop, PLANNERS["kairos"], Settings(model=False))
+    put_down = next(c for c in run.state_changes if "puts down blue" in c.event)
+    assert put_down.sensed and put_down.replan
+    assert Reason.WORLD_CHANGE in {p.reason for p in run.plans}
 
 
 def test_robot_actions_always_succeed() -> None:
