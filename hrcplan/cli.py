@@ -35,7 +35,7 @@ from hrcplan.experiments import (
     table1_specs,
 )
 from hrcplan.files import write_whole
-from hrcplan.gantt import draw_plan, draw_run
+from hrcplan.gantt import check_path, draw_plan, draw_run
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
 from hrcplan.render import render_problem
@@ -111,11 +111,6 @@ def _reported(json_output: bool = False, planner: str | None = None) -> Iterator
         raise typer.Exit(e.exit_code) from None
 
 
-def _png(path: Path | None, option: str) -> None:
-    if path is not None and path.suffix.lower() != ".png":
-        raise InputError(f"{option}: {path} does not end in .png; the chart is a PNG file")
-
-
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
     if planner_cmd:
         return CommandTemplate(planner_cmd)
@@ -174,17 +169,19 @@ def plan(
         "--out", help="Keep the domain, problem, raw planner output and plan in this directory."
     )] = None,
     gantt: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--gantt", help="Draw the plan as a Gantt chart in this PNG file.")] = None,
+        "--gantt", help="Draw the plan as a Gantt chart in this file (.png, .svg or .pdf)."
+    )] = None,
 ) -> None:
     """Plan a scenario with a real planner, validate the plan with VAL and show it."""
     with _reported(json_output, planner_cmd or planner):
-        _png(gantt, "--gantt")
+        check_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         adapter = _adapter(planner, planner_cmd)
         result = solve(loaded, adapter, Options(timeout_s=timeout, seed=seed), keep=out)
         if gantt is not None:
             draw_plan(result.plan, [a.name for a in loaded.agents],
-                      f"{loaded.name}: plan from {result.planner}, cost {result.cost:g}", gantt)
+                      f"{loaded.name}: plan from {result.planner}, cost {round(result.cost, 2):g}",
+                      gantt)
         if json_output:
             console.print_json(dumps(plan_json(result, loaded)))
         else:
@@ -210,14 +207,14 @@ def simulate(
     timeout: TimeoutOpt = 30.0,
     json_output: JsonOpt = False,
     gantt: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--gantt", help="Draw the run as a Gantt chart in this PNG file.")] = None,
+        "--gantt", help="Draw the run as a Gantt chart in this file (.png, .svg or .pdf).")] = None,
     out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
     )] = None,
 ) -> None:
     """Simulate executing a scenario while agents' states change, replanning as needed."""
     with _reported(json_output, planner_cmd or planner):
-        _png(gantt, "--gantt")
+        check_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         events = Timeline()
         if timeline is not None:

@@ -164,6 +164,16 @@ def test_unwritable_output_is_one_clear_error(cli: Cli, tmp_path: Path, args: li
     assert "choose another path" in result.stderr
 
 
+@pytest.mark.parametrize(("suffix", "magic"), [(".svg", b"<?xml"), (".pdf", b"%PDF")])
+def test_gantt_in_vector_formats_the_same_bytes_every_time(cli: Cli, tmp_path: Path,
+                                                           suffix: str, magic: bytes) -> None:
+    charts = [tmp_path / f"plan{i}{suffix}" for i in (1, 2)]
+    for chart in charts:
+        assert cli("plan", PAPER, "--gantt", chart).exit_code == 0
+    assert charts[0].read_bytes().startswith(magic)
+    assert charts[0].read_bytes() == charts[1].read_bytes()
+
+
 def test_gantt_must_be_png(cli: Cli, tmp_path: Path) -> None:
     result = _script_error(cli, "plan", PAPER, "--gantt", tmp_path / "chart.txt")
     assert result.exit_code == InputError.exit_code

@@ -284,3 +284,12 @@ def test_every_planner_shows_the_papers_example(planner: str) -> None:
         run = simulate(loaded, events, PLANNERS[planner], Settings(model=model))
         assert run.success is model
         assert run.replans == (1 if model else 5)
+
+
+def test_gantt_names_objects_units_and_state_changes(cli: Cli, tmp_path: Path) -> None:
+    chart = tmp_path / "run.svg"
+    assert cli("simulate", PAPER, "--timeline", DISTRACTED, "--gantt", chart).exit_code == 0
+    text = chart.read_text(encoding="utf-8")
+    for label in ("grasp blue", "place blue", "move wp1 wp3", "time (s)", "1 replan<",
+                  "replan 1: state-change", "human: capacity at wp5 = 10", "state change"):
+        assert label in text, label
