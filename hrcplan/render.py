@@ -17,13 +17,16 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterable
+from functools import cache
 from pathlib import Path
-
-import jinja2
+from typing import TYPE_CHECKING
 
 from hrcplan.domain import Domain
 from hrcplan.errors import DomainError
 from hrcplan.scenario import Atom, Scenario, StateModel
+
+if TYPE_CHECKING:
+    import jinja2
 
 CLASSICAL_COST_SCALE = 100
 
@@ -35,9 +38,14 @@ def pddl_number(value: float) -> str:
     return f"{value:.6f}".rstrip("0")
 
 
-def _environment(domain: Domain) -> jinja2.Environment:
+@cache
+def _environment(directory: Path) -> jinja2.Environment:
+    """The templates of one domain directory, kept for the process: Jinja compiles each
+    template once and recompiles it only when its file changes."""
+    import jinja2  # imported here: commands that render nothing need not load it
+
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader([domain.directory, Path(__file__).parent / "templates"]),
+        loader=jinja2.FileSystemLoader([directory, Path(__file__).parent / "templates"]),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,  # PDDL, not HTML
@@ -70,8 +78,10 @@ def render_problem(
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]
+    import jinja2
+
     try:
-        template = _environment(domain).get_template(domain.template_path.name)
+        template = _environment(domain.directory).get_template(domain.template_path.name)
         return template.render(
             name=scenario.name,
             domain=domain.classical_name if classical else domain.name,

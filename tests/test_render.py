@@ -1,0 +1,49 @@
+"""Rendering: templates are compiled once per domain directory, and edits are still seen."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from pathlib import Path
+
+import pytest
+
+from hrcplan.domain import load_domain
+from hrcplan.errors import DomainError
+from hrcplan.render import render_problem
+from hrcplan.scenario import load_scenario
+from tests.conftest import PAPER, ROOT
+
+
+def _paper_in(tmp_path: Path) -> Path:
+    """The paper's scenario on a copy of its domain; returns the copy's template."""
+    shutil.copytree(ROOT / "domains" / "paper", tmp_path / "paper")
+    scenario = PAPER.read_text().replace("domain: ../domains/paper", "domain: paper")
+    (tmp_path / "paper.yaml").write_text(scenario)
+    return tmp_path / "paper" / "problem.pddl.j2"
+
+
+def _render(tmp_path: Path) -> str:
+    scenario = load_scenario(tmp_path / "paper.yaml")
+    return render_problem(scenario, load_domain(scenario.domain_dir))
+
+
+def test_an_edited_template_is_rendered_anew(tmp_path: Path) -> None:
+    template = _paper_in(tmp_path)
+    first = _render(tmp_path)
+    paper = load_scenario(PAPER)
+    assert first == render_problem(paper, load_domain(paper.domain_dir))
+    template.write_text(template.read_text() + "{% block init_extra %} (edited){% endblock %}")
+    later = os.stat(template).st_mtime + 5  # a new mtime, however coarse the file system's
+    os.utime(template, (later, later))
+    second = _render(tmp_path)
+    last = "(= (capacity human wp5) 0)"
+    assert second == first.replace(f"{last})", f"{last} (edited))")
+
+
+def test_a_broken_template_names_its_file_and_line(tmp_path: Path) -> None:
+    template = _paper_in(tmp_path)
+    broken = "\n{% block init_extra %}{{ nothing( }}{% endblock %}"
+    template.write_text(template.read_text() + broken)
+    with pytest.raises(DomainError, match=r"problem\.pddl\.j2: line 4: "):
+        _render(tmp_path)
