@@ -14,21 +14,22 @@ works without code changes:
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
-from antlr4.error.ErrorListener import ErrorListener
-from pddl.parser.domain import DomainParser
-from pddlpy.pddl import DomainListener
-from pddlpy.pddlLexer import pddlLexer
-from pddlpy.pddlParser import pddlParser
+from hrcplan import __version__
+from hrcplan.errors import DomainError, HrcplanError, InputError
+from hrcplan.files import write_whole
 
-from hrcplan.errors import DomainError, InputError
-from hrcplan.scenario import Atom, Scenario
+if TYPE_CHECKING:
+    from hrcplan.scenario import Atom, Scenario
 
 DOMAIN_FILE = "domain.pddl"
 CLASSICAL_FILE = "classical.pddl"
@@ -36,6 +37,7 @@ TEMPLATE_FILE = "problem.pddl.j2"
 STATE_FUNCTIONS = ("knowledge", "motivation", "capacity", "base-cost")
 CONDITION_POINTS = ("start", "over", "end")
 EFFECT_POINTS = ("start", "end")
+CACHE_FORMAT = 1
 
 
 @dataclass(frozen=True)
@@ -128,24 +130,27 @@ class Domain:
 
 
 
-class _RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
-    def __init__(self, path: Path) -> None:
-        self.path = path
-
-    def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,
-                    msg: str, e: Any) -> None:
-        # ANTLR's message repeats all the input it read; the token is what helps.
-        token = getattr(offending, "text", None)
-        what = f"unexpected {token!r}" if token else msg[:80]
-        raise DomainError(f"{self.path}: line {line}, column {column + 1}: {what}; "
-                          "check the parentheses and keywords there")
-
-
-def _parse_durative(path: Path, text: str) -> tuple[str, DomainListener]:
+def _parse_durative(path: Path, text: str) -> tuple[str, Any]:
     """The domain's name and pddlpy's model of it; a syntax error raises DomainError."""
+    # The parsers take most of a command's start-up: imported only on a cache miss.
+    from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
+    from antlr4.error.ErrorListener import ErrorListener
+    from pddlpy.pddl import DomainListener
+    from pddlpy.pddlLexer import pddlLexer
+    from pddlpy.pddlParser import pddlParser
+
+    class RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
+        def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,
+                        msg: str, e: Any) -> None:
+            # ANTLR's message repeats all the input it read; the token is what helps.
+            token = getattr(offending, "text", None)
+            what = f"unexpected {token!r}" if token else msg[:80]
+            raise DomainError(f"{path}: line {line}, column {column + 1}: {what}; "
+                              "check the parentheses and keywords there")
+
     parser = pddlParser(CommonTokenStream(pddlLexer(InputStream(text))))
     parser.removeErrorListeners()
-    parser.addErrorListener(_RaiseOnSyntaxError(path))
+    parser.addErrorListener(RaiseOnSyntaxError())
     tree = parser.domain()
     listener = DomainListener()
     ParseTreeWalker().walk(listener, tree)
@@ -156,9 +161,16 @@ def _freeze(parts: Mapping[str, Any], points: tuple[str, ...]) -> dict[str, froz
     return {when: frozenset(tuple(a.predicate) for a in parts.get(when, ())) for when in points}
 
 
-@cache
+_LOADED: dict[tuple[Path, str, str], Domain] = {}
+
+
 def load_domain(directory: Path) -> Domain:
-    """Read and check the domain in ``directory`` (cached per directory)."""
+    """Read and check the domain in ``directory``.
+
+    The files are read on every call, but parsed once per process for the same
+    contents, and across processes the parsed semantics are kept in the user's
+    cache directory (see ``_cache_path``).
+    """
     directory = directory.resolve()
     for needed in (DOMAIN_FILE, CLASSICAL_FILE, TEMPLATE_FILE):
         if not (directory / needed).is_file():
@@ -166,6 +178,23 @@ def load_domain(directory: Path) -> Domain:
                               f"{DOMAIN_FILE}, {CLASSICAL_FILE} and {TEMPLATE_FILE}")
     durative_text = (directory / DOMAIN_FILE).read_text(encoding="utf-8")
     classical_text = (directory / CLASSICAL_FILE).read_text(encoding="utf-8")
+    loaded = (directory, durative_text, classical_text)
+    if (known := _LOADED.get(loaded)) is not None:
+        return known
+    stored = _cache_path(durative_text, classical_text)
+    domain = _read_cached(stored, *loaded) if stored else None
+    if domain is None:
+        domain = _parse(*loaded)
+        if stored:
+            _write_cached(stored, domain)
+    _LOADED[loaded] = domain
+    return domain
+
+
+def _parse(directory: Path, durative_text: str, classical_text: str) -> Domain:
+    """The domain of these texts, checked against the convention."""
+    from pddl.parser.domain import DomainParser
+
     name, durative = _parse_durative(directory / DOMAIN_FILE, durative_text)
     try:
         classical = DomainParser()(classical_text)
@@ -221,6 +250,76 @@ def load_domain(directory: Path) -> Domain:
         durative_text=durative_text,
         classical_text=classical_text,
     )
+
+
+# -- the parsed semantics across processes ---------------------------------------
+
+
+@cache
+def _code_digest() -> str:
+    # A change to this module's parsing invalidates the cache even within a version.
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+def _cache_path(durative_text: str, classical_text: str) -> Path | None:
+    """Where the semantics of these texts are kept: under ``$XDG_CACHE_HOME/hrcplan``
+    (default ``~/.cache/hrcplan``), named by a hash of both texts and of hrcplan's
+    version and parsing code, so a change to any of them is a miss."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    if not os.path.isabs(root):  # the XDG spec: a relative path is to be ignored
+        return None
+    key = hashlib.sha256(json.dumps([CACHE_FORMAT, __version__, _code_digest(),
+                                     durative_text, classical_text]).encode("utf-8"))
+    return Path(root) / "hrcplan" / "domains" / f"{key.hexdigest()}.json"
+
+
+def _atoms(parts: Mapping[str, frozenset[Atom]]) -> dict[str, list[list[str]]]:
+    return {when: sorted(list(atom) for atom in atoms) for when, atoms in parts.items()}
+
+
+def _write_cached(path: Path, domain: Domain) -> None:
+    data = {
+        "key": path.stem, "name": domain.name, "classical_name": domain.classical_name,
+        "types": domain.types, "predicates": domain.predicates,
+        "cost_location": domain.cost_location,
+        "actions": [{"name": a.name, "parameters": a.parameters, "duration": a.duration,
+                     "cond_pos": _atoms(a.cond_pos), "cond_neg": _atoms(a.cond_neg),
+                     "add": _atoms(a.add), "delete": _atoms(a.delete)}
+                    for a in domain.actions.values()],
+    }
+    with contextlib.suppress(HrcplanError):  # an unwritable cache costs time, never a command
+        write_whole(path, json.dumps(data))
+
+
+def _read_cached(path: Path, directory: Path, durative_text: str,
+                 classical_text: str) -> Domain | None:
+    """The domain kept in ``path``, or None if there is none or it is damaged."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data["key"] != path.stem:
+            return None
+
+        def atoms(parts: dict[str, list[list[str]]]) -> dict[str, frozenset[Atom]]:
+            return {str(when): frozenset(tuple(map(str, atom)) for atom in atoms)
+                    for when, atoms in parts.items()}
+
+        actions = {a["name"]: ActionSchema(
+            name=str(a["name"]),
+            parameters=tuple((str(var), str(kind)) for var, kind in a["parameters"]),
+            duration=float(a["duration"]), cond_pos=atoms(a["cond_pos"]),
+            cond_neg=atoms(a["cond_neg"]), add=atoms(a["add"]), delete=atoms(a["delete"]),
+        ) for a in data["actions"]}
+        return Domain(
+            name=str(data["name"]), classical_name=str(data["classical_name"]),
+            directory=directory,
+            types={str(k): str(v) for k, v in data["types"].items()},
+            predicates={str(k): int(v) for k, v in data["predicates"].items()},
+            actions=actions,
+            cost_location={str(k): int(v) for k, v in data["cost_location"].items()},
+            durative_text=durative_text, classical_text=classical_text,
+        )
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError):
+        return None  # a missing or damaged entry is a miss; it is written anew
 
 
 def _is_subtype(types: Mapping[str, str], kind: str, ancestor: str) -> bool:

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from hrcplan.domain import load_domain
+import hrcplan.domain as domain_module
+from hrcplan.domain import Domain, load_domain
 from hrcplan.errors import DomainError
 from tests.conftest import DOMAINS, ROOT
 
@@ -68,3 +69,77 @@ def test_missing_file(tmp_path: Path) -> None:
     (directory / "classical.pddl").unlink()
     with pytest.raises(DomainError, match=r"no classical\.pddl; a domain directory needs"):
         load_domain(directory)
+
+
+# -- parsed once: per process by contents, across processes in the user cache --------
+
+
+@pytest.fixture
+def fresh(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """An empty user cache and an empty in-process cache; the cache's domains directory."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "user-cache"))
+    monkeypatch.setattr(domain_module, "_LOADED", {})
+    return tmp_path / "user-cache" / "hrcplan" / "domains"
+
+
+def _reparsed(domain: Domain) -> Domain:
+    return domain_module._parse(domain.directory, domain.durative_text, domain.classical_text)
+
+
+@pytest.mark.parametrize("directory", DOMAINS, ids=lambda p: p.name)
+def test_a_cached_domain_is_the_parsed_one(directory: Path, fresh: Path,
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    parsed = load_domain(directory)
+    assert [p.suffix for p in fresh.iterdir()] == [".json"]
+    monkeypatch.setattr(domain_module, "_LOADED", {})
+    with monkeypatch.context() as patched:
+        patched.setattr(domain_module, "_parse", None)  # a parse now would fail
+        cached = load_domain(directory)
+        assert load_domain(directory) is cached
+    assert cached == parsed == _reparsed(cached)
+
+
+@pytest.mark.parametrize("damage", [
+    "", "{", "[]", '{"key": "other"}', "\x00\xff", "{}", "truncate",
+    '{"key": "KEY", "name": "x", "actions": [{"name": "move"}]}',
+])
+def test_a_damaged_cache_entry_is_a_miss_and_rewritten(damage: str, fresh: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    directory = ROOT / "domains" / "paper"
+    parsed = load_domain(directory)
+    (entry,) = fresh.iterdir()
+    whole = entry.read_text()
+    entry.write_bytes((whole[: len(whole) // 2] if damage == "truncate"
+                       else damage.replace("KEY", entry.stem)).encode("utf-8", "surrogateescape"))
+    monkeypatch.setattr(domain_module, "_LOADED", {})
+    assert load_domain(directory) == parsed
+    assert entry.read_text() == whole
+
+
+def test_an_edited_domain_is_parsed_anew(tmp_path: Path, fresh: Path) -> None:
+    directory = _broken(tmp_path, "domain.pddl", "(define", "(define")
+    assert load_domain(directory).actions["grasp"].duration == 10
+    text = (directory / "domain.pddl").read_text()
+    (directory / "domain.pddl").write_text(text.replace("(= ?duration 10)", "(= ?duration 12)"))
+    assert load_domain(directory).actions["grasp"].duration == 12
+    assert len(list(fresh.iterdir())) == 2
+
+
+def test_an_unwritable_cache_costs_nothing_but_time(tmp_path: Path, fresh: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    blocker = tmp_path / "not-a-directory"
+    blocker.write_text("")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))
+    assert load_domain(ROOT / "domains" / "paper").actions["move"].duration == 50
+    monkeypatch.setattr(domain_module, "_LOADED", {})
+    monkeypatch.setenv("XDG_CACHE_HOME", "relative/dir")  # ignored, as the XDG spec says
+    assert load_domain(ROOT / "domains" / "paper").actions["move"].duration == 50
+    assert not (tmp_path / "relative").exists() and not Path("relative").exists()
+
+
+def test_a_broken_domain_is_never_cached(tmp_path: Path, fresh: Path) -> None:
+    directory = _broken(tmp_path, "domain.pddl", "(base-cost)\n", "\n")
+    for _ in range(2):
+        with pytest.raises(DomainError, match="missing the agent-state functions base-cost"):
+            load_domain(directory)
+    assert not fresh.exists()
