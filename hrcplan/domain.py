@@ -1,15 +1,22 @@
-"""Domains: a directory with the durative domain, its classical twin and a template.
+"""Domains: a directory with the durative domain, and what hrcplan derives from it.
 
 The action semantics the simulator and the scheduler use are read from the
 domain files themselves (the durative one with pddlpy, the classical twin with
 the ``pddl`` package), so a new domain that follows the agent-state convention
-works without code changes:
+works without code changes. The convention, checked when a domain is loaded:
 
-- types ``robot`` and ``human`` (subtypes of ``agent``) and ``location``;
-- ``(at ?x ?l)`` says where an agent or an object is;
 - functions ``(knowledge ?a)``, ``(motivation ?a)``, ``(capacity ?a ?l)`` and
-  ``(base-cost)`` in the durative domain, ``(cost-ACTION ?a ?l)`` per action in the twin;
-- every action's first parameter is the agent that performs it.
+  ``(base-cost)``; capacity's argument types are the agent and location types;
+- types ``robot`` and ``human``, subtypes of the agent type;
+- every action's first parameter is the agent that performs it, and it adds
+  one cost term of the agent's state to total-cost (see hrcplan.twin);
+- the roles (where agents and objects are, what an agent holds) are
+  predicates of the domain's own choosing (see hrcplan.roles).
+
+Beside ``domain.pddl`` a directory may hold ``classical.pddl`` (a twin written
+by hand, checked against the durative domain; otherwise it is generated),
+``problem.pddl.j2`` (a problem template; otherwise the convention's) and
+``domain.yaml`` (roles that cannot be inferred).
 """
 
 from __future__ import annotations
@@ -19,7 +26,7 @@ import hashlib
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,6 +34,15 @@ from typing import TYPE_CHECKING, Any
 from hrcplan import __version__
 from hrcplan.errors import DomainError, HrcplanError, InputError
 from hrcplan.files import write_whole
+from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
+from hrcplan.twin import (
+    CostTerm,
+    classical_twin,
+    cost_terms,
+    read_durative,
+    signatures_of,
+    types_of,
+)
 
 if TYPE_CHECKING:
     from hrcplan.scenario import Atom, Scenario
@@ -34,6 +50,7 @@ if TYPE_CHECKING:
 DOMAIN_FILE = "domain.pddl"
 CLASSICAL_FILE = "classical.pddl"
 TEMPLATE_FILE = "problem.pddl.j2"
+DEFAULT_TEMPLATE = "agent-state-problem.pddl.j2"
 STATE_FUNCTIONS = ("knowledge", "motivation", "capacity", "base-cost")
 CONDITION_POINTS = ("start", "over", "end")
 EFFECT_POINTS = ("start", "end")
@@ -104,22 +121,24 @@ class Domain:
     """Every type of the domain and its parent (``object`` for the roots)."""
     predicates: Mapping[str, int]
     actions: Mapping[str, ActionSchema]
-    cost_location: Mapping[str, int]
-    """Per action, the index of the argument whose capacity counts (a move's destination)."""
+    cost_terms: Mapping[str, CostTerm]
+    """Per action, what it adds to total-cost, and which argument's capacity counts."""
+    roles: Roles
+    generated_twin: bool = False
+    """The classical twin was generated from the durative domain (no classical.pddl)."""
+    own_template: bool = True
+    """The directory has its own problem.pddl.j2; otherwise the convention's is used."""
     durative_text: str = field(repr=False, default="")
     classical_text: str = field(repr=False, default="")
 
     @property
-    def pddl_path(self) -> Path:
-        return self.directory / DOMAIN_FILE
+    def cost_location(self) -> dict[str, int]:
+        """Per action, the index of the argument whose capacity counts (a move's destination)."""
+        return {name: term.location for name, term in self.cost_terms.items()}
 
     @property
-    def classical_path(self) -> Path:
-        return self.directory / CLASSICAL_FILE
-
-    @property
-    def template_path(self) -> Path:
-        return self.directory / TEMPLATE_FILE
+    def template_name(self) -> str:
+        return TEMPLATE_FILE if self.own_template else DEFAULT_TEMPLATE
 
     def text(self, classical: bool) -> str:
         """The PDDL of the durative domain or of its classical twin, as read at load."""
@@ -161,27 +180,30 @@ def _freeze(parts: Mapping[str, Any], points: tuple[str, ...]) -> dict[str, froz
     return {when: frozenset(tuple(a.predicate) for a in parts.get(when, ())) for when in points}
 
 
-_LOADED: dict[tuple[Path, str, str], Domain] = {}
+_LOADED: dict[tuple[Path, str, str, str, bool], Domain] = {}
 
 
 def load_domain(directory: Path) -> Domain:
     """Read and check the domain in ``directory``.
 
-    The files are read on every call, but parsed once per process for the same
-    contents, and across processes the parsed semantics are kept in the user's
-    cache directory (see ``_cache_path``).
+    Only ``domain.pddl`` is needed: without ``classical.pddl`` the twin is
+    generated, without ``problem.pddl.j2`` the convention's template is used,
+    and ``domain.yaml`` declares the roles that cannot be inferred. The files
+    are read on every call, but parsed once per process for the same
+    contents, and across processes the parsed semantics are kept in the
+    user's cache directory (see ``_cache_path``).
     """
     directory = directory.resolve()
-    for needed in (DOMAIN_FILE, CLASSICAL_FILE, TEMPLATE_FILE):
-        if not (directory / needed).is_file():
-            raise DomainError(f"{directory}: no {needed}; a domain directory needs "
-                              f"{DOMAIN_FILE}, {CLASSICAL_FILE} and {TEMPLATE_FILE}")
-    durative_text = (directory / DOMAIN_FILE).read_text(encoding="utf-8")
-    classical_text = (directory / CLASSICAL_FILE).read_text(encoding="utf-8")
-    loaded = (directory, durative_text, classical_text)
+    if not (directory / DOMAIN_FILE).is_file():
+        raise DomainError(f"{directory}: no {DOMAIN_FILE}; a domain directory needs at least "
+                          f"{DOMAIN_FILE} (see the README's Domains section)")
+    durative, classical, roles = (_read(directory / name)
+                                  for name in (DOMAIN_FILE, CLASSICAL_FILE, ROLES_FILE))
+    own_template = (directory / TEMPLATE_FILE).is_file()
+    loaded = (directory, durative, classical, roles, own_template)
     if (known := _LOADED.get(loaded)) is not None:
         return known
-    stored = _cache_path(durative_text, classical_text)
+    stored = _cache_path(durative, classical, roles)
     domain = _read_cached(stored, *loaded) if stored else None
     if domain is None:
         domain = _parse(*loaded)
@@ -191,25 +213,64 @@ def load_domain(directory: Path) -> Domain:
     return domain
 
 
-def _parse(directory: Path, durative_text: str, classical_text: str) -> Domain:
+def _read(path: Path) -> str:
+    """A domain file's text; "" for an optional file that is not there."""
+    if not path.is_file():
+        return ""
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{path}: byte {e.start + 1} is not UTF-8 text; save it as UTF-8"
+                          ) from None
+    except OSError as e:
+        raise DomainError(f"{path}: cannot read: {e.strerror}") from None
+
+
+def _parse(directory: Path, durative_text: str, classical_text: str, roles_text: str,
+           own_template: bool) -> Domain:
     """The domain of these texts, checked against the convention."""
     from pddl.parser.domain import DomainParser
 
-    name, durative = _parse_durative(directory / DOMAIN_FILE, durative_text)
+    path = directory / DOMAIN_FILE
+    name, durative = _parse_durative(path, durative_text)
+    source = read_durative(durative_text, path)
+    functions = signatures_of(source, ":functions")
+    missing = [f for f in STATE_FUNCTIONS if f not in functions]
+    if missing:
+        raise DomainError(f"{path}: the agent-state functions {', '.join(missing)} are not "
+                          "declared in :functions; see the convention in the README")
+    if len(functions["capacity"]) != 2:
+        raise DomainError(f"{path}: declare capacity as (capacity ?a - AGENT ?l - LOCATION)")
+    agent_type, location_type = functions["capacity"]
+    types = types_of(source)
+    for kind, what in ((agent_type, "agent"), (location_type, "location")):
+        if kind not in types:
+            raise DomainError(f"{path}: the {what} type {kind!r} (capacity's argument) is not "
+                              "declared in :types")
+    for kind in ("robot", "human"):
+        if not _is_subtype(types, kind, agent_type):
+            raise DomainError(f"{path}: declare the agent types as robot human - {agent_type} "
+                              "in :types; scenarios name agents of type robot or human")
+    terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
+                       lambda t: _is_subtype(types, t, agent_type))
+    generated = not classical_text
+    if generated:
+        classical_text = classical_twin(source, terms, agent_type, location_type, path)
+    twin_path = directory / (CLASSICAL_FILE if not generated else f"{CLASSICAL_FILE} (generated)")
     try:
         classical = DomainParser()(classical_text)
     except Exception as e:  # the pddl package raises its own errors and lark's
-        raise DomainError(f"{directory / CLASSICAL_FILE}: cannot parse: {e}") from None
-    missing = [f for f in STATE_FUNCTIONS if f not in durative.functions]
-    if missing:
-        raise DomainError(f"{directory / DOMAIN_FILE}: missing the agent-state functions "
-                          f"{', '.join(missing)}; see the convention in the README")
+        raise DomainError(f"{twin_path}: cannot parse: {str(e)[:300]}") from None
+    roles_data = None
+    if roles_text:
+        from hrcplan.scenario import parse_yaml_text
+
+        roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
+    roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
+                        location_type, declared_roles(directory, roles_data), path)
     schemas: dict[str, ActionSchema] = {}
     for action, op in {**durative.operators, **durative.durative_operators}.items():
         params = tuple(op.variable_list.items())
-        if not params:
-            raise DomainError(f"{directory / DOMAIN_FILE}: action {action} has no parameters; "
-                              "its first parameter must be the acting agent")
         instantaneous = action in durative.operators
         schemas[action] = ActionSchema(
             name=action, parameters=params, duration=0.0 if instantaneous else float(op.duration),
@@ -223,22 +284,22 @@ def _parse(directory: Path, durative_text: str, classical_text: str) -> Domain:
                            EFFECT_POINTS),
         )
     twin_actions = {a.name for a in classical.actions}
-    cost_location = {a.name: _cost_location(a, directory / CLASSICAL_FILE)
-                     for a in classical.actions}
     if twin_actions != set(schemas):
-        raise DomainError(f"{directory}: {CLASSICAL_FILE} has actions {sorted(twin_actions)} "
-                          f"but {DOMAIN_FILE} has {sorted(schemas)}; the twin must match")
-    types = {str(k): str(v) if v is not None else "object" for k, v in classical.types.items()}
+        raise DomainError(f"{twin_path}: has actions {sorted(twin_actions)} but {DOMAIN_FILE} "
+                          f"has {sorted(schemas)}; the twin must match")
     for action in classical.actions:
-        durative = [t for _, t in schemas[action.name].parameters]
+        durative_types = [t for _, t in schemas[action.name].parameters]
         twin = ["/".join(sorted(p.type_tags)) for p in action.parameters]
-        if durative != twin:
-            raise DomainError(f"{directory}: action {action.name} takes ({' '.join(durative)}) "
-                              f"in {DOMAIN_FILE} but ({' '.join(twin)}) in {CLASSICAL_FILE}; "
-                              "the twin's parameters must be the same, in the same order")
-        if not _is_subtype(types, durative[0], "agent"):
-            raise DomainError(f"{directory / DOMAIN_FILE}: action {action.name}'s first "
-                              f"parameter is a {durative[0]}; it must be the acting agent")
+        if durative_types != twin:
+            raise DomainError(f"{twin_path}: action {action.name} takes ({' '.join(twin)}) but "
+                              f"({' '.join(durative_types)}) in {DOMAIN_FILE}; the twin's "
+                              "parameters must be the same, in the same order")
+        where = _cost_location(action, twin_path)
+        if where != terms[action.name].location:
+            names = [v for v, _ in schemas[action.name].parameters]
+            raise DomainError(f"{twin_path}: action {action.name} charges the capacity at "
+                              f"{names[where]} but {DOMAIN_FILE} charges it at "
+                              f"{names[terms[action.name].location]}; make them the same")
     return Domain(
         name=name,
         classical_name=str(classical.name),
@@ -246,7 +307,10 @@ def _parse(directory: Path, durative_text: str, classical_text: str) -> Domain:
         types=types,
         predicates={str(p.name): len(p.terms) for p in classical.predicates},
         actions=schemas,
-        cost_location=cost_location,
+        cost_terms=terms,
+        roles=roles,
+        generated_twin=generated,
+        own_template=own_template,
         durative_text=durative_text,
         classical_text=classical_text,
     )
@@ -261,7 +325,7 @@ def _code_digest() -> str:
     return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 
 
-def _cache_path(durative_text: str, classical_text: str) -> Path | None:
+def _cache_path(durative_text: str, classical_text: str, roles_text: str) -> Path | None:
     """Where the semantics of these texts are kept: under ``$XDG_CACHE_HOME/hrcplan``
     (default ``~/.cache/hrcplan``), named by a hash of both texts and of hrcplan's
     version and parsing code, so a change to any of them is a miss."""
@@ -269,7 +333,8 @@ def _cache_path(durative_text: str, classical_text: str) -> Path | None:
     if not os.path.isabs(root):  # the XDG spec: a relative path is to be ignored
         return None
     key = hashlib.sha256(json.dumps([CACHE_FORMAT, __version__, _code_digest(),
-                                     durative_text, classical_text]).encode("utf-8"))
+                                     durative_text, classical_text, roles_text]
+                                    ).encode("utf-8"))
     return Path(root) / "hrcplan" / "domains" / f"{key.hexdigest()}.json"
 
 
@@ -281,7 +346,9 @@ def _write_cached(path: Path, domain: Domain) -> None:
     data = {
         "key": path.stem, "name": domain.name, "classical_name": domain.classical_name,
         "types": domain.types, "predicates": domain.predicates,
-        "cost_location": domain.cost_location,
+        "cost_terms": [[t.action, t.expression, t.location] for t in domain.cost_terms.values()],
+        "roles": asdict(domain.roles), "generated_twin": domain.generated_twin,
+        "classical_text": domain.classical_text,
         "actions": [{"name": a.name, "parameters": a.parameters, "duration": a.duration,
                      "cond_pos": _atoms(a.cond_pos), "cond_neg": _atoms(a.cond_neg),
                      "add": _atoms(a.add), "delete": _atoms(a.delete)}
@@ -291,8 +358,8 @@ def _write_cached(path: Path, domain: Domain) -> None:
         write_whole(path, json.dumps(data))
 
 
-def _read_cached(path: Path, directory: Path, durative_text: str,
-                 classical_text: str) -> Domain | None:
+def _read_cached(path: Path, directory: Path, durative_text: str, classical_text: str,
+                 roles_text: str, own_template: bool) -> Domain | None:
     """The domain kept in ``path``, or None if there is none or it is damaged."""
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
@@ -315,8 +382,10 @@ def _read_cached(path: Path, directory: Path, durative_text: str,
             types={str(k): str(v) for k, v in data["types"].items()},
             predicates={str(k): int(v) for k, v in data["predicates"].items()},
             actions=actions,
-            cost_location={str(k): int(v) for k, v in data["cost_location"].items()},
-            durative_text=durative_text, classical_text=classical_text,
+            cost_terms={str(a): CostTerm(str(a), e, int(i)) for a, e, i in data["cost_terms"]},
+            roles=Roles(**data["roles"]), generated_twin=bool(data["generated_twin"]),
+            own_template=own_template, durative_text=durative_text,
+            classical_text=str(data["classical_text"]),
         )
     except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError):
         return None  # a missing or damaged entry is a miss; it is written anew

@@ -60,7 +60,7 @@ def solve(
     ``cache`` returns a validated plan of an identical problem solved before.
     """
     domain = scenario_domain(scenario)
-    facts = scenario.initial_facts() if facts is None else frozenset(facts)
+    facts = scenario.initial_facts(domain.roles) if facts is None else frozenset(facts)
     problem = render_problem(scenario, domain, facts=facts, state=state)
     planner_problem = problem
     if adapter.classical:
@@ -78,8 +78,8 @@ def solve(
     run = run_planner(adapter, domain, planner_problem, options, keep=keep)
     if adapter.classical:
         sequential = "".join(f"({' '.join((name, *args))})\n" for name, args in run.plan.sequence)
-        validate(domain.classical_path, planner_problem, sequential)
-    verdict = validate(domain.pddl_path, problem, run.plan.to_val())
+        validate(domain.text(True), planner_problem, sequential)
+    verdict = validate(domain.text(False), problem, run.plan.to_val())
     if keep is not None:
         write_whole(keep / "plan.txt", run.plan.to_val())
     if cache is not None and key is not None:

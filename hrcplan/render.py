@@ -63,25 +63,27 @@ def render_problem(
     classical: bool = False,
 ) -> str:
     """The problem text; ``facts`` and ``state`` default to the scenario's initial ones."""
-    facts = scenario.initial_facts() if facts is None else facts
+    facts = scenario.initial_facts(domain.roles) if facts is None else facts
     state = scenario.state if state is None else state
     grouped: dict[str, list[str]] = defaultdict(list)
     for agent in scenario.agents:
         grouped[agent.kind.value].append(agent.name)
-    grouped["location"].extend(scenario.locations)
+    grouped[domain.roles.location].extend(scenario.locations)
     for thing in scenario.objects:
         grouped[thing.type].append(thing.name)
     agents = [(a.name, state.of(a.name)) for a in scenario.agents]
     action_costs = [
         (f"cost-{action.name}", name, loc, round(CLASSICAL_COST_SCALE * (
-            scenario.base_cost + s.cost_at(loc) + scenario.time_weight * action.duration)))
+            domain.cost_terms[action.name].evaluate(s.knowledge, s.motivation,
+                                                    s.capacity_at(loc), scenario.base_cost)
+            + scenario.time_weight * action.duration)))
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]
     import jinja2
 
     try:
-        template = _environment(domain.directory).get_template(domain.template_path.name)
+        template = _environment(domain.directory).get_template(domain.template_name)
         return template.render(
             name=scenario.name,
             domain=domain.classical_name if classical else domain.name,
@@ -98,4 +100,4 @@ def render_problem(
     except jinja2.TemplateError as e:
         line = getattr(e, "lineno", None)
         where = f"line {line}: " if line else ""
-        raise DomainError(f"{domain.template_path}: {where}{e}") from None
+        raise DomainError(f"{domain.directory / domain.template_name}: {where}{e}") from None

@@ -15,11 +15,14 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from hrcplan.errors import InputError
+
+if TYPE_CHECKING:
+    from hrcplan.roles import Roles
 
 Atom = tuple[str, ...]
 """A ground fact, e.g. ``("at", "blue", "wp4")``."""
@@ -129,10 +132,11 @@ class Scenario:
                 "every agent, location and object needs its own name"
             )
 
-    def initial_facts(self) -> frozenset[Atom]:
-        """The world at time 0: where agents and objects are, plus ``init``."""
-        facts = {("at", a.name, a.location) for a in self.agents}
-        facts |= {("at", o.name, o.location) for o in self.objects if o.location}
+    def initial_facts(self, roles: Roles) -> frozenset[Atom]:
+        """The world at time 0: where agents and objects are (in the domain's ``roles``),
+        plus ``init``."""
+        facts = {(roles.agent_at, a.name, a.location) for a in self.agents}
+        facts |= {(roles.object_at, o.name, o.location) for o in self.objects if o.location}
         return frozenset(facts | set(self.init))
 
     def with_state(self, state: StateModel) -> Scenario:
@@ -220,6 +224,11 @@ def read_yaml(path: Path) -> Any:
         raise InputError(f"{path}: no such file; check the path") from None
     except (OSError, UnicodeDecodeError) as e:
         raise InputError(f"{path}: cannot read: {e}") from None
+    return parse_yaml_text(text, path)
+
+
+def parse_yaml_text(text: str, path: Path) -> Any:
+    """Parse YAML read from ``path``, turning every failure into an InputError."""
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as e:

@@ -201,7 +201,7 @@ class _Simulation:
         self.domain = scenario_domain(scenario)
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
-        self.facts: set[Atom] = set(scenario.initial_facts())
+        self.facts: set[Atom] = set(scenario.initial_facts(self.domain.roles))
         self.nominal = scenario.state
         self.true = scenario.state
         self.rng = random.Random(settings.seed)
@@ -365,22 +365,23 @@ class _Simulation:
     def _drop_if_idle(self, agent: str) -> None:
         """An agent that stops contributing puts down what it holds, once its action ends.
 
-        By the convention, ``(holding ?a ?o)`` becomes ``(at ?o ?l)`` at the
-        agent's location ``(at ?a ?l)``, and ``(hand-free ?a)`` holds again
-        if the domain has it.
+        In the domain's roles: what the agent ``holds`` is then where the agent
+        is (``object_at``, at its ``agent_at`` location), and its
+        ``hands_free`` fact holds again if the domain has one.
         """
         if agent not in self.dropping or agent in self.running:
             return
         self.dropping.discard(agent)
-        where = [f[2] for f in self.facts if f[0] == "at" and f[1] == agent]
-        held = sorted(f for f in self.facts if f[0] == "holding" and f[1] == agent)
+        roles = self.domain.roles
+        where = sorted(f[2] for f in self.facts if f[0] == roles.agent_at and f[1] == agent)
+        held = sorted(f for f in self.facts if f[0] == roles.holds and f[1] == agent)
         if not where or not held:
             return
         for fact in held:
             self.facts.discard(fact)
-            self.facts.add(("at", fact[2], where[0]))
-        if "hand-free" in self.domain.predicates:
-            self.facts.add(("hand-free", agent))
+            self.facts.add((roles.object_at, fact[2], where[0]))
+        if roles.hands_free is not None:
+            self.facts.add((roles.hands_free, agent))
         what = f"{agent} puts down {', '.join(f[2] for f in held)} at {where[0]}"
         replan = self.trigger is None  # a change of the world: both controllers see it
         if replan:

@@ -20,7 +20,8 @@ def test_every_domain_follows_the_convention(directory: Path) -> None:
     for action in domain.actions.values():
         assert action.parameters[0][1] == "agent"
         assert action.duration > 0
-    assert domain.predicates["at"] == 2
+    assert domain.predicates[domain.roles.agent_at] == 2
+    assert domain.predicates[domain.roles.object_at] == 2
 
 
 def test_paper_domain_semantics_come_from_the_file() -> None:
@@ -49,10 +50,34 @@ def _broken(tmp_path: Path, file: str, old: str, new: str) -> Path:
 @pytest.mark.parametrize(("file", "old", "new", "message"), [
     ("domain.pddl", "(:durative-action move", "(:durative-action move (",
      r"domain\.pddl: line \d+, column \d+"),
-    ("domain.pddl", "(base-cost)\n", "\n", "missing the agent-state functions base-cost"),
+    ("domain.pddl", "(base-cost)\n", "\n", "functions base-cost are not declared"),
     ("classical.pddl", ":parameters (?a - agent ?from ?to - location)",
      ":parameters (?a - agent ?to - location ?from - location ?x - location)",
-     r"action move takes \(agent location location\) in domain\.pddl"),
+     r"action move takes \(agent location location location\) but \(agent location "
+     r"location\) in domain\.pddl"),
+    # A twin that charges another location than the durative domain.
+    ("classical.pddl", "(increase (total-cost) (cost-move ?a ?to))",
+     "(increase (total-cost) (cost-move ?a ?from))",
+     r"action move charges the capacity at \?from but domain\.pddl charges it at \?to"),
+    # A cost term that names an item as the capacity's location.
+    ("domain.pddl", "(capacity ?a ?l)))))))\n\n  (:durative-action place",
+     "(capacity ?a ?b)))))))\n\n  (:durative-action place",
+     r"action grasp's cost term .*: capacity is per location, but \?b is a box"),
+    # A durative action with no cost term.
+    ("domain.pddl", """                 (at end (holding ?a ?b))
+                 (at end (increase (total-cost)
+                   (+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?l)))))))""",
+     """                 (at end (holding ?a ?b))))""",
+     r"action grasp has 0 cost terms"),
+    ("domain.pddl", "(+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?to)))",
+     "(+ (base-cost) (+ (knowledge ?a) (capacity ?a ?to)))",
+     r"action move's cost term .*: it does not use motivation"),
+    ("domain.pddl", "robot human - agent|(:durative-action move\n    :parameters (?a",
+     "robot human - agent\n          gripper|(:durative-action move\n    :parameters "
+     "(?g - gripper ?a",
+     r"action move: its first parameter is a gripper; it must be the acting agent"),
+    ("domain.pddl", "location)\n  (:predicates", "place)\n  (:predicates",
+     r"the location type 'location' \(capacity's argument\) is not declared in :types"),
     ("classical.pddl", "(increase (total-cost) (cost-move ?a ?to))",
      "(increase (total-cost) (cost-grasp ?a ?to))",
      r"action move must add \(cost-move \?agent \?location\)"),
@@ -66,8 +91,35 @@ def test_broken_domain(tmp_path: Path, file: str, old: str, new: str, message: s
 
 def test_missing_file(tmp_path: Path) -> None:
     directory = _broken(tmp_path, "domain.pddl", "(define", "(define")
+    (directory / "domain.pddl").unlink()
+    with pytest.raises(DomainError, match=r"no domain\.pddl; a domain directory needs"):
+        load_domain(directory)
+
+
+def test_only_domain_pddl_the_twin_generated_the_convention_template(tmp_path: Path) -> None:
+    directory = _broken(tmp_path, "domain.pddl", "(define", "(define")
+    written = load_domain(directory)
     (directory / "classical.pddl").unlink()
-    with pytest.raises(DomainError, match=r"no classical\.pddl; a domain directory needs"):
+    (directory / "problem.pddl.j2").unlink()
+    generated = load_domain(directory)
+    assert generated.generated_twin and not generated.own_template
+    assert generated.template_name == "agent-state-problem.pddl.j2"
+    assert generated.cost_location == written.cost_location
+    assert generated.roles == written.roles
+    assert "(:action move" in generated.text(True) and ":durative" not in generated.text(True)
+
+
+@pytest.mark.parametrize(("roles", "message"), [
+    ("roles: {holds: hands-empty}\n", r"roles\.holds: 'hands-empty' is not a predicate saying"),
+    ("roles: {grip: carries}\n", r"roles\.grip: unknown role"),
+    ("roles: {location: item}\n", r"roles\.location: 'item', but \(capacity \?a \?l\) takes"),
+    ("", r"apron-on, hands-empty all fit; declare it in domain\.yaml"),
+])
+def test_roles_declared_or_a_clear_error(tmp_path: Path, roles: str, message: str) -> None:
+    directory = tmp_path / "kitchen"
+    shutil.copytree(ROOT / "domains" / "kitchen", directory)
+    (directory / "domain.yaml").write_text(roles)
+    with pytest.raises(DomainError, match=message):
         load_domain(directory)
 
 
@@ -83,7 +135,11 @@ def fresh(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 
 def _reparsed(domain: Domain) -> Domain:
-    return domain_module._parse(domain.directory, domain.durative_text, domain.classical_text)
+    roles = domain.directory / "domain.yaml"
+    return domain_module._parse(domain.directory, domain.durative_text,
+                                "" if domain.generated_twin else domain.classical_text,
+                                roles.read_text(encoding="utf-8") if roles.is_file() else "",
+                                domain.own_template)
 
 
 @pytest.mark.parametrize("directory", DOMAINS, ids=lambda p: p.name)
@@ -140,6 +196,6 @@ def test_an_unwritable_cache_costs_nothing_but_time(tmp_path: Path, fresh: Path,
 def test_a_broken_domain_is_never_cached(tmp_path: Path, fresh: Path) -> None:
     directory = _broken(tmp_path, "domain.pddl", "(base-cost)\n", "\n")
     for _ in range(2):
-        with pytest.raises(DomainError, match="missing the agent-state functions base-cost"):
+        with pytest.raises(DomainError, match="functions base-cost are not declared"):
             load_domain(directory)
     assert not fresh.exists()

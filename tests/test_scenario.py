@@ -9,6 +9,7 @@ import yaml
 
 from hrcplan.domain import check_scenario, load_domain
 from hrcplan.errors import InputError
+from hrcplan.pipeline import scenario_domain
 from hrcplan.scenario import AgentKind, AgentState, Scenario, load_scenario
 from tests.conftest import PAPER, SCENARIOS
 
@@ -18,8 +19,9 @@ def test_paper_scenario_loads() -> None:
     assert [(a.name, a.kind, a.location) for a in s.agents] == [
         ("robot", AgentKind.ROBOT, "wp1"), ("human", AgentKind.HUMAN, "wp4")]
     assert s.locations == ("wp1", "wp2", "wp3", "wp4", "wp5")
-    assert ("at", "blue", "wp4") in s.initial_facts()
-    assert ("hand-free", "robot") in s.initial_facts()
+    facts = s.initial_facts(scenario_domain(s).roles)
+    assert ("at", "blue", "wp4") in facts
+    assert ("hand-free", "robot") in facts
     assert s.goal == (("at", "green", "wp2"), ("at", "blue", "wp5"))
     assert s.state.of("human").knowledge == 1
     assert s.state.max_cost == 10

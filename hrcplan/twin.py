@@ -1,0 +1,322 @@
+"""Cost terms of the durative domain, and the classical twin generated from it.
+
+Neither PDDL library reads what this module needs: pddlpy drops numeric
+effects and the ``pddl`` package rejects durative actions. Both tasks are
+plain rewrites of the domain's s-expressions, so a small reader does them;
+the twin it writes is then parsed by the ``pddl`` package like a hand-written
+one, and VAL checks every plan against the durative domain as before.
+
+A **cost term** is an action's ``(increase (total-cost) EXPR)``. EXPR is made
+of numbers, ``(base-cost)``, ``(knowledge ?a)``, ``(motivation ?a)`` and
+``(capacity ?a ?l)`` for the acting agent ?a (the first parameter) and one
+location parameter ?l, combined with ``+ - * /``. The **classical twin** has,
+for each durative action, one instantaneous action with all its conditions
+(at start, over all, at end) as the precondition and all its effects, and
+its cost as a static fluent ``(cost-ACTION ?a ?l)`` that the renderer fills
+in from the cost term, the scenario's state and the action's duration.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Union
+
+from hrcplan.errors import DomainError
+
+SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the string)
+TypeCheck = Callable[[str], bool]
+STATE_TERMS = {"knowledge": 1, "motivation": 1, "capacity": 2, "base-cost": 0}
+"""The functions a cost term may read, and how many arguments each takes."""
+OPERATORS = ("+", "-", "*", "/")
+_TOKEN = re.compile(r"\(|\)|[^\s()]+")
+# Requirements a twin has no use for: what only durative or numeric planning needs.
+_TEMPORAL = {":durative-actions", ":duration-inequalities", ":timed-initial-literals",
+             ":continuous-effects", ":fluents"}
+
+
+def read_sexprs(text: str, path: Path) -> list[SExpr]:
+    """Every top-level s-expression of a PDDL text, names lowercased, comments dropped."""
+    tokens = _TOKEN.findall("\n".join(line.split(";", 1)[0] for line in text.splitlines()))
+    stack: list[list[SExpr]] = [[]]
+    for token in tokens:
+        if token == "(":
+            stack.append([])
+        elif token == ")":
+            if len(stack) == 1:
+                raise DomainError(f"{path}: a ')' closes nothing; check the parentheses")
+            done = stack.pop()
+            stack[-1].append(done)
+        else:
+            stack[-1].append(token.lower())
+    if len(stack) != 1:
+        raise DomainError(f"{path}: {len(stack) - 1} '(' left open; check the parentheses")
+    return stack[0]
+
+
+@dataclass(frozen=True)
+class CostTerm:
+    """What one action adds to total-cost, in the domain's own expression."""
+
+    action: str
+    expression: SExpr
+    location: int
+    """The index of the parameter whose capacity counts (a move's destination)."""
+
+    def evaluate(self, knowledge: float, motivation: float, capacity: float,
+                 base_cost: float) -> float:
+        values = {"knowledge": knowledge, "motivation": motivation, "capacity": capacity,
+                  "base-cost": base_cost}
+        return _evaluate(self.expression, values)
+
+
+def _evaluate(expr: SExpr, values: Mapping[str, float]) -> float:
+    if isinstance(expr, str):
+        return float(expr)
+    head, *rest = expr
+    if head in values:
+        return values[str(head)]
+    args = [_evaluate(e, values) for e in rest]
+    if head == "+":
+        return sum(args)
+    if head == "*":
+        product = 1.0
+        for a in args:
+            product *= a
+        return product
+    if head == "-":
+        return -args[0] if len(args) == 1 else args[0] - sum(args[1:])
+    return args[0] / args[1]  # "/": the checks at load admit nothing else
+
+
+@dataclass(frozen=True)
+class DurativeSource:
+    """What the twin and the cost terms are made from, read from the durative domain."""
+
+    name: str
+    requirements: tuple[str, ...]
+    blocks: tuple[SExpr, ...]  # :types, :constants, :predicates, as written
+    functions: SExpr
+    actions: tuple[list[SExpr], ...]
+
+
+def read_durative(text: str, path: Path) -> DurativeSource:
+    top = read_sexprs(text, path)
+    if len(top) != 1 or not isinstance(top[0], list) or not top[0] or top[0][0] != "define":
+        raise DomainError(f"{path}: expected one (define (domain NAME) ...)")
+    name, blocks, functions, actions = "", [], [], []
+    requirements: tuple[str, ...] = ()
+    for part in top[0][1:]:
+        if not isinstance(part, list) or not part:
+            continue
+        head = part[0]
+        if head == "domain" and len(part) == 2:
+            name = str(part[1])
+        elif head == ":requirements":
+            requirements = tuple(str(r) for r in part[1:])
+        elif head in (":types", ":constants", ":predicates"):
+            blocks.append(part)
+        elif head == ":functions":
+            functions = part
+        elif head in (":durative-action", ":action"):
+            actions.append(part)
+    return DurativeSource(name, requirements, tuple(blocks), functions, tuple(actions))
+
+
+def types_of(source: DurativeSource) -> dict[str, str]:
+    """Every declared type and its parent (``object`` for the roots)."""
+    types: dict[str, str] = {}
+    for block in source.blocks:
+        if isinstance(block, list) and block[0] == ":types":
+            types.update(typed_list(block[1:]))
+    for parent in set(types.values()) - set(types) - {"object"}:
+        types[parent] = "object"  # a parent named only after a '-' is a root type
+    return types
+
+
+def signatures_of(source: DurativeSource, block_name: str) -> dict[str, tuple[str, ...]]:
+    """Each predicate's (``:predicates``) or function's (``:functions``) argument types."""
+    blocks = [source.functions] if block_name == ":functions" else \
+        [b for b in source.blocks if isinstance(b, list) and b[0] == block_name]
+    return {str(entry[0]): tuple(t for _, t in typed_list(entry[1:]))
+            for block in blocks if isinstance(block, list)
+            for entry in block[1:] if isinstance(entry, list) and entry}
+
+
+def _keyword(action: Sequence[SExpr], key: str) -> SExpr | None:
+    for i, part in enumerate(action):
+        if part == key and i + 1 < len(action):
+            return action[i + 1]
+    return None
+
+
+def typed_list(items: SExpr | None) -> list[tuple[str, str]]:
+    """A PDDL typed list, ``?a - agent ?from ?to - location``, as [(?a, agent), (?from,
+    location), (?to, location)]; names without a type are of type ``object``."""
+    names: list[str] = []
+    typed: list[tuple[str, str]] = []
+    items = items if isinstance(items, list) else []
+    i = 0
+    while i < len(items):
+        item = items[i]
+        if item == "-" and i + 1 < len(items):
+            kind = items[i + 1]
+            typed += [(n, kind if isinstance(kind, str) else "object") for n in names]
+            names, i = [], i + 2
+            continue
+        names.append(str(item))
+        i += 1
+    return typed + [(n, "object") for n in names]
+
+
+def _parameters(action: Sequence[SExpr]) -> list[tuple[str, str]]:
+    return typed_list(_keyword(action, ":parameters"))
+
+
+def _conjuncts(expr: SExpr | None) -> list[SExpr]:
+    if expr is None or expr == []:
+        return []
+    if isinstance(expr, list) and expr and expr[0] == "and":
+        return [c for part in expr[1:] for c in _conjuncts(part)]
+    return [expr]
+
+
+def _untimed(expr: SExpr) -> SExpr:
+    """``(at start X)``, ``(over all X)``, ``(at end X)`` -> X."""
+    if isinstance(expr, list) and len(expr) == 3 and (expr[0], expr[1]) in (
+            ("at", "start"), ("at", "end"), ("over", "all")):
+        return expr[2]
+    return expr
+
+
+def _is_total_cost(effect: SExpr) -> bool:
+    return isinstance(effect, list) and len(effect) == 3 and effect[0] == "increase" \
+        and effect[1] == ["total-cost"]
+
+
+def cost_terms(source: DurativeSource, path: Path, is_location: TypeCheck,
+               is_agent: TypeCheck) -> dict[str, CostTerm]:
+    """Each action's cost term, checked against the convention (a DomainError names the
+    action and says what is wrong)."""
+    terms = {}
+    for action in source.actions:
+        name = str(action[1]) if len(action) > 1 else "?"
+        params = _parameters(action)
+        if not params or not is_agent(params[0][1]):
+            first = f"a {params[0][1]}" if params else "missing"
+            raise DomainError(f"{path}: action {name}: its first parameter is {first}; it "
+                              "must be the acting agent (of type agent or a subtype)")
+        effects = [_untimed(e) for e in _conjuncts(_keyword(action, ":effect"))]
+        increases = [e for e in effects if _is_total_cost(e)]
+        if len(increases) != 1:
+            raise DomainError(f"{path}: action {name} has {len(increases)} cost terms; each "
+                              "action adds one (increase (total-cost) ...) of the agent's "
+                              "state, e.g. (+ (base-cost) (+ (+ (knowledge ?a) "
+                              "(motivation ?a)) (capacity ?a ?l)))")
+        expression = increases[0][2]
+        location = _check_expression(expression, name, params, path, is_location)
+        terms[name] = CostTerm(name, expression, location)
+    return terms
+
+
+def _check_expression(expr: SExpr, action: str, params: list[tuple[str, str]], path: Path,
+                      is_location: TypeCheck) -> int:
+    """The index of the capacity's location parameter; a DomainError for anything else."""
+    agent = params[0][0]
+    variables = [v for v, _ in params]
+    found: dict[str, int] = {}
+    seen: set[str] = set()
+
+    def fail(what: str) -> DomainError:
+        return DomainError(f"{path}: action {action}'s cost term {_show(expr)}: {what}; see "
+                           "the convention in the README")
+
+    def walk(e: SExpr) -> None:
+        if isinstance(e, str):
+            try:
+                float(e)
+            except ValueError:
+                raise fail(f"{e!r} is not a number") from None
+            return
+        if not e:
+            raise fail("an empty ()")
+        head = e[0]
+        if head in STATE_TERMS:
+            args = e[1:]
+            if len(args) != STATE_TERMS[str(head)]:
+                raise fail(f"({head} ...) takes {STATE_TERMS[str(head)]} argument(s)")
+            if args and args[0] != agent:
+                raise fail(f"({head} {args[0]} ...) must be of the acting agent {agent}")
+            if head == "capacity":
+                where = str(args[1])
+                if where not in variables:
+                    raise fail(f"{where} is not a parameter of {action}")
+                kind = params[variables.index(where)][1]
+                if not is_location(kind):
+                    raise fail(f"capacity is per location, but {where} is a {kind}")
+                found[where] = variables.index(where)
+            seen.add(str(head))
+            return
+        if head not in OPERATORS or len(e) < 2 or (head == "/" and len(e) != 3):
+            raise fail(f"{_show(e)} is not + - * / of numbers and state functions")
+        for part in e[1:]:
+            walk(part)
+
+    walk(expr)
+    missing = [f for f in ("knowledge", "motivation", "capacity") if f not in seen]
+    if missing:
+        raise fail(f"it does not use {', '.join(missing)}; every action weighs the agent's "
+                   "whole state")
+    if len(found) != 1:
+        raise fail("it reads capacity at more than one location")
+    return next(iter(found.values()))
+
+
+def _show(expr: SExpr) -> str:
+    return expr if isinstance(expr, str) else f"({' '.join(_show(e) for e in expr)})"
+
+
+def classical_twin(source: DurativeSource, terms: Mapping[str, CostTerm],
+                   agent_type: str, location_type: str, path: Path) -> str:
+    """The classical twin's PDDL text, for the durative domain read from ``path``."""
+    requirements = [r for r in source.requirements if r not in _TEMPORAL]
+    requirements += [r for r in (":action-costs", ":numeric-fluents") if r not in requirements]
+    lines = ["; Generated by hrcplan from domain.pddl: the classical twin for planners",
+             "; without durative actions (see the README). Do not edit: write",
+             "; classical.pddl beside domain.pddl to override it.",
+             f"(define (domain {source.name}-classical)",
+             f"  (:requirements {' '.join(requirements)})"]
+    lines += [f"  {_show(block)}" for block in source.blocks]
+    lines.append("  (:functions")
+    for action in source.actions:
+        name = str(action[1])
+        lines.append(f"    (cost-{name} ?a - {agent_type} ?l - {location_type}) - number")
+    lines.append("    (total-cost) - number)")
+    for action in source.actions:
+        name = str(action[1])
+        params = _parameters(action)
+        agent, where = params[0][0], params[terms[name].location][0]
+        conditions = [_untimed(c) for c in _conjuncts(_keyword(action, ":condition")
+                                                      or _keyword(action, ":precondition"))]
+        unique = list(dict.fromkeys(_show(c) for c in conditions))
+        effects = [_show(_untimed(e)) for e in _conjuncts(_keyword(action, ":effect"))
+                   if not _is_total_cost(_untimed(e))]
+        # A fact taken at the start and given back at the end (an agent's hands
+        # while it works) is unchanged by the instantaneous action.
+        effects = list(dict.fromkeys(e for e in effects
+                                     if not (e.startswith("(not ") and e[5:-1] in effects)))
+        numeric = [e for e in effects if e.split(" ", 1)[0].lstrip("(") in
+                   ("increase", "decrease", "assign", "scale-up", "scale-down")]
+        if numeric:
+            raise DomainError(f"{path}: action {name} has the numeric effect {numeric[0]}, which a "
+                              "classical twin cannot carry; write classical.pddl by hand, or "
+                              "use a temporal planner")
+        effects.append(f"(increase (total-cost) (cost-{name} {agent} {where}))")
+        lines += [f"  (:action {name}",
+                  f"    :parameters ({' '.join(f'{v} - {t}' for v, t in params)})",
+                  f"    :precondition (and {' '.join(unique)})",
+                  f"    :effect (and {' '.join(effects)}))"]
+    lines[-1] += ")"
+    return "\n".join(lines) + "\n"
