@@ -151,10 +151,31 @@ def _plan_lines(text: str, pattern: re.Pattern[str], planner: str,
         yield match
 
 
+LPG_PRINTED_COST = re.compile(r";\s*C:[-\d.]+\]")
+
+
 def parse_lpg(text: str, planner: str) -> Plan:
     """An LPG plan file: ``TIME: (ACTION ARGS) [DURATION]``, upper case, maybe a stray ``)``."""
     lines = _plan_lines(text, LPG_TIMED, planner, "TIME: (ACTION ARGS) [DURATION]")
     return Plan(in_start_order(_timed(match) for match in lines))
+
+
+def lpg_printed_plan(output: str) -> str | None:
+    """The last plan LPG printed (``Plan computed:``), in its plan file's format, if any.
+
+    LPG prints each plan as ``TIME: (ACTION ARGS) [D:DURATION; C:COST]`` lines
+    under a ``Time: (ACTION) [...]`` header; on some domains it prints a plan
+    and writes no plan file.
+    """
+    blocks = output.split("Plan computed:")
+    if len(blocks) < 2:
+        return None
+    lines = []
+    for line in blocks[-1].splitlines()[2:]:  # the rest of the marker's line, the header
+        if not line.strip():
+            break
+        lines.append(LPG_PRINTED_COST.sub("]", line.replace("[D:", "[")))
+    return "\n".join(lines) + "\n" if lines else None
 
 
 def parse_sequential(text: str, planner: str) -> tuple[list[Step], float | None]:

@@ -32,7 +32,14 @@ from hrcplan.errors import (
     Unsolvable,
 )
 from hrcplan.files import write_whole
-from hrcplan.plan import Plan, parse_lpg, parse_popf, parse_sequential, schedule
+from hrcplan.plan import (
+    Plan,
+    lpg_printed_plan,
+    parse_lpg,
+    parse_popf,
+    parse_sequential,
+    schedule,
+)
 
 LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
                             r"reached", re.IGNORECASE)
@@ -189,10 +196,13 @@ class Lpg(Adapter):
             raise Unsolvable("lpg proved the problem unsolvable: its goals are unreachable or "
                              "exclude one another")
         plan_path = run.workdir / self.plan_file
-        if not plan_path.exists():
+        text = plan_path.read_text(errors="replace") if plan_path.exists() else None
+        if not text or not text.strip():
+            text = lpg_printed_plan(run.output)  # a plan printed but not written
+        if text is None:
             _no_plan_or_crash(self.name, run)
             return None
-        plan = parse_lpg(plan_path.read_text(errors="replace"), self.name)
+        plan = parse_lpg(text, self.name)
         reported = LPG_ACTIONS.search(run.output)
         if not plan.actions and reported and int(reported.group(1)) > 0:
             raise PlannerFlaked(f"lpg reported {reported.group(1)} actions but wrote none")

@@ -8,11 +8,12 @@ from pathlib import Path
 
 import pytest
 
+from hrcplan.domain import load_domain
 from hrcplan.errors import PlannerTimeout, Unsolvable
 from hrcplan.pipeline import PlanResult, solve
-from hrcplan.planners import PLANNERS, CommandTemplate, Options
+from hrcplan.planners import PLANNERS, CommandTemplate, Finished, Options
 from hrcplan.scenario import AgentState, load_scenario
-from tests.conftest import PAPER, SCENARIOS
+from tests.conftest import PAPER, ROOT, SCENARIOS
 
 OPTIONS = Options(timeout_s=60, seed=1)
 
@@ -89,3 +90,11 @@ def test_kairos_cannot_prove_it_and_times_out() -> None:
     # Kairos searches the (finite) state space rather than proving the goals mutex.
     with pytest.raises(PlannerTimeout, match="kairos reached its time limit"):
         solve(load_scenario(UNSOLVABLE), PLANNERS["kairos"], Options(timeout_s=1))
+
+
+def test_lpg_plan_read_from_its_output_when_it_writes_no_file(tmp_path: Path) -> None:
+    """LPG's own output on the kitchen, with the plan file gone."""
+    output = (ROOT / "tests" / "fixtures" / "lpg-kitchen-stdout.txt").read_text()
+    domain = load_domain(ROOT / "domains" / "kitchen")
+    plan = PLANNERS["lpg"].outcome(Finished(0, output, tmp_path, 0.1), domain)
+    assert plan is not None and len(plan.actions) == 10

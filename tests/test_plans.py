@@ -6,7 +6,15 @@ import pytest
 
 from hrcplan.domain import load_domain
 from hrcplan.errors import PlanParseError
-from hrcplan.plan import Plan, PlanAction, parse_lpg, parse_popf, parse_sequential, schedule
+from hrcplan.plan import (
+    Plan,
+    PlanAction,
+    lpg_printed_plan,
+    parse_lpg,
+    parse_popf,
+    parse_sequential,
+    schedule,
+)
 from hrcplan.scenario import load_scenario
 from tests.conftest import FIXTURES, PAPER
 
@@ -69,6 +77,17 @@ def test_lpg_plan_file() -> None:
 def test_lpg_stray_parenthesis() -> None:
     plan = parse_lpg("0.0003:   (MOVE ROBOT WP1 WP3) [50.0000])\n", "lpg")
     assert plan.actions == (PlanAction(0.0003, 50.0, "move", ("robot", "wp1", "wp3")),)
+
+
+def test_lpg_plan_printed_but_not_written() -> None:
+    printed = lpg_printed_plan((FIXTURES / "lpg-kitchen-stdout.txt").read_text())
+    assert printed is not None
+    plan = parse_lpg(printed, "lpg")
+    assert len(plan.actions) == 10
+    assert plan.actions[0].pddl() == "(walk arm counter board)"
+    assert plan.actions[-1].pddl() == "(cook arm carrot stove)"
+    assert plan.actions[-1].duration == 40
+    assert lpg_printed_plan("no plan here\n") is None
 
 
 def test_lpg_garbage() -> None:
