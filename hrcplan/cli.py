@@ -315,6 +315,9 @@ def sweep_table1(
     planner: PlannerOpt = DEFAULT_PLANNER,
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    drop: Annotated[bool, typer.Option(
+        "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
+        "contributing (an addition to the paper).")] = True,
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
     resume: ResumeOpt = False,
@@ -327,9 +330,9 @@ def sweep_table1(
         _adapter(planner, None)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
-        specs = table1_specs(scenario, runs, seed, planner, timeout)
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop)
         config = {"kind": "table1", "scenario": str(scenario), "runs": runs, "seed": seed,
-                  "planner": planner, "timeout": timeout}
+                  "planner": planner, "timeout": timeout, "drop": drop}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)

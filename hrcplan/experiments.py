@@ -60,13 +60,14 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options) -> floa
 
 
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
-                 timeout_s: float) -> list[RunSpec]:
+                 timeout_s: float, drop: bool = True) -> list[RunSpec]:
     """The paper's four cases; ``a`` without the model, ``b`` with it, on the same draws.
 
     Case 1 (non-contributing human): at a time drawn uniformly over the
     nominal plan's makespan, one component drawn among knowledge, motivation
     and capacity (everywhere) goes to max_cost, so every human action fails
-    from then on; the human puts down what it holds where it stands.
+    from then on; with ``drop`` (an addition to the paper) the human puts down
+    what it holds where it stands.
     Case 2 (varying contribution): from the start, one component drawn the
     same way is at a level drawn uniformly from 0..max_cost (whole numbers),
     so a human action fails with probability level / max_cost.
@@ -80,7 +81,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
         draw = random.Random(f"table1/{seed}/case1/{i}")
         at, component, run_seed = round(draw.uniform(0, window), 3), draw.choice(COMPONENTS), \
             draw.randrange(2**31)
-        stop = Event(human, (Change(component, top),), at=at, drop=True)
+        stop = Event(human, (Change(component, top),), at=at, drop=drop)
         draw2 = random.Random(f"table1/{seed}/case2/{i}")
         level, component2, seed2 = draw2.randint(0, int(top)), draw2.choice(COMPONENTS), \
             draw2.randrange(2**31)

@@ -75,6 +75,30 @@ def test_plan_with_unmotivated_human(cli: Cli, tmp_path: Path) -> None:
     assert data["assigned"] == {"robot": 8, "human": 0}
 
 
+def _weighted(tmp_path: Path, time_weight: float) -> Path:
+    """The paper scenario with another time_weight (its domain path made absolute)."""
+    text = PAPER.read_text().replace("domain: ../domains/paper",
+                                     f"domain: {PAPER.parent.parent / 'domains' / 'paper'}")
+    path = tmp_path / f"paper-{time_weight:g}.yaml"
+    path.write_text(text.replace("time_weight: 0.1", f"time_weight: {time_weight:g}"))
+    return path
+
+
+@pytest.mark.parametrize("time_weight", [0, 0.1])
+@pytest.mark.parametrize("planner", ["kairos", "lpg", "fast-downward"])
+def test_an_unmotivated_human_gets_nothing_at_any_time_weight(
+        cli: Cli, tmp_path: Path, planner: str, time_weight: float) -> None:
+    # A zero time term once read as "unit costs" by Kairos, which then gave the
+    # human 3 actions: the metric must still be the state's costs.
+    state = tmp_path / "state.yaml"
+    state.write_text("agents:\n  human: {motivation: 10}\n")
+    scenario = _weighted(tmp_path, time_weight)
+    assert ("(* 0 (total-time))" in cli("render", scenario).stdout) is False
+    data = json.loads(cli("plan", scenario, "--state", state, "--json",
+                          "--planner", planner).stdout)
+    assert data["assigned"] == {"robot": 8, "human": 0}
+
+
 def test_plan_out_dir_and_gantt(cli: Cli, tmp_path: Path) -> None:
     assert cli("plan", PAPER, "--out", tmp_path / "run", "--gantt", tmp_path / "plan.png"
                ).exit_code == 0

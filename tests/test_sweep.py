@@ -66,6 +66,9 @@ def test_table1_draws_are_paired_and_fixed_by_the_seed() -> None:
         assert event.drop and event.changes[0].value == 10 and 0 <= (event.at or 0) <= 120
     assert table1_specs(PAPER, 3, 1, "kairos", 30) == specs
     assert table1_specs(PAPER, 3, 2, "kairos", 30) != specs
+    kept = table1_specs(PAPER, 3, 1, "kairos", 30, drop=False)
+    assert [s.key for s in kept] == [s.key for s in specs]
+    assert all(not e.drop for s in kept for e in s.events)
 
 
 def test_table1_shows_the_papers_pattern(cli: Cli, tmp_path: Path) -> None:
@@ -91,6 +94,10 @@ def test_an_earlier_sweep_is_not_overwritten_and_resume_checks_the_settings(
                  "--out", tmp_path, "--resume")
     assert result.exit_code == InputError.exit_code
     assert "from a sweep with other settings (seed)" in result.stderr
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
+                 "--out", tmp_path, "--resume", "--no-drop")
+    assert result.exit_code == InputError.exit_code
+    assert "from a sweep with other settings (drop)" in result.stderr
 
 
 def test_resume_completes_only_what_is_missing(cli: Cli, tmp_path: Path) -> None:
