@@ -146,11 +146,13 @@ def fig5_points(rows: Sequence[dict[str, Any]], agents: Sequence[str],
         points.append({
             "cost": members[0]["cost"], "runs": len(members),
             "human_share_pct": summary["assigned_pct"][human],
+            "human_share_ci": summary["assigned_pct_ci"][human],
             "assigned_pct": summary["assigned_pct"],
             "human_share_after_first_replan_pct": (
                 pct(sum(a[human] for a in replanned), after_total) if replanned else None),
             "runs_replanned": len(replanned),
             "success_rate": summary["success_rate"],
+            "success_ci": summary["success_ci"],
         })
     return points
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from typing import Any
 
 from rich.console import Console
@@ -15,7 +16,9 @@ from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
-from hrcplan.sweep import records_csv
+from hrcplan.sweep import records_csv, wilson
+
+PAPER_RUNS = 40
 
 
 def _num(value: float) -> str:
@@ -185,7 +188,9 @@ def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str
     for case, ours in table.items():
         paper = PAPER_TABLE1[case]
         out[case] = {**ours, "paper": {
-            "success_rate": paper.success_rate, "replans": paper.replans,
+            "runs": PAPER_RUNS, "success_rate": paper.success_rate,
+            "success_ci": wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS),
+            "replans": paper.replans,
             "failed_pct": paper.failed_pct,
             "assigned_pct": dict(zip(("human", "robot"), paper.assigned_pct, strict=True)),
             "succeeded_pct": dict(zip(("human", "robot"), paper.succeeded_pct, strict=True)),
@@ -193,75 +198,78 @@ def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str
     return out
 
 
+def _ci(value: float, interval: list[float]) -> str:
+    """A value and its 95% interval, e.g. ``97.50 [87.1-99.6]``."""
+    return f"{value:.2f} [{interval[0]:.1f}-{interval[1]:.1f}]"
+
+
 def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
     order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
     who = "/".join(a[0].upper() for a in order)
     runs = sorted({ours["runs"] for ours in table.values()})
     result = Table(title=f"Table I ({'/'.join(map(str, runs))} runs a case) beside the "
-                   "paper's (40); in %", title_justify="left")
+                   f"paper's ({PAPER_RUNS}); in %, [95% interval]", title_justify="left")
     for column in ("case", "", "success %", "replans", "failed %", f"assigned {who}",
                    f"successful {who}"):
         result.add_column(column, justify="left" if column in ("case", "") else "right")
     for case, ours in table.items():
         paper = PAPER_TABLE1[case]
-        result.add_row(case, "ours", f"{ours['success_rate']:.2f}", f"{ours['replans']:.2f}",
-                       f"{ours['failed_pct']:.2f}", _pair(ours["assigned_pct"], order),
-                       _pair(ours["succeeded_pct"], order))
-        result.add_row("", "paper", f"{paper.success_rate:.2f}", f"{paper.replans:.2f}",
+        result.add_row(case, "ours", _ci(ours["success_rate"], ours["success_ci"]),
+                       _ci(ours["replans"], ours["replans_ci"]),
+                       _ci(ours["failed_pct"], ours["failed_pct_ci"]),
+                       _pair(ours["assigned_pct"], order), _pair(ours["succeeded_pct"], order))
+        paper_ci = wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS)
+        result.add_row("", "paper", _ci(paper.success_rate, paper_ci), f"{paper.replans:.2f}",
                        f"{paper.failed_pct:.2f}", _pair(paper.assigned_pct, order),
                        _pair(paper.succeeded_pct, order), style="dim", end_section=True)
     return result
 
 
 def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
-    lines = ["case,source,runs,success_rate,replans,failed_pct,"
-             + ",".join(f"assigned_{a}" for a in agents) + ","
-             + ",".join(f"succeeded_{a}" for a in agents)]
-    for case, ours in table.items():
-        lines.append(",".join([case, "ours", str(ours["runs"]), f"{ours['success_rate']}",
-                               f"{ours['replans']}", f"{ours['failed_pct']}",
-                               *(f"{ours['assigned_pct'][a]}" for a in agents),
-                               *(f"{ours['succeeded_pct'][a]}" for a in agents)]))
-        paper = PAPER_TABLE1[case]
-        assigned = dict(zip(("human", "robot"), paper.assigned_pct, strict=True))
-        succeeded = dict(zip(("human", "robot"), paper.succeeded_pct, strict=True))
-        lines.append(",".join([case, "paper", "40", f"{paper.success_rate}", f"{paper.replans}",
-                               f"{paper.failed_pct}",
-                               *(f"{assigned.get(a, '')}" for a in agents),
-                               *(f"{succeeded.get(a, '')}" for a in agents)]))
-    return "\n".join(lines) + "\n"
+    """Ours and the paper's per case; an interval is two columns, ``_lo`` and ``_hi``."""
+    records = []
+    for case, row in table1_json(table, agents).items():
+        paper = row.pop("paper")
+        for source, values in (("ours", row), ("paper", paper)):
+            records.append({"case": case, "source": source, **values})
+    return points_csv(records)
 
 
 def points_csv(points: list[dict[str, Any]]) -> str:
-    """Points as CSV; per-agent maps become one column per agent."""
-    flat = []
-    for point in points:
-        line: dict[str, Any] = {}
-        for key, value in point.items():
-            if isinstance(value, dict):
-                line.update({f"{key}_{k}": v for k, v in value.items()})
-            else:
-                line[key] = value
-        flat.append(line)
-    return records_csv(flat)
+    """Points as CSV; per-agent maps become one column per agent, intervals two (lo, hi)."""
+    return records_csv([dict(_flat(point)) for point in points])
+
+
+def _flat(record: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
+    for key, value in record.items():
+        if isinstance(value, dict):
+            yield from _flat(value, f"{prefix}{key}_")
+        elif isinstance(value, list):
+            yield f"{prefix}{key}_lo", value[0]
+            yield f"{prefix}{key}_hi", value[1]
+        else:
+            yield f"{prefix}{key}", value
 
 
 def fig5_table(points: list[dict[str, Any]]) -> Table:
     table = Table(title="Figure 5: actions allocated to the human", title_justify="left")
     for column in ("motivation cost", "runs", "human share %", "after 1st replan %",
-                   "success %"):
+                   "success % [95%]"):
         table.add_column(column, justify="right")
     for p in points:
         after = p["human_share_after_first_replan_pct"]
-        table.add_row(f"{p['cost']:g}", str(p["runs"]), f"{p['human_share_pct']:.2f}",
-                      "-" if after is None else f"{after:.2f}", f"{p['success_rate']:.2f}")
+        table.add_row(f"{p['cost']:g}", str(p["runs"]), _ci(p["human_share_pct"],
+                                                            p["human_share_ci"]),
+                      "-" if after is None else f"{after:.2f}",
+                      _ci(p["success_rate"], p["success_ci"]))
     return table
 
 
 def points_table(points: list[dict[str, Any]]) -> Table:
     """Per point, what it sets (a line each) and its Table I columns (all in points.csv)."""
     runs = sorted({p["runs"] for p in points})
-    table = Table(title=f"Sweep: {'/'.join(map(str, runs))} runs a point; in %",
+    table = Table(title=f"Sweep: {'/'.join(map(str, runs))} runs a point; in %, "
+                  "[95% interval]",
                   title_justify="left", show_lines=True)
     for column in ("point", "success", "replans", "failed", "assigned", "successful"):
         table.add_column(column, justify="left" if column == "point" else "right",
@@ -269,14 +277,16 @@ def points_table(points: list[dict[str, Any]]) -> Table:
     for p in points:
         varied = {k: v for k, v in p.items() if k not in AGGREGATE_KEYS}
         table.add_row(escape("\n".join(f"{k}={_cell(v)}" for k, v in varied.items())),
-                      f"{p['success_rate']:.2f}", f"{p['replans']:.2f}",
-                      f"{p['failed_pct']:.2f}", escape(_cell(p["assigned_pct"])),
+                      _ci(p["success_rate"], p["success_ci"]),
+                      _ci(p["replans"], p["replans_ci"]),
+                      _ci(p["failed_pct"], p["failed_pct_ci"]),
+                      escape(_cell(p["assigned_pct"])),
                       escape(_cell(p["succeeded_pct"])))
     return table
 
 
-AGGREGATE_KEYS = ("runs", "success_rate", "replans", "failed_pct", "assigned_pct",
-                  "succeeded_pct")
+AGGREGATE_KEYS = ("runs", "success_rate", "success_ci", "replans", "replans_ci", "failed_pct",
+                  "failed_pct_ci", "assigned_pct", "assigned_pct_ci", "succeeded_pct")
 
 
 def _cell(value: Any) -> str:

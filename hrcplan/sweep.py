@@ -14,6 +14,7 @@ import hashlib
 import io
 import json
 import os
+import random
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -251,20 +252,82 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
 # -- aggregates ----------------------------------------------------------------
 
 
+Z95 = 1.959963984540054
+"""The standard normal quantile of a two-sided 95% interval."""
+BOOTSTRAP_RESAMPLES = 1000
+BOOTSTRAP_SEED = "hrcplan/bootstrap"
+"""Resamples are drawn from a generator seeded with this, so intervals are reproducible."""
+
+
 def aggregate(rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> dict[str, Any]:
-    """Table I's columns over a group of runs (percentages of actions summed over runs)."""
+    """Table I's columns over a group of runs (percentages of actions summed over runs).
+
+    Each ``*_ci`` is a 95% interval ``[lo, hi]`` in the unit of its column:
+    ``success_ci`` Wilson's score interval for the success rate; ``replans_ci``,
+    ``failed_pct_ci`` and ``assigned_pct_ci`` percentile bootstrap intervals
+    (runs resampled, BOOTSTRAP_RESAMPLES times, from a fixed seed).
+    """
     n = len(rows)
     executed = sum(r["executed"] for r in rows)
     assigned = {a: sum(r["assigned"].get(a, 0) for r in rows) for a in agents}
     succeeded = {a: sum(r["succeeded"].get(a, 0) for r in rows) for a in agents}
+    successes = sum(bool(r["success"]) for r in rows)
+    intervals = _bootstrap(rows, agents)
     return {
         "runs": n,
-        "success_rate": pct(sum(r["success"] for r in rows), n),
+        "success_rate": pct(successes, n),
+        "success_ci": wilson(successes, n),
         "replans": round(sum(r["replans"] for r in rows) / n, 2) if n else 0.0,
+        "replans_ci": intervals["replans"],
         "failed_pct": pct(sum(r["failed"] for r in rows), executed),
+        "failed_pct_ci": intervals["failed_pct"],
         "assigned_pct": {a: pct(assigned[a], sum(assigned.values())) for a in agents},
+        "assigned_pct_ci": {a: intervals[f"assigned/{a}"] for a in agents},
         "succeeded_pct": {a: pct(succeeded[a], sum(succeeded.values())) for a in agents},
     }
+
+
+def wilson(successes: int, n: int) -> list[float]:
+    """Wilson's 95% score interval for ``successes`` of ``n``, in percent.
+
+    Unlike the normal approximation it stays inside [0, 100] and is not empty at 0 or
+    n successes (the paper's 100% of 40 runs is [91.24, 100]); no runs: [0, 100].
+    """
+    if n == 0:
+        return [0.0, 100.0]
+    p, z2 = successes / n, Z95 * Z95
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = Z95 / (1 + z2 / n) * (p * (1 - p) / n + z2 / (4 * n * n)) ** 0.5
+    return [round(100 * max(0.0, centre - half), 2), round(100 * min(1.0, centre + half), 2)]
+
+
+def _bootstrap(rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> dict[str, list[float]]:
+    """Percentile bootstrap 95% intervals of the mean replans and the pooled percentages."""
+    n = len(rows)
+    columns = {"replans": [r["replans"] for r in rows], "failed": [r["failed"] for r in rows],
+               "executed": [r["executed"] for r in rows],
+               **{f"assigned/{a}": [r["assigned"].get(a, 0) for r in rows] for a in agents}}
+    everyone = [sum(r["assigned"].get(a, 0) for a in agents) for r in rows]
+    names = ["replans", "failed_pct", *(f"assigned/{a}" for a in agents)]
+    if n == 0:
+        return {name: [0.0, 0.0] for name in names}
+    draws = random.Random(BOOTSTRAP_SEED)
+    stats: dict[str, list[float]] = {name: [] for name in names}
+    for _ in range(BOOTSTRAP_RESAMPLES):
+        sample = [draws.randrange(n) for _ in range(n)]
+        stats["replans"].append(sum(columns["replans"][i] for i in sample) / n)
+        stats["failed_pct"].append(pct(sum(columns["failed"][i] for i in sample),
+                                       sum(columns["executed"][i] for i in sample)))
+        total = sum(everyone[i] for i in sample)
+        for a in agents:
+            stats[f"assigned/{a}"].append(
+                pct(sum(columns[f"assigned/{a}"][i] for i in sample), total))
+    low, high = int(0.025 * BOOTSTRAP_RESAMPLES), int(0.975 * BOOTSTRAP_RESAMPLES) - 1
+    result = {}
+    for name, values in stats.items():
+        values.sort()
+        result[name] = [round(values[low], 2), round(values[high], 2)]
+    return result
 
 
 def pct(part: float, whole: float) -> float:

@@ -16,7 +16,7 @@ import pytest
 
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
-from hrcplan.sweep import Execution
+from hrcplan.sweep import Execution, aggregate, wilson
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -47,8 +47,10 @@ def test_table1_is_the_same_with_one_or_two_workers_and_with_or_without_cache(
     assert one == two == again
     assert sorted(one) == ["1a", "1b", "2a", "2b"]
     for case in one.values():
-        assert {"runs", "success_rate", "replans", "failed_pct", "assigned_pct",
-                "succeeded_pct", "paper"} <= set(case)
+        assert {"runs", "success_rate", "success_ci", "replans", "replans_ci", "failed_pct",
+                "failed_pct_ci", "assigned_pct", "succeeded_pct", "paper"} <= set(case)
+        lo, hi = case["success_ci"]
+        assert lo <= case["success_rate"] <= hi and case["paper"]["success_ci"][0] > 0
         assert set(case["assigned_pct"]) == {"robot", "human"}
     texts = {(tmp_path / d / "table1.json").read_bytes() for d in ("one", "two", "again")}
     assert len(texts) == 1  # byte for byte
@@ -148,6 +150,9 @@ def test_fig5_share_falls_and_is_zero_after_the_replan_from_10(cli: Cli,
         > points[10.0]["human_share_pct"]
     assert points[10.0]["human_share_after_first_replan_pct"] == 0.0
     assert points[12.0]["human_share_after_first_replan_pct"] == 0.0
+    for p in points.values():
+        assert p["success_ci"][0] <= p["success_rate"] <= p["success_ci"][1]
+        assert p["human_share_ci"][0] <= p["human_share_pct"] <= p["human_share_ci"][1]
     assert (tmp_path / "fig5.png").read_bytes().startswith(b"\x89PNG")
     assert (tmp_path / "fig5.csv").read_text().splitlines()[0].startswith("cost,runs,")
 
@@ -187,6 +192,9 @@ def test_grid_runs_every_point(cli: Cli, tmp_path: Path) -> None:
     assert seen["model"] and seen["assigned_pct"]["human"] == 0
     assert not unseen["model"] and unseen["assigned_pct"]["human"] > 0
     assert unseen["failed_pct"] > seen["failed_pct"]
+    for p in points:
+        assert p["success_ci"] == wilson(round(p["success_rate"] * p["runs"] / 100), p["runs"])
+    assert "success_ci_lo,success_ci_hi" in (tmp_path / "out" / "points.csv").read_text()
     runs_csv = (tmp_path / "out" / "runs.csv").read_text().splitlines()
     assert len(runs_csv) == 1 + 8 and "assigned_human" in runs_csv[0]
     assert (tmp_path / "out" / "points.csv").exists()
@@ -314,3 +322,43 @@ def test_a_damaged_results_file_is_a_clear_error(cli: Cli, tmp_path: Path) -> No
                  "--out", tmp_path, "--resume")
     assert result.exit_code == InputError.exit_code
     assert "line 1 is not a result row" in result.stderr
+
+
+def _row(success: bool, replans: int, executed: int, failed: int, human: tuple[int, int],
+         robot: tuple[int, int]) -> dict[str, Any]:
+    return {"success": success, "replans": replans, "executed": executed, "failed": failed,
+            "assigned": {"human": human[0], "robot": robot[0]},
+            "succeeded": {"human": human[1], "robot": robot[1]}}
+
+
+def test_aggregate_against_hand_computed_rows() -> None:
+    rows = [_row(True, 0, 7, 0, (3, 3), (4, 4)), _row(True, 1, 10, 2, (4, 2), (6, 6)),
+            _row(False, 6, 20, 12, (14, 2), (6, 6)), _row(True, 1, 9, 1, (2, 1), (7, 7))]
+    table = aggregate(rows, ["human", "robot"])
+    assert table["runs"] == 4
+    assert table["success_rate"] == 75.0  # 3 of 4
+    # Wilson, z = 1.96: (p + z²/2n) / (1 + z²/n) = 0.6275, half width 0.3269.
+    assert table["success_ci"] == [30.06, 95.44]
+    assert table["replans"] == 2.0  # (0 + 1 + 6 + 1) / 4
+    assert table["failed_pct"] == 32.61  # 15 of 46 executed
+    assert table["assigned_pct"] == {"human": 50.0, "robot": 50.0}  # 23 and 23
+    assert table["succeeded_pct"] == {"human": 25.81, "robot": 74.19}  # 8 and 23
+    # Bootstrap intervals hold the estimate and lie within what resampling can give.
+    lo, hi = table["replans_ci"]
+    assert 0.0 <= lo < 2.0 < hi <= 6.0
+    lo, hi = table["failed_pct_ci"]
+    assert 0.0 <= lo < 32.61 < hi <= 60.0  # 12 of 20 is the worst run
+    lo, hi = table["assigned_pct_ci"]["human"]
+    assert 22.22 <= lo < 50.0 < hi <= 70.0  # from 2 of 9 to 14 of 20: the runs' own shares
+    assert aggregate(rows, ["human", "robot"]) == table  # a fixed seed: the same intervals
+
+
+def test_wilson_intervals_at_the_edges() -> None:
+    assert wilson(0, 10) == [0.0, 27.75]
+    assert wilson(10, 10) == [72.25, 100.0]
+    assert wilson(40, 40) == [91.24, 100.0]  # the paper's 1b
+    assert wilson(0, 0) == [0.0, 100.0]  # no runs: nothing known
+    same = [_row(True, 1, 8, 0, (2, 2), (6, 6))] * 5
+    table = aggregate(same, ["human", "robot"])
+    assert table["replans_ci"] == [1.0, 1.0] and table["failed_pct_ci"] == [0.0, 0.0]
+    assert table["success_ci"] == wilson(5, 5)
