@@ -45,6 +45,7 @@ LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning proble
                             r"reached", re.IGNORECASE)
 LPG_ACTIONS = re.compile(r"^Actions:\s*(\d+)", re.MULTILINE)
 KAIROS_STATUS = re.compile(r"^kairos: ([a-z]+(?: [a-z]+)*)", re.MULTILINE)
+ERROR_LINE = re.compile(r"\b(error|warning|fatal|exception)\b", re.IGNORECASE)
 GRACE_S = 5.0
 """How long past its own time limit a planner that has one may run before it is killed."""
 
@@ -73,8 +74,13 @@ class Finished:
     workdir: Path
     wall_time_s: float
 
-    def tail(self, lines: int = 8) -> str:
-        return "\n".join(self.output.strip().splitlines()[-lines:]) or "(no output)"
+    def excerpt(self, lines: int = 8) -> str:
+        """What a person needs of the output: its first error or warning lines (the
+        cause, which a long output would push out of its tail), then its last lines."""
+        every = self.output.strip().splitlines()
+        flagged = [ln for ln in every if ERROR_LINE.search(ln)][:4]
+        return "\n".join(flagged + [ln for ln in every[-lines:] if ln not in flagged]) \
+            or "(no output)"
 
 
 @dataclass(frozen=True)
@@ -142,7 +148,7 @@ def _script(name: str) -> str:
 def _no_plan_or_crash(name: str, run: Finished) -> None:
     if run.returncode not in (0, None):
         raise PlannerCrashed(f"{name} exited with code {run.returncode} and no plan; "
-                             f"its last output:\n{run.tail()}")
+                             f"it said:\n{run.excerpt()}")
 
 
 class Kairos(Adapter):
@@ -171,8 +177,8 @@ class Kairos(Adapter):
             raise PlannerTimeout("kairos reached its time limit without a plan; raise --timeout")
         if run.returncode is None:
             return None
-        raise PlannerCrashed(f"kairos failed ({last or f'exit code {run.returncode}'}): "
-                             f"{run.tail()}")
+        what = f"failed ({last})" if last else "ended with no plan and no status"
+        raise PlannerCrashed(f"kairos {what}; it said:\n{run.excerpt()}")
 
 
 class Lpg(Adapter):
@@ -281,7 +287,7 @@ class CommandTemplate(Adapter):
         if plan is not None:
             return plan
         if re.search(r"unsolvable|no solution|no plan", run.output, re.IGNORECASE):
-            raise Unsolvable(f"{self.name} found no plan: {run.tail(2)}")
+            raise Unsolvable(f"{self.name} found no plan: {run.excerpt(2)}")
         _no_plan_or_crash(self.name, run)
         return None
 
@@ -345,8 +351,8 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
             raise PlannerTimeout(f"{adapter.name} was killed after {options.timeout_s:g} s "
                                  "without a plan; raise --timeout")
         raise PlanParseError(f"{adapter.name} finished but printed no plan that hrcplan can "
-                             f"read, nor said the problem is unsolvable; its last output:\n"
-                             f"{finished.tail()}")
+                             f"read, nor said the problem is unsolvable; it said:\n"
+                             f"{finished.excerpt()}")
     return PlannerRun(adapter.name, plan, finished.wall_time_s, finished.output,
                       stopped_at_limit=finished.returncode is None)
 

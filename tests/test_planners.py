@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from hrcplan.domain import load_domain
-from hrcplan.errors import PlannerTimeout, Unsolvable
+from hrcplan.errors import PlannerCrashed, PlannerTimeout, Unsolvable
 from hrcplan.pipeline import PlanResult, solve
-from hrcplan.planners import PLANNERS, CommandTemplate, Finished, Options
+from hrcplan.planners import PLANNERS, CommandTemplate, Finished, Options, run_planner
 from hrcplan.scenario import AgentState, load_scenario
 from tests.conftest import PAPER, ROOT, SCENARIOS
 
@@ -98,3 +98,13 @@ def test_lpg_plan_read_from_its_output_when_it_writes_no_file(tmp_path: Path) ->
     domain = load_domain(ROOT / "domains" / "kitchen")
     plan = PLANNERS["lpg"].outcome(Finished(0, output, tmp_path, 0.1), domain)
     assert plan is not None and len(plan.actions) == 10
+
+
+def test_a_planner_failure_shows_the_planners_first_error() -> None:
+    """Kairos exits 0 on a problem it rejects; its error line is the message, whatever
+    the length of what follows it."""
+    domain = load_domain(ROOT / "domains" / "paper")
+    problem = ("(define (problem x) (:domain hrc-boxes) (:objects r - robot l - place)\n"
+               "(:init) (:goal (and (at r l))))\n")
+    with pytest.raises(PlannerCrashed, match=r"(?s)no status; it said:\n.*unknown type 'place'"):
+        run_planner(PLANNERS["kairos"], domain, problem, OPTIONS)
