@@ -6,78 +6,47 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
-from rich.table import Table
 
 from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
-from hrcplan.experiments import (
-    CASES,
-    draw_fig5,
-    fig5_points,
-    fig5_specs,
-    grid_points,
-    grid_specs,
-    human_of,
-    parse_costs,
-    table1_specs,
-)
-from hrcplan.files import write_whole
-from hrcplan.gantt import draw_plan, draw_run
-from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
-from hrcplan.render import render_problem
-from hrcplan.report import (
-    dumps,
-    error_json,
-    fig5_table,
-    plan_json,
-    points_csv,
-    points_table,
-    print_plan,
-    print_run,
-    run_json,
-    table1_csv,
-    table1_json,
-    table1_table,
-)
-from hrcplan.scenario import load_scenario
-from hrcplan.simulate import DEFAULT_MAX_REPLANS, Settings
-from hrcplan.simulate import simulate as run_simulation
-from hrcplan.sweep import (
-    RUNS_FILE,
-    Execution,
-    RunSpec,
-    aggregate,
-    grouped,
-    open_results,
-    rows_csv,
-    run_sweep,
-)
-from hrcplan.timeline import Timeline, load_timeline
+
+# What a command needs is imported in its body, so that `--help` starts with Typer
+# alone, and the planning commands without the sweep machinery and the plotting.
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+
+    from hrcplan.planners import Adapter
+    from hrcplan.sweep import Execution, RunSpec
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
+PLANNER_NAMES = ("kairos", "lpg", "fast-downward")
+DEFAULT_PLANNER = "kairos"
+DEFAULT_MAX_REPLANS = 5
+"""The registry's names and the defaults --help shows, here so that it need not import
+the planners and the simulator; a test holds them equal to hrcplan.planners' and
+hrcplan.simulate's."""
 
 app = typer.Typer(
     help="Human-robot collaborative task planning that anticipates failures.",
     context_settings={"help_option_names": ["-h", "--help"]},
+    # Typer's rich help costs more start-up (rich, markdown-it, pygments) than the rest
+    # of `hrcplan --help` together; its plain help says the same.
+    rich_markup_mode=None,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-console = Console(highlight=False)
-errors = Console(stderr=True, highlight=False)
+
+
+def _console(stderr: bool = False) -> Console:
+    """Where a command prints (stdout) or reports (stderr)."""
+    from rich.console import Console
+
+    return Console(stderr=stderr, highlight=False)
+
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file, e.g. problems/paper.yaml.")]
 StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads Optional)
@@ -86,7 +55,7 @@ StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads O
 
 def _version(value: bool) -> None:
     if value:
-        console.print(f"hrcplan {__version__}")
+        _console().print(f"hrcplan {__version__}")
         raise typer.Exit()
 
 
@@ -105,9 +74,14 @@ def _reported(json_output: bool = False, planner: str | None = None) -> Iterator
         yield
     except HrcplanError as e:
         if json_output:
-            console.print_json(dumps(error_json(e, planner)))
+            from hrcplan.report import dumps, error_json
+
+            _console().print_json(dumps(error_json(e, planner)))
         else:
-            errors.print(f"[bold red]error:[/] {escape(str(e))}", markup=True, soft_wrap=True)
+            from rich.markup import escape
+
+            _console(stderr=True).print(f"[bold red]error:[/] {escape(str(e))}", markup=True,
+                                        soft_wrap=True)
         raise typer.Exit(e.exit_code) from None
 
 
@@ -117,6 +91,8 @@ def _png(path: Path | None, option: str) -> None:
 
 
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
+    from hrcplan.planners import PLANNERS, CommandTemplate
+
     if planner_cmd:
         return CommandTemplate(planner_cmd)
     if planner not in PLANNERS:
@@ -126,11 +102,11 @@ def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
 
 
 def _complete_planner(incomplete: str) -> list[str]:
-    return [name for name in PLANNERS if name.startswith(incomplete)]
+    return [name for name in PLANNER_NAMES if name.startswith(incomplete)]
 
 
 PlannerOpt = Annotated[str, typer.Option(
-    "--planner", "-p", help=f"Planner: {', '.join(PLANNERS)}.",
+    "--planner", "-p", help=f"Planner: {', '.join(PLANNER_NAMES)}.",
     autocompletion=_complete_planner)]
 PlannerCmdOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
     "--planner-cmd", help="Your own POPF/OPTIC-compatible planner, as a command with the words "
@@ -152,11 +128,16 @@ def render(
         "--output", "-o", help="Write the problem to this file instead of printing it.")] = None,
 ) -> None:
     """Print (or write) the PDDL problem of a scenario and agent state."""
+    from hrcplan.files import write_whole
+    from hrcplan.pipeline import scenario_domain
+    from hrcplan.render import render_problem
+    from hrcplan.scenario import load_scenario
+
     with _reported():
         loaded = load_scenario(scenario, state)
         text = render_problem(loaded, scenario_domain(loaded), classical=classical)
         if output is None:
-            console.out(text, end="")
+            _console().out(text, end="")
         else:
             write_whole(output, text)
 
@@ -177,18 +158,25 @@ def plan(
         "--gantt", help="Draw the plan as a Gantt chart in this PNG file.")] = None,
 ) -> None:
     """Plan a scenario with a real planner, validate the plan with VAL and show it."""
+    from hrcplan.pipeline import solve
+    from hrcplan.planners import Options
+    from hrcplan.report import dumps, plan_json, print_plan
+    from hrcplan.scenario import load_scenario
+
     with _reported(json_output, planner_cmd or planner):
         _png(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         adapter = _adapter(planner, planner_cmd)
         result = solve(loaded, adapter, Options(timeout_s=timeout, seed=seed), keep=out)
         if gantt is not None:
+            from hrcplan.gantt import draw_plan
+
             draw_plan(result.plan, [a.name for a in loaded.agents],
                       f"{loaded.name}: plan from {result.planner}, cost {result.cost:g}", gantt)
         if json_output:
-            console.print_json(dumps(plan_json(result, loaded)))
+            _console().print_json(dumps(plan_json(result, loaded)))
         else:
-            print_plan(console, result, loaded)
+            print_plan(_console(), result, loaded)
 
 
 @app.command()
@@ -216,6 +204,15 @@ def simulate(
     )] = None,
 ) -> None:
     """Simulate executing a scenario while agents' states change, replanning as needed."""
+    from hrcplan.files import write_whole
+    from hrcplan.pipeline import scenario_domain
+    from hrcplan.planners import Options
+    from hrcplan.report import dumps, print_run, run_json
+    from hrcplan.scenario import load_scenario
+    from hrcplan.simulate import Settings
+    from hrcplan.simulate import simulate as run_simulation
+    from hrcplan.timeline import Timeline, load_timeline
+
     with _reported(json_output, planner_cmd or planner):
         _png(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
@@ -230,16 +227,19 @@ def simulate(
         if out is not None:
             write_whole(out / "run.json", dumps(data) + "\n")
         if gantt is not None:
+            from hrcplan.gantt import draw_run
+
             draw_run(run, gantt)
         if json_output:
-            console.print_json(dumps(data))
+            _console().print_json(dumps(data))
         else:
-            print_run(console, run, loaded)
+            print_run(_console(), run, loaded)
 
 
 sweep_app = typer.Typer(
     help="Many seeded runs: the paper's Table I and Figure 5, and general grids.",
     context_settings={"help_option_names": ["-h", "--help"]},
+    rich_markup_mode=None,
     no_args_is_help=True,
 )
 app.add_typer(sweep_app, name="sweep")
@@ -266,6 +266,18 @@ CPUS = os.cpu_count() or 1
 def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str, Any],
                resume: bool) -> list[dict[str, Any]]:
     """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from hrcplan.sweep import RUNS_FILE, open_results, run_sweep
+
+    errors = _console(stderr=True)
     done = open_results(out, config, resume)
     if resume and not done:
         errors.print(f"note: {out} held no finished runs; running the whole sweep",
@@ -290,17 +302,22 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
 def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Table,
              json_output: bool, drawn: tuple[str, ...] = ()) -> None:
     """Write a sweep's result files (each whole), then show its table or JSON."""
+    from hrcplan.files import write_whole
+    from hrcplan.report import dumps
+
     for name, text in files.items():
         write_whole(out / name, text)
     if json_output:
-        console.print_json(dumps(data))
+        _console().print_json(dumps(data))
     else:
-        console.print(table)
-        console.print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
+        _console().print(table)
+        _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
 
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
                cache_dir: Path | None, out: Path) -> Execution:
+    from hrcplan.sweep import Execution
+
     cache = None if no_cache else (cache_dir or out / "cache")
     return Execution(workers, executor, scheduler, cache)
 
@@ -323,6 +340,11 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
+    from hrcplan.experiments import CASES, table1_specs
+    from hrcplan.report import dumps, table1_csv, table1_json, table1_table
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sweep import aggregate, grouped, rows_csv
+
     with _reported(json_output, planner):
         _adapter(planner, None)
         loaded = load_scenario(scenario)
@@ -360,6 +382,11 @@ def sweep_fig5(
 ) -> None:
     """The paper's Figure 5: the human's motivation cost raised early in the run to each
     value; the share of actions allocated to the human, as data and a PNG plot."""
+    from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
+    from hrcplan.report import dumps, fig5_table, points_csv
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sweep import rows_csv
+
     with _reported(json_output, planner):
         _adapter(planner, None)
         values = parse_costs(costs)
@@ -392,6 +419,10 @@ def sweep_grid(
     out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/grid"),
 ) -> None:
     """A general sweep: scenarios x every combination of the varied parameters x runs."""
+    from hrcplan.experiments import grid_points, grid_specs
+    from hrcplan.report import dumps, points_csv, points_table
+    from hrcplan.sweep import rows_csv
+
     with _reported(json_output):
         specs, config = grid_specs(config_file)
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)

@@ -10,12 +10,13 @@ from rich.markup import escape
 from rich.table import Table
 
 from hrcplan.errors import HrcplanError
-from hrcplan.experiments import PAPER_TABLE1
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
-from hrcplan.sweep import records_csv
+
+# The sweeps' tables import the experiments and the sweep machinery when they are
+# made, so that showing one plan or run does not.
 
 
 def _num(value: float) -> str:
@@ -181,6 +182,8 @@ def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> 
 
 def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, Any]:
     """Ours per case, with the paper's row beside (its pairs are human / robot)."""
+    from hrcplan.experiments import PAPER_TABLE1
+
     out = {}
     for case, ours in table.items():
         paper = PAPER_TABLE1[case]
@@ -194,6 +197,8 @@ def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str
 
 
 def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
+    from hrcplan.experiments import PAPER_TABLE1
+
     order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
     who = "/".join(a[0].upper() for a in order)
     runs = sorted({ours["runs"] for ours in table.values()})
@@ -214,6 +219,8 @@ def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
 
 
 def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
+    from hrcplan.experiments import PAPER_TABLE1
+
     lines = ["case,source,runs,success_rate,replans,failed_pct,"
              + ",".join(f"assigned_{a}" for a in agents) + ","
              + ",".join(f"succeeded_{a}" for a in agents)]
@@ -234,6 +241,8 @@ def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
 
 def points_csv(points: list[dict[str, Any]]) -> str:
     """Points as CSV; per-agent maps become one column per agent."""
+    from hrcplan.sweep import records_csv
+
     flat = []
     for point in points:
         line: dict[str, Any] = {}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -11,7 +12,8 @@ from typing import Any
 import pddl
 import pytest
 
-from hrcplan import __version__
+from hrcplan import __version__, planners, simulate
+from hrcplan import cli as cli_module
 from hrcplan.errors import (
     InputError,
     OutputError,
@@ -87,6 +89,40 @@ def test_version_and_help(cli: Cli) -> None:
     for args in (["-h"], ["plan", "--help"], ["render", "-h"]):
         result = cli(*args)
         assert result.exit_code == 0 and "Usage" in result.stdout
+
+
+def test_help_shows_the_registry_and_the_simulator_defaults() -> None:
+    assert tuple(planners.PLANNERS) == cli_module.PLANNER_NAMES
+    assert cli_module.DEFAULT_PLANNER == planners.DEFAULT_PLANNER
+    assert cli_module.DEFAULT_MAX_REPLANS == simulate.DEFAULT_MAX_REPLANS
+
+
+def _imported(*args: str | Path) -> set[str]:
+    """The modules a whole command (in a new process) imports."""
+    script = ("import json, sys\nfrom hrcplan.cli import app\n"
+              "app(sys.argv[1:], standalone_mode=False)\n"
+              "print(json.dumps(sorted(sys.modules)), file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", script, *map(str, args)],
+                          capture_output=True, text=True, check=True)
+    return {name.split(".")[0] if not name.startswith("hrcplan") else name
+            for name in json.loads(done.stderr.splitlines()[-1])}
+
+
+PLOTS_AND_SWEEPS = {"matplotlib", "dask", "distributed", "hrcplan.sweep", "hrcplan.experiments",
+                    "hrcplan.gantt"}
+PARSERS = {"jinja2", "pddl", "pddlpy", "antlr4", "lark"}
+
+
+def test_help_imports_typer_alone() -> None:
+    assert not _imported("--help") & (PLOTS_AND_SWEEPS | PARSERS | {
+        "rich", "pydantic", "yaml", "hrcplan.planners", "hrcplan.simulate"})
+
+
+def test_plan_imports_neither_sweeps_nor_plots_nor_parsers() -> None:
+    _imported("plan", PAPER, "--json")  # the domain is parsed once, then cached
+    modules = _imported("plan", PAPER, "--json")
+    assert {"hrcplan.pipeline", "jinja2"} <= modules
+    assert not modules & (PLOTS_AND_SWEEPS | PARSERS - {"jinja2"})
 
 
 def _script_error(cli: Cli, *args: Any) -> Any:
