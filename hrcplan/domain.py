@@ -108,6 +108,9 @@ class Domain:
     """Per action, the index of the argument whose capacity counts (a move's destination)."""
     durative_text: str = field(repr=False, default="")
     classical_text: str = field(repr=False, default="")
+    _grounded: dict[tuple[str, tuple[str, ...]], GroundAction] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
+    """Actions grounded so far: a run grounds the same few actions again and again."""
 
     @property
     def pddl_path(self) -> Path:
@@ -126,7 +129,9 @@ class Domain:
         return self.classical_text if classical else self.durative_text
 
     def ground(self, name: str, args: tuple[str, ...]) -> GroundAction:
-        return self.actions[name].ground(args)
+        if (known := self._grounded.get((name, args))) is None:
+            known = self._grounded[name, args] = self.actions[name].ground(args)
+        return known
 
 
 

@@ -20,6 +20,7 @@ import sysconfig
 import tempfile
 import time
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 
 from hrcplan.domain import Domain
@@ -117,9 +118,14 @@ def package_file(package: str, *parts: str) -> Path:
     return path
 
 
+@cache
+def _scripts() -> Path:
+    return Path(sysconfig.get_path("scripts"))  # slow to work out, and fixed for a process
+
+
 def find_program(name: str) -> str | None:
     """A program of hrcplan's own environment, or else one on PATH (or a path)."""
-    here = Path(sysconfig.get_path("scripts")) / name
+    here = _scripts() / name
     if "/" not in name and here.exists():
         return str(here)
     return shutil.which(name)

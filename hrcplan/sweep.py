@@ -25,7 +25,7 @@ from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain
 from hrcplan.planners import PLANNERS, Options
-from hrcplan.scenario import load_scenario
+from hrcplan.scenario import Scenario, load_scenario
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
 from hrcplan.timeline import Event, Timeline, load_timeline
 
@@ -60,17 +60,45 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
     A planner that finds no plan, times out or crashes makes a failed run (the
     simulator records why); anything else wrong stops the sweep.
     """
-    scenario = load_scenario(Path(spec.scenario))
+    scenario = _scenario(spec.scenario)
     events = spec.events
     if spec.timeline is not None:
-        loaded = load_timeline(Path(spec.timeline), scenario, scenario_domain(scenario).actions)
-        events = loaded.events + events
+        events = _timeline(spec.timeline, spec.scenario).events + events
     settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
                         options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
     run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache)
     return {"key": spec.key, "group": spec.group, **dict(spec.params), "model": spec.model,
             "seed": spec.seed, **run_row(run)}
+
+
+_SCENARIOS: dict[tuple[str, bytes | None], Scenario] = {}
+_TIMELINES: dict[tuple[str, bytes | None, str, bytes | None], Timeline] = {}
+
+
+def _contents(path: str) -> bytes | None:
+    try:
+        return Path(path).read_bytes()
+    except OSError:
+        return None  # loading it then says what is wrong
+
+
+def _scenario(path: str) -> Scenario:
+    """The scenario in ``path``, loaded once per process for the same file contents:
+    a sweep's runs share a few scenarios, and reading YAML takes longer than a run."""
+    key = (path, _contents(path))
+    if key not in _SCENARIOS:
+        _SCENARIOS[key] = load_scenario(Path(path))
+    return _SCENARIOS[key]
+
+
+def _timeline(path: str, scenario_path: str) -> Timeline:
+    """The timeline in ``path`` for that scenario, loaded once per process the same way."""
+    key = (scenario_path, _contents(scenario_path), path, _contents(path))
+    if key not in _TIMELINES:
+        scenario = _scenario(scenario_path)
+        _TIMELINES[key] = load_timeline(Path(path), scenario, scenario_domain(scenario).actions)
+    return _TIMELINES[key]
 
 
 def spec_hashes(specs: Sequence[RunSpec]) -> dict[str, str]:

@@ -32,6 +32,7 @@ def test_paper_domain_semantics_come_from_the_file() -> None:
     assert grasp.delete["start"] == {("hand-free", "human"), ("at", "blue", "wp4")}
     assert grasp.add["end"] == {("holding", "human", "blue")}
     assert domain.cost_location == {"move": 2, "grasp": 2, "place": 2}
+    assert domain.ground("grasp", ("human", "blue", "wp4")) is grasp  # grounded once
 
 
 def _broken(tmp_path: Path, file: str, old: str, new: str) -> Path:

@@ -16,7 +16,7 @@ import pytest
 
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
-from hrcplan.sweep import Execution
+from hrcplan.sweep import Execution, RunSpec, execute
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -307,3 +307,25 @@ def test_a_damaged_results_file_is_a_clear_error(cli: Cli, tmp_path: Path) -> No
                  "--out", tmp_path, "--resume")
     assert result.exit_code == InputError.exit_code
     assert "line 1 is not a result row" in result.stderr
+
+
+def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path: Path) -> None:
+    scenario, timeline = tmp_path / "scenario.yaml", tmp_path / "timeline.yaml"
+    scenario.write_text(PAPER.read_text().replace("../domains/paper",
+                                                  str(ROOT / "domains" / "paper")))
+    timeline.write_text((ROOT / "problems" / "timelines" / "paper-distracted.yaml").read_text())
+    spec = RunSpec("k", "g", str(scenario), seed=1, timeline=str(timeline))
+
+    def row() -> dict[str, Any]:
+        done = execute(spec)
+        done.pop("planner_time_s")
+        return done
+
+    distracted = row()
+    assert row() == distracted and distracted["replans"] == 1
+    timeline.write_text(timeline.read_text().replace("after: {agent: human, action: grasp}",
+                                                     "at: 100000"))  # after the run
+    assert row()["replans"] == 0
+    scenario.write_text(scenario.read_text().replace("human: {knowledge: 1, motivation: 0",
+                                                     "human: {knowledge: 10, motivation: 0"))
+    assert row()["assigned"]["human"] == 0
