@@ -6,7 +6,10 @@ import os
 import tempfile
 from pathlib import Path
 
-from hrcplan.errors import OutputError
+from hrcplan.errors import InputError, OutputError
+
+CHART_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+"""The file formats a chart can be written in, by file suffix."""
 
 
 def write_whole(path: Path, data: str | bytes) -> None:
@@ -49,3 +52,10 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def check_chart_path(path: Path | None, option: str) -> None:
+    """Refuse a chart file whose format is not known, before any work is done."""
+    if path is not None and path.suffix.lower() not in CHART_FORMATS:
+        raise InputError(f"{option}: {path} does not end in .png, .svg or .pdf; "
+                         "name the chart file with one of these")

@@ -8,24 +8,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hrcplan.errors import InputError
-from hrcplan.files import write_whole
+from hrcplan.files import CHART_FORMATS, write_whole
 from hrcplan.plan import Plan, PlanAction
 from hrcplan.simulate import Outcome, Run
 
 COLOURS = {Outcome.SUCCEEDED: "#4c9a5b", Outcome.FAILED: "#c8453a"}
 PLANNED = "#4a78b0"
 CHANGE = "#d08a1e"
-FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 TIME_LABEL = "time (s)"  # domain durations are seconds, as ROSPlan dispatches them
 FONT = 7
-
-
-def check_path(path: Path | None, option: str) -> None:
-    """Refuse a chart file whose format is not known, before any work is done."""
-    if path is not None and path.suffix.lower() not in FORMATS:
-        raise InputError(f"{option}: {path} does not end in .png, .svg or .pdf; "
-                         "name the chart file with one of these")
 
 
 def draw_run(run: Run, path: Path) -> None:
@@ -89,7 +80,7 @@ def _draw(agents: Sequence[str], bars: Sequence[tuple[PlanAction, str]],
                   fontsize=FONT, frameon=False)
     fig.tight_layout()
     buffer = io.BytesIO()
-    kind = FORMATS.get(path.suffix.lower(), "png")
+    kind = CHART_FORMATS.get(path.suffix.lower(), "png")
     metadata = {"png": {"Software": None}, "svg": {"Date": None},
                 "pdf": {"CreationDate": None}}[kind]
     fig.savefig(buffer, format=kind, dpi=150, metadata=metadata)

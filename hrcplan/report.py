@@ -11,12 +11,13 @@ from rich.markup import escape
 from rich.table import Table
 
 from hrcplan.errors import HrcplanError
-from hrcplan.experiments import PAPER_TABLE1
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
-from hrcplan.sweep import records_csv, wilson
+
+# The sweeps' tables import the experiments and the sweep machinery when they are
+# made, so that showing one plan or run does not.
 
 PAPER_RUNS = 40
 
@@ -184,6 +185,9 @@ def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> 
 
 def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, Any]:
     """Ours per case, with the paper's row beside (its pairs are human / robot)."""
+    from hrcplan.experiments import PAPER_TABLE1
+    from hrcplan.sweep import wilson
+
     out = {}
     for case, ours in table.items():
         paper = PAPER_TABLE1[case]
@@ -204,6 +208,9 @@ def _ci(value: float, interval: list[float]) -> str:
 
 
 def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
+    from hrcplan.experiments import PAPER_TABLE1
+    from hrcplan.sweep import wilson
+
     order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
     who = "/".join(a[0].upper() for a in order)
     runs = sorted({ours["runs"] for ours in table.values()})
@@ -237,6 +244,8 @@ def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
 
 def points_csv(points: list[dict[str, Any]]) -> str:
     """Points as CSV; per-agent maps become one column per agent, intervals two (lo, hi)."""
+    from hrcplan.sweep import records_csv
+
     return records_csv([dict(_flat(point)) for point in points])
 
 

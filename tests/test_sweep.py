@@ -16,7 +16,7 @@ import pytest
 
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
-from hrcplan.sweep import Execution, aggregate, wilson
+from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -362,3 +362,25 @@ def test_wilson_intervals_at_the_edges() -> None:
     table = aggregate(same, ["human", "robot"])
     assert table["replans_ci"] == [1.0, 1.0] and table["failed_pct_ci"] == [0.0, 0.0]
     assert table["success_ci"] == wilson(5, 5)
+
+
+def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path: Path) -> None:
+    scenario, timeline = tmp_path / "scenario.yaml", tmp_path / "timeline.yaml"
+    scenario.write_text(PAPER.read_text().replace("../domains/paper",
+                                                  str(ROOT / "domains" / "paper")))
+    timeline.write_text((ROOT / "problems" / "timelines" / "paper-distracted.yaml").read_text())
+    spec = RunSpec("k", "g", str(scenario), seed=1, timeline=str(timeline))
+
+    def row() -> dict[str, Any]:
+        done = execute(spec)
+        done.pop("planner_time_s")
+        return done
+
+    distracted = row()
+    assert row() == distracted and distracted["replans"] == 1
+    timeline.write_text(timeline.read_text().replace("after: {agent: human, action: grasp}",
+                                                     "at: 100000"))  # after the run
+    assert row()["replans"] == 0
+    scenario.write_text(scenario.read_text().replace("human: {knowledge: 1, motivation: 0",
+                                                     "human: {knowledge: 10, motivation: 0"))
+    assert row()["assigned"]["human"] == 0
