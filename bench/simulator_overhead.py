@@ -47,7 +47,7 @@ def main() -> None:
     for model in (True, False):
         spent.update(pipeline=0.0, planner=0.0)
         plans, began = 0, time.perf_counter()
-        with mock.patch("hrcplan.simulate.solve", timed_solve):
+        with mock.patch("hrcplan.controller.solve", timed_solve):
             for seed in range(1, args.repeat + 1):
                 run = simulate(scenario, timeline, PLANNERS["kairos"],
                                Settings(model=model, seed=seed))

@@ -86,3 +86,9 @@ class ExecutorError(HrcplanError):
     """The machines that should run a sweep cannot be reached."""
 
     exit_code = 11
+
+
+class WorldError(HrcplanError):
+    """The world of ``hrcplan run`` cannot be started, or closed before the run ended."""
+
+    exit_code = 12

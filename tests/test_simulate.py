@@ -9,7 +9,9 @@ from typing import Any
 
 import pytest
 
+from hrcplan.controller import Controller
 from hrcplan.errors import InputError
+from hrcplan.messages import Advance, Cancel, Dispatch, Done
 from hrcplan.pipeline import scenario_domain
 from hrcplan.plan import PlanAction
 from hrcplan.planners import PLANNERS, Options
@@ -19,11 +21,11 @@ from hrcplan.simulate import (
     Reason,
     Run,
     Settings,
-    _Simulation,
     simulate,
     success_probability,
 )
 from hrcplan.timeline import After, Change, Event, Timeline, load_timeline
+from hrcplan.worlds.simulated import SimulatedWorld
 from tests.conftest import PAPER, PROBLEMS, mask
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
@@ -150,13 +152,35 @@ def test_robot_actions_always_succeed() -> None:
 
 
 def test_an_action_whose_conditions_do_not_hold_is_a_failure() -> None:
-    sim = _Simulation(load_scenario(PAPER), Timeline(), PLANNERS["kairos"], Settings(), None,
-                      None)
-    assert sim._start(PlanAction(0, 10, "grasp", ("robot", "blue", "wp4"))) is None
-    (done,) = sim.executed
+    """The controller does not dispatch it: it fails at once, taking no time."""
+    controller = Controller(load_scenario(PAPER), PLANNERS["kairos"], Settings())
+    controller.queues["robot"].append(("x", PlanAction(0, 10, "grasp", ("robot", "blue",
+                                                                         "wp4"))))
+    commands = controller.handle(Advance(time=0.0))
+    (done,) = controller.executed
     assert done.outcome is Outcome.FAILED and done.action.duration == 0
     assert done.why == "conditions did not hold at its start: (at robot wp4)"
-    assert sim.trigger is not None and sim.trigger[0] is Reason.FAILURE
+    # Nothing else was running: the controller replanned at once.
+    assert [(p.reason, p.time) for p in controller.plans] == [(Reason.INITIAL, 0.0),
+                                                             (Reason.FAILURE, 0.0)]
+    cancels = [c for c in commands if isinstance(c, Cancel)]
+    assert cancels[0].ids == ("x",) and "x" not in {
+        c.id for c in commands if isinstance(c, Dispatch)}
+
+
+def test_the_simulated_world_fails_a_dispatch_that_cannot_start() -> None:
+    world = SimulatedWorld(load_scenario(PAPER), Timeline(), seed=1)
+    assert world.receive() == Advance(time=0.0)
+    world.send(Dispatch(id="g", agent="robot", name="grasp", args=("robot", "blue", "wp4"),
+                        time=0.0, duration=10.0))
+    world.send(Dispatch(id="f", agent="robot", name="fly", args=("robot",), time=0.0,
+                        duration=1.0))
+    assert world.receive() == Done(id="g", outcome=Outcome.FAILED, time=0.0,
+                                   why="conditions did not hold at its start: (at robot wp4)")
+    refused = world.receive()
+    assert isinstance(refused, Done) and refused.outcome is Outcome.FAILED
+    assert refused.why == "(fly robot) is not an action of 'robot'"
+    assert world.receive() == Advance(time=0.0)  # the controller acts again at once
 
 
 def test_time_events_change_the_true_state_without_the_model() -> None:

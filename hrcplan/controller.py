@@ -1,0 +1,459 @@
+"""The plan controller: it plans, dispatches and replans, reacting to a world's events.
+
+The controller knows only the plan, the world as observed and the agents'
+state as sensed. The world it believes is the scenario's initial world, the
+domain's effects of the actions it dispatched (at start; at end if the action
+succeeded, undone if it failed), and the changes a world reports (``facts``).
+It reacts to events with commands (hrcplan.messages):
+
+- Each agent runs its actions of the current plan in order, concurrently with
+  the others, each at its planned time (or, if the agent is still busy, as
+  soon as it is free). An action whose conditions (at start, over all) do not
+  hold in the believed world when it is due fails at once, taking no time.
+- A replan is due after a failed action, a sensed change of an agent's state,
+  an observed change of the world, or a plan that ended without the goal. Then
+  nothing more is dispatched, and the controller replans, from the world as
+  believed with the state as sensed, as soon as no action is running.
+- **Sensing**: ``perfect`` (with the model, the paper's assumption): the
+  sensed state is the state the world reports. ``none`` (the baseline): the
+  planner keeps the nominal state; reports are recorded, not sensed.
+- The run succeeds when the goal holds; it fails when it needs more than
+  ``max_replans`` replans, or no plan exists.
+- With an overdue margin (the wall clock), a running action whose ``done``
+  has not come by its planned end plus the margin counts as failed.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+from dataclasses import dataclass, field
+from enum import Enum
+from pathlib import Path
+
+from hrcplan.cache import PlanCache
+from hrcplan.effects import Started, finish, start, unmet
+from hrcplan.errors import (
+    InvalidPlan,
+    PlannerCrashed,
+    PlannerTimeout,
+    PlanParseError,
+    Unsolvable,
+)
+from hrcplan.messages import (
+    Action,
+    Advance,
+    Cancel,
+    Command,
+    Dispatch,
+    Done,
+    End,
+    Event,
+    Facts,
+    Outcome,
+    Plan,
+    Reason,
+    State,
+    Stop,
+    Waiting,
+)
+from hrcplan.pipeline import scenario_domain, solve
+from hrcplan.plan import PlanAction
+from hrcplan.planners import Adapter, Options
+from hrcplan.scenario import Atom, Scenario
+
+DEFAULT_MAX_REPLANS = 5
+NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPlan)
+"""Planner outcomes that end a run as a failure rather than stop the program."""
+OVERDUE_FRACTION = 0.5
+OVERDUE_MIN = 5.0
+"""Wall clock: an action is overdue once half its duration, and at least 5 time
+units, have passed after its planned end without its ``done``."""
+
+
+class Sensing(str, Enum):
+    """How the controller learns the agents' state."""
+
+    PERFECT = "perfect"
+    NONE = "none"
+
+
+@dataclass(frozen=True)
+class Executed:
+    """An action that was dispatched, and how it ended."""
+
+    plan: int
+    action: PlanAction  # in the world's time, as it ran
+    outcome: Outcome
+    why: str
+
+    @property
+    def agent(self) -> str:
+        return self.action.agent
+
+
+@dataclass(frozen=True)
+class StateChange:
+    """A reported change of an agent's state, or of the world (facts observed).
+
+    ``sensed``: the controller saw it (a state change with the model on, or
+    any world change); ``replan``: it made the controller replan (a sensed
+    change while no replan was already due).
+    """
+
+    time: float
+    event: str
+    sensed: bool
+    replan: bool
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    """A plan the controller made, with its actions in the world's time."""
+
+    index: int
+    reason: Reason
+    time: float
+    why: str
+    actions: tuple[PlanAction, ...]
+    cost: float
+    planner_time_s: float
+
+
+@dataclass(frozen=True)
+class Settings:
+    model: bool = True
+    max_replans: int = DEFAULT_MAX_REPLANS
+    seed: int = 1
+    options: Options = field(default_factory=Options)
+
+    def __post_init__(self) -> None:
+        if self.max_replans < 0:
+            raise ValueError("max_replans must be 0 or more")
+
+    @property
+    def sensing(self) -> Sensing:
+        return Sensing.PERFECT if self.model else Sensing.NONE
+
+
+@dataclass(frozen=True)
+class Run:
+    """What happened in one run."""
+
+    scenario: str
+    planner: str
+    settings: Settings
+    success: bool
+    ended: str
+    plans: tuple[PlanRecord, ...]
+    executed: tuple[Executed, ...]
+    state_changes: tuple[StateChange, ...]
+    makespan: float
+    agents: tuple[str, ...]
+
+    @property
+    def replans(self) -> int:
+        return max(len(self.plans) - 1, 0)
+
+    @property
+    def failed(self) -> int:
+        return sum(e.outcome is Outcome.FAILED for e in self.executed)
+
+    @property
+    def planner_time_s(self) -> float:
+        return sum(p.planner_time_s for p in self.plans)
+
+    def assigned(self) -> dict[str, int]:
+        """Actions dispatched to each agent."""
+        counts = Counter(e.agent for e in self.executed)
+        return {a: counts[a] for a in self.agents}
+
+    def succeeded(self) -> dict[str, int]:
+        counts = Counter(e.agent for e in self.executed if e.outcome is Outcome.SUCCEEDED)
+        return {a: counts[a] for a in self.agents}
+
+
+class Rejected(ValueError):
+    """An event the controller cannot use; handling it changed nothing."""
+
+
+@dataclass(frozen=True)
+class _Running:
+    id: str
+    plan: int
+    action: PlanAction
+    started: Started
+    deadline: float | None
+
+
+class Controller:
+    """One run's controller: feed it events with ``handle``, carry out its commands."""
+
+    def __init__(self, scenario: Scenario, adapter: Adapter, settings: Settings, *,
+                 keep: Path | None = None, cache: PlanCache | None = None,
+                 overdue: bool = False, max_value: float | None = None) -> None:
+        """``keep``: a directory for each plan's planner files (``plan-N/``); ``cache``:
+        reuse plans of identical problems; ``overdue``: fail actions whose done is late
+        (a wall clock); ``max_value``: the highest state value a world may report
+        (default the scenario's max_cost; Figure 5's simulated world goes beyond)."""
+        self.scenario, self.adapter, self.settings = scenario, adapter, settings
+        self.keep, self.cache, self.overdue = keep, cache, overdue
+        self.domain = scenario_domain(scenario)
+        self.order = tuple(a.name for a in scenario.agents)
+        self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
+            {o.name for o in scenario.objects}
+        self.belief: set[Atom] = set(scenario.initial_facts())
+        self.sensed = scenario.state
+        self.max_value = scenario.state.max_cost if max_value is None else max_value
+        self.time = 0.0
+        self.plans: list[PlanRecord] = []
+        self.executed: list[Executed] = []
+        self.changes: list[StateChange] = []
+        self.pending: tuple[Reason, str] | None = None
+        self.queues: dict[str, deque[tuple[str, PlanAction]]] = {a: deque() for a in self.order}
+        self.running: dict[str, _Running] = {}
+        self.closed: dict[str, str] = {}  # action id -> why it is not running
+        self.end: End | None = None
+
+    # -- events ---------------------------------------------------------------------
+
+    def handle(self, event: Event) -> list[Command]:
+        """React to one event; Rejected (nothing changed) if it cannot be used."""
+        if self.end is not None:
+            raise Rejected(f"the run has ended ({self.end.why}); nothing more is read")
+        out: list[Command] = []
+        if isinstance(event, Stop):
+            self.stop(f"stopped by the world{f': {event.why}' if event.why else ''}", out)
+            return out
+        if event.time is None:
+            raise Rejected(f"{event.type}: no 'time'; with the virtual clock every message "
+                           "but stop says when it happened")
+        if event.time < self.time:
+            raise Rejected(f"{event.type}: time {event.time:g} is before {self.time:g}, the "
+                           "time of an earlier message; times must not go backwards")
+        if isinstance(event, Done):
+            self._done(event, event.time, out)
+        elif isinstance(event, State):
+            self._state(event, event.time, out)
+        elif isinstance(event, Facts):
+            self._facts(event, event.time, out)
+        elif isinstance(event, Advance):
+            self.time = event.time
+            self._act(out)
+        return out
+
+    def stop(self, why: str, out: list[Command]) -> None:
+        """End the run now, as a failure: the world stopped, closed or was interrupted."""
+        if self.end is None:
+            self._finish(False, why, out)
+
+    def _done(self, event: Done, time: float, out: list[Command]) -> None:
+        running = next((r for r in self.running.values() if r.id == event.id), None)
+        if running is None:
+            why = self.closed.get(event.id, "no action has this id")
+            raise Rejected(f"done: action {event.id!r} is not running: {why}")
+        self.time = time
+        del self.running[running.action.agent]
+        planned = running.action
+        # The planned duration, unless the world's clock says otherwise.
+        duration = planned.duration if time == planned.end else time - planned.start
+        self._ended(running, PlanAction(planned.start, duration, planned.name, planned.args),
+                    event.outcome, event.why or f"the world reports {event.outcome.value}", out)
+
+    def _ended(self, running: _Running, action: PlanAction, outcome: Outcome, why: str,
+               out: list[Command]) -> None:
+        success = outcome is Outcome.SUCCEEDED
+        finish(running.started, self.belief, success)
+        self.closed[running.id] = f"it ended at t={self.time:g}"
+        self.executed.append(Executed(running.plan, action, outcome, why))
+        if not success:
+            self._due(Reason.FAILURE, f"{action.pddl()} failed at t={self.time:g}", out)
+
+    def _state(self, event: State, time: float, out: list[Command]) -> None:
+        if event.agent not in self.order:
+            raise Rejected(f"state: unknown agent {event.agent!r}; known: "
+                           f"{', '.join(self.order)}")
+        changes = event.changes()
+        if not changes:
+            raise Rejected("state: give at least one of knowledge, motivation, capacity")
+        top = self.max_value
+        for change in changes:
+            where = f".{change.location}" if change.location else ""
+            if change.location is not None and change.location not in self.scenario.locations:
+                raise Rejected(f"state.capacity{where}: unknown location; known: "
+                               f"{', '.join(self.scenario.locations)}")
+            if change.value > top:
+                raise Rejected(f"state.{change.component}{where}: {change.value:g} is outside "
+                               f"[0, {top:g}]")
+        self.time = time
+        old = self.sensed.of(event.agent)
+        new = old
+        for change in changes:
+            new = change.apply(new)
+        why = event.why or f"{event.agent}: {', '.join(c.describe() for c in changes)}"
+        sensed = self.settings.sensing is Sensing.PERFECT
+        if sensed:
+            self.sensed = self.sensed.with_agent(event.agent, new)
+        replan = sensed and new != old and self._due(Reason.STATE_CHANGE, why, out)
+        self.changes.append(StateChange(time, why, sensed, replan))
+
+    def _facts(self, event: Facts, time: float, out: list[Command]) -> None:
+        for side, facts in (("add", event.add), ("delete", event.delete)):
+            for i, fact in enumerate(facts):
+                arity = self.domain.predicates.get(fact[0])
+                if arity is None or arity != len(fact) - 1:
+                    raise Rejected(f"facts.{side}[{i}]: ({' '.join(fact)}) is not a fact of "
+                                   f"domain {self.domain.name}: its predicates are "
+                                   + ", ".join(f"{p}/{n}" for p, n in
+                                               sorted(self.domain.predicates.items())))
+                unknown = [a for a in fact[1:] if a not in self.names]
+                if unknown:
+                    raise Rejected(f"facts.{side}[{i}]: {unknown[0]!r} is not an agent, "
+                                   "location or object of the scenario")
+        self.time = time
+        before = frozenset(self.belief)
+        self.belief -= set(event.delete)
+        self.belief |= set(event.add)
+        why = event.why or " ".join([*(f"+({' '.join(f)})" for f in event.add),
+                                     *(f"-({' '.join(f)})" for f in event.delete)])
+        changed = self.belief != before
+        replan = changed and self._due(Reason.WORLD_CHANGE, why, out)
+        self.changes.append(StateChange(time, why, True, replan))
+
+    # -- decisions --------------------------------------------------------------------
+
+    def _due(self, reason: Reason, why: str, out: list[Command]) -> bool:
+        """The one place that decides a replan: the first cause since the last plan wins.
+
+        From then on nothing more is dispatched (the queued actions are cancelled);
+        the replan happens once no action is running.
+        """
+        if self.pending is not None or not self.plans:
+            return False
+        self.pending = (reason, why)
+        self._cancel([i for q in self.queues.values() for i, _ in q], why, out)
+        for queue in self.queues.values():
+            queue.clear()
+        return True
+
+    def _act(self, out: list[Command]) -> None:
+        """Do everything due at ``self.time``, then say until when the controller waits."""
+        if self.overdue:
+            self._fail_overdue(out)
+        while True:
+            if all(g in self.belief for g in self.scenario.goal):
+                self._finish(True, "goal reached", out)
+                return
+            if not self.running:
+                if self.pending is None and not self._queued() and self.plans:
+                    self._due(Reason.FAILURE, "the plan ended without the goal", out)
+                if (self.pending is not None or not self.plans) and not self._replan(out):
+                    return
+            self._dispatch(out)
+            if self.running or (self.pending is None and self._queued()):
+                break
+        out.append(Waiting(time=self.time, until=self._next()))
+
+    def _replan(self, out: list[Command]) -> bool:
+        """Make the next plan (False: the run ended instead)."""
+        reason, why = self.pending or (Reason.INITIAL, "start")
+        if len(self.plans) > self.settings.max_replans:
+            self._finish(False, f"replan limit reached ({self.settings.max_replans} replans) "
+                                f"and another was needed: {why}", out)
+            return False
+        try:
+            keep = self.keep / f"plan-{len(self.plans)}" if self.keep else None
+            result = solve(self.scenario, self.adapter, self.settings.options,
+                           facts=self.belief, state=self.sensed, keep=keep, cache=self.cache)
+        except NO_PLAN as e:
+            self._finish(False, f"no plan at t={self.time:g}: {e}", out)
+            return False
+        index = len(self.plans)
+        actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
+                        for a in result.plan.actions)
+        self.plans.append(PlanRecord(index, reason, self.time, why, actions, result.cost,
+                                     result.planner_time_s))
+        self.pending = None
+        ids = [f"p{index}-{i}" for i in range(len(actions))]
+        for action_id, action in zip(ids, actions, strict=True):
+            self.queues[action.agent].append((action_id, action))
+        out.append(Plan(index=index, reason=reason, why=why, time=self.time, cost=result.cost,
+                        actions=tuple(Action(id=i, agent=a.agent, name=a.name, args=a.args,
+                                             start=a.start, duration=a.duration)
+                                      for i, a in zip(ids, actions, strict=True))))
+        return True
+
+    def _dispatch(self, out: list[Command]) -> None:
+        """Start each idle agent's next action if it is due, in the scenario's agent order."""
+        for agent in self.order:
+            queue = self.queues[agent]
+            if self.pending is not None:
+                return
+            if agent in self.running or not queue or queue[0][1].start > self.time:
+                continue
+            action_id, planned = queue.popleft()
+            action = PlanAction(self.time, planned.duration, planned.name, planned.args)
+            ground = self.domain.ground(action.name, action.args)
+            missing = unmet(ground, self.belief, ("start", "over"))
+            if missing:
+                why = f"conditions did not hold at its start: {missing}"
+                self.closed[action_id] = why
+                self.executed.append(Executed(len(self.plans) - 1, PlanAction(
+                    self.time, 0.0, action.name, action.args), Outcome.FAILED, why))
+                self._cancel([action_id], why, out)
+                self._due(Reason.FAILURE, f"{action.pddl()} failed at t={self.time:g}", out)
+                continue
+            deadline = None
+            if self.overdue:
+                deadline = action.end + max(OVERDUE_MIN, OVERDUE_FRACTION * action.duration)
+            self.running[agent] = _Running(action_id, len(self.plans) - 1, action,
+                                           start(ground, self.belief), deadline)
+            out.append(Dispatch(id=action_id, agent=agent, name=action.name, args=action.args,
+                                time=self.time, duration=action.duration))
+
+    def _fail_overdue(self, out: list[Command]) -> None:
+        for agent in self.order:
+            running = self.running.get(agent)
+            if running is None or running.deadline is None or running.deadline > self.time:
+                continue
+            del self.running[agent]
+            planned = running.action
+            why = (f"no done by t={self.time:g}, {self.time - planned.end:g} after its planned "
+                   "end: overdue, counted as failed")
+            self._cancel([running.id], why, out)
+            self._ended(running, PlanAction(planned.start, self.time - planned.start,
+                                            planned.name, planned.args), Outcome.FAILED, why, out)
+            self.closed[running.id] = why
+
+    def _next(self) -> float | None:
+        """When the controller next needs the world, if not at its next event."""
+        times = [] if self.pending else [q[0][1].start for a, q in self.queues.items()
+                                         if q and a not in self.running]
+        times += [r.deadline for r in self.running.values() if r.deadline is not None]
+        return min(times, default=None)
+
+    def _queued(self) -> bool:
+        return any(self.queues.values())
+
+    def _cancel(self, ids: list[str], why: str, out: list[Command]) -> None:
+        if ids:
+            for action_id in ids:
+                self.closed.setdefault(action_id, f"it was cancelled: {why}")
+            out.append(Cancel(ids=tuple(ids), time=self.time, why=why))
+
+    def _finish(self, success: bool, why: str, out: list[Command]) -> None:
+        left = [r.id for r in self.running.values()]
+        left += [i for q in self.queues.values() for i, _ in q]
+        self._cancel(left, why, out)
+        run = self.result(success, why)
+        self.end = End(time=self.time, success=success, why=why, replans=run.replans,
+                       executed=len(run.executed), failed=run.failed, assigned=run.assigned(),
+                       succeeded=run.succeeded())
+        out.append(self.end)
+
+    def result(self, success: bool | None = None, ended: str | None = None) -> Run:
+        """The run so far (as it ended, once it has)."""
+        if self.end is not None:
+            success, ended = self.end.success, self.end.why
+        return Run(self.scenario.name, self.adapter.name, self.settings, bool(success),
+                   ended or "not ended", tuple(self.plans), tuple(self.executed),
+                   tuple(self.changes), self.time, self.order)

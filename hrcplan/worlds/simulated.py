@@ -1,0 +1,218 @@
+"""The simulated world: the paper's outcome model, the domain's effects, the timeline.
+
+A discrete-event simulation in the world's time (no sleeping): a heap holds
+what happens next (an action's end, a timeline event at its time); the world
+pops everything that happens at the next time, ends actions in the scenario's
+agent order, then applies timeline events, and tells the controller to act
+(``advance``). The controller's ``waiting`` says when it next needs the world
+(a planned start). Planning takes no time.
+
+Outcome model (the paper's): robot actions always succeed; a human action
+fails only through the run's failure causes. A cause is a state component
+that a timeline event set (knowledge, motivation, or capacity everywhere or
+at one location); a human action succeeds with probability the product, over
+the causes that bear on it, of (1 - v/M) for the cause's true value v, M =
+max_cost. The scenario's nominal values are costs the planner weighs, not
+failures the world draws: with no event, every human action succeeds (the
+paper's Fig. 4A), and a component set to level L fails an action with
+probability exactly L/M. An action whose conditions do not hold fails too. A
+failed action changes nothing in the world. All randomness comes from one
+generator seeded with the run's seed.
+
+The world reports each change of an agent's true state (``state``; what the
+controller makes of it is its sensing) and each change of the world that is
+not an action's effect (``facts``: an agent putting down what it holds).
+"""
+
+from __future__ import annotations
+
+import heapq
+import random
+from collections import Counter, deque
+from collections.abc import Iterable
+
+from hrcplan.effects import Started, finish, start, unmet
+from hrcplan.messages import (
+    Advance,
+    Command,
+    Dispatch,
+    Done,
+    End,
+    Event,
+    Facts,
+    Outcome,
+    State,
+    Stop,
+    Waiting,
+)
+from hrcplan.pipeline import scenario_domain
+from hrcplan.scenario import AgentKind, AgentState, Atom, Scenario
+from hrcplan.timeline import Event as TimelineEvent
+from hrcplan.timeline import Timeline
+
+Cause = tuple[str, str | None]
+"""A failure cause: a state component, and for capacity its location (None: everywhere)."""
+_END, _TIMED = 0, 1  # at one time, actions end before timeline events fire
+
+
+def success_probability(state: AgentState, location: str, max_cost: float,
+                        causes: Iterable[Cause]) -> float:
+    """The paper's outcome model for a human action at ``location``.
+
+    The product, over the ``causes`` that bear on it, of 1 - value /
+    max_cost: independent causes; components that are not causes never fail.
+    """
+    causes = set(causes)
+    p = 1.0
+    for component, value in (("knowledge", state.knowledge), ("motivation", state.motivation),
+                             ("capacity", state.capacity_at(location))):
+        if (component, None) in causes or (component, location) in causes:
+            p *= 1.0 - min(value, max_cost) / max_cost
+    return p
+
+
+class SimulatedWorld:
+    """One run's simulated world; a World (hrcplan.worlds)."""
+
+    def __init__(self, scenario: Scenario, timeline: Timeline, seed: int) -> None:
+        self.scenario = scenario
+        self.domain = scenario_domain(scenario)
+        self.order = [a.name for a in scenario.agents]
+        self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
+        self.facts: set[Atom] = set(scenario.initial_facts())
+        self.true = scenario.state
+        self.rng = random.Random(seed)
+        self.time = 0.0
+        self.successes: Counter[tuple[str, str]] = Counter()
+        self.causes: dict[str, set[Cause]] = {a: set() for a in self.order}
+        self.timed = [e for e in timeline.events if e.at is not None]
+        self.after = [e for e in timeline.events if e.after is not None]
+        self.heap: list[tuple[float, int, int]] = [(e.at or 0.0, _TIMED, i)
+                                                    for i, e in enumerate(self.timed)]
+        heapq.heapify(self.heap)
+        self.running: dict[str, tuple[Dispatch, Started]] = {}
+        self.refused: list[Done] = []  # dispatches that fail at once
+        self.dropping: set[str] = set()
+        self.outbox: deque[Event] = deque()
+        self.wake: float | None = 0.0  # the controller makes its first plan at 0
+
+    # -- the World interface --------------------------------------------------------
+
+    def receive(self, timeout: float | None = None) -> Event:
+        if not self.outbox:
+            self._step()
+        return self.outbox.popleft()
+
+    def send(self, command: Command) -> None:
+        if isinstance(command, Dispatch):
+            self._start(command)
+        elif isinstance(command, Waiting):
+            self.wake = command.until
+        elif isinstance(command, End):
+            self.wake = None
+
+    def reject(self, why: str) -> None:
+        raise AssertionError(f"the controller rejected the simulated world's event: {why}")
+
+    # -- the discrete-event loop --------------------------------------------------------
+
+    def _step(self) -> None:
+        """Everything that happens at the next time, then ``advance`` to it."""
+        times = [t for t in (self.heap[0][0] if self.heap else None, self.wake,
+                             self.time if self.refused else None) if t is not None]
+        if not times:
+            self.outbox.append(Stop(why="nothing more happens in the simulated world"))
+            return
+        self.time = now = min(times)
+        if self.wake is not None and self.wake <= now:
+            self.wake = None
+        self.outbox.extend(self.refused)
+        self.refused.clear()
+        while self.heap and self.heap[0][0] <= now:
+            _, kind, key = heapq.heappop(self.heap)
+            if kind == _END:
+                self._end(self.order[key])
+            else:
+                self._change(self.timed[key])
+        self.outbox.append(Advance(time=now))
+
+    def _start(self, dispatch: Dispatch) -> None:
+        """Start an action; one that cannot start fails at once, taking no time."""
+        agent, schema = dispatch.agent, self.domain.actions.get(dispatch.name)
+        if agent not in self.order or schema is None or dispatch.args[:1] != (agent,) or \
+                len(dispatch.args) != len(schema.parameters):
+            why = f"({' '.join((dispatch.name, *dispatch.args))}) is not an action of {agent!r}"
+        elif agent in self.running:
+            why = f"{agent} is busy with action {self.running[agent][0].id}"
+        else:
+            ground = schema.ground(dispatch.args)
+            missing = unmet(ground, self.facts, ("start", "over"))
+            why = f"conditions did not hold at its start: {missing}" if missing else ""
+        if why:
+            self.refused.append(Done(id=dispatch.id, outcome=Outcome.FAILED, time=self.time,
+                                     why=why))
+            return
+        self.running[agent] = (dispatch, start(ground, self.facts))
+        heapq.heappush(self.heap, (dispatch.time + dispatch.duration, _END,
+                                   self.order.index(agent)))
+
+    def _end(self, agent: str) -> None:
+        """An action ends: its outcome, then its effects (or the undoing of its start)."""
+        dispatch, started = self.running.pop(agent)
+        missing = unmet(started.ground, self.facts, ("over", "end"))
+        if missing:
+            why = f"conditions did not hold at its end: {missing}"
+            success = False
+        elif agent in self.humans:
+            location = dispatch.args[self.domain.cost_location[dispatch.name]]
+            p = success_probability(self.true.of(agent), location, self.true.max_cost,
+                                    self.causes[agent])
+            draw = self.rng.random()
+            success = draw < p
+            why = f"p(success) {p:.2f}, drew {draw:.2f}"
+        else:
+            success, why = True, "robot actions succeed"
+        finish(started, self.facts, success)
+        self.outbox.append(Done(id=dispatch.id, outcome=Outcome.SUCCEEDED if success
+                                else Outcome.FAILED, time=self.time, why=why))
+        self._drop_if_idle(agent)
+        if not success:
+            return
+        self.successes[(agent, dispatch.name)] += 1
+        for event in list(self.after):
+            after = event.after
+            if after and self.successes[(after.agent, after.action)] == after.count and \
+                    (after.agent, after.action) == (agent, dispatch.name):
+                self.after.remove(event)
+                self._change(event)
+
+    def _change(self, event: TimelineEvent) -> None:
+        self.true = self.true.with_agent(event.agent, event.apply(self.true.of(event.agent)))
+        self.causes[event.agent].update((c.component, c.location) for c in event.changes)
+        self.outbox.append(State.of(event.agent, self.time, event.changes, event.describe()))
+        if event.drop:
+            self.dropping.add(event.agent)
+            self._drop_if_idle(event.agent)
+
+    def _drop_if_idle(self, agent: str) -> None:
+        """An agent that stops contributing puts down what it holds, once its action ends.
+
+        By the convention, ``(holding ?a ?o)`` becomes ``(at ?o ?l)`` at the
+        agent's location ``(at ?a ?l)``, and ``(hand-free ?a)`` holds again
+        if the domain has it.
+        """
+        if agent not in self.dropping or agent in self.running:
+            return
+        self.dropping.discard(agent)
+        where = [f[2] for f in self.facts if f[0] == "at" and f[1] == agent]
+        held = sorted(f for f in self.facts if f[0] == "holding" and f[1] == agent)
+        if not where or not held:
+            return
+        added: list[Atom] = [("at", fact[2], where[0]) for fact in held]
+        if "hand-free" in self.domain.predicates:
+            added.append(("hand-free", agent))
+        self.facts -= set(held)
+        self.facts |= set(added)
+        self.outbox.append(Facts(time=self.time, add=tuple(added), delete=tuple(held),
+                                 why=f"{agent} puts down {', '.join(f[2] for f in held)} "
+                                     f"at {where[0]}"))
