@@ -8,6 +8,11 @@ directory never read half an entry; two that solve the same problem at once
 both write the same entry. Planners run with fixed seeds and one thread, so
 a hit gives exactly what a new run would, but for the planner time, which is
 the first run's.
+
+An entry carries its own key and a hash of its content; on reading, an entry
+whose key is not the one asked for (a file copied or swapped), whose hash does
+not match (edited, damaged) or that does not read as a plan is a miss, never a
+result.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from typing import Any
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan, PlanAction
 
-FORMAT = 1
+FORMAT = 2
 
 
 class PlanCache:
@@ -36,14 +41,27 @@ class PlanCache:
         return self.directory / key[:2] / f"{key}.json"
 
     def get(self, key: str) -> dict[str, Any] | None:
+        """The entry stored under ``key``, or None if there is none or it is not sound."""
         try:
-            data: dict[str, Any] = json.loads(self._path(key).read_text(encoding="utf-8"))
-        except (FileNotFoundError, json.JSONDecodeError):
+            entry = json.loads(self._path(key).read_bytes().decode("utf-8"))
+            data = entry["data"]
+            if entry["key"] != key or entry["hash"] != _digest(data):
+                return None
+            plan_from_data(data["plan"])  # it must read as a plan
+            float(data["value"]), float(data["planner_time_s"])
+        except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
+            return None  # json.JSONDecodeError and UnicodeDecodeError are ValueErrors
+        if not isinstance(data, dict):
             return None
         return data
 
     def put(self, key: str, data: dict[str, Any]) -> None:
-        write_whole(self._path(key), json.dumps(data, sort_keys=True))
+        entry = {"key": key, "hash": _digest(data), "data": data}
+        write_whole(self._path(key), json.dumps(entry, sort_keys=True))
+
+
+def _digest(data: Any) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode("utf-8")).hexdigest()
 
 
 def plan_to_data(plan: Plan) -> dict[str, Any]:

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Annotated, Any, Optional
 
@@ -37,7 +38,14 @@ from hrcplan.experiments import (
 from hrcplan.files import write_whole
 from hrcplan.gantt import draw_plan, draw_run
 from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
+from hrcplan.planners import (
+    DEFAULT_PLANNER,
+    PLANNERS,
+    Adapter,
+    CommandTemplate,
+    Options,
+    end_running_planners,
+)
 from hrcplan.render import render_problem
 from hrcplan.report import (
     dumps,
@@ -63,6 +71,7 @@ from hrcplan.sweep import (
     aggregate,
     grouped,
     open_results,
+    results_lock,
     rows_csv,
     run_sweep,
 )
@@ -76,8 +85,8 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-console = Console(highlight=False)
-errors = Console(stderr=True, highlight=False)
+console = Console(highlight=False, emoji=False)
+errors = Console(stderr=True, highlight=False, emoji=False)
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file, e.g. problems/paper.yaml.")]
 StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads Optional)
@@ -98,17 +107,40 @@ def main_options(
     """Plan and simulate human-robot collaboration with agent-state action costs."""
 
 
+_held = ExitStack()
+"""What a command holds until it ends (a results directory's lock)."""
+
+
 @contextmanager
 def _reported(json_output: bool = False, planner: str | None = None) -> Iterator[None]:
     """Turn hrcplan's errors into one clear line (or JSON object) and an exit code."""
     try:
         yield
     except HrcplanError as e:
-        if json_output:
-            console.print_json(dumps(error_json(e, planner)))
-        else:
-            errors.print(f"[bold red]error:[/] {escape(str(e))}", markup=True, soft_wrap=True)
-        raise typer.Exit(e.exit_code) from None
+        _fail(e, json_output, planner)
+    except KeyboardInterrupt:
+        errors.print("interrupted", markup=False)
+        raise typer.Exit(130) from None
+    except typer.Exit:
+        raise
+    except Exception as e:  # a bug: still one line, and the JSON object if asked for
+        if os.environ.get("HRCPLAN_TRACEBACK"):
+            raise
+        bug = HrcplanError(f"internal error, a bug in hrcplan ({type(e).__name__}: "
+                           f"{str(e)[:200]}); please report it with the command "
+                           "(HRCPLAN_TRACEBACK=1 shows where)")
+        _fail(bug, json_output, planner)
+    finally:
+        _held.close()
+
+
+def _fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
+    if json_output:
+        console.print_json(dumps(error_json(error, planner)))
+    else:
+        errors.print(f"[bold red]error:[/] {escape(str(error))}", markup=True, emoji=False,
+                     soft_wrap=True)
+    raise typer.Exit(error.exit_code) from None
 
 
 def _png(path: Path | None, option: str) -> None:
@@ -117,7 +149,7 @@ def _png(path: Path | None, option: str) -> None:
 
 
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
-    if planner_cmd:
+    if planner_cmd is not None:
         return CommandTemplate(planner_cmd)
     if planner not in PLANNERS:
         raise InputError(f"--planner: unknown planner {planner!r}; choose one of "
@@ -266,10 +298,11 @@ CPUS = os.cpu_count() or 1
 def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str, Any],
                resume: bool) -> list[dict[str, Any]]:
     """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
+    _held.enter_context(results_lock(out))  # until the command ends: its files too
     done = open_results(out, config, resume)
     if resume and not done:
         errors.print(f"note: {out} held no finished runs; running the whole sweep",
-                     soft_wrap=True)
+                     soft_wrap=True, markup=False)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
@@ -281,9 +314,10 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
             return run_sweep(specs, out, how, done, report)
     except KeyboardInterrupt:
         runs = out / RUNS_FILE
-        kept = len(runs.read_text(encoding="utf-8").splitlines()) if runs.exists() else 0
+        kept = len(runs.read_bytes().splitlines()) if runs.exists() else 0
         errors.print(f"interrupted: {kept} finished runs are kept in {runs}; run the same "
-                     "command with --resume to complete the sweep", soft_wrap=True)
+                     "command with --resume to complete the sweep", soft_wrap=True,
+                     markup=False)
         raise typer.Exit(130) from None
 
 
@@ -296,7 +330,8 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
         console.print_json(dumps(data))
     else:
         console.print(table)
-        console.print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
+        console.print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True,
+                      markup=False)
 
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
@@ -328,8 +363,8 @@ def sweep_table1(
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         specs = table1_specs(scenario, runs, seed, planner, timeout)
-        config = {"kind": "table1", "scenario": str(scenario), "runs": runs, "seed": seed,
-                  "planner": planner, "timeout": timeout}
+        config = {"kind": "table1", "scenario": str(scenario.resolve()), "runs": runs,
+                  "seed": seed, "planner": planner, "timeout": timeout}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)
@@ -366,8 +401,8 @@ def sweep_fig5(
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout)
-        config = {"kind": "fig5", "scenario": str(scenario), "costs": values, "runs": runs,
-                  "seed": seed, "planner": planner, "timeout": timeout}
+        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "costs": values,
+                  "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         human = human_of(loaded)
@@ -404,7 +439,13 @@ def sweep_grid(
                  json_output)
 
 
+def _terminated(signum: int, frame: object) -> None:
+    end_running_planners()
+    raise SystemExit(128 + signum)  # unwinds: sweep workers are ended on the way out
+
+
 def main() -> None:
     """Entry point of the ``hrcplan`` console script."""
+    signal.signal(signal.SIGTERM, _terminated)
     app()
 

@@ -104,6 +104,8 @@ class Domain:
     actions: Mapping[str, ActionSchema]
     cost_location: Mapping[str, int]
     """Per action, the index of the argument whose capacity counts (a move's destination)."""
+    signatures: Mapping[str, tuple[frozenset[str], ...]] = field(default_factory=dict)
+    """Per predicate, the types each argument may have (empty: any type)."""
     durative_text: str = field(repr=False, default="")
     classical_text: str = field(repr=False, default="")
 
@@ -164,8 +166,8 @@ def load_domain(directory: Path) -> Domain:
         if not (directory / needed).is_file():
             raise DomainError(f"{directory}: no {needed}; a domain directory needs "
                               f"{DOMAIN_FILE}, {CLASSICAL_FILE} and {TEMPLATE_FILE}")
-    durative_text = (directory / DOMAIN_FILE).read_text(encoding="utf-8")
-    classical_text = (directory / CLASSICAL_FILE).read_text(encoding="utf-8")
+    durative_text = _read(directory / DOMAIN_FILE)
+    classical_text = _read(directory / CLASSICAL_FILE)
     name, durative = _parse_durative(directory / DOMAIN_FILE, durative_text)
     try:
         classical = DomainParser()(classical_text)
@@ -218,9 +220,21 @@ def load_domain(directory: Path) -> Domain:
         predicates={str(p.name): len(p.terms) for p in classical.predicates},
         actions=schemas,
         cost_location=cost_location,
+        signatures={str(p.name): tuple(frozenset(map(str, t.type_tags)) for t in p.terms)
+                    for p in classical.predicates},
         durative_text=durative_text,
         classical_text=classical_text,
     )
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{path}: byte {e.start + 1} is not UTF-8 text; save it as UTF-8"
+                          ) from None
+    except OSError as e:
+        raise DomainError(f"{path}: cannot read: {e.strerror}") from None
 
 
 def _is_subtype(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
@@ -250,6 +264,9 @@ def _cost_location(action: Any, path: Path) -> int:
 def check_scenario(scenario: Scenario, domain: Domain) -> None:
     """Check the scenario's types and facts against the domain's vocabulary."""
     where = scenario.path
+    kinds = {a.name: a.kind.value for a in scenario.agents}
+    kinds |= {loc: "location" for loc in scenario.locations}
+    kinds |= {o.name: o.type for o in scenario.objects}
     for i, thing in enumerate(scenario.objects):
         if thing.type not in domain.types:
             raise InputError(f"{where}: objects[{i}].type: {thing.type!r} is not a type of "
@@ -264,3 +281,11 @@ def check_scenario(scenario: Scenario, domain: Domain) -> None:
             if arity != len(fact) - 1:
                 raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}) gives "
                                  f"{len(fact) - 1} arguments; {fact[0]} takes {arity}")
+            for n, (arg, allowed) in enumerate(zip(fact[1:], domain.signatures.get(fact[0], ()),
+                                                   strict=False), 1):
+                kind = kinds.get(arg)
+                if allowed and "object" not in allowed and kind is not None and \
+                        not any(_is_subtype(domain.types, kind, t) for t in allowed):
+                    raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}): argument "
+                                     f"{n} of {fact[0]} must be a {' or '.join(sorted(allowed))}"
+                                     f"; {arg} is a {kind}")

@@ -82,7 +82,14 @@ class OutputError(HrcplanError):
     exit_code = 10
 
 
+class PlannerRejected(HrcplanError):
+    """The planner refused its options or input files: a configuration error, not an
+    outcome of the problem, so a sweep stops rather than count failed runs."""
+
+    exit_code = 12
+
+
 class ExecutorError(HrcplanError):
-    """The machines that should run a sweep cannot be reached."""
+    """The machines or worker processes that should run a sweep cannot be reached, or died."""
 
     exit_code = 11

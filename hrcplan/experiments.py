@@ -19,7 +19,15 @@ from hrcplan.errors import InputError
 from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import PLANNERS, Options
-from hrcplan.scenario import COMPONENTS, AgentKind, Fields, Scenario, load_scenario, read_yaml
+from hrcplan.scenario import (
+    COMPONENTS,
+    MIN_MAGNITUDE,
+    AgentKind,
+    Fields,
+    Scenario,
+    load_scenario,
+    read_yaml,
+)
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.sweep import RunSpec, aggregate, grouped, pct
 from hrcplan.timeline import Change, Event, load_timeline
@@ -108,13 +116,18 @@ def parse_costs(text: str) -> list[float]:
         else:
             values = [float(p) for p in text.split(",")]
         if not values or len(values) > MAX_COSTS or \
-                any(not math.isfinite(v) or not 0 <= v <= MAX_COST_VALUE for v in values):
+                any(not math.isfinite(v) or not 0 <= v <= MAX_COST_VALUE
+                    or 0 < v < MIN_MAGNITUDE for v in values):
             raise ValueError
-        return values
     except ValueError:
         raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
                          f"(e.g. 0,5,10): at most {MAX_COSTS} numbers from 0 to "
                          f"{MAX_COST_VALUE:g}") from None
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        raise InputError(f"--costs: {text!r} gives {', '.join(f'{v:g}' for v in twice)} more "
+                         "than once; each cost is one point of the figure")
+    return values
 
 
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
@@ -206,8 +219,9 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         if (base / name).resolve() in {s.path.resolve() for s in loaded}:
             raise f.fail(f"scenarios[{i}]", f"{name} is listed twice")
         loaded.append(load_scenario(base / name))
-    timeline = str(base / _path(f, data["timeline"], "timeline")) if data.get("timeline") \
-        else None
+    # Resolved: workers (Dask's too) may run in another directory.
+    timeline = str((base / _path(f, data["timeline"], "timeline")).resolve()) \
+        if data.get("timeline") else None
     for i, scenario in enumerate(loaded):  # the timeline must fit every scenario, up front
         if timeline is not None:
             try:
@@ -221,8 +235,6 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
     vary = f.mapping(data.get("vary", {}), "vary")
     axes: list[tuple[str, list[Any]]] = []
     for name, values in vary.items():
-        if not isinstance(name, str):
-            raise f.fail(f"vary.{name}", "a parameter's name is text, e.g. human.motivation")
         values = f.items(values, f"vary.{name}")
         if not values:
             raise f.fail(f"vary.{name}", "give at least one value")

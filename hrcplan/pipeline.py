@@ -13,7 +13,7 @@ from hrcplan.plan import Plan
 from hrcplan.planners import Adapter, Options, run_planner
 from hrcplan.render import render_problem
 from hrcplan.scenario import Atom, Scenario, StateModel
-from hrcplan.validate import Validation, validate
+from hrcplan.validate import Validation, check_cost, validate
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,11 @@ def solve(
     domain = scenario_domain(scenario)
     facts = scenario.initial_facts() if facts is None else frozenset(facts)
     problem = render_problem(scenario, domain, facts=facts, state=state)
+    if set(scenario.goal) <= facts:
+        # Nothing to do (an empty goal, or one that holds): some planners crash on
+        # such a problem, and the empty plan is the answer; its metric value is 0.
+        return PlanResult(adapter.name, Plan(()), Validation(0.0, "the goal holds already"),
+                          0.0, problem)
     planner_problem = problem
     if adapter.classical:
         planner_problem = render_problem(scenario, domain, facts=facts, state=state,
@@ -80,6 +85,8 @@ def solve(
         sequential = "".join(f"({' '.join((name, *args))})\n" for name, args in run.plan.sequence)
         validate(domain.classical_path, planner_problem, sequential)
     verdict = validate(domain.pddl_path, problem, run.plan.to_val())
+    if not adapter.classical and adapter.reports_metric:
+        check_cost(verdict, run.plan.planner_cost, run.planner)
     if keep is not None:
         write_whole(keep / "plan.txt", run.plan.to_val())
     if cache is not None and key is not None:

@@ -7,6 +7,7 @@ a PlanParseError that quotes the line and names the planner.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -86,14 +87,29 @@ SEQUENTIAL = re.compile(r"^\s*\(\s*([^()\s][^()]*?)\s*\)\s*$")
 SEPARATION = 0.01
 """Time between dependent actions in a schedule: more than VAL's tolerance (0.001)."""
 POPF_HEADER = ";;;; Solution Found"
-POPF_COST = re.compile(r"^;\s*Cost:\s*(-?[\d.]+)")
-FD_COST = re.compile(r"^;\s*cost\s*=\s*(-?[\d.]+)", re.MULTILINE)
+_NUMBER = r"-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?"
+POPF_COST = re.compile(r"^;\s*Cost:\s*(\S*)")
+FD_COST = re.compile(r"^;\s*cost\s*=\s*(\S*)", re.MULTILINE)
 ACTION_LIKE = re.compile(r"^\s*(\d+(?:\.\d*)?\s*:|\()")
 
 
-def _timed(match: re.Match[str]) -> PlanAction:
+def _number(text: str, line: str, planner: str) -> float:
+    """A finite number the planner printed, or a PlanParseError quoting its line."""
+    value = float(text) if re.fullmatch(_NUMBER, text) else math.nan
+    if not math.isfinite(value):
+        raise PlanParseError(f"{planner}: cannot read the number {text[:40]!r} in "
+                             f"{line.strip()[:80]!r}")
+    return value
+
+
+def _timed(match: re.Match[str], planner: str) -> PlanAction:
     name, *args = match.group(2).lower().split()
-    return PlanAction(float(match.group(1)), float(match.group(3)), name, tuple(args))
+    if not args:
+        raise PlanParseError(f"{planner}: plan line {match.group(0).strip()[:80]!r} has an "
+                             "action without arguments; every action names its agent first")
+    line = match.group(0)
+    return PlanAction(_number(match.group(1), line, planner),
+                      _number(match.group(3), line, planner), name, tuple(args))
 
 
 def parse_popf(text: str, planner: str, finished: bool = True) -> Plan | None:
@@ -118,11 +134,11 @@ def parse_popf(text: str, planner: str, finished: bool = True) -> Plan | None:
             line = lines[i]
             cost_match = POPF_COST.match(line)
             if cost_match:
-                cost = float(cost_match.group(1))
+                cost = _number(cost_match.group(1), line, planner)
             elif not line.strip() or line.lstrip().startswith(";"):
                 pass
             elif match := TIMED.match(line):
-                actions.append(_timed(match))
+                actions.append(_timed(match, planner))
             elif not finished and i == len(lines) - 1 and ACTION_LIKE.match(line):
                 i += 1  # an action line cut off when the planner was killed
                 break
@@ -154,7 +170,7 @@ def _plan_lines(text: str, pattern: re.Pattern[str], planner: str,
 def parse_lpg(text: str, planner: str) -> Plan:
     """An LPG plan file: ``TIME: (ACTION ARGS) [DURATION]``, upper case, maybe a stray ``)``."""
     lines = _plan_lines(text, LPG_TIMED, planner, "TIME: (ACTION ARGS) [DURATION]")
-    return Plan(in_start_order(_timed(match) for match in lines))
+    return Plan(in_start_order(_timed(match, planner) for match in lines))
 
 
 def parse_sequential(text: str, planner: str) -> tuple[list[Step], float | None]:
@@ -164,7 +180,7 @@ def parse_sequential(text: str, planner: str) -> tuple[list[Step], float | None]
         name, *args = match.group(1).lower().split()
         steps.append((name, tuple(args)))
     costs = FD_COST.findall(text)
-    return steps, float(costs[-1]) if costs else None
+    return steps, _number(costs[-1], f"; cost = {costs[-1]}", planner) if costs else None
 
 
 def schedule(steps: Iterable[Step], domain: Domain,
@@ -183,6 +199,10 @@ def schedule(steps: Iterable[Step], domain: Domain,
         if name not in domain.actions:
             raise PlanParseError(f"{planner}: plan uses action {name!r}, which domain "
                                  f"{domain.name} does not have")
+        if len(args) != len(domain.actions[name].parameters):
+            raise PlanParseError(f"{planner}: plan step ({' '.join((name, *args))}) gives "
+                                 f"{len(args)} arguments; {name} takes "
+                                 f"{len(domain.actions[name].parameters)}")
         ground = domain.ground(name, args)
         reads, writes = ground.reads(), ground.writes()
         start = free_at.get(ground.agent, 0.0)

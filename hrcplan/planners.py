@@ -8,9 +8,12 @@ parsing. ``PLANNERS`` feeds the ``--planner`` choices.
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.util
+import math
 import os
 import re
+import selectors
 import shlex
 import shutil
 import signal
@@ -27,17 +30,19 @@ from hrcplan.errors import (
     InputError,
     PlannerCrashed,
     PlannerNotFound,
+    PlannerRejected,
     PlannerTimeout,
     PlanParseError,
     Unsolvable,
 )
 from hrcplan.files import write_whole
-from hrcplan.plan import Plan, parse_lpg, parse_popf, parse_sequential, schedule
+from hrcplan.plan import POPF_HEADER, Plan, parse_lpg, parse_popf, parse_sequential, schedule
 
 LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
                             r"reached", re.IGNORECASE)
 LPG_ACTIONS = re.compile(r"^Actions:\s*(\d+)", re.MULTILINE)
 KAIROS_STATUS = re.compile(r"^kairos: ([a-z]+(?: [a-z]+)*)", re.MULTILINE)
+KAIROS_ERROR = re.compile(r"^\S*:\d+:\d+: error: .*$", re.MULTILINE)
 GRACE_S = 5.0
 """How long past its own time limit a planner that has one may run before it is killed."""
 
@@ -92,6 +97,7 @@ class Adapter:
     classical = False  # plans on the domain's classical twin
     grace_s = 0.0  # GRACE_S for planners that stop at their own time limit
     attempts = 1  # runs to try when a run flakes (PlannerFlaked)
+    reports_metric = False  # the cost it prints is the problem's metric, as VAL computes it
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         """The command line; the working directory is the run's own temporary one."""
@@ -115,6 +121,11 @@ def package_file(package: str, *parts: str) -> Path:
     if not path.exists():
         raise PlannerNotFound(f"{path} is missing from the installed {package}; reinstall it")
     return path
+
+
+def seconds(value: float) -> str:
+    """A duration for a command line, in plain decimals (no exponent)."""
+    return f"{value:.3f}".rstrip("0").rstrip(".")
 
 
 def find_program(name: str) -> str | None:
@@ -143,11 +154,12 @@ class Kairos(Adapter):
 
     name = "kairos"
     grace_s = GRACE_S
+    reports_metric = True
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         return [_script("kairos"), str(domain), str(problem), "--format", "popf",
-                "--timeout", f"{options.timeout_s:g}", "--threads", "1",
-                "--seed", str(options.seed), "--no-improvement", f"{options.patience_s:g}"]
+                "--timeout", seconds(options.timeout_s), "--threads", "1",
+                "--seed", str(options.seed), "--no-improvement", seconds(options.patience_s)]
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
         plan = parse_popf(run.output, self.name, finished=run.returncode is not None)
@@ -157,6 +169,10 @@ class Kairos(Adapter):
         # closing 'kairos: STATUS' line on stderr says what it was.
         status = KAIROS_STATUS.findall(run.output)
         last = status[-1] if status else ""
+        rejected = KAIROS_ERROR.search(run.output)
+        if rejected or last.startswith(("unsupported", "invalid")):
+            raise PlannerRejected(f"kairos refused the domain or problem: "
+                                  f"{rejected.group(0) if rejected else last}")
         if last.startswith(("unsolvable", "no plan")):
             raise Unsolvable(f"kairos found no plan ({last}); check that the goal can be "
                              "reached from the initial facts")
@@ -211,7 +227,9 @@ class FastDownward(Adapter):
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         driver = package_file("up_fast_downward", "downward", "fast-downward.py")
-        return [sys.executable, str(driver), "--overall-time-limit", f"{options.timeout_s:g}s",
+        # The driver takes whole seconds only.
+        limit = f"{math.ceil(options.timeout_s)}s"
+        return [sys.executable, str(driver), "--overall-time-limit", limit,
                 "--alias", self.alias, "--plan-file", self.plan_file, str(domain), str(problem)]
 
     def prepare_domain(self, text: str) -> str:
@@ -234,11 +252,15 @@ class FastDownward(Adapter):
         if run.returncode == 12:
             raise Unsolvable("fast-downward's search ended without a plan, without proving "
                              "there is none (exit code 12)")
-        if run.returncode in (21, 23, 24):
+        # 232: the translator was stopped by its CPU limit (SIGXCPU, -24 as a byte).
+        if run.returncode in (21, 23, 24, 232):
             raise PlannerTimeout("fast-downward reached its time limit; raise --timeout")
         if run.returncode in (20, 22):
             raise PlannerCrashed("fast-downward ran out of memory (exit code "
                                  f"{run.returncode})")
+        if run.returncode in (31, 33, 34, 36, 37):
+            raise PlannerRejected(f"fast-downward refused its input or options (exit code "
+                                  f"{run.returncode}): {run.tail(3)}")
         _no_plan_or_crash(self.name, run)
         return None
 
@@ -284,33 +306,200 @@ PLANNERS: dict[str, Adapter] = {
 DEFAULT_PLANNER = "kairos"
 
 
+MAX_HEAD_BYTES = 64 * 1024
+MAX_TAIL_BYTES = 1024 * 1024
+MAX_BLOCK_BYTES = 1024 * 1024
+"""What is kept of a planner's output: its head, its tail and, from what lies
+between, the last plan block (``;;;; Solution Found`` and the plan lines after it)."""
+DRAIN_S = 1.0
+"""How long output is still read once a planner has exited or been killed: a process it
+left behind may hold the pipe open."""
+POLL_S = 0.05
+
+
+class _Output:
+    """A process's output, bounded: the head, the tail and the last plan block between."""
+
+    def __init__(self) -> None:
+        self.head = bytearray()
+        self.tail = bytearray()
+        self.block: bytearray | None = None
+        self.block_open = False
+        self.left_out = 0
+
+    def add(self, data: bytes) -> None:
+        self.tail += data
+        if len(self.head) < MAX_HEAD_BYTES:
+            end = self.tail.rfind(b"\n", 0, MAX_HEAD_BYTES - len(self.head)) + 1
+            if end == 0 and len(self.tail) >= MAX_HEAD_BYTES:
+                end = MAX_HEAD_BYTES - len(self.head)  # one long line
+            self.head += self.tail[:end]
+            del self.tail[:end]
+        if len(self.tail) > 2 * MAX_TAIL_BYTES:
+            cut = self.tail.find(b"\n", len(self.tail) - MAX_TAIL_BYTES) + 1
+            if cut == 0:
+                cut = len(self.tail) - MAX_TAIL_BYTES
+            self._drop(bytes(self.tail[:cut]))
+            del self.tail[:cut]
+
+    def _drop(self, data: bytes) -> None:
+        self.left_out += len(data)
+        for line in data.splitlines(keepends=True):
+            if line.startswith(POPF_HEADER.encode()):
+                self.block, self.block_open = bytearray(line), True
+            elif self.block is not None and self.block_open:
+                # A plan line, or the chatter that ends the block (kept so that it counts).
+                self.block_open = not line.strip() or line.lstrip()[:1] in b";(0123456789"
+                self.block += line
+                if len(self.block) > MAX_BLOCK_BYTES:
+                    self.block = None
+
+    def text(self) -> str:
+        kept = bytes(self.head)
+        if self.left_out:
+            kept += f"\n; hrcplan: {self.left_out} bytes of output left out here\n".encode()
+            kept += bytes(self.block or b"")
+        return (kept + bytes(self.tail)).decode(errors="replace")
+
+
+_RUNNING: set[int] = set()
+"""Process groups of the planners running in this process: a termination kills them."""
+_LINUX = sys.platform.startswith("linux")
+PR_SET_PDEATHSIG = 1
+PR_SET_CHILD_SUBREAPER = 36
+
+
+def prctl(option: int, value: int) -> None:
+    """Linux's prctl(2), where it exists; elsewhere nothing."""
+    if not _LINUX:
+        return
+    import ctypes
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0)
+
+
+@functools.cache
+def _become_subreaper() -> None:
+    # Processes a planner leaves behind in sessions of their own become our children
+    # rather than init's, so that hrcplan can end them (Linux).
+    prctl(PR_SET_CHILD_SUBREAPER, 1)
+
+
+def _die_with_parent() -> None:  # runs in the planner's process before exec
+    prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+def _children() -> set[int]:
+    found: set[int] = set()
+    for path in Path("/proc/self/task").glob("*/children"):
+        with contextlib.suppress(OSError, ValueError):
+            found.update(int(pid) for pid in path.read_text().split())
+    return found
+
+
+def end_running_planners() -> None:
+    """Kill the process group of every planner this process runs (on termination)."""
+    for group in list(_RUNNING):
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(group, signal.SIGKILL)
+
+
 def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished:
-    """Run a command in ``workdir``; on timeout kill its process group, keep its output."""
+    """Run a command in ``workdir``; on timeout kill its process group, keep its output.
+
+    Every wait is bounded: once the process has exited (or been killed at the time
+    limit), what is left of its process group is killed, its output is read for at
+    most DRAIN_S more, and processes it left in other sessions are ended too.
+    """
+    _become_subreaper()
+    before = _children() if _LINUX else set()
     began = time.perf_counter()
     try:
         process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                   start_new_session=True)
+                                   start_new_session=True,
+                                   preexec_fn=_die_with_parent if _LINUX else None)
     except FileNotFoundError:
         raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
     except PermissionError:
         raise PlannerNotFound(f"{command[0]}: not executable") from None
+    except OSError as e:  # e.g. a script without a '#!' line: Exec format error
+        raise PlannerNotFound(f"{command[0]}: cannot be run ({e.strerror}); a script needs "
+                              "a '#!' first line naming its interpreter") from None
+    _RUNNING.add(process.pid)
+    output = _Output()
     try:
-        raw, _ = process.communicate(timeout=timeout_s)
-        code: int | None = process.returncode
-    except subprocess.TimeoutExpired:
-        _kill_group(process)
-        raw, _ = process.communicate()
-        code = None
+        code = _collect(process, output, began + timeout_s)
     except BaseException:  # Ctrl-C: the planner's own session does not get the signal
         _kill_group(process)
-        process.communicate()
         raise
-    return Finished(code, raw.decode(errors="replace"), workdir, time.perf_counter() - began)
+    finally:
+        _kill_group(process)  # what the planner left running in its group
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            process.wait(timeout=DRAIN_S)
+        _RUNNING.discard(process.pid)
+        assert process.stdout is not None
+        process.stdout.close()
+        if _LINUX:
+            _end_orphans(before | {process.pid})
+    return Finished(code, output.text(), workdir, time.perf_counter() - began)
+
+
+def _collect(process: subprocess.Popen[bytes], output: _Output, deadline: float) -> int | None:
+    """Read the output until the process ends or the deadline; its exit code, or None
+    if it was killed at the deadline."""
+    assert process.stdout is not None
+    fd = process.stdout.fileno()
+    os.set_blocking(fd, False)
+    code: int | None = None
+    drain_until: float | None = None
+    with selectors.DefaultSelector() as selector:
+        selector.register(fd, selectors.EVENT_READ)
+        while True:
+            now = time.perf_counter()
+            if drain_until is None and (process.poll() is not None or now >= deadline):
+                code = process.returncode
+                _kill_group(process)
+                drain_until = now + DRAIN_S
+            if drain_until is not None and now >= drain_until:
+                return code
+            wait = POLL_S if drain_until is None else drain_until - now
+            if not selector.select(max(0.0, min(wait, deadline - now) if drain_until is None
+                                       else wait)):
+                continue
+            try:
+                data = os.read(fd, 65536)
+            except BlockingIOError:
+                continue
+            if not data:  # the end of the output
+                if drain_until is not None:
+                    return code
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    return process.wait(timeout=max(0.0, deadline - time.perf_counter()))
+                _kill_group(process)
+                return None
+            output.add(data)
+
+
+def _end_orphans(known: set[int]) -> None:
+    """End the processes a planner left behind that became our children (a subreaper
+    adopts them), and reap them."""
+    for pid in _children() - known:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            group = os.getpgid(pid)
+            if group == pid:
+                os.killpg(group, signal.SIGKILL)
+            else:
+                os.kill(pid, signal.SIGKILL)
+        until = time.perf_counter() + DRAIN_S
+        with contextlib.suppress(ChildProcessError, OSError):
+            while os.waitpid(pid, os.WNOHANG) == (0, 0) and time.perf_counter() < until:
+                time.sleep(0.005)
 
 
 def _kill_group(process: subprocess.Popen[bytes]) -> None:
-    with contextlib.suppress(ProcessLookupError):  # the group may have gone already
+    with contextlib.suppress(ProcessLookupError, PermissionError):  # the group may be gone
         os.killpg(process.pid, signal.SIGKILL)
 
 

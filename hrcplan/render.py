@@ -15,28 +15,60 @@ whole numbers as action costs.
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from collections.abc import Iterable
+from decimal import Decimal
 from pathlib import Path
 
 import jinja2
+import jinja2.sandbox
+from jinja2.exceptions import SecurityError
 
 from hrcplan.domain import Domain
-from hrcplan.errors import DomainError
+from hrcplan.errors import DomainError, InputError
 from hrcplan.scenario import Atom, Scenario, StateModel
 
 CLASSICAL_COST_SCALE = 100
+MAX_CLASSICAL_COST = 10**7
+"""Largest whole action cost for Fast Downward, which sums costs in 32-bit integers."""
+MAX_PROBLEM_CHARS = 64 * 1024 * 1024
+"""A template whose output grows past this is stopped."""
 
 
 def pddl_number(value: float) -> str:
-    """A number as PDDL reads it: no exponent, no trailing zeros."""
-    if float(value).is_integer():
-        return str(int(value))
-    return f"{value:.6f}".rstrip("0")
+    """A number as PDDL reads it: no exponent; ``float()`` of the text gives ``value`` back.
+
+    Whole numbers below 2**31 are written as integers, others with a decimal
+    point: VAL reads integers as 32-bit ones.
+    """
+    number = float(value)
+    if not math.isfinite(number) or number < 0:
+        raise ValueError(f"{value!r} has no PDDL number (finite and not negative)")
+    if number.is_integer() and number < 2**31:
+        return str(int(number))
+    text = format(Decimal(repr(number)), "f")  # repr: the shortest text that round-trips
+    return text if "." in text else text + ".0"
+
+
+class _Sandbox(jinja2.sandbox.SandboxedEnvironment):
+    """Jinja2's sandbox (no attribute escapes to Python), with ``*`` and ``**`` bounded
+    so a template cannot build a huge value in one step."""
+
+    intercepted_binops = frozenset({"*", "**"})
+
+    def call_binop(self, context: jinja2.runtime.Context, operator: str, left: object,
+                   right: object) -> object:
+        if operator == "**" and isinstance(right, (int, float)) and abs(right) > 64:
+            raise SecurityError("an exponent above 64 in a template")
+        if operator == "*" and any(isinstance(x, (str, list, tuple)) for x in (left, right)) \
+                and any(isinstance(x, int) and x > 10_000 for x in (left, right)):
+            raise SecurityError("repeating text more than 10000 times")
+        return super().call_binop(context, operator, left, right)
 
 
 def _environment(domain: Domain) -> jinja2.Environment:
-    env = jinja2.Environment(
+    env = _Sandbox(
         loader=jinja2.FileSystemLoader([domain.directory, Path(__file__).parent / "templates"]),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
@@ -70,9 +102,17 @@ def render_problem(
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]
+    too_high = [c for c in action_costs if c[3] > MAX_CLASSICAL_COST]
+    if classical and too_high:
+        function, who, where, cost = too_high[0]
+        raise InputError(f"{scenario.path}: base_cost, time_weight and the agent state make "
+                         f"({function} {who} {where}) {cost} for the classical twin, above "
+                         f"Fast Downward's limit of {MAX_CLASSICAL_COST}; use smaller values")
     try:
         template = _environment(domain).get_template(domain.template_path.name)
-        return template.render(
+        pieces: list[str] = []
+        size = 0
+        for piece in template.generate(
             name=scenario.name,
             domain=domain.classical_name if classical else domain.name,
             objects=sorted((t, sorted(names)) for t, names in grouped.items()),
@@ -84,8 +124,24 @@ def render_problem(
             time_weight=scenario.time_weight,
             classical=classical,
             action_costs=action_costs,
-        )
+        ):
+            size += len(piece)
+            if size > MAX_PROBLEM_CHARS:
+                raise DomainError(f"{domain.template_path}: renders more than "
+                                  f"{MAX_PROBLEM_CHARS // 2**20} MiB; check its loops")
+            pieces.append(piece)
+        return "".join(pieces)
     except jinja2.TemplateError as e:
         line = getattr(e, "lineno", None)
         where = f"line {line}: " if line else ""
-        raise DomainError(f"{domain.template_path}: {where}{e}") from None
+        raise DomainError(f"{domain.template_path}: {where}{str(e)[:200]}") from None
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{domain.template_path}: byte {e.start + 1} is not UTF-8 text"
+                          ) from None
+    except RecursionError:
+        raise DomainError(f"{domain.template_path}: the template recurses without end"
+                          ) from None
+    except (ArithmeticError, TypeError, ValueError, LookupError, AttributeError) as e:
+        # Runtime errors inside the template ({{ 1/0 }}, a filter on the wrong value).
+        raise DomainError(f"{domain.template_path}: the template failed: "
+                          f"{type(e).__name__}: {str(e)[:200]}") from None

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 import re
+import reprlib
+from collections import Counter
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -24,9 +26,37 @@ from hrcplan.errors import InputError
 Atom = tuple[str, ...]
 """A ground fact, e.g. ``("at", "blue", "wp4")``."""
 
-NAME = re.compile(r"^[a-z][a-z0-9_-]*$")
+NAME = re.compile(r"[a-z][a-z0-9_-]*")
+"""A PDDL name as hrcplan accepts it; always matched whole (``fullmatch``)."""
+MAX_NAME = 64
+"""Longest name: LPG overflows its buffers on long tokens."""
+RESERVED = frozenset((
+    "define", "domain", "problem", "and", "or", "not", "imply", "exists", "forall", "when",
+    "either", "object", "number", "at", "over", "all", "start", "end", "increase",
+    "decrease", "assign", "scale-up", "scale-down", "minimize", "maximize", "total-time",
+    "total-cost", "duration", "preference", "is-violated", "always", "sometime", "within",
+    "at-most-once", "sometime-after", "sometime-before", "always-within", "hold-during",
+    "hold-after", "strips", "typing", "negative-preconditions", "disjunctive-preconditions",
+    "equality", "existential-preconditions", "universal-preconditions",
+    "quantified-preconditions", "conditional-effects", "fluents", "numeric-fluents",
+    "object-fluents", "adl", "durative-actions", "duration-inequalities",
+    "continuous-effects", "derived-predicates", "timed-initial-literals", "preferences",
+    "constraints", "action-costs",
+))
+"""PDDL keywords and requirement words: planners and VAL read them as syntax, not names."""
 COMPONENTS = ("knowledge", "motivation", "capacity")
 DEFAULT_MAX_COST = 10.0
+MAX_VALUE = 1e6
+"""Largest number an input may hold: VAL reads whole numbers as 32-bit integers and
+Fast Downward sums whole action costs in 32 bits, so values stay far below 2**31."""
+MIN_MAGNITUDE = 1e-6
+"""Smallest non-zero number: planners read a limited number of digits (LPG crashes on
+long numbers), and finer values change no plan."""
+MAX_INPUT_BYTES = 4 * 1024 * 1024
+MAX_ALIASES = 100
+"""YAML aliases per file: each may stand for a whole tree (an 'alias bomb')."""
+ECHO_CHARS = 80
+"""Values quoted in an error message are cut to about this many characters."""
 
 
 class AgentKind(str, Enum):
@@ -120,12 +150,12 @@ class Scenario:
     time_weight: float = 0.1
 
     def __post_init__(self) -> None:
-        names = [a.name for a in self.agents] + list(self.locations)
-        names += [o.name for o in self.objects]
-        duplicates = sorted({n for n in names if names.count(n) > 1})
+        names = Counter([a.name for a in self.agents] + list(self.locations)
+                        + [o.name for o in self.objects])
+        duplicates = sorted(n for n, count in names.items() if count > 1)
         if duplicates:
             raise InputError(
-                f"{self.path}: names used twice: {', '.join(duplicates)}; "
+                f"{self.path}: names used twice: {listing(duplicates)}; "
                 "every agent, location and object needs its own name"
             )
 
@@ -146,11 +176,17 @@ class Fields:
         self.path = path
 
     def fail(self, where: str, message: str) -> InputError:
+        if len(where) > ECHO_CHARS:  # a field path may hold a key of any length
+            where = where[:ECHO_CHARS - 3] + "..."
         return InputError(f"{self.path}: {where}: {message}")
 
     def mapping(self, value: Any, where: str) -> dict[str, Any]:
         if not isinstance(value, dict):
-            raise self.fail(where, f"expected a mapping, got {_kind(value)}")
+            # At the top level the value is the whole file: never echo it (a file
+            # given in the wrong place may hold anything).
+            got = f"{type(value).__name__}; is this the right file?" \
+                if where == "top level" else _kind(value)
+            raise self.fail(where, f"expected a mapping (fields as 'key: value'), got {got}")
         return value
 
     def items(self, value: Any, where: str) -> list[Any]:
@@ -159,28 +195,44 @@ class Fields:
         return value
 
     def name(self, value: Any, where: str) -> str:
-        if not isinstance(value, str) or not NAME.match(value):
+        if not isinstance(value, str) or not NAME.fullmatch(value) or len(value) > MAX_NAME:
             raise self.fail(
                 where,
-                f"{value!r} is not a valid PDDL name: use lowercase letters, digits, "
-                "'-' and '_', starting with a letter",
+                f"{cut(value)} is not a valid PDDL name: use lowercase letters, digits, "
+                f"'-' and '_', starting with a letter, at most {MAX_NAME} characters",
             )
+        if value in RESERVED:
+            raise self.fail(where, f"{value!r} is a PDDL keyword; choose another name")
+        return value
+
+    def word(self, value: Any, where: str) -> str:
+        """A name of the domain's vocabulary (a predicate, type or action), checked
+        against the domain later: keywords such as ``at`` may be among them."""
+        if not isinstance(value, str) or not NAME.fullmatch(value) or len(value) > MAX_NAME:
+            raise self.fail(where, f"{cut(value)} is not a valid PDDL name")
         return value
 
     def number(self, value: Any, where: str, low: float, high: float) -> float:
+        """A number in [low, high]; high is at most MAX_VALUE, and a value other than 0
+        is at least MIN_MAGNITUDE."""
+        high = min(high, MAX_VALUE)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(where, f"expected a number, got {_kind(value)}")
-        if not math.isfinite(value):
+        # A huge int overflows float(): compare it as it is.
+        if not isinstance(value, int) and not math.isfinite(value):
             raise self.fail(where, f"expected a finite number, got {value}")
         if not low <= value <= high:
-            raise self.fail(where, f"{value} is outside [{low:g}, {high:g}]")
+            raise self.fail(where, f"{cut(value)} is outside [{low:g}, {high:g}]")
+        if value != 0 and abs(value) < MIN_MAGNITUDE:
+            raise self.fail(where, f"{value!r} is too small: give 0 or at least "
+                            f"{MIN_MAGNITUDE:g}")
         return float(value)
 
     def whole(self, value: Any, where: str, low: int, high: int) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.fail(where, f"expected a whole number, got {_kind(value)}")
         if not low <= value <= high:
-            raise self.fail(where, f"{value} is outside [{low}, {high}]")
+            raise self.fail(where, f"{cut(value)} is outside [{low}, {high}]")
         return value
 
     def only(self, data: Mapping[str, Any], allowed: Iterable[str], where: str) -> None:
@@ -188,7 +240,7 @@ class Fields:
         if unknown:
             raise self.fail(
                 where or "top level",
-                f"unknown field {unknown[0]!r}; expected one of: {', '.join(allowed)}",
+                f"unknown field {cut(unknown[0])}; expected one of: {', '.join(allowed)}",
             )
 
     def required(self, data: Mapping[str, Any], key: str, where: str) -> Any:
@@ -205,28 +257,99 @@ class Fields:
             raise self.fail(where, f"expected a fact like 'at blue wp5', got {_kind(value)}")
         if not parts:
             raise self.fail(where, "empty fact; write it like 'at blue wp5'")
-        return tuple(self.name(p, where) for p in parts)
+        return (self.word(parts[0], where), *(self.name(p, where) for p in parts[1:]))
+
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = ECHO_CHARS - 20
+_REPR.maxlist = _REPR.maxdict = _REPR.maxtuple = _REPR.maxset = 4
+_REPR.maxlevel = 2
+
+
+def cut(value: Any) -> str:
+    """``repr(value)``, cut to about ECHO_CHARS characters, cheaply for huge values."""
+    text = _REPR.repr(value)
+    return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS - 3] + "..."
+
+
+def listing(names: Iterable[str], most: int = 10) -> str:
+    """Names for a message, at most ``most`` of them."""
+    names = list(names)
+    shown = ", ".join(names[:most])
+    return shown + (f", ... ({len(names) - most} more)" if len(names) > most else "")
 
 
 def _kind(value: Any) -> str:
-    return "nothing" if value is None else f"{type(value).__name__} {value!r}"
+    return "nothing" if value is None else f"{type(value).__name__} {cut(value)}"
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe YAML with limits: a bounded number of aliases, text keys only, no key twice."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.aliases = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > MAX_ALIASES:
+                raise yaml.composer.ComposerError(
+                    None, None, f"more than {MAX_ALIASES} aliases (*name); write the values "
+                    "out", self.peek_event().start_mark)  # type: ignore[no-untyped-call]
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        first: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            if not isinstance(key, str):
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {cut(key)} is not text; quote it",
+                    key_node.start_mark)
+            if key in first:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {cut(key)} is given twice (first on line "
+                    f"{first[key] + 1}); keep one", key_node.start_mark)
+            first[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+
+def read_text(path: Path, what: str = "file") -> str:
+    """A UTF-8 input file of at most MAX_INPUT_BYTES, or an InputError saying why not."""
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_INPUT_BYTES + 1)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file; check the path") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror}") from None
+    if len(raw) > MAX_INPUT_BYTES:
+        raise InputError(f"{path}: larger than {MAX_INPUT_BYTES // 2**20} MiB; is this the "
+                         f"right {what}?")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: byte {e.start + 1} is not UTF-8 text; save the {what} "
+                         "as UTF-8") from None
 
 
 def read_yaml(path: Path) -> Any:
     """Parse one YAML file, turning every failure into an InputError."""
+    text = read_text(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file; check the path") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise InputError(f"{path}: cannot read: {e}") from None
-    try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
-        problem = getattr(e, "problem", None) or str(e)
+        problem = getattr(e, "problem", None) or "cannot parse"
         raise InputError(f"{path}: {where}: not valid YAML: {problem}") from None
+    except ValueError as e:  # an integer of thousands of digits
+        raise InputError(f"{path}: not usable YAML: {cut(str(e))}") from None
+    except RecursionError:
+        raise InputError(f"{path}: nested too deeply to read") from None
 
 
 def parse_state(data: Any, fields: Fields, where: str, agents: Iterable[str],
@@ -237,14 +360,15 @@ def parse_state(data: Any, fields: Fields, where: str, agents: Iterable[str],
     fields.only(data, ("max_cost", "agents"), where)
     max_cost = DEFAULT_MAX_COST
     if "max_cost" in data:
-        max_cost = fields.number(data["max_cost"], f"{prefix}max_cost", 1e-9, float("inf"))
+        max_cost = fields.number(data["max_cost"], f"{prefix}max_cost", MIN_MAGNITUDE,
+                                 MAX_VALUE)
     known_agents, known_locations = set(agents), set(locations)
     states = []
     for name, entry in fields.mapping(data.get("agents", {}), f"{prefix}agents").items():
         at = f"{prefix}agents.{name}"
         if name not in known_agents:
-            raise fields.fail(at, f"unknown agent {name!r}; "
-                              f"known: {', '.join(sorted(known_agents))}")
+            raise fields.fail(at, f"unknown agent {cut(name)}; "
+                              f"known: {listing(sorted(known_agents))}")
         entry = fields.mapping(entry, at)
         fields.only(entry, COMPONENTS, at)
         values = {c: fields.number(entry[c], f"{at}.{c}", 0, max_cost)
@@ -257,8 +381,8 @@ def parse_state(data: Any, fields: Fields, where: str, agents: Iterable[str],
                                     0, max_cost)
             for loc, value in per_location.items():
                 if loc not in known_locations:
-                    raise fields.fail(f"{at}.capacity.{loc}", f"unknown location {loc!r}; "
-                                      f"known: {', '.join(sorted(known_locations))}")
+                    raise fields.fail(f"{at}.capacity.{loc}", f"unknown location {cut(loc)}; "
+                                      f"known: {listing(sorted(known_locations))}")
                 overrides[loc] = fields.number(value, f"{at}.capacity.{loc}", 0, max_cost)
         else:
             default = fields.number(capacity, f"{at}.capacity", 0, max_cost)
@@ -291,7 +415,7 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
     def location(value: Any, where: str) -> str:
         loc = f.name(value, where)
         if loc not in known:
-            raise f.fail(where, f"unknown location {loc!r}; known: {', '.join(locations)}")
+            raise f.fail(where, f"unknown location {loc!r}; known: {listing(locations)}")
         return loc
 
     agents = []
@@ -301,7 +425,7 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
         f.only(entry, ("name", "type", "at"), at)
         kind = f.required(entry, "type", at)
         if not isinstance(kind, str) or kind not in {k.value for k in AgentKind}:
-            raise f.fail(f"{at}.type", f"{kind!r} is not an agent type; use robot or human")
+            raise f.fail(f"{at}.type", f"{cut(kind)} is not an agent type; use robot or human")
         agents.append(Agent(f.name(f.required(entry, "name", at), f"{at}.name"),
                             AgentKind(kind), location(f.required(entry, "at", at), f"{at}.at")))
     if not agents:
@@ -313,7 +437,7 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
         f.only(entry, ("name", "type", "at"), at)
         where = location(entry["at"], f"{at}.at") if "at" in entry else None
         objects.append(Thing(f.name(f.required(entry, "name", at), f"{at}.name"),
-                             f.name(f.required(entry, "type", at), f"{at}.type"), where))
+                             f.word(f.required(entry, "type", at), f"{at}.type"), where))
     init = tuple(f.fact(v, f"init[{i}]") for i, v in enumerate(f.items(data.get("init", []),
                                                                          "init")))
     goal = tuple(f.fact(v, f"goal[{i}]")
@@ -328,8 +452,8 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
         name=name, path=path, domain_dir=(path.parent / domain),
         agents=tuple(agents), locations=locations, objects=tuple(objects),
         init=init, goal=goal, state=state,
-        base_cost=f.number(data.get("base_cost", 1), "base_cost", 0, float("inf")),
-        time_weight=f.number(data.get("time_weight", 0.1), "time_weight", 0, float("inf")),
+        base_cost=f.number(data.get("base_cost", 1), "base_cost", 0, MAX_VALUE),
+        time_weight=f.number(data.get("time_weight", 0.1), "time_weight", 0, MAX_VALUE),
     )
     _check_references(scenario, f)
     return scenario
@@ -337,7 +461,8 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
 
 def _default_name(path: Path) -> str:
     stem = re.sub(r"[^a-z0-9_-]", "-", path.stem.lower())
-    return stem if NAME.match(stem) else f"p-{stem}"
+    stem = stem[:MAX_NAME - 2]
+    return stem if NAME.fullmatch(stem) and stem not in RESERVED else f"p-{stem}"
 
 
 def _check_references(scenario: Scenario, f: Fields) -> None:

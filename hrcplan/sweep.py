@@ -9,13 +9,18 @@ from the rows in spec order, so they do not depend on the order runs finish.
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import errno
+import fcntl
 import hashlib
 import io
 import json
 import os
+import signal
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +29,7 @@ from hrcplan.cache import PlanCache
 from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain
-from hrcplan.planners import PLANNERS, Options
+from hrcplan.planners import PLANNERS, PR_SET_PDEATHSIG, Options, end_running_planners, prctl
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
 from hrcplan.timeline import Event, Timeline, load_timeline
@@ -32,6 +37,7 @@ from hrcplan.timeline import Event, Timeline, load_timeline
 DASK_CONNECT_S = 10
 RUNS_FILE = "runs.jsonl"
 SWEEP_FILE = "sweep.json"
+LOCK_FILE = ".lock"
 EXTENSIBLE = ("runs", "costs")
 """Settings a resumed sweep may change: more runs or more points add runs."""
 
@@ -135,14 +141,44 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, A
         for spec in specs:
             yield execute(spec, cache)
     else:
-        with ProcessPoolExecutor(max_workers=how.workers) as pool:
-            futures = [pool.submit(execute, spec, cache) for spec in specs]
-            try:
-                for future in as_completed(futures):
-                    yield future.result()
-            finally:
-                for future in futures:
-                    future.cancel()
+        pool = ProcessPoolExecutor(max_workers=how.workers, initializer=_start_worker,
+                                   initargs=(os.getpid(),))
+        futures = [pool.submit(execute, spec, cache) for spec in specs]
+        finished = False
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+            finished = True
+        except BrokenProcessPool:
+            raise ExecutorError("a sweep worker process died (killed, or out of memory); the "
+                                "runs that finished are kept: run the same command with "
+                                "--resume to complete the sweep") from None
+        finally:
+            if not finished:  # stopped early: end the workers and their planners now
+                _terminate_workers(pool)
+            pool.shutdown(wait=finished, cancel_futures=True)
+
+
+def _start_worker(parent: int) -> None:
+    """Set up a sweep worker: it ends, with its planner, when the sweep's main process
+    ends, even by kill -9 (Linux: the parent-death signal)."""
+    signal.signal(signal.SIGTERM, _worker_terminated)
+    prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:  # the parent died before the signal was set up
+        _worker_terminated(signal.SIGTERM, None)
+
+
+def _worker_terminated(signum: int, frame: object) -> None:
+    end_running_planners()
+    os._exit(128 + signum)
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    # The executor has no public way to stop busy workers before Python 3.14.
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        with contextlib.suppress(OSError, AttributeError):
+            process.terminate()
 
 
 def _dask_completed(specs: Sequence[RunSpec], how: Execution,
@@ -161,6 +197,27 @@ def _dask_completed(specs: Sequence[RunSpec], how: Execution,
             yield future.result()
 
 
+@contextlib.contextmanager
+def results_lock(out: Path) -> Iterator[None]:
+    """Hold ``out`` for one sweep: a second sweep on the same directory is refused, so
+    that two never append to one runs.jsonl (an advisory lock, released on exit)."""
+    make_dir(out)
+    try:
+        lock = (out / LOCK_FILE).open("a")
+    except OSError as e:
+        raise OutputError(f"{out / LOCK_FILE}: cannot write: {e.strerror}; choose another "
+                          "--out") from None
+    with lock:
+        try:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OutputError(f"{out}: another sweep is writing its results here; wait for it "
+                              "to end, or choose another --out") from None
+        except OSError:
+            pass  # a file system without locks: go on unprotected, as before
+        yield
+
+
 def open_results(out: Path, config: dict[str, Any], resume: bool) -> dict[str, dict[str, Any]]:
     """Make ``out`` ready for a sweep; return the rows an earlier run of it finished.
 
@@ -169,7 +226,7 @@ def open_results(out: Path, config: dict[str, Any], resume: bool) -> dict[str, d
     """
     make_dir(out)
     runs_path, config_path = out / RUNS_FILE, out / SWEEP_FILE
-    if not runs_path.exists() or not runs_path.read_text(encoding="utf-8").strip():
+    if not runs_path.exists() or not _read(runs_path).strip():
         # Nothing finished here (a sweep that never ran a run): start afresh.
         write_whole(config_path, json.dumps(config, indent=2, sort_keys=True) + "\n")
         return {}
@@ -194,25 +251,53 @@ def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution,
     if progress:
         progress(len(done), len(specs))
     try:
-        sink = (out / RUNS_FILE).open("a", encoding="utf-8")
+        sink = (out / RUNS_FILE).open("ab", buffering=0)
     except OSError as e:
         raise OutputError(f"{out / RUNS_FILE}: cannot write: {e.strerror}") from None
     with sink:
         for row in _completed(missing, how):
             row = {"key": row["key"], "spec": current[row["key"]], **row}
-            sink.write(json.dumps(row) + "\n")  # one write: a whole line
-            sink.flush()
-            os.fsync(sink.fileno())
+            _append(sink, out / RUNS_FILE, (json.dumps(row) + "\n").encode("utf-8"))
             done[row["key"]] = row
             if progress:
                 progress(len(done), len(specs))
     return [done[s.key] for s in specs]
 
 
+def _append(sink: io.FileIO, path: Path, line: bytes) -> None:
+    """Append a whole line and flush it to disk; if that fails, leave no part of it."""
+    size = os.fstat(sink.fileno()).st_size
+    try:
+        view = memoryview(line)
+        while view:
+            view = view[sink.write(view) or 0:]
+        os.fsync(sink.fileno())
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.ftruncate(sink.fileno(), size)
+        full = " (the disk is full)" if e.errno == errno.ENOSPC else ""
+        raise OutputError(f"{path}: cannot write{full}: {e.strerror}; the runs written so far "
+                          "are kept: make room and run the same command with --resume"
+                          ) from None
+
+
+def _read(path: Path) -> str:
+    """A results file as text; bytes that are not UTF-8 make an error naming the file."""
+    try:
+        return path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: byte {e.start + 1} is not UTF-8; the file was damaged or "
+                         "edited; choose another --out (or delete this directory)") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror}") from None
+
+
 def _check_config(path: Path, config: dict[str, Any]) -> None:
     try:
-        earlier = json.loads(path.read_text(encoding="utf-8"))
-    except (FileNotFoundError, json.JSONDecodeError):
+        earlier = json.loads(path.read_bytes().decode("utf-8"))
+        if not isinstance(earlier, dict):
+            raise ValueError
+    except (OSError, ValueError):
         raise InputError(f"{path}: missing or unreadable; cannot tell which sweep these "
                          "results belong to; choose another --out") from None
     now = json.loads(json.dumps(config))
@@ -229,7 +314,7 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
     rows: dict[str, dict[str, Any]] = {}
     if not path.exists():
         return rows
-    lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+    lines = _read(path).splitlines(keepends=True)
     kept = []
     for number, line in enumerate(lines, 1):
         try:

@@ -14,7 +14,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hrcplan.scenario import COMPONENTS, AgentState, Fields, Scenario, read_yaml
+from hrcplan.scenario import (
+    COMPONENTS,
+    MAX_VALUE,
+    AgentState,
+    Fields,
+    Scenario,
+    cut,
+    listing,
+    read_yaml,
+)
 
 
 @dataclass(frozen=True)
@@ -108,19 +117,19 @@ def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Tim
         changes = _changes(f, entry, at, scenario, max_cost)
         drop = entry.get("drop", False)
         if not isinstance(drop, bool):
-            raise f.fail(f"{at}.drop", f"expected true or false, got {drop!r}")
+            raise f.fail(f"{at}.drop", f"expected true or false, got {cut(drop)}")
         if not changes and not drop:
             raise f.fail(at, "an event must set knowledge, motivation or capacity, or drop")
         if ("at" in entry) == ("after" in entry):
             raise f.fail(at, "give exactly one of 'at: TIME' or 'after: {agent: A, action: X}'")
         if "at" in entry:
-            time = f.number(entry["at"], f"{at}.at", 0, float("inf"))
+            time = f.number(entry["at"], f"{at}.at", 0, MAX_VALUE)
             events.append(Event(agent, changes, at=time, drop=drop))
         else:
             after = _after(f, entry["after"], f"{at}.after", agents)
             if after.action not in known_actions:
                 raise f.fail(f"{at}.after.action", f"{after.action!r} is not an action of the "
-                             f"domain; its actions: {', '.join(sorted(known_actions))}")
+                             f"domain; its actions: {listing(sorted(known_actions))}")
             events.append(Event(agent, changes, after=after, drop=drop))
     return Timeline(tuple(events), path)
 
@@ -128,7 +137,7 @@ def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Tim
 def _agent(f: Fields, value: Any, where: str, agents: set[str]) -> str:
     name = f.name(value, where)
     if name not in agents:
-        raise f.fail(where, f"unknown agent {name!r}; known: {', '.join(sorted(agents))}")
+        raise f.fail(where, f"unknown agent {name!r}; known: {listing(sorted(agents))}")
     return name
 
 
@@ -137,7 +146,7 @@ def _after(f: Fields, value: Any, where: str, agents: set[str]) -> After:
     f.only(entry, ("agent", "action", "count"), where)
     count = f.whole(entry.get("count", 1), f"{where}.count", 1, 10**6)
     return After(_agent(f, f.required(entry, "agent", where), f"{where}.agent", agents),
-                 f.name(f.required(entry, "action", where), f"{where}.action"), count)
+                 f.word(f.required(entry, "action", where), f"{where}.action"), count)
 
 
 def _changes(f: Fields, entry: dict[str, Any], where: str, scenario: Scenario,
@@ -156,8 +165,8 @@ def _changes(f: Fields, entry: dict[str, Any], where: str, scenario: Scenario,
                 changes.append(Change("capacity", f.number(value, at, 0, max_cost)))
                 continue
             if loc not in scenario.locations:
-                raise f.fail(at, f"unknown location {loc!r}; known: "
-                             f"{', '.join(scenario.locations)}")
+                raise f.fail(at, f"unknown location {cut(loc)}; known: "
+                             f"{listing(scenario.locations)}")
             changes.append(Change("capacity", f.number(value, at, 0, max_cost), loc))
     elif capacity is not None:
         changes.append(Change("capacity", f.number(capacity, f"{where}.capacity", 0, max_cost)))

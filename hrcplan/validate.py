@@ -12,7 +12,12 @@ from hrcplan.planners import package_file, run_process
 
 TOLERANCE = "0.001"
 VALIDATE_TIMEOUT_S = 60.0
-FINAL_VALUE = re.compile(r"^Final value:\s*(-?[\d.]+)", re.MULTILINE)
+FINAL_VALUE = re.compile(r"^Final value:\s*(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)\s*$",
+                         re.MULTILINE)
+ABS_TOLERANCE = 0.01
+REL_TOLERANCE = 1e-4
+"""How far VAL's value may be from the cost the planner claimed: both round (the planner
+prints 3 decimals, VAL 10 significant digits)."""
 
 
 @dataclass(frozen=True)
@@ -36,6 +41,17 @@ def validate(domain_file: Path, problem_text: str, plan_text: str) -> Validation
     if finished.returncode != 0 or "Plan valid" not in finished.output or value is None:
         raise InvalidPlan(f"VAL rejected the plan:\n{_reason(finished.output)}")
     return Validation(float(value.group(1)), finished.output)
+
+
+def check_cost(validation: Validation, claimed: float | None, planner: str) -> None:
+    """Refuse a plan whose value VAL computed differs from the planner's own beyond rounding:
+    one of them computed wrongly (e.g. an overflow), so the plan's cost cannot be trusted."""
+    if claimed is None:
+        return
+    if abs(validation.value - claimed) > ABS_TOLERANCE + REL_TOLERANCE * abs(claimed):
+        raise InvalidPlan(f"VAL computed the plan's value as {validation.value:g} but {planner} "
+                          f"claimed {claimed:g}; one of them computed it wrongly, so the plan "
+                          "is not used (are the scenario's numbers very large?)")
 
 
 def _reason(report: str) -> str:

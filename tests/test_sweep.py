@@ -267,7 +267,7 @@ def test_fig5_costs_must_be_finite_and_few(costs: str) -> None:
 @pytest.mark.parametrize(("text", "message"), [
     (f"scenarios: [{PAPER}, {PAPER}]\n", r"scenarios\[1\]: .* is listed twice"),
     (f"scenarios: [{PAPER}]\nvary:\n  model: [true, true]\n", "a value is listed twice"),
-    (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "a parameter's name is text"),
+    (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "line 3, column 3: .*the key 5 is not text"),
     (f"scenarios: [{PAPER}]\nruns: 1.5\n", r"runs: expected a whole number, got float 1\.5"),
     (f"scenarios: [{PAPER}]\ntimeout: .inf\n", "timeout: expected a finite number"),
 ])
