@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from hrcplan.domain import load_domain
-from hrcplan.errors import PlannerCrashed, PlannerTimeout, Unsolvable
+from hrcplan.errors import PlannerRejected, PlannerTimeout, Unsolvable
 from hrcplan.pipeline import PlanResult, solve
 from hrcplan.planners import PLANNERS, CommandTemplate, Finished, Options, run_planner
 from hrcplan.scenario import AgentState, load_scenario
@@ -106,5 +106,5 @@ def test_a_planner_failure_shows_the_planners_first_error() -> None:
     domain = load_domain(ROOT / "domains" / "paper")
     problem = ("(define (problem x) (:domain hrc-boxes) (:objects r - robot l - place)\n"
                "(:init) (:goal (and (at r l))))\n")
-    with pytest.raises(PlannerCrashed, match=r"(?s)no status; it said:\n.*unknown type 'place'"):
+    with pytest.raises(PlannerRejected, match=r"kairos refused .*unknown type 'place'"):
         run_planner(PLANNERS["kairos"], domain, problem, OPTIONS)
