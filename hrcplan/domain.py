@@ -17,7 +17,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
@@ -26,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from hrcplan import __version__
 from hrcplan.errors import DomainError, HrcplanError, InputError
-from hrcplan.files import write_whole
+from hrcplan.files import user_cache_dir, write_whole
 
 if TYPE_CHECKING:
     from hrcplan.scenario import Atom, Scenario
@@ -267,15 +266,15 @@ def _code_digest() -> str:
 
 
 def _cache_path(durative_text: str, classical_text: str) -> Path | None:
-    """Where the semantics of these texts are kept: under ``$XDG_CACHE_HOME/hrcplan``
-    (default ``~/.cache/hrcplan``), named by a hash of both texts and of hrcplan's
-    version and parsing code, so a change to any of them is a miss."""
-    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    if not os.path.isabs(root):  # the XDG spec: a relative path is to be ignored
+    """Where the semantics of these texts are kept in the user cache directory, named
+    by a hash of both texts and of hrcplan's version and parsing code, so a change to
+    any of them is a miss."""
+    root = user_cache_dir()
+    if root is None:
         return None
     key = hashlib.sha256(json.dumps([CACHE_FORMAT, __version__, _code_digest(),
                                      durative_text, classical_text]).encode("utf-8"))
-    return Path(root) / "hrcplan" / "domains" / f"{key.hexdigest()}.json"
+    return root / "domains" / f"{key.hexdigest()}.json"
 
 
 def _atoms(parts: Mapping[str, frozenset[Atom]]) -> dict[str, list[list[str]]]:

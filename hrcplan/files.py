@@ -1,4 +1,4 @@
-"""Output files are written whole or not at all."""
+"""Output files are written whole or not at all; where hrcplan keeps its caches."""
 
 from __future__ import annotations
 
@@ -34,6 +34,13 @@ def write_whole(path: Path, data: str | bytes) -> None:
     except BaseException:
         Path(partial).unlink(missing_ok=True)
         raise
+
+
+def user_cache_dir() -> Path | None:
+    """hrcplan's directory in the user's cache: ``$XDG_CACHE_HOME/hrcplan``, by default
+    ``~/.cache/hrcplan``; None if that is not an absolute path (the XDG spec: ignore it)."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(root) / "hrcplan" if os.path.isabs(root) else None
 
 
 def make_dir(path: Path) -> None:

@@ -15,6 +15,7 @@ whole numbers as action costs.
 
 from __future__ import annotations
 
+import contextlib
 from collections import defaultdict
 from collections.abc import Iterable
 from functools import cache
@@ -23,6 +24,7 @@ from typing import TYPE_CHECKING
 
 from hrcplan.domain import Domain
 from hrcplan.errors import DomainError
+from hrcplan.files import user_cache_dir
 from hrcplan.scenario import Atom, Scenario, StateModel
 
 if TYPE_CHECKING:
@@ -49,9 +51,39 @@ def _environment(directory: Path) -> jinja2.Environment:
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,  # PDDL, not HTML
+        bytecode_cache=_compiled_cache(),
     )
     env.filters["pddl_number"] = pddl_number
     return env
+
+
+def _compiled_cache() -> jinja2.BytecodeCache | None:
+    """Templates compiled by earlier processes, kept in the user cache directory.
+
+    Jinja checks each entry against its template's source and its own version; a
+    damaged entry is a miss and an unwritable directory only costs the compiling.
+    """
+    import jinja2
+
+    class Compiled(jinja2.FileSystemBytecodeCache):
+        def load_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+            try:
+                super().load_bytecode(bucket)
+            except Exception:  # whatever a damaged file makes pickle or marshal raise
+                bucket.reset()
+
+        def dump_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+            with contextlib.suppress(OSError):
+                super().dump_bytecode(bucket)
+
+    root = user_cache_dir()
+    if root is None:
+        return None
+    try:
+        (root / "templates").mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return Compiled(str(root / "templates"))
 
 
 def render_problem(

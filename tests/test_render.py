@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import os
 import shutil
+from functools import cache
 from pathlib import Path
 
 import pytest
 
+from hrcplan import render
 from hrcplan.domain import load_domain
 from hrcplan.errors import DomainError
 from hrcplan.render import render_problem
@@ -47,3 +49,20 @@ def test_a_broken_template_names_its_file_and_line(tmp_path: Path) -> None:
     template.write_text(template.read_text() + broken)
     with pytest.raises(DomainError, match=r"problem\.pddl\.j2: line 4: "):
         _render(tmp_path)
+
+
+@pytest.mark.parametrize("keep", [0, 8, 12, 40, -1])
+def test_compiled_templates_are_kept_and_a_damaged_one_is_a_miss(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, keep: int) -> None:
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "user-cache"))
+    monkeypatch.setattr(render, "_environment", cache(render._environment.__wrapped__))
+    _paper_in(tmp_path)
+    first = _render(tmp_path)
+    kept = sorted((tmp_path / "user-cache" / "hrcplan" / "templates").iterdir())
+    assert len(kept) == 2  # the domain's template and the convention's it extends
+    for entry in kept:  # cut short, or (-1) the right header and then garbage
+        data = entry.read_bytes()
+        entry.write_bytes(data[:keep] if keep >= 0 else data[:len(data) // 3] + b"\x00garbage")
+    render._environment.cache_clear()
+    assert _render(tmp_path) == first
+    assert all(entry.read_bytes() for entry in kept)
