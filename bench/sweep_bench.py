@@ -3,7 +3,9 @@
 In one script run, on this machine:
   1. `sweep table1` (40 runs per case, 160 runs) with 1 and 2 workers, without
      the cache, with a cold cache and with a warm one; times and ratios to
-     1 worker without the cache; the planner's share of the 1-worker time.
+     1 worker without the cache; the planner's share of the 1-worker time; for a
+     cold cache, the ratio to its floor: the planner time of the distinct
+     problems (each solved once, its time kept in its cache entry) / the workers.
   2. Time to plan and to simulate one run for a generated family of
      scenarios (bench/family.py): 2 to 10 boxes, 2 to 4 agents.
 
@@ -13,6 +15,7 @@ In one script run, on this machine:
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 import tempfile
 import time
@@ -40,6 +43,13 @@ def table1_wall(runs: int, workers: int, cache: Path | None) -> tuple[float, flo
         return time.perf_counter() - began, sum(r["planner_time_s"] for r in rows)
 
 
+def floor_s(cache: Path, workers: int) -> float:
+    """The least time a Table I that filled the cache ``cache`` could take with ``workers``:
+    each distinct problem solved once, the planners' time spread evenly."""
+    entries = [json.loads(p.read_text(encoding="utf-8")) for p in cache.rglob("*.json")]
+    return sum(float(e["planner_time_s"]) for e in entries) / workers
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=40)
@@ -47,7 +57,8 @@ def main() -> None:
                         help="BOXESxAGENTS, comma-separated")
     args = parser.parse_args()
     print(f"Table I, {args.runs} runs per case ({4 * args.runs} runs)\n")
-    print(f"{'workers':>7} {'cache':>6} {'wall':>8} {'ratio':>6} {'planner share':>14}")
+    print(f"{'workers':>7} {'cache':>6} {'wall':>8} {'ratio':>6} {'planner share':>14} "
+          f"{'floor':>8} {'/ floor':>7}")
     base = None
     cache_root = Path(tempfile.mkdtemp(prefix="hrcplan-bench-cache-"))
     try:
@@ -59,8 +70,12 @@ def main() -> None:
             wall, planner = table1_wall(args.runs, workers, cache_dir)
             base = base or wall
             share = f"{planner / wall:>13.0%}" if workers == 1 and cache == "none" else ""
-            print(f"{workers:>7} {cache:>6} {wall:>6.2f} s {base / wall:>5.2f}x {share:>14}",
-                  flush=True)
+            floor = ""
+            if cache == "cold" and cache_dir is not None:
+                least = floor_s(cache_dir, workers)
+                floor = f"{least:>6.2f} s {wall / least:>6.2f}x"
+            print(f"{workers:>7} {cache:>6} {wall:>6.2f} s {base / wall:>5.2f}x {share:>14} "
+                  f"{floor}", flush=True)
     finally:
         shutil.rmtree(cache_root)
     print("\nscaling (kairos, patience 1 s; one plan, then one simulated run, no timeline)\n")
