@@ -47,6 +47,33 @@ BEFORE = "a3ac6ce"
 GOALS = {1: "<= 10x", 2: "<= 6x", 3: "<= 1.10x", 4: "<= 0.12", 5: "<= 2x", 6: "fastest"}
 
 
+TYPER_ALONE = """
+from pathlib import Path
+from typing import Annotated, Optional
+import typer
+
+app = typer.Typer(rich_markup_mode=None)
+
+@app.command()
+def plan(scenario: Path, state: Annotated[Optional[Path], typer.Option()] = None,
+         planner: str = "kairos", planner_cmd: Annotated[Optional[str], typer.Option()] = None,
+         timeout: Annotated[float, typer.Option(min=0.1, max=1e6)] = 30.0,
+         seed: Annotated[int, typer.Option(min=0, max=2**31 - 1)] = 1,
+         json_output: Annotated[bool, typer.Option("--json")] = False,
+         out: Annotated[Optional[Path], typer.Option()] = None,
+         gantt: Annotated[Optional[Path], typer.Option()] = None) -> None:
+    pass
+
+@app.command()
+def other() -> None:
+    pass
+
+app()
+"""
+"""A Typer command with the options of `hrcplan plan` that does nothing: Typer's own
+start-up and option parsing (it builds a pydantic validator for every option)."""
+
+
 # -- in the child: one tree's hrcplan ------------------------------------------------
 
 
@@ -181,12 +208,19 @@ def main() -> None:
             run.seconds([*hrcplan, "--help"], tree)
         if 1 in rows:
             kairos = kairos_alone(run, scratch / "kairos")
+            (scratch / "typer_alone.py").write_text(TYPER_ALONE)
             times = interleaved(args.repeat, {
                 "kairos": kairos,
+                "typer": partial(run.seconds, [*python, str(scratch / "typer_alone.py"), "plan",
+                                               PAPER, "--json"], ROOT),
                 **{name: partial(run.seconds, [*hrcplan, "plan", PAPER, "--json"], tree)
                    for name, tree in trees.items()}})
             show(1, "hrcplan plan problems/paper.yaml --json / Kairos alone", "Kairos",
                  {"before": times["kairos"], "after": times["kairos"]}, times)
+            print(f"   for reference, a Typer command with plan's options doing nothing: "
+                  f"{stats(times['typer'])}, "
+                  f"{statistics.median(times['typer']) / statistics.median(times['kairos']):.2f}"
+                  "x Kairos")
         if 2 in rows:
             times = interleaved(args.repeat, {
                 "pass": lambda: run.seconds([*python, "-c", "pass"], ROOT),
