@@ -180,8 +180,8 @@ def load_domain(directory: Path) -> Domain:
         if not (directory / needed).is_file():
             raise DomainError(f"{directory}: no {needed}; a domain directory needs "
                               f"{DOMAIN_FILE}, {CLASSICAL_FILE} and {TEMPLATE_FILE}")
-    durative_text = (directory / DOMAIN_FILE).read_text(encoding="utf-8")
-    classical_text = (directory / CLASSICAL_FILE).read_text(encoding="utf-8")
+    durative_text = _read(directory / DOMAIN_FILE)
+    classical_text = _read(directory / CLASSICAL_FILE)
     loaded = (directory, durative_text, classical_text)
     if (known := _LOADED.get(loaded)) is not None:
         return known
@@ -193,6 +193,16 @@ def load_domain(directory: Path) -> Domain:
             _write_cached(stored, domain)
     _LOADED[loaded] = domain
     return domain
+
+
+def _read(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{path}: byte {e.start} is not UTF-8 text; save the file as UTF-8"
+                          ) from None
+    except OSError as e:
+        raise DomainError(f"{path}: cannot read: {e.strerror}") from None
 
 
 def _parse(directory: Path, durative_text: str, classical_text: str) -> Domain:

@@ -127,6 +127,9 @@ def render_problem(
             classical=classical,
             action_costs=action_costs,
         )
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{domain.template_path} (or a template it extends): byte {e.start} "
+                          "is not UTF-8 text; save it as UTF-8") from None
     except jinja2.TemplateError as e:
         line = getattr(e, "lineno", None)
         where = f"line {line}: " if line else ""

@@ -144,3 +144,12 @@ def test_a_broken_domain_is_never_cached(tmp_path: Path, fresh: Path) -> None:
         with pytest.raises(DomainError, match="missing the agent-state functions base-cost"):
             load_domain(directory)
     assert not fresh.exists()
+
+
+@pytest.mark.parametrize("file", ["domain.pddl", "classical.pddl"])
+def test_a_domain_file_that_is_not_utf8(tmp_path: Path, file: str) -> None:
+    directory = _broken(tmp_path, "domain.pddl", "(define", "(define")
+    with (directory / file).open("ab") as f:
+        f.write(b"; caf\xe9\n")
+    with pytest.raises(DomainError, match=rf"{file}: byte \d+ is not UTF-8 text"):
+        load_domain(directory)

@@ -66,3 +66,11 @@ def test_compiled_templates_are_kept_and_a_damaged_one_is_a_miss(
     render._environment.cache_clear()
     assert _render(tmp_path) == first
     assert all(entry.read_bytes() for entry in kept)
+
+
+def test_a_template_that_is_not_utf8(tmp_path: Path) -> None:
+    template = _paper_in(tmp_path)
+    template.write_bytes(template.read_bytes() + b"{# caf\xe9 #}")
+    with pytest.raises(DomainError, match=r"problem\.pddl\.j2 \(or a template it extends\): "
+                       r"byte \d+ is not UTF-8"):
+        _render(tmp_path)
