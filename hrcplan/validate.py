@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import atexit
+import os
 import re
+import shutil
+import sys
 import tempfile
+import threading
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -27,16 +32,44 @@ class Validation:
 def validate(domain_file: Path, problem_text: str, plan_text: str) -> Validation:
     """Run VAL on a plan; raise InvalidPlan with VAL's reason if it rejects it."""
     validate_bin = _validator()
-    with tempfile.TemporaryDirectory(prefix="hrcplan-val-") as tmp:
-        workdir = Path(tmp)
+    workdir = _workdir()
+    try:
         (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
-        (workdir / "plan.txt").write_text(plan_text, encoding="utf-8")
-        finished = run_process([str(validate_bin), "-t", TOLERANCE, str(domain_file.resolve()),
-                                "problem.pddl", "plan.txt"], workdir, VALIDATE_TIMEOUT_S)
+    except FileNotFoundError:  # removed under us (say, by a cleaner of /tmp): another one
+        del _WORKDIRS[os.getpid(), threading.get_ident()]
+        workdir = _workdir()
+        (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
+    (workdir / "plan.txt").write_text(plan_text, encoding="utf-8")
+    finished = run_process([str(validate_bin), "-t", TOLERANCE, str(domain_file.resolve()),
+                            "problem.pddl", "plan.txt"], workdir, VALIDATE_TIMEOUT_S)
     value = FINAL_VALUE.search(finished.output)
     if finished.returncode != 0 or "Plan valid" not in finished.output or value is None:
         raise InvalidPlan(f"VAL rejected the plan:\n{_reason(finished.output)}")
     return Validation(float(value.group(1)), finished.output)
+
+
+_WORKDIRS: dict[tuple[int, int], Path] = {}
+
+
+def _workdir() -> Path:
+    """VAL's working directory for this process and thread, made once and reused: making
+    and removing a directory for every plan takes longer than VAL's own work on some
+    disks. It is removed when the process ends."""
+    key = (os.getpid(), threading.get_ident())
+    if key not in _WORKDIRS:
+        path = _WORKDIRS[key] = Path(tempfile.mkdtemp(prefix="hrcplan-val-"))
+        if "multiprocessing" in sys.modules:  # its workers end by os._exit, past atexit
+            from multiprocessing.util import Finalize
+
+            Finalize(None, _remove, args=(path, key[0]), exitpriority=0)
+        else:
+            atexit.register(_remove, path, key[0])
+    return _WORKDIRS[key]
+
+
+def _remove(path: Path, pid: int) -> None:
+    if os.getpid() == pid:  # not in a process forked from the one that made it
+        shutil.rmtree(path, ignore_errors=True)
 
 
 @cache
