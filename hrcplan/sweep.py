@@ -14,6 +14,7 @@ import hashlib
 import io
 import json
 import os
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -32,6 +33,10 @@ from hrcplan.timeline import Event, Timeline, load_timeline
 DASK_CONNECT_S = 10
 RUNS_FILE = "runs.jsonl"
 SWEEP_FILE = "sweep.json"
+SYNC_S = 1.0
+"""How often finished rows are forced to disk: a power cut loses at most this much of
+a sweep (its runs are rerun by --resume); syncing every row took longer than
+running it when its plans came from the cache."""
 EXTENSIBLE = ("runs", "costs")
 """Settings a resumed sweep may change: more runs or more points add runs."""
 
@@ -225,15 +230,19 @@ def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution,
         sink = (out / RUNS_FILE).open("a", encoding="utf-8")
     except OSError as e:
         raise OutputError(f"{out / RUNS_FILE}: cannot write: {e.strerror}") from None
+    synced = time.monotonic()
     with sink:
         for row in _completed(missing, how):
             row = {"key": row["key"], "spec": current[row["key"]], **row}
             sink.write(json.dumps(row) + "\n")  # one write: a whole line
-            sink.flush()
-            os.fsync(sink.fileno())
+            sink.flush()  # a crash or Ctrl-C of this process keeps every finished row
+            if time.monotonic() - synced >= SYNC_S:
+                os.fsync(sink.fileno())
+                synced = time.monotonic()
             done[row["key"]] = row
             if progress:
                 progress(len(done), len(specs))
+        os.fsync(sink.fileno())
     return [done[s.key] for s in specs]
 
 
