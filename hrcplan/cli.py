@@ -307,11 +307,12 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
 
     for name, text in files.items():
         write_whole(out / name, text)
+    console = _console()
     if json_output:
-        _console().print_json(dumps(data))
+        console.print_json(dumps(data))
     else:
-        _console().print(table)
-        _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
+        console.print(table)
+        console.print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
 
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
