@@ -331,8 +331,9 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
 
     for name, text in files.items():
         write_whole(out / name, text)
+    console = _console()
     if json_output:
-        _console().print_json(dumps(data))
+        console.print_json(dumps(data))
     else:
         _console().print(table)
         _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True,

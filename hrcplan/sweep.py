@@ -19,6 +19,7 @@ import json
 import os
 import random
 import signal
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -39,6 +40,10 @@ DASK_CONNECT_S = 10
 RUNS_FILE = "runs.jsonl"
 SWEEP_FILE = "sweep.json"
 LOCK_FILE = ".lock"
+SYNC_S = 1.0
+"""How often finished rows are forced to disk: a power cut loses at most this much of
+a sweep (its runs are rerun by --resume); syncing every row took longer than
+running it when its plans came from the cache."""
 EXTENSIBLE = ("runs", "costs")
 """Settings a resumed sweep may change: more runs or more points add runs."""
 
@@ -283,24 +288,32 @@ def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution,
         sink = (out / RUNS_FILE).open("ab", buffering=0)
     except OSError as e:
         raise OutputError(f"{out / RUNS_FILE}: cannot write: {e.strerror}") from None
+    synced = time.monotonic()
     with sink:
         for row in _completed(missing, how):
             row = {"key": row["key"], "spec": current[row["key"]], **row}
-            _append(sink, out / RUNS_FILE, (json.dumps(row) + "\n").encode("utf-8"))
+            sync = time.monotonic() - synced >= SYNC_S
+            _append(sink, out / RUNS_FILE, (json.dumps(row) + "\n").encode("utf-8"), sync)
+            if sync:
+                synced = time.monotonic()
             done[row["key"]] = row
             if progress:
                 progress(len(done), len(specs))
+        os.fsync(sink.fileno())
     return [done[s.key] for s in specs]
 
 
-def _append(sink: io.FileIO, path: Path, line: bytes) -> None:
-    """Append a whole line and flush it to disk; if that fails, leave no part of it."""
+def _append(sink: io.FileIO, path: Path, line: bytes, sync: bool) -> None:
+    """Append a whole line (and with ``sync`` force the file to disk); if that fails,
+    leave no part of it. An unbuffered write survives a crash of this process; syncing
+    every row took longer than running it when its plans came from the cache."""
     size = os.fstat(sink.fileno()).st_size
     try:
         view = memoryview(line)
         while view:
             view = view[sink.write(view) or 0:]
-        os.fsync(sink.fileno())
+        if sync:
+            os.fsync(sink.fileno())
     except OSError as e:
         with contextlib.suppress(OSError):
             os.ftruncate(sink.fileno(), size)
