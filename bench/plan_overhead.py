@@ -20,7 +20,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import PLANNERS, Adapter, Options, find_program, run_process
+from hrcplan.planners import PLANNERS, Adapter, Options, Portfolio, find_program, run_process
 from hrcplan.render import render_problem
 from hrcplan.scenario import Scenario, load_scenario
 
@@ -62,6 +62,8 @@ def main() -> None:
     print(f"{'planner':<14} {'planner alone':>14} {'solve()':>10} {'ratio':>6} "
           f"{'hrcplan plan':>13} {'ratio':>6}")
     for name, adapter in PLANNERS.items():
+        if isinstance(adapter, Portfolio):
+            continue  # several planner runs: no one "planner alone" to compare with
         alone, in_process, whole = bench_planner(name, adapter, scenario, args.scenario,
                                                  args.repeat)
         print(f"{name:<14} {alone * 1000:>11.1f} ms {in_process * 1000:>7.1f} ms "

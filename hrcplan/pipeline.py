@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hrcplan.cache import PlanCache, plan_from_data, plan_to_data
 from hrcplan.domain import Domain, check_scenario, load_domain
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan
-from hrcplan.planners import Adapter, Options, run_planner
+from hrcplan.planners import Adapter, Options, Portfolio, run_planner
 from hrcplan.render import render_problem
 from hrcplan.scenario import Atom, Scenario, StateModel
 from hrcplan.validate import Validation, validate
@@ -59,6 +59,9 @@ def solve(
     the planner's raw output and the plan (and the cache is not used);
     ``cache`` returns a validated plan of an identical problem solved before.
     """
+    if isinstance(adapter, Portfolio):
+        return _solve_portfolio(scenario, adapter, options, facts=facts, state=state,
+                                keep=keep, cache=cache)
     domain = scenario_domain(scenario)
     facts = scenario.initial_facts() if facts is None else frozenset(facts)
     problem = render_problem(scenario, domain, facts=facts, state=state)
@@ -88,3 +91,36 @@ def solve(
                         "stopped_at_limit": run.stopped_at_limit})
     return PlanResult(run.planner, run.plan, verdict, run.wall_time_s, problem,
                       run.stopped_at_limit)
+
+
+def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options, *,
+                     facts: Iterable[Atom] | None, state: StateModel | None,
+                     keep: Path | None, cache: PlanCache | None) -> PlanResult:
+    """The portfolio's planner on each variant; the cheapest plan as VAL values it
+    against the problem as stated (ties: the earlier variant). Planner time is the
+    variants' total. ``keep`` receives the files of the problem as stated, the
+    plan chosen, and each other variant's files in ``time-xFACTOR/``."""
+    facts = None if facts is None else frozenset(facts)
+    best: PlanResult | None = None
+    spent = 0.0
+    tried = set()
+    for factor in portfolio.time_factors:
+        variant = replace(scenario, time_weight=scenario.time_weight * factor)
+        if variant.time_weight in tried:
+            continue  # no time term (time_weight 0): every factor is the problem as stated
+        tried.add(variant.time_weight)
+        where = keep / f"time-x{factor:g}" if keep and best is not None else keep
+        result = solve(variant, portfolio.planner, options, facts=facts, state=state,
+                       keep=where, cache=cache)
+        spent += result.planner_time_s
+        if best is not None:
+            verdict = validate(scenario_domain(scenario).pddl_path, best.problem,
+                               result.plan.to_val())
+            result = replace(result, validation=verdict, problem=best.problem)
+            if result.cost >= best.cost - portfolio.tolerance:
+                continue
+        best = result
+    assert best is not None  # the first factor is 1: the problem as stated
+    if keep is not None:
+        write_whole(keep / "plan.txt", best.plan.to_val())  # the plan chosen
+    return replace(best, planner=f"{portfolio.name}/{best.planner}", planner_time_s=spent)

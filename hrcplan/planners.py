@@ -276,12 +276,41 @@ class CommandTemplate(Adapter):
         return None
 
 
+class Portfolio(Adapter):
+    """One planner on the problem as stated and on variants of it; the plan VAL values
+    cheapest *under the problem as stated* wins.
+
+    A variant multiplies the metric's time term by a factor. Kairos's searches
+    charge the time term action by action, as if the actions ran one after
+    another, so they undervalue plans in which the agents work in parallel: on
+    the paper scenario, from a human cost of 2 on, Kairos alone hands
+    everything to the robot (cost 32) although the split plan costs 28. With
+    the time term weighted 10 times, Kairos returns the split plan, and VAL
+    says which of the two is cheaper. The variant as stated comes first, and a
+    later one replaces the plan in hand only if it is cheaper by more than
+    ``tolerance`` (the planners' small time separations show in VAL's value),
+    so the portfolio is never worse than the planner alone, ties keep its plan,
+    and the choice is as deterministic as the planner is for a seed. The
+    solving is done by ``pipeline.solve``.
+    """
+
+    name = "portfolio"
+
+    def __init__(self, planner: Adapter, time_factors: tuple[float, ...] = (1.0, 10.0),
+                 tolerance: float = 0.01) -> None:
+        if not time_factors or time_factors[0] != 1.0:
+            raise ValueError("a portfolio starts with the problem as stated (factor 1)")
+        self.planner, self.time_factors, self.tolerance = planner, time_factors, tolerance
+        self.classical = planner.classical
+
+
 PLANNERS: dict[str, Adapter] = {
+    "portfolio": Portfolio(Kairos()),
     "kairos": Kairos(),
     "lpg": Lpg(),
     "fast-downward": FastDownward(),
 }
-DEFAULT_PLANNER = "kairos"
+DEFAULT_PLANNER = "portfolio"
 
 
 def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished:

@@ -10,7 +10,7 @@ import pytest
 
 from hrcplan.errors import PlannerTimeout, Unsolvable
 from hrcplan.pipeline import PlanResult, solve
-from hrcplan.planners import PLANNERS, CommandTemplate, Options
+from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, CommandTemplate, Options
 from hrcplan.scenario import AgentState, load_scenario
 from tests.conftest import PAPER, SCENARIOS
 
@@ -55,6 +55,42 @@ def test_unmotivated_human_gets_no_action(planner: str) -> None:
     plan = _solve(PAPER, planner, human=AgentState(motivation=10)).plan
     assert plan.for_agent("human") == ()
     assert len(plan.for_agent("robot")) == 8
+
+
+def _best_paper_cost(component: str, level: int) -> float:
+    """The paper scenario's cheapest plan, by hand: the split plan (the human's 3
+    actions, the robot's 4, makespan 120) or the robot alone (8 actions, 240)."""
+    human = 1 + level + (0 if component == "knowledge" else 1)  # base + state (knowledge 1)
+    return min(4 * 1 + 3 * human + 0.1 * 120, 8 * 1 + 0.1 * 240)
+
+
+@pytest.mark.parametrize("component", ["knowledge", "motivation", "capacity"])
+def test_the_default_planner_finds_the_cheapest_plan_at_every_level(component: str) -> None:
+    scenario = load_scenario(PAPER)
+    alone_worse = 0
+    for level in range(11):
+        human = scenario.state.of("human").with_component(component, float(level), None)
+        state = scenario.state.with_agent("human", human)
+        best = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state)
+        assert best.cost == pytest.approx(_best_paper_cost(component, level), abs=0.01), level
+        assert best.planner.startswith("portfolio/")
+        again = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state)
+        assert again.plan == best.plan  # deterministic for a seed
+        alone = solve(scenario, PLANNERS["kairos"], OPTIONS, state=state)
+        assert best.cost <= alone.cost + 0.01
+        alone_worse += alone.cost > best.cost + 0.01
+    assert alone_worse >= 2  # what the portfolio is for: Kairos alone misses the split plan
+
+
+def test_the_portfolio_keeps_each_variant_and_the_plan_chosen(tmp_path: Path) -> None:
+    scenario = load_scenario(PAPER)
+    state = scenario.state.with_agent("human", AgentState(knowledge=1, motivation=2))
+    result = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state, keep=tmp_path)
+    assert result.cost == pytest.approx(28, abs=0.01)  # from the variant: time weighted 10x
+    assert "(* 0.1 (total-time))" in (tmp_path / "problem.pddl").read_text()
+    assert "(* 1 (total-time))" in (tmp_path / "time-x10" / "problem.pddl").read_text()
+    assert (tmp_path / "plan.txt").read_text() == result.plan.to_val()
+    assert result.problem == (tmp_path / "problem.pddl").read_text()  # the problem as stated
 
 
 def test_own_planner_through_a_command_template() -> None:
