@@ -65,13 +65,13 @@ def main() -> None:
                 gaps = [round(c - best[level], 2) for c in costs[(planner, component, level)]]
                 low, high = min(gaps), max(gaps)
                 at_best += high < TIE
-                cells.append(_gap(low) if high - low < TIE else f"{_gap(low)}–{_gap(high)}")
+                cells.append(_gap(low) if high - low < TIE else f"{_gap(low)} to {_gap(high)}")
             print(f"| | {planner} | " + " | ".join(cells) + f" | {at_best}/{len(LEVELS)} |")
-    print("\n| planner | solve() per problem (planner, parsing, VAL), median (min–max) |")
+    print("\n| planner | solve() per problem (planner, parsing, VAL), median (min-max) |")
     print("|---|---|")
     for planner in PLANNER_ORDER:
         ms = sorted(t * 1000 for t in times[planner])
-        print(f"| {planner} | {statistics.median(ms):.0f} ms ({ms[0]:.0f}–{ms[-1]:.0f}) |")
+        print(f"| {planner} | {statistics.median(ms):.0f} ms ({ms[0]:.0f}-{ms[-1]:.0f}) |")
 
 
 def _gap(value: float) -> str:

@@ -18,7 +18,7 @@ from typing import Any
 from hrcplan.errors import InputError
 from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import PLANNERS, Options
+from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Options
 from hrcplan.scenario import COMPONENTS, AgentKind, Fields, Scenario, load_scenario, read_yaml
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.sweep import RunSpec, aggregate, grouped, pct
@@ -74,26 +74,34 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     Each run's outcome seed is drawn too; all draws come from the sweep's seed.
     """
     scenario = load_scenario(scenario_path)
-    human, top = human_of(scenario), scenario.state.max_cost
     window = nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed))
     specs = []
     for i in range(runs):
-        draw = random.Random(f"table1/{seed}/case1/{i}")
-        at, component, run_seed = round(draw.uniform(0, window), 3), draw.choice(COMPONENTS), \
-            draw.randrange(2**31)
-        stop = Event(human, (Change(component, top),), at=at, drop=drop)
-        draw2 = random.Random(f"table1/{seed}/case2/{i}")
-        level, component2, seed2 = draw2.randint(0, int(top)), draw2.choice(COMPONENTS), \
-            draw2.randrange(2**31)
-        vary = Event(human, (Change(component2, float(level)),), at=0.0)
-        for case, event, run_seed_ in (("1", stop, run_seed), ("2", vary, seed2)):
+        for case in CASE_DRAWS:
+            event, run_seed = case_draw(case, scenario, seed, i, window, drop)
             for suffix, model in (("a", False), ("b", True)):
                 specs.append(RunSpec(
                     key=f"{case}{suffix}/{i:04d}", group=f"{case}{suffix}",
-                    scenario=str(scenario_path.resolve()), seed=run_seed_, model=model,
+                    scenario=str(scenario_path.resolve()), seed=run_seed, model=model,
                     planner=planner,
                     planner_seed=seed, timeout_s=timeout_s, events=(event,)))
     return sorted(specs, key=lambda s: s.key)
+
+
+CASE_DRAWS = (1, 2)
+
+
+def case_draw(case: int, scenario: Scenario, seed: int, i: int, window: float,
+              drop: bool = True) -> tuple[Event, int]:
+    """Run ``i``'s draw of Table I's case 1 or 2 (see table1_specs): the human's
+    event, and the seed of the run's outcomes."""
+    human, top = human_of(scenario), scenario.state.max_cost
+    draw = random.Random(f"table1/{seed}/case{case}/{i}")
+    if case == 1:
+        at, component = round(draw.uniform(0, window), 3), draw.choice(COMPONENTS)
+        return Event(human, (Change(component, top),), at=at, drop=drop), draw.randrange(2**31)
+    level, component = draw.randint(0, int(top)), draw.choice(COMPONENTS)
+    return Event(human, (Change(component, float(level)),), at=0.0), draw.randrange(2**31)
 
 
 def parse_costs(text: str) -> list[float]:
@@ -189,6 +197,9 @@ def draw_fig5(points: Sequence[dict[str, Any]], path: Path, human: str) -> None:
 
 GRID_FIELDS = ("scenarios", "timeline", "runs", "seed", "timeout", "vary")
 RUN_PARAMETERS = ("model", "planner", "max_replans")
+SCENARIO_PARAMETERS = ("base_cost", "time_weight")
+"""Fields of the scenario a grid may set, replacing the file's values."""
+MAX_WEIGHT = 1e6
 
 
 def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
@@ -236,20 +247,30 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
     specs = []
     for name, scenario in zip(names, loaded, strict=True):
         path = str(scenario.path.resolve())
+        window = None
+        if "case" in vary:  # case 1's change times: over the nominal plan of the file's scenario
+            window = nominal_makespan(scenario, DEFAULT_PLANNER,
+                                      Options(timeout_s=timeout, seed=seed))
         for combo in itertools.product(*(values for _, values in axes)):
             params = tuple(zip((n for n, _ in axes), combo, strict=True))
-            settings = {k: v for k, v in params if k in RUN_PARAMETERS}
-            states = tuple(_state_event(k, v) for k, v in params if k not in RUN_PARAMETERS)
+            settings = {k: v for k, v in params if k in (*RUN_PARAMETERS, "case")}
+            fields = tuple((k, float(v)) for k, v in params if k in SCENARIO_PARAMETERS)
+            states = tuple(_state_event(k, v) for k, v in params
+                           if k not in (*RUN_PARAMETERS, *SCENARIO_PARAMETERS, "case"))
             group = " ".join([name, *(f"{k}={v}" for k, v in params)])
             for i in range(runs):
                 run_seed = random.Random(f"grid/{seed}/{group}/{i}").randrange(2**31)
+                events = states
+                if window is not None:  # Table I's draws: the same for every point
+                    event, run_seed = case_draw(settings["case"], scenario, seed, i, window)
+                    events = (*states, event)
                 specs.append(RunSpec(
                     key=f"{group}/{i:04d}", group=group, scenario=path, seed=run_seed,
                     model=bool(settings.get("model", True)),
-                    planner=str(settings.get("planner", "kairos")),
+                    planner=str(settings.get("planner", DEFAULT_PLANNER)),
                     max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
-                    planner_seed=seed, timeout_s=timeout, events=states, timeline=timeline,
-                    params=(("scenario", name), *params)))
+                    planner_seed=seed, timeout_s=timeout, events=events, timeline=timeline,
+                    scenario_fields=fields, params=(("scenario", name), *params)))
     config = {"kind": "grid", "scenarios": names, "timeline": timeline, "runs": runs,
               "seed": seed, "timeout": timeout, "vary": {k: v for k, v in axes}}
     return specs, config
@@ -294,11 +315,24 @@ def _check_parameter(f: Fields, name: str, values: list[Any],
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise f.fail(where, f"{v!r}: give whole numbers from 0")
         return
+    if name in SCENARIO_PARAMETERS:
+        for v in values:
+            f.number(v, where, 0, MAX_WEIGHT)
+        return
+    if name == "case":
+        for v in values:
+            if v not in CASE_DRAWS or isinstance(v, bool):
+                raise f.fail(where, f"{v!r}: Table I's case is 1 (the human stops "
+                             "contributing) or 2 (a random level from the start)")
+        for scenario in scenarios:
+            human_of(scenario)
+        return
     parts = name.split(".")
     if len(parts) not in (2, 3) or parts[1] not in COMPONENTS or \
             (len(parts) == 3 and parts[1] != "capacity"):
-        raise f.fail(where, "vary model, planner, max_replans, or a state component as "
-                     "AGENT.knowledge, AGENT.motivation, AGENT.capacity or AGENT.capacity.LOCATION")
+        raise f.fail(where, "vary model, planner, max_replans, base_cost, time_weight, case, or a "
+                     "state component as AGENT.knowledge, AGENT.motivation, AGENT.capacity or "
+                     "AGENT.capacity.LOCATION")
     for scenario in scenarios:
         if parts[0] not in {a.name for a in scenario.agents}:
             raise f.fail(where, f"no agent {parts[0]!r} in {scenario.path}")

@@ -17,7 +17,7 @@ import os
 import random
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,8 @@ class RunSpec:
     timeout_s: float = 30.0
     events: tuple[Event, ...] = ()
     timeline: str | None = None
+    scenario_fields: tuple[tuple[str, float], ...] = ()
+    """Scenario fields (base_cost, time_weight) that replace the file's values."""
     params: tuple[tuple[str, Any], ...] = ()
 
 
@@ -61,7 +63,9 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
     A planner that finds no plan, times out or crashes makes a failed run (the
     simulator records why); anything else wrong stops the sweep.
     """
-    scenario = load_scenario(Path(spec.scenario))
+    scenario, fields = load_scenario(Path(spec.scenario)), dict(spec.scenario_fields)
+    scenario = replace(scenario, base_cost=fields.get("base_cost", scenario.base_cost),
+                       time_weight=fields.get("time_weight", scenario.time_weight))
     events = spec.events
     if spec.timeline is not None:
         loaded = load_timeline(Path(spec.timeline), scenario, scenario_domain(scenario).actions)

@@ -16,6 +16,7 @@ import pytest
 
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
+from hrcplan.planners import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, aggregate, wilson
 from tests.conftest import PAPER, ROOT
 
@@ -285,6 +286,9 @@ def test_fig5_costs_must_be_finite_and_few(costs: str) -> None:
     (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "a parameter's name is text"),
     (f"scenarios: [{PAPER}]\nruns: 1.5\n", r"runs: expected a whole number, got float 1\.5"),
     (f"scenarios: [{PAPER}]\ntimeout: .inf\n", "timeout: expected a finite number"),
+    (f"scenarios: [{PAPER}]\nvary:\n  base_cost: [-1]\n", r"base_cost: -1 is outside"),
+    (f"scenarios: [{PAPER}]\nvary:\n  time_weight: [.nan]\n", "expected a finite number"),
+    (f"scenarios: [{PAPER}]\nvary:\n  case: [3]\n", r"vary\.case: 3: Table I's case is 1"),
 ])
 def test_more_bad_grid_configs(tmp_path: Path, text: str, message: str) -> None:
     with pytest.raises(InputError, match=message):
@@ -362,3 +366,39 @@ def test_wilson_intervals_at_the_edges() -> None:
     table = aggregate(same, ["human", "robot"])
     assert table["replans_ci"] == [1.0, 1.0] and table["failed_pct_ci"] == [0.0, 0.0]
     assert table["success_ci"] == wilson(5, 5)
+
+
+def test_grid_varies_scenario_weights_and_table1_cases(cli: Cli, tmp_path: Path) -> None:
+    config = _grid(tmp_path, f"""
+scenarios: [{PAPER}]
+runs: 3
+seed: 2
+vary:
+  case: [1, 2]
+  base_cost: [1, 10]
+  time_weight: [0, 0.1]
+""")
+    specs, _ = grid_specs(config)
+    assert len(specs) == 2 * 2 * 2 * 3
+    table1 = {s.key: s for s in table1_specs(PAPER, 3, 2, DEFAULT_PLANNER, 30)}
+    for spec in specs:
+        case, i = dict(spec.params)["case"], int(spec.key[-4:])
+        # Table I's draws for the same seed, the same for every point of the grid
+        assert (spec.events, spec.seed) == (table1[f"{case}b/{i:04d}"].events,
+                                            table1[f"{case}b/{i:04d}"].seed)
+        assert dict(spec.scenario_fields) == {k: v for k, v in spec.params
+                                              if k in ("base_cost", "time_weight")}
+    result = cli("sweep", "grid", config, "--out", tmp_path / "out", "--json")
+    assert result.exit_code == 0, result.output
+    points = json.loads(result.stdout)["points"]
+    assert len(points) == 8 and all(p["runs"] == 3 and "success_ci" in p for p in points)
+    # A higher base cost makes the human's state a smaller part of an action's cost,
+    # so the human is given more: at time_weight 0 and base_cost 1 the robot alone
+    # (8 actions at 1) is cheaper than any split (the human's actions cost 2 or more
+    # each); at base_cost 10 the split (4 x 10 + 3 x (10 + state)) wins up to level 2.
+    share = {(p["case"], p["time_weight"], p["base_cost"]): p["assigned_pct"]["human"]
+             for p in points}
+    assert share[(2, 0, 1)] == 0.0 < share[(2, 0, 10)]
+    for case in (1, 2):
+        for weight in (0, 0.1):
+            assert share[(case, weight, 10)] >= share[(case, weight, 1)]
