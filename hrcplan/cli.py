@@ -32,6 +32,7 @@ from hrcplan.experiments import (
     grid_specs,
     human_of,
     parse_costs,
+    parse_window,
     table1_specs,
 )
 from hrcplan.files import write_whole
@@ -318,6 +319,9 @@ def sweep_table1(
     drop: Annotated[bool, typer.Option(
         "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
         "contributing (an addition to the paper).")] = True,
+    change_window: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--change-window", help="Case 1's change times are drawn uniformly from START:END "
+        "(simulated time); default 0 to the nominal plan's makespan.")] = None,
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
     resume: ResumeOpt = False,
@@ -330,9 +334,11 @@ def sweep_table1(
         _adapter(planner, None)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop)
+        window = parse_window(change_window) if change_window is not None else None
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window)
         config = {"kind": "table1", "scenario": str(scenario), "runs": runs, "seed": seed,
-                  "planner": planner, "timeout": timeout, "drop": drop}
+                  "planner": planner, "timeout": timeout, "drop": drop,
+                  "change_window": list(window) if window else None}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)

@@ -60,7 +60,8 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options) -> floa
 
 
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
-                 timeout_s: float, drop: bool = True) -> list[RunSpec]:
+                 timeout_s: float, drop: bool = True,
+                 change_window: tuple[float, float] | None = None) -> list[RunSpec]:
     """The paper's four cases; ``a`` without the model, ``b`` with it, on the same draws.
 
     Case 1 (non-contributing human): at a time drawn uniformly over the
@@ -72,9 +73,12 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     same way is at a level drawn uniformly from 0..max_cost (whole numbers),
     so a human action fails with probability level / max_cost.
     Each run's outcome seed is drawn too; all draws come from the sweep's seed.
+    ``change_window`` (start, end), in simulated time, replaces the window of
+    case 1's change times (default: 0 to the nominal plan's makespan).
     """
     scenario = load_scenario(scenario_path)
-    window = nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed))
+    window = change_window or \
+        (0.0, nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed)))
     specs = []
     for i in range(runs):
         for case in CASE_DRAWS:
@@ -91,17 +95,29 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
 CASE_DRAWS = (1, 2)
 
 
-def case_draw(case: int, scenario: Scenario, seed: int, i: int, window: float,
+def case_draw(case: int, scenario: Scenario, seed: int, i: int, window: tuple[float, float],
               drop: bool = True) -> tuple[Event, int]:
     """Run ``i``'s draw of Table I's case 1 or 2 (see table1_specs): the human's
     event, and the seed of the run's outcomes."""
     human, top = human_of(scenario), scenario.state.max_cost
     draw = random.Random(f"table1/{seed}/case{case}/{i}")
     if case == 1:
-        at, component = round(draw.uniform(0, window), 3), draw.choice(COMPONENTS)
+        at, component = round(draw.uniform(*window), 3), draw.choice(COMPONENTS)
         return Event(human, (Change(component, top),), at=at, drop=drop), draw.randrange(2**31)
     level, component = draw.randint(0, int(top)), draw.choice(COMPONENTS)
     return Event(human, (Change(component, float(level)),), at=0.0), draw.randrange(2**31)
+
+
+def parse_window(text: str) -> tuple[float, float]:
+    """``START:END`` in simulated time, 0 <= START <= END."""
+    try:
+        start, end = (float(p) for p in text.split(":"))
+        if not (math.isfinite(start) and math.isfinite(end) and 0 <= start <= end):
+            raise ValueError
+    except ValueError:
+        raise InputError(f"--change-window: {text!r}; give START:END in simulated time, "
+                         "0 <= START <= END (e.g. 0:120)") from None
+    return start, end
 
 
 def parse_costs(text: str) -> list[float]:
@@ -249,8 +265,8 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         path = str(scenario.path.resolve())
         window = None
         if "case" in vary:  # case 1's change times: over the nominal plan of the file's scenario
-            window = nominal_makespan(scenario, DEFAULT_PLANNER,
-                                      Options(timeout_s=timeout, seed=seed))
+            window = (0.0, nominal_makespan(scenario, DEFAULT_PLANNER,
+                                            Options(timeout_s=timeout, seed=seed)))
         for combo in itertools.product(*(values for _, values in axes)):
             params = tuple(zip((n for n, _ in axes), combo, strict=True))
             settings = {k: v for k, v in params if k in (*RUN_PARAMETERS, "case")}

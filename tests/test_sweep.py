@@ -72,6 +72,15 @@ def test_table1_draws_are_paired_and_fixed_by_the_seed() -> None:
     kept = table1_specs(PAPER, 3, 1, "kairos", 30, drop=False)
     assert [s.key for s in kept] == [s.key for s in specs]
     assert all(not e.drop for s in kept for e in s.events)
+    early = table1_specs(PAPER, 20, 1, "kairos", 30, change_window=(5.0, 10.0))
+    assert all(5 <= (s.events[0].at or 0) <= 10 for s in early if s.group == "1a")
+
+
+@pytest.mark.parametrize("window", ["10:5", "-1:5", "a:b", "5", "0:inf"])
+def test_a_bad_change_window_is_refused(cli: Cli, tmp_path: Path, window: str) -> None:
+    result = cli("sweep", "table1", "--runs", "1", "--change-window", window, "--out", tmp_path)
+    assert result.exit_code == InputError.exit_code
+    assert "--change-window" in result.stderr and "START:END" in result.stderr
 
 
 def test_table1_shows_the_papers_pattern(cli: Cli, tmp_path: Path) -> None:
