@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +63,8 @@ class RunSpec:
     timeout_s: float = 30.0
     events: tuple[Event, ...] = ()
     timeline: str | None = None
+    scenario_fields: tuple[tuple[str, float], ...] = ()
+    """Scenario fields (base_cost, time_weight) that replace the file's values."""
     params: tuple[tuple[str, Any], ...] = ()
 
 
@@ -72,7 +74,9 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
     A planner that finds no plan, times out or crashes makes a failed run (the
     simulator records why); anything else wrong stops the sweep.
     """
-    scenario = _scenario(spec.scenario)
+    scenario, fields = _scenario(spec.scenario), dict(spec.scenario_fields)
+    scenario = replace(scenario, base_cost=fields.get("base_cost", scenario.base_cost),
+                       time_weight=fields.get("time_weight", scenario.time_weight))
     events = spec.events
     if spec.timeline is not None:
         events = _timeline(spec.timeline, spec.scenario).events + events
