@@ -25,7 +25,7 @@ demo: $(STAMP) ## The paper's example (Fig. 4) simulated with the model, then wi
 	$(BIN)/hrcplan simulate problems/paper.yaml --timeline problems/timelines/paper-distracted.yaml --seed 1 --no-model
 
 lint: $(STAMP) ## ruff and mypy (strict)
-	$(BIN)/ruff check hrcplan tests bench
+	$(BIN)/ruff check hrcplan tests bench examples
 	$(BIN)/mypy
 
 test: lint ## Lint, then run the whole test suite with the real planners

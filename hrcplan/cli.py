@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import signal
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -22,6 +24,7 @@ from rich.progress import (
 from rich.table import Table
 
 from hrcplan import __version__
+from hrcplan.controller import Controller
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.experiments import (
     CASES,
@@ -36,10 +39,13 @@ from hrcplan.experiments import (
 )
 from hrcplan.files import write_whole
 from hrcplan.gantt import draw_plan, draw_run
+from hrcplan.live import Clock, drive
+from hrcplan.messages import Command
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
 from hrcplan.render import render_problem
 from hrcplan.report import (
+    command_note,
     dumps,
     error_json,
     fig5_table,
@@ -67,6 +73,8 @@ from hrcplan.sweep import (
     run_sweep,
 )
 from hrcplan.timeline import Timeline, load_timeline
+from hrcplan.worlds.remote import connect, serve
+from hrcplan.worlds.simulated import SimulatedWorld
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
 
@@ -140,6 +148,10 @@ TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.1, max=MAX_TIMEOUT
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="Random seed (planner and simulation).")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")]
+NoModelOpt = Annotated[bool, typer.Option(
+    "--no-model", help="Baseline: plan with the nominal state, replan only after a failure.")]
+MaxReplansOpt = Annotated[int, typer.Option(
+    "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
 
 
 @app.command()
@@ -199,12 +211,8 @@ def simulate(
         "--timeline", help="Timeline YAML of state-change events, e.g. "
         "problems/timelines/paper-distracted.yaml.")] = None,
     seed: SeedOpt = 1,
-    no_model: Annotated[bool, typer.Option(
-        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure."
-    )] = False,
-    max_replans: Annotated[int, typer.Option(
-        "--max-replans", min=0, help="The run fails when it needs more replans than this.")
-    ] = DEFAULT_MAX_REPLANS,
+    no_model: NoModelOpt = False,
+    max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
@@ -235,6 +243,91 @@ def simulate(
             console.print_json(dumps(data))
         else:
             print_run(console, run, loaded)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+@app.command()
+def run(
+    scenario: ScenarioArg,
+    state: StateOpt = None,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    planner_cmd: PlannerCmdOpt = None,
+    timeout: TimeoutOpt = 30.0,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
+                                      help="The planner's random seed.")] = 1,
+    no_model: NoModelOpt = False,
+    max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
+    clock: Annotated[Clock, typer.Option(
+        "--clock", help="virtual: time moves with the world's advance messages; wall: "
+        "seconds since the start, times --time-scale.")] = Clock.VIRTUAL,
+    time_scale: Annotated[float, typer.Option(
+        "--time-scale", min=1e-3, max=1e6,
+        help="Wall clock: time units per second (20 runs a 50-unit move in 2.5 s).")] = 1.0,
+    world: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--world", help="Start this command as the world and talk to it over its "
+        "stdin/stdout, e.g. 'python examples/bridge_world.py'.")] = None,
+    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
+    )] = None,
+) -> None:
+    """Run the plan controller live: JSON lines with a world on stdin/stdout (or --world).
+
+    The controller's messages go to stdout (and to the world), diagnostics to stderr.
+    """
+    with _reported():
+        loaded = load_scenario(scenario, state)
+        adapter = _adapter(planner, planner_cmd)
+        settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
+                            options=Options(timeout_s=timeout, seed=seed))
+        controller = Controller(loaded, adapter, settings, keep=out,
+                                overdue=clock is Clock.WALL)
+
+        def note(command: Command) -> None:
+            text = command_note(command)
+            if text is not None:
+                errors.print(text, markup=False, soft_wrap=True)
+
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            with connect(world, note) as remote:
+                drive(controller, remote, clock, time_scale)
+        except KeyboardInterrupt:
+            errors.print("interrupted: the run ended as a failure", soft_wrap=True)
+            raise typer.Exit(130) from None
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            if out is not None and controller.end is not None:
+                write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
+
+
+@app.command("world")
+def world_command(
+    scenario: ScenarioArg,
+    state: StateOpt = None,
+    timeline: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--timeline", help="Timeline YAML of state-change events.")] = None,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
+                                      help="Seed of the outcome draws.")] = 1,
+) -> None:
+    """Be the simulated world of hrcplan run: the protocol on stdin/stdout, virtual clock.
+
+    hrcplan run SCENARIO --world 'hrcplan world SCENARIO --seed N' makes the same run
+    as hrcplan simulate SCENARIO --seed N.
+    """
+    with _reported():
+        loaded = load_scenario(scenario, state)
+        events = Timeline()
+        if timeline is not None:
+            events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
+        try:
+            serve(SimulatedWorld(loaded, events, seed), sys.stdin.fileno(), sys.stdout.buffer,
+                  lambda text: errors.print(f"hrcplan world: {text}", markup=False,
+                                             soft_wrap=True))
+        except KeyboardInterrupt:
+            raise typer.Exit(130) from None
 
 
 sweep_app = typer.Typer(

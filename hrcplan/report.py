@@ -11,6 +11,8 @@ from rich.table import Table
 
 from hrcplan.errors import HrcplanError
 from hrcplan.experiments import PAPER_TABLE1
+from hrcplan.messages import Command, End, Error
+from hrcplan.messages import Plan as PlanCommand
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
@@ -285,3 +287,21 @@ def _cell(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)
+
+
+# -- hrcplan run -----------------------------------------------------------------
+
+
+def command_note(command: Command) -> str | None:
+    """A line for people about one of the controller's commands (None: not worth one)."""
+    if isinstance(command, PlanCommand):
+        title = "plan 0" if command.reason is Reason.INITIAL else \
+            f"replan {command.index} at t={command.time:g} ({command.reason.value}: {command.why})"
+        return f"{title}: {len(command.actions)} actions, cost {_num(command.cost)}"
+    if isinstance(command, Error):
+        return f"line {command.line} not used: {command.error}"
+    if isinstance(command, End):
+        return (f"t={command.time:g} {'SUCCESS' if command.success else 'FAILURE'}: "
+                f"{command.why} (replans {command.replans}, executed {command.executed}, "
+                f"failed {command.failed})")
+    return None

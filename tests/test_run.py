@@ -1,0 +1,430 @@
+"""hrcplan run: the plan controller live, over the JSON-lines protocol.
+
+The controller runs as a real process (``python -m hrcplan run``); the tests
+are its world, or start one (``hrcplan world``, the example bridge) with --world.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from hrcplan.cache import PlanCache
+from hrcplan.controller import Controller
+from hrcplan.experiments import table1_specs
+from hrcplan.live import drive
+from hrcplan.planners import PLANNERS, Options
+from hrcplan.report import run_json
+from hrcplan.scenario import load_scenario
+from hrcplan.simulate import Settings, simulate
+from hrcplan.timeline import Event, Timeline
+from hrcplan.worlds.remote import RemoteWorld
+from tests.conftest import PAPER, PROBLEMS, ROOT
+
+DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
+HRCPLAN = [sys.executable, "-m", "hrcplan"]
+LIMIT_S = 30.0
+"""No test waits longer than this for a line or an exit: every exit is bounded."""
+Message = dict[str, Any]
+
+
+class Session:
+    """``hrcplan run`` as a process; the test is its world on stdin/stdout."""
+
+    def __init__(self, *args: str | Path) -> None:
+        self.process = subprocess.Popen([*HRCPLAN, "run", *map(str, args)], cwd=ROOT,
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        stderr=subprocess.PIPE)
+        self.buffer = b""
+        self.seen: list[Message] = []
+        self.lines = 0  # sent
+
+    def send(self, message: Message | str | bytes) -> None:
+        data = message if isinstance(message, bytes) else (
+            message if isinstance(message, str) else json.dumps(message)).encode()
+        assert self.process.stdin is not None
+        self.process.stdin.write(data + b"\n")
+        self.process.stdin.flush()
+        self.lines += 1
+
+    def read(self, limit_s: float = LIMIT_S) -> Message:
+        assert self.process.stdout is not None
+        deadline = time.monotonic() + limit_s
+        while b"\n" not in self.buffer:
+            left = deadline - time.monotonic()
+            ready, _, _ = select.select([self.process.stdout], [], [], max(left, 0))
+            assert ready, f"no line within {limit_s} s; seen: {self.seen[-3:]}"
+            chunk = os.read(self.process.stdout.fileno(), 1 << 16)
+            assert chunk, f"the controller closed its output; seen: {self.seen[-3:]}"
+            self.buffer += chunk
+        line, _, self.buffer = self.buffer.partition(b"\n")
+        message: Message = json.loads(line)
+        self.seen.append(message)
+        return message
+
+    def read_until(self, *types: str) -> list[Message]:
+        """Messages up to and including the first of one of ``types``."""
+        got = [self.read()]
+        while got[-1]["type"] not in types:
+            got.append(self.read())
+        return got
+
+    def finish(self) -> tuple[int, str]:
+        """Its exit code and stderr, once it exits (within LIMIT_S)."""
+        assert self.process.stdin is not None and self.process.stderr is not None
+        self.process.stdin.close()
+        code = self.process.wait(LIMIT_S)
+        err = self.process.stderr.read().decode()
+        assert "Traceback" not in err, err
+        return code, err
+
+
+class PerfectWorld:
+    """A virtual-clock world in which every action succeeds at its planned end."""
+
+    def __init__(self, session: Session) -> None:
+        self.session = session
+        self.running: dict[str, Message] = {}
+        self.dispatched: list[Message] = []
+
+    def advance(self, at: float) -> list[Message]:
+        self.session.send({"type": "advance", "time": at})
+        return self.commands()
+
+    def commands(self) -> list[Message]:
+        got = self.session.read_until("waiting", "end")
+        for message in got:
+            if message["type"] == "dispatch":
+                self.running[message["id"]] = message
+                self.dispatched.append(message)
+        return got
+
+    def step(self, until: float | None) -> tuple[float, list[Message]]:
+        """The next time something happens: the actions that end then are done."""
+        ends = [a["time"] + a["duration"] for a in self.running.values()]
+        now = min([*ends, *([until] if until is not None else [])])
+        done = [a for a in self.running.values() if a["time"] + a["duration"] == now]
+        for action in done:
+            del self.running[action["id"]]
+            self.session.send({"type": "done", "id": action["id"], "outcome": "succeeded",
+                               "time": now})
+        return now, done
+
+
+def _run_to_end(world: PerfectWorld, got: list[Message]) -> Message:
+    while got[-1]["type"] != "end":
+        now, _ = world.step(got[-1]["until"])
+        got = world.advance(now)
+    return got[-1]
+
+
+@pytest.fixture
+def session() -> Iterator[Session]:
+    sessions: list[Session] = []
+
+    def start(*args: str | Path) -> Session:
+        sessions.append(Session(*args))
+        return sessions[-1]
+
+    yield start  # type: ignore[misc]
+    for s in sessions:
+        if s.process.poll() is None:
+            s.process.kill()
+            s.process.wait()
+
+
+# -- the issue's done-criteria -------------------------------------------------------
+
+
+def test_a_reported_state_change_replans_and_the_human_keeps_away_from_wp5(
+        session: Any) -> None:
+    run: Session = session(PAPER)
+    world = PerfectWorld(run)
+    got = world.advance(0.0)
+    assert got[0]["type"] == "plan" and got[0]["reason"] == "initial"
+    while True:
+        now, done = world.step(got[-1]["until"])
+        if any(a["agent"] == "human" and a["name"] == "grasp" for a in done):
+            break
+        got = world.advance(now)
+    run.send({"type": "state", "agent": "human", "time": now, "capacity": {"wp5": 10}})
+    run.send("this is not json")
+    cancel, error = run.read_until("error")
+    assert cancel["type"] == "cancel" and cancel["why"] == "human: capacity at wp5 = 10"
+    assert error == {"type": "error", "line": run.lines, "error": error["error"]}
+    assert "Invalid JSON" in error["error"]
+    dispatched_before = len(world.dispatched)
+    got = world.advance(now)
+    end = _run_to_end(world, got)
+    plans = [m for m in run.seen if m["type"] == "plan"]
+    assert [p["reason"] for p in plans] == ["initial", "state-change"]
+    assert plans[1]["why"] == "human: capacity at wp5 = 10"
+    after = world.dispatched[dispatched_before:]
+    assert not [a for a in after if a["agent"] == "human" and "wp5" in a["args"]]
+    assert end["success"] is True and end["why"] == "goal reached"
+    assert end["replans"] == 1 and end["failed"] == 0
+    code, err = run.finish()
+    assert code == 0, err
+
+
+# -- the same controller: run + the simulated world as a process == simulate ------------
+
+
+def _masked(data: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in data.items() if k != "planner_time_s"}
+
+
+@pytest.mark.parametrize("extra", [[], ["--no-model"]])
+def test_run_with_the_simulated_world_is_simulate(tmp_path: Path, extra: list[str]) -> None:
+    world = f"{sys.executable} -m hrcplan world {PAPER} --timeline {DISTRACTED} --seed 1"
+    ran = subprocess.run([*HRCPLAN, "run", str(PAPER), *extra, "--world", world, "--out",
+                          str(tmp_path / "run")], capture_output=True, timeout=120, cwd=ROOT)
+    assert ran.returncode == 0, ran.stderr.decode()
+    simulated = subprocess.run([*HRCPLAN, "simulate", str(PAPER), "--timeline", str(DISTRACTED),
+                                "--seed", "1", *extra, "--out", str(tmp_path / "sim")],
+                               capture_output=True, timeout=120, cwd=ROOT)
+    assert simulated.returncode == 0, simulated.stderr.decode()
+    live = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert _masked(live) == _masked(json.loads((tmp_path / "sim" / "run.json").read_text()))
+    assert live["success"] is not extra and live["replans"] == (5 if extra else 1)
+    lines = [json.loads(line) for line in ran.stdout.decode().splitlines()]
+    assert lines[-1]["type"] == "end" and lines[-1]["replans"] == live["replans"]
+    assert [m["reason"] for m in lines if m["type"] == "plan"] == [p["reason"] for p in
+                                                                   live["plans"]]
+
+
+def _timeline_file(path: Path, events: tuple[Event, ...]) -> Path:
+    lines = ["events:"]
+    for e in events:
+        values = ", ".join(f"{c.component}: {c.value!r}" for c in e.changes)
+        lines.append(f"  - {{at: {e.at!r}, agent: {e.agent}, {values}, drop: "
+                     f"{str(e.drop).lower()}}}")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
+        tmp_path: Path) -> None:
+    scenario = load_scenario(PAPER)
+    specs = table1_specs(PAPER, 20, 1, "kairos", 30.0)
+    assert len(specs) == 80
+    cache = PlanCache(tmp_path / "cache")  # each problem is planned once, for both runs
+
+    def start(i: int) -> subprocess.Popen[bytes]:
+        timeline = _timeline_file(tmp_path / f"timeline-{i}.yaml", specs[i].events)
+        return subprocess.Popen([*HRCPLAN, "world", str(PAPER), "--timeline", str(timeline),
+                                 "--seed", str(specs[i].seed)], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, cwd=ROOT)
+
+    # A few worlds start ahead: their start-up overlaps the runs before them.
+    ahead = deque(start(i) for i in range(min(4, len(specs))))
+    for i, spec in enumerate(specs):
+        world = ahead.popleft()
+        if i + len(ahead) + 1 < len(specs):
+            ahead.append(start(i + len(ahead) + 1))
+        settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
+                            options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
+        expected = simulate(scenario, Timeline(spec.events), PLANNERS["kairos"], settings,
+                            cache=cache)
+        assert world.stdin is not None and world.stdout is not None
+        controller = Controller(scenario, PLANNERS["kairos"], settings, cache=cache)
+        drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin))
+        world.stdin.close()
+        assert world.wait(LIMIT_S) == 0
+        world.stdout.close()
+        assert _masked(run_json(controller.result())) == _masked(run_json(expected)), spec.key
+
+
+# -- protocol faults: an error line for each, nothing changed, bounded exits ----------------
+
+
+def _clean_end() -> Message:
+    run = Session(PAPER)
+    try:
+        world = PerfectWorld(run)
+        end = _run_to_end(world, world.advance(0.0))
+        assert run.finish()[0] == 0
+        return end
+    finally:
+        run.process.kill()
+        run.process.wait()
+
+
+BAD_LINES: list[tuple[bytes, str]] = [
+    (b"not json", "Invalid JSON"),
+    (b"[1, 2]", "expected a JSON object"),
+    (b'{"type": "teleport"}', "does not match any of the expected tags"),
+    (b'{"id": "p0-0"}', "no 'type' field"),
+    (b'{"type": "done", "id": "p0-1", "outcome": "maybe", "time": 1}', "done.outcome"),
+    (b'{"type": "done", "id": "p0-1", "outcome": "succeeded", "time": "5"}',
+     "done.time: Input should be a valid number"),
+    (b'{"type": "done", "id": "p0-1", "outcome": "succeeded", "time": NaN}', "finite"),
+    (b'{"type": "done", "id": "p0-1", "outcome": "succeeded", "time": 1e999}', "finite"),
+    (b'{"type": "done", "id": "p0-1", "outcome": "succeeded", "time": -1}',
+     "greater than or equal to 0"),
+    (b'{"type": "done", "id": "p0-1", "outcome": "succeeded", "time": 1, "colour": "red"}',
+     "done.colour: Extra inputs are not permitted"),
+    (b'\xff\xfe{"type": "stop"}', "Invalid JSON"),
+    (b'{"type": "stop"' + b" " * (1 << 21) + b"}", "longer than"),
+    (b'{"type": "done", "id": "nope", "outcome": "succeeded", "time": 1}',
+     "action 'nope' is not running: no action has this id"),
+    (b'{"type": "done", "id": "p0-3", "outcome": "succeeded", "time": 1}',
+     "action 'p0-3' is not running"),
+    (b'{"type": "done", "id": "p0-1", "outcome": "succeeded"}', "done: no 'time'"),
+    (b'{"type": "state", "agent": "alien", "time": 1, "motivation": 3}',
+     "unknown agent 'alien'; known: robot, human"),
+    (b'{"type": "state", "agent": "human", "time": 1, "capacity": {"wp9": 3}}',
+     "state.capacity.wp9: unknown location"),
+    (b'{"type": "state", "agent": "human", "time": 1, "knowledge": 11}',
+     "state.knowledge: 11 is outside [0, 10]"),
+    (b'{"type": "state", "agent": "human", "time": 1}', "give at least one of"),
+    (b'{"type": "facts", "time": 1, "add": [["flying", "blue"]]}',
+     "facts.add[0]: (flying blue) is not a fact of domain"),
+    (b'{"type": "facts", "time": 1, "delete": [["at", "pink", "wp1"]]}',
+     "facts.delete[0]: 'pink' is not an agent, location or object"),
+    (b'{"type": "facts", "time": 1, "add": [[]]}', "at least 1 item"),
+]
+
+
+def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Any) -> None:
+    run: Session = session(PAPER)
+    world = PerfectWorld(run)
+    got = world.advance(0.0)
+    for line, expected in BAD_LINES:
+        run.send(line)
+        error = run.read()
+        assert error["type"] == "error" and error["line"] == run.lines, (line[:60], error)
+        assert expected in error["error"], (line[:60], error)
+    run.send(b"   ")  # a blank line is skipped, not an error
+    now, _ = world.step(got[-1]["until"])  # t=10: the human's grasp ends
+    got = world.advance(now)
+    run.send({"type": "done", "id": "p0-1", "outcome": "succeeded", "time": 5})
+    backwards = run.read()
+    assert backwards["type"] == "error" and "times must not go backwards" in backwards["error"]
+    end = _run_to_end(world, got)
+    assert {k: v for k, v in end.items() if k != "time"} == \
+        {k: v for k, v in _clean_end().items() if k != "time"}
+    assert [m["reason"] for m in run.seen if m["type"] == "plan"] == ["initial"]
+    code, err = run.finish()
+    assert code == 0 and err.count("not used") == len(BAD_LINES) + 1
+
+
+def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Any) -> None:
+    run: Session = session(PAPER)
+    PerfectWorld(run).advance(0.0)
+    began = time.monotonic()
+    assert run.process.stdin is not None
+    run.process.stdin.close()
+    cancel, end = run.read_until("end")
+    assert cancel["type"] == "cancel" and set(cancel["ids"]) >= {"p0-0", "p0-1"}
+    assert end["success"] is False and "the world closed its end" in end["why"]
+    code, err = run.finish()
+    assert code == 12 and "error: the world closed its end" in err
+    assert time.monotonic() - began < 5
+
+
+def test_a_world_that_never_answers_wall_clock_overdue_actions_fail(session: Any) -> None:
+    began = time.monotonic()
+    run: Session = session(PAPER, "--clock", "wall", "--time-scale", "100", "--max-replans",
+                           "0")
+    got = run.read_until("end")
+    assert "waiting" not in {m["type"] for m in got}  # the wall clock has its own timers
+    dispatched = [m["id"] for m in got if m["type"] == "dispatch"]
+    overdue = [m for m in got if m["type"] == "cancel" and "overdue" in m["why"]]
+    assert sorted(dispatched) == ["p0-0", "p0-1"]
+    assert sorted(i for m in overdue for i in m["ids"]) == ["p0-0", "p0-1"]
+    # The grasp (10) is overdue at 15 and the move (50) at 75 (half its duration late).
+    deadlines = {m["ids"][0]: m["time"] for m in overdue}
+    assert deadlines["p0-0"] >= 15 and deadlines["p0-1"] >= 75
+    end = got[-1]
+    assert end["success"] is False and "replan limit reached" in end["why"]
+    assert end["executed"] == 2 and end["failed"] == 2
+    assert run.finish()[0] == 0
+    assert time.monotonic() - began < 10
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupt_ends_the_run_with_an_end_line(session: Any, signum: int) -> None:
+    run: Session = session(PAPER)
+    PerfectWorld(run).advance(0.0)
+    run.process.send_signal(signum)
+    got = run.read_until("end")
+    assert got[-1]["success"] is False and got[-1]["why"] == "interrupted"
+    code, err = run.finish()
+    assert code == 130 and "interrupted" in err
+
+
+def test_stop_ends_the_run(session: Any) -> None:
+    run: Session = session(PAPER)
+    PerfectWorld(run).advance(0.0)
+    run.send({"type": "stop", "why": "the operator pressed stop"})
+    end = run.read_until("end")[-1]
+    assert end["success"] is False
+    assert end["why"] == "stopped by the world: the operator pressed stop"
+    assert run.finish()[0] == 0
+
+
+def test_advance_on_the_wall_clock_is_an_error(session: Any) -> None:
+    run: Session = session(PAPER, "--clock", "wall", "--time-scale", "1")
+    run.read_until("dispatch")
+    run.send({"type": "advance", "time": 5})
+    error = next(m for m in run.read_until("error") if m["type"] == "error")
+    assert error["line"] == 1 and "advance is for --clock virtual" in error["error"]
+    run.send({"type": "stop"})
+    assert run.read_until("end")[-1]["success"] is False
+    assert run.finish()[0] == 0
+
+
+@pytest.mark.parametrize(("world", "expected"), [
+    ("no-such-world-binary --x", "--world: cannot start 'no-such-world-binary'"),
+    ("'unclosed", "--world: \"'unclosed\": No closing quotation"),
+    (f"{sys.executable} -c 'import sys; sys.exit(3)'", "the world closed its end after 0 lines"),
+])
+def test_a_world_command_that_fails(world: str, expected: str) -> None:
+    began = time.monotonic()
+    ran = subprocess.run([*HRCPLAN, "run", str(PAPER), "--world", world], capture_output=True,
+                         timeout=LIMIT_S, cwd=ROOT)
+    err = ran.stderr.decode()
+    assert ran.returncode == 12 and expected in err and "Traceback" not in err
+    assert time.monotonic() - began < 10
+
+
+def test_the_simulated_world_without_its_controller_exits_cleanly() -> None:
+    world = subprocess.Popen([*HRCPLAN, "world", str(PAPER)], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    out, err = world.communicate(b'garbage\n{"type": "waiting", "time": 0, "until": null}\n'
+                                 b'{"type": "end", "time": 0, "success": false, "why": "x", '
+                                 b'"replans": 0, "executed": 0, "failed": 0, "assigned": {}, '
+                                 b'"succeeded": {}}\n', timeout=LIMIT_S)
+    assert world.returncode == 0 and b"controller line 1: Invalid JSON" in err
+    assert json.loads(out.splitlines()[0]) == {"type": "advance", "time": 0.0}
+    closed = subprocess.run([*HRCPLAN, "world", str(PAPER)], input=b"", capture_output=True,
+                            timeout=LIMIT_S, cwd=ROOT)
+    assert closed.returncode == 12 and b"the controller closed its end" in closed.stderr
+    assert b"Traceback" not in closed.stderr
+
+
+def test_the_bridge_example_runs_the_paper_example_on_the_wall_clock(tmp_path: Path) -> None:
+    bridge = f"{sys.executable} {ROOT / 'examples' / 'bridge_world.py'} --time-scale 20 --yes"
+    ran = subprocess.run([*HRCPLAN, "run", str(PAPER), "--clock", "wall", "--time-scale", "20",
+                          "--world", bridge, "--out", str(tmp_path)], capture_output=True,
+                         timeout=120, cwd=ROOT)
+    assert ran.returncode == 0, ran.stderr.decode()
+    lines = [json.loads(line) for line in ran.stdout.decode().splitlines()]
+    assert lines[-1]["type"] == "end" and lines[-1]["success"] is True
+    assert (lines[-1]["replans"], lines[-1]["executed"], lines[-1]["failed"]) == (0, 7, 0)
+    run = json.loads((tmp_path / "run.json").read_text())
+    # Actions take their time on the wall clock: the nominal plan's 120, and a little more.
+    assert 120 <= run["makespan"] < 120 + 5 * 10
+    assert all(a["outcome"] == "succeeded" for a in run["actions"])
