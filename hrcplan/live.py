@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable
+from contextlib import suppress
 from enum import Enum
 
 from hrcplan.controller import Controller, Rejected
-from hrcplan.errors import WorldError
+from hrcplan.errors import HrcplanError
 from hrcplan.messages import Advance, Command, Waiting
 from hrcplan.worlds import World
 
@@ -28,18 +29,21 @@ class Clock(str, Enum):
 
 def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
           scale: float = 1.0, monotonic: Callable[[], float] = time.monotonic) -> None:
-    """Run until the controller ends; a closed world or an interrupt ends it too, then
-    the WorldError or KeyboardInterrupt goes on."""
+    """Run until the controller ends. A closed world, a planner or input error that
+    stops the program, or an interrupt ends the run too (the world still gets the
+    ``end``), and the error goes on."""
     try:
         if clock is Clock.VIRTUAL:
             _virtual(controller, world)
         else:
             _wall(controller, world, scale, monotonic)
-    except (WorldError, KeyboardInterrupt) as e:
+    except (HrcplanError, KeyboardInterrupt) as e:
         out: list[Command] = []
         why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e)
         controller.stop(why, out)
-        _send(world, out)
+        for command in out:
+            with suppress(HrcplanError):  # a world that is gone gets what it can
+                world.send(command)
         raise
 
 

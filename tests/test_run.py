@@ -22,8 +22,10 @@ import pytest
 
 from hrcplan.cache import PlanCache
 from hrcplan.controller import Controller
+from hrcplan.errors import WorldError
 from hrcplan.experiments import table1_specs
 from hrcplan.live import drive
+from hrcplan.messages import Error
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.report import run_json
 from hrcplan.scenario import load_scenario
@@ -239,7 +241,7 @@ def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
                             cache=cache)
         assert world.stdin is not None and world.stdout is not None
         controller = Controller(scenario, PLANNERS["kairos"], settings, cache=cache)
-        drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin))
+        drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin.fileno()))
         world.stdin.close()
         assert world.wait(LIMIT_S) == 0
         world.stdout.close()
@@ -428,3 +430,37 @@ def test_the_bridge_example_runs_the_paper_example_on_the_wall_clock(tmp_path: P
     # Actions take their time on the wall clock: the nominal plan's 120, and a little more.
     assert 120 <= run["makespan"] < 120 + 5 * 10
     assert all(a["outcome"] == "succeeded" for a in run["actions"])
+
+
+def test_a_world_that_never_reads_counts_as_gone() -> None:
+    reader, writer = os.pipe()
+    source, unused = os.pipe()
+    world = RemoteWorld(source, writer, write_wait_s=0.2)
+    began = time.monotonic()
+    with pytest.raises(WorldError, match=r"left its input unread for 0\.2 s"):
+        for _ in range(10_000):  # far more than a pipe holds
+            world.send(Error(line=1, error="x" * 100))
+    assert time.monotonic() - began < 5
+    for fd in (reader, writer, source, unused):
+        os.close(fd)
+
+
+def test_a_planner_that_stops_the_program_still_ends_the_run(session: Any) -> None:
+    run: Session = session(PAPER, "--planner-cmd", "no-such-planner DOMAIN PROBLEM")
+    run.send({"type": "advance", "time": 0})
+    end = run.read_until("end")[-1]
+    assert end["success"] is False and "no-such-planner" in end["why"]
+    code, err = run.finish()
+    assert code == 4 and "error:" in err
+
+
+def test_a_world_that_will_not_exit_is_stopped() -> None:
+    began = time.monotonic()
+    stubborn = f"{sys.executable} -c 'import time; time.sleep(60)'"  # and never reads
+    ran = subprocess.run([*HRCPLAN, "run", str(PAPER), "--clock", "wall", "--time-scale",
+                          "100", "--max-replans", "0", "--world", stubborn],
+                         capture_output=True, timeout=LIMIT_S, cwd=ROOT)
+    assert ran.returncode == 0, ran.stderr.decode()
+    assert json.loads(ran.stdout.splitlines()[-1])["type"] == "end"
+    # The run takes about a second; then the world has 5 s to exit before SIGTERM.
+    assert time.monotonic() - began < 15

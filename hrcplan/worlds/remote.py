@@ -38,6 +38,9 @@ from hrcplan.worlds import World
 MAX_LINE = 1 << 20
 CLOSE_WAIT_S = 5.0
 """How long a world started with --world has to exit once its input is closed."""
+WRITE_WAIT_S = 10.0
+"""How long a world may leave its input unread (once the pipe is full) before it counts
+as gone."""
 
 
 class LineReader:
@@ -83,13 +86,16 @@ class LineReader:
 
 
 class RemoteWorld:
-    """The world's messages come in on ``source``; the controller's go out to ``sink``
-    and, if given, are echoed to ``echo``; ``note`` sees each command (diagnostics)."""
+    """The world's messages come in on file descriptor ``source``; the controller's go
+    out to ``sink`` and, if given, are echoed to ``echo``; ``note`` sees each command
+    (diagnostics)."""
 
-    def __init__(self, source: int, sink: IO[bytes], echo: IO[bytes] | None = None,
-                 note: Callable[[Command], None] | None = None) -> None:
+    def __init__(self, source: int, sink: int, echo: IO[bytes] | None = None,
+                 note: Callable[[Command], None] | None = None,
+                 write_wait_s: float = WRITE_WAIT_S) -> None:
         self.reader = LineReader(source)
         self.sink, self.echo, self.note = sink, echo, note
+        self.write_wait_s = write_wait_s
         self.line = 0
         self.closed = False
 
@@ -129,11 +135,25 @@ class RemoteWorld:
         if self.closed:
             return
         try:
-            self.sink.write(data)
-            self.sink.flush()
+            _write(self.sink, data, self.write_wait_s)
+        except TimeoutError:
+            self.closed = True
+            raise WorldError(f"the world left its input unread for {self.write_wait_s:g} s; "
+                             "it counts as gone") from None
         except OSError:  # a broken pipe: the world is gone
             self.closed = True
             raise WorldError("the world closed its input before the run ended") from None
+
+
+def _write(fd: int, data: bytes, wait_s: float) -> None:
+    """Write all of ``data``, in pieces a pipe takes without blocking; TimeoutError if
+    the reader takes none for ``wait_s`` seconds."""
+    view = memoryview(data)
+    while view:
+        _, ready, _ = select.select([], [fd], [], wait_s)
+        if not ready:
+            raise TimeoutError
+        view = view[os.write(fd, view[:select.PIPE_BUF]):]
 
 
 @contextmanager
@@ -145,7 +165,7 @@ def connect(command: str | None,
     is closed, and it has CLOSE_WAIT_S seconds to exit before it is stopped.
     """
     if command is None:
-        yield RemoteWorld(sys.stdin.fileno(), sys.stdout.buffer, note=note)
+        yield RemoteWorld(sys.stdin.fileno(), sys.stdout.fileno(), note=note)
         return
     try:
         args = shlex.split(command)
@@ -161,8 +181,8 @@ def connect(command: str | None,
                          "command and that it is on PATH") from None
     assert process.stdin is not None and process.stdout is not None
     try:
-        yield RemoteWorld(process.stdout.fileno(), process.stdin, echo=sys.stdout.buffer,
-                          note=note)
+        yield RemoteWorld(process.stdout.fileno(), process.stdin.fileno(),
+                          echo=sys.stdout.buffer, note=note)
     finally:
         _close(process)
 
@@ -175,12 +195,13 @@ def _close(process: subprocess.Popen[bytes]) -> None:
         process.wait(CLOSE_WAIT_S)
     except subprocess.TimeoutExpired:
         process.terminate()
-        try:
+        with suppress(subprocess.TimeoutExpired):
             process.wait(CLOSE_WAIT_S)
-        except subprocess.TimeoutExpired:
+    finally:  # also on a second Ctrl-C while waiting: never leave the world behind
+        if process.poll() is None:
             process.kill()
             process.wait()
-    process.stdout.close()
+        process.stdout.close()
 
 
 def serve(world: World, source: int, sink: IO[bytes], note: Callable[[str], None]) -> None:
