@@ -323,7 +323,7 @@ def world_command(
         if timeline is not None:
             events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
         try:
-            serve(SimulatedWorld(loaded, events, seed), sys.stdin.fileno(), sys.stdout.buffer,
+            serve(SimulatedWorld(loaded, events, seed), sys.stdin.fileno(), sys.stdout.fileno(),
                   lambda text: errors.print(f"hrcplan world: {text}", markup=False,
                                              soft_wrap=True))
         except KeyboardInterrupt:

@@ -444,16 +444,19 @@ class Controller:
         left = [r.id for r in self.running.values()]
         left += [i for q in self.queues.values() for i, _ in q]
         self._cancel(left, why, out)
-        run = self.result(success, why)
+        run = self._run(success, why)
         self.end = End(time=self.time, success=success, why=why, replans=run.replans,
                        executed=len(run.executed), failed=run.failed, assigned=run.assigned(),
                        succeeded=run.succeeded())
         out.append(self.end)
 
-    def result(self, success: bool | None = None, ended: str | None = None) -> Run:
-        """The run so far (as it ended, once it has)."""
-        if self.end is not None:
-            success, ended = self.end.success, self.end.why
-        return Run(self.scenario.name, self.adapter.name, self.settings, bool(success),
-                   ended or "not ended", tuple(self.plans), tuple(self.executed),
-                   tuple(self.changes), self.time, self.order)
+    def result(self) -> Run:
+        """The run, once it has ended."""
+        if self.end is None:
+            raise ValueError("the run has not ended")
+        return self._run(self.end.success, self.end.why)
+
+    def _run(self, success: bool, ended: str) -> Run:
+        return Run(self.scenario.name, self.adapter.name, self.settings, success, ended,
+                   tuple(self.plans), tuple(self.executed), tuple(self.changes), self.time,
+                   self.order)

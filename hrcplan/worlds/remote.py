@@ -204,7 +204,7 @@ def _close(process: subprocess.Popen[bytes]) -> None:
         process.stdout.close()
 
 
-def serve(world: World, source: int, sink: IO[bytes], note: Callable[[str], None]) -> None:
+def serve(world: World, source: int, sink: int, note: Callable[[str], None]) -> None:
     """Be ``world`` for a controller on the other end of ``source``/``sink`` (virtual clock).
 
     The world's events go out as they come; after each ``advance`` (or ``stop``) the
@@ -218,10 +218,10 @@ def serve(world: World, source: int, sink: IO[bytes], note: Callable[[str], None
         if event is None:
             continue
         try:
-            sink.write((dump(event) + "\n").encode("utf-8"))
-            sink.flush()
-        except OSError:
-            raise WorldError("the controller closed its input before the run ended") from None
+            _write(sink, (dump(event) + "\n").encode("utf-8"), WRITE_WAIT_S)
+        except (OSError, TimeoutError):
+            raise WorldError("the controller closed its input, or left it unread, before the "
+                             "run ended") from None
         if not isinstance(event, (Advance, Stop)):
             continue
         while True:
