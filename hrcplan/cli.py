@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from hrcplan import __version__
+from hrcplan.clock import Clock
 from hrcplan.errors import HrcplanError, InputError
 
 # What a command needs is imported in its body, so that `--help` starts with Typer
@@ -21,6 +22,7 @@ if TYPE_CHECKING:
     from rich.console import Console
     from rich.table import Table
 
+    from hrcplan.messages import Command
     from hrcplan.planners import Adapter
     from hrcplan.sweep import Execution, RunSpec
 
@@ -135,6 +137,10 @@ TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.1, max=MAX_TIMEOUT
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="Random seed (planner and simulation).")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")]
+NoModelOpt = Annotated[bool, typer.Option(
+    "--no-model", help="Baseline: plan with the nominal state, replan only after a failure.")]
+MaxReplansOpt = Annotated[int, typer.Option(
+    "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
 
 
 @app.command()
@@ -209,12 +215,8 @@ def simulate(
         "--timeline", help="Timeline YAML of state-change events, e.g. "
         "problems/timelines/paper-distracted.yaml.")] = None,
     seed: SeedOpt = 1,
-    no_model: Annotated[bool, typer.Option(
-        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure."
-    )] = False,
-    max_replans: Annotated[int, typer.Option(
-        "--max-replans", min=0, help="The run fails when it needs more replans than this.")
-    ] = DEFAULT_MAX_REPLANS,
+    no_model: NoModelOpt = False,
+    max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
@@ -256,6 +258,108 @@ def simulate(
             _console().print_json(dumps(data))
         else:
             print_run(_console(), run, loaded)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+@app.command()
+def run(
+    scenario: ScenarioArg,
+    state: StateOpt = None,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    planner_cmd: PlannerCmdOpt = None,
+    timeout: TimeoutOpt = 30.0,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
+                                      help="The planner's random seed.")] = 1,
+    no_model: NoModelOpt = False,
+    max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
+    clock: Annotated[Clock, typer.Option(
+        "--clock", help="virtual: time moves with the world's advance messages; wall: "
+        "seconds since the start, times --time-scale.")] = Clock.VIRTUAL,
+    time_scale: Annotated[float, typer.Option(
+        "--time-scale", min=1e-3, max=1e6,
+        help="Wall clock: time units per second (20 runs a 50-unit move in 2.5 s).")] = 1.0,
+    world: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--world", help="Start this command as the world and talk to it over its "
+        "stdin/stdout, e.g. 'python examples/bridge_world.py'.")] = None,
+    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
+    )] = None,
+) -> None:
+    """Run the plan controller live: JSON lines with a world on stdin/stdout (or --world).
+
+    The controller's messages go to stdout (and to the world), diagnostics to stderr.
+    """
+    from hrcplan.controller import Controller
+    from hrcplan.files import write_whole
+    from hrcplan.live import drive
+    from hrcplan.planners import Options
+    from hrcplan.report import command_note, dumps, run_json
+    from hrcplan.scenario import load_scenario
+    from hrcplan.simulate import Settings
+    from hrcplan.worlds.remote import connect
+
+    errors = _console(stderr=True)
+    with _reported():
+        loaded = load_scenario(scenario, state)
+        adapter = _adapter(planner, planner_cmd)
+        settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
+                            options=Options(timeout_s=timeout, seed=seed))
+        controller = Controller(loaded, adapter, settings, keep=out,
+                                overdue=clock is Clock.WALL)
+
+        def note(command: Command) -> None:
+            text = command_note(command)
+            if text is not None:
+                errors.print(text, markup=False, soft_wrap=True)
+
+        previous = signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            with connect(world, note) as remote:
+                drive(controller, remote, clock, time_scale)
+        except KeyboardInterrupt:
+            errors.print("interrupted: the run ended as a failure", soft_wrap=True)
+            raise typer.Exit(130) from None
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            if out is not None and controller.end is not None:
+                write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
+
+
+@app.command("world")
+def world_command(
+    scenario: ScenarioArg,
+    state: StateOpt = None,
+    timeline: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--timeline", help="Timeline YAML of state-change events.")] = None,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
+                                      help="Seed of the outcome draws.")] = 1,
+) -> None:
+    """Be the simulated world of hrcplan run: the protocol on stdin/stdout, virtual clock.
+
+    hrcplan run SCENARIO --world 'hrcplan world SCENARIO --seed N' makes the same run
+    as hrcplan simulate SCENARIO --seed N.
+    """
+    from hrcplan.pipeline import scenario_domain
+    from hrcplan.scenario import load_scenario
+    from hrcplan.timeline import Timeline, load_timeline
+    from hrcplan.worlds.remote import serve
+    from hrcplan.worlds.simulated import SimulatedWorld
+
+    errors = _console(stderr=True)
+    with _reported():
+        loaded = load_scenario(scenario, state)
+        events = Timeline()
+        if timeline is not None:
+            events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
+        try:
+            serve(SimulatedWorld(loaded, events, seed), sys.stdin.fileno(), sys.stdout.fileno(),
+                  lambda text: errors.print(f"hrcplan world: {text}", markup=False,
+                                             soft_wrap=True))
+        except KeyboardInterrupt:
+            raise typer.Exit(130) from None
 
 
 sweep_app = typer.Typer(
