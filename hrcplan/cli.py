@@ -54,7 +54,8 @@ from hrcplan.report import (
     table1_table,
 )
 from hrcplan.scenario import load_scenario
-from hrcplan.simulate import DEFAULT_MAX_REPLANS, Settings
+from hrcplan.sensor import SensorModel
+from hrcplan.simulate import DEFAULT_MAX_REPLANS, Sensing, Settings
 from hrcplan.simulate import simulate as run_simulation
 from hrcplan.sweep import (
     RUNS_FILE,
@@ -197,8 +198,21 @@ def simulate(
         "problems/timelines/paper-distracted.yaml.")] = None,
     seed: SeedOpt = 1,
     no_model: Annotated[bool, typer.Option(
-        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure."
+        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure "
+        "(the same as --sensing none)."
     )] = False,
+    sensing: Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
+        "--sensing", help="How the controller learns the agents' state: perfect (default), "
+        "none, estimated (from action outcomes) or noisy (a sensor).")] = None,
+    sigma: Annotated[float, typer.Option(
+        "--sensor-sigma", min=0.0, help="Noisy sensing: the noise's standard deviation."
+    )] = SensorModel.sigma,
+    delay: Annotated[float, typer.Option(
+        "--sensor-delay", min=0.0, help="Noisy sensing: how late a reading arrives."
+    )] = SensorModel.delay,
+    drop: Annotated[float, typer.Option(
+        "--sensor-drop", min=0.0, max=0.99, help="Noisy sensing: the share of readings lost."
+    )] = SensorModel.drop,
     max_replans: Annotated[int, typer.Option(
         "--max-replans", min=0, help="The run fails when it needs more replans than this.")
     ] = DEFAULT_MAX_REPLANS,
@@ -220,8 +234,12 @@ def simulate(
         if timeline is not None:
             events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
         adapter = _adapter(planner, planner_cmd)
+        if no_model and sensing not in (None, Sensing.NONE):
+            raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
+                             f"{sensing.value}: give one of them")
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
-                            options=Options(timeout_s=timeout, seed=seed))
+                            options=Options(timeout_s=timeout, seed=seed), sensing=sensing,
+                            sensor=SensorModel(sigma=sigma, delay=delay, drop=drop))
         run = run_simulation(loaded, events, adapter, settings, keep=out)
         data = run_json(run)
         if out is not None:

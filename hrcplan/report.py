@@ -15,7 +15,7 @@ from hrcplan.experiments import PAPER_TABLE1
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
-from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
+from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, Sensing, StateChange
 from hrcplan.sweep import records_csv, wilson
 
 PAPER_RUNS = 40
@@ -90,6 +90,11 @@ def _at(t: float) -> str:
 def print_run(console: Console, run: Run, scenario: Scenario) -> None:
     """The run as a story: each plan, each action's outcome, state changes, replans."""
     mode = "with the agent-state model" if run.settings.model else "without the model"
+    sensing = run.settings.mode
+    if sensing is Sensing.ESTIMATED:
+        mode += ", the state estimated from action outcomes"
+    elif sensing is Sensing.NOISY:
+        mode += f", the state through a noisy sensor ({run.settings.sensor.describe()})"
     console.print(f"Simulation of {scenario.name} {mode}, planner {run.planner}, "
                   f"seed {run.settings.seed}", soft_wrap=True)
     story: list[tuple[float, int, int, object]] = []
@@ -108,6 +113,8 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
             console.print(plan_table(Plan(tuple(item.actions)), scenario))
             console.print(f"cost {_num(item.cost)}, planner time {item.planner_time_s:.3f} s",
                           soft_wrap=True)
+            if item.belief:
+                console.print(escape(f"planned with {item.belief}"), soft_wrap=True)
         elif isinstance(item, Executed):
             mark = "ok    " if item.outcome is Outcome.SUCCEEDED else "FAILED"
             a = item.action
@@ -119,6 +126,10 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
             elif item.sensed:
                 seen = "sensed before the first plan" if item.time == 0 \
                     else "sensed; a replan is already due, or nothing changed"
+            elif sensing is Sensing.ESTIMATED:
+                seen = "not seen: the controller estimates the state from outcomes"
+            elif sensing is Sensing.NOISY:
+                seen = "not read at once: the sensor's reading is late or lost"
             else:
                 seen = "not modelled: the planner keeps the nominal state"
             console.print(escape(f"  {_at(item.time)}  state   {item.event}; {seen}"),
@@ -153,6 +164,7 @@ def run_json(run: Run) -> dict[str, Any]:
         "scenario": run.scenario,
         "planner": run.planner,
         "model": run.settings.model,
+        **({"sensing": run.settings.mode.value} if run.settings.sensing else {}),
         "seed": run.settings.seed,
         "max_replans": run.settings.max_replans,
         "success": run.success,
@@ -165,7 +177,8 @@ def run_json(run: Run) -> dict[str, Any]:
         "makespan": run.makespan,
         "planner_time_s": round(run.planner_time_s, 6),
         "plans": [{"index": p.index, "reason": p.reason.value, "time": p.time, "why": p.why,
-                   "cost": p.cost, "actions": action_json(Plan(p.actions))} for p in run.plans],
+                   "cost": p.cost, **({"belief": p.belief} if p.belief else {}),
+                   "actions": action_json(Plan(p.actions))} for p in run.plans],
         "actions": [{"plan": e.plan, "start": e.action.start, "end": e.action.end,
                      "name": e.action.name, "args": list(e.action.args), "agent": e.agent,
                      "outcome": e.outcome.value, "why": e.why} for e in run.executed],

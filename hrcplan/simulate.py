@@ -31,6 +31,7 @@ replan in both modes.
 
 from __future__ import annotations
 
+import heapq
 import random
 from collections import Counter
 from collections.abc import Iterable
@@ -47,10 +48,12 @@ from hrcplan.errors import (
     PlanParseError,
     Unsolvable,
 )
+from hrcplan.estimator import Estimator, EstimatorSettings
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.plan import PlanAction
 from hrcplan.planners import Adapter, Options
-from hrcplan.scenario import AgentKind, AgentState, Atom, Scenario
+from hrcplan.scenario import AgentKind, AgentState, Atom, Scenario, StateModel
+from hrcplan.sensor import Reading, ReadingFilter, Sensor, SensorModel
 from hrcplan.timeline import Event, Timeline
 
 DEFAULT_MAX_REPLANS = 5
@@ -65,6 +68,19 @@ class Reason(str, Enum):
     STATE_CHANGE = "state-change"
     WORLD_CHANGE = "world-change"
     FAILURE = "failure"
+
+
+class Sensing(str, Enum):
+    """How the controller learns the agents' state (see the README's Sensing)."""
+
+    PERFECT = "perfect"
+    """The true state, the paper's assumption (the model on)."""
+    NONE = "none"
+    """The nominal state always (the baseline, ``--no-model``)."""
+    ESTIMATED = "estimated"
+    """A belief from the outcomes of the dispatched actions (hrcplan.estimator)."""
+    NOISY = "noisy"
+    """The true state through a sensor (hrcplan.sensor)."""
 
 
 class Outcome(str, Enum):
@@ -112,18 +128,34 @@ class PlanRecord:
     actions: tuple[PlanAction, ...]
     cost: float
     planner_time_s: float
+    belief: str = ""
+    """With estimated or noisy sensing: the humans' state the plan was made with."""
 
 
 @dataclass(frozen=True)
 class Settings:
+    """``sensing`` None: perfect with ``model``, none without; a sensing given sets
+    ``model`` (on for all but none)."""
+
     model: bool = True
     max_replans: int = DEFAULT_MAX_REPLANS
     seed: int = 1
     options: Options = field(default_factory=Options)
+    sensing: Sensing | None = None
+    sensor: SensorModel = field(default_factory=SensorModel)
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
 
     def __post_init__(self) -> None:
         if self.max_replans < 0:
             raise ValueError("max_replans must be 0 or more")
+        if self.sensing is not None:
+            object.__setattr__(self, "model", self.sensing is not Sensing.NONE)
+
+    @property
+    def mode(self) -> Sensing:
+        if self.sensing is not None:
+            return self.sensing
+        return Sensing.PERFECT if self.model else Sensing.NONE
 
 
 @dataclass(frozen=True)
@@ -218,6 +250,18 @@ class _Simulation:
         self.running: dict[str, _Running] = {}
         self.dropping: set[str] = set()
         self.started = False  # before the first plan, changes are the starting state
+        mode = settings.mode
+        humans = sorted(self.humans)
+        self.estimator = Estimator(self.nominal, humans, scenario.locations,
+                                   settings.estimator) if mode is Sensing.ESTIMATED else None
+        self.sensor = Sensor(settings.sensor, scenario.locations, settings.seed) \
+            if mode is Sensing.NOISY else None
+        self.filter = ReadingFilter(self.nominal, self.order, scenario.locations,
+                                    settings.sensor) if self.sensor else None
+        self.arrivals: list[tuple[float, int, Reading]] = []  # a heap of readings on the way
+        self.sent = 0
+        period = settings.sensor.period
+        self.sample_at = period if self.sensor and period > 0 else None
 
     # -- the controller -------------------------------------------------------
 
@@ -232,7 +276,7 @@ class _Simulation:
             if len(self.plans) > self.settings.max_replans:
                 return self._finish(False, f"replan limit reached ({self.settings.max_replans} "
                                            f"replans) and another was needed: {why}")
-            planning_state = self.true if self.settings.model else self.nominal
+            planning_state = self._planning_state()
             try:
                 keep = self.keep / f"plan-{len(self.plans)}" if self.keep else None
                 result = solve(self.scenario, self.adapter, self.settings.options,
@@ -243,11 +287,39 @@ class _Simulation:
             actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
                             for a in result.plan.actions)
             self.plans.append(PlanRecord(len(self.plans), reason, self.time, why, actions,
-                                         result.cost, result.planner_time_s))
+                                         result.cost, result.planner_time_s,
+                                         self._belief(planning_state)))
+            if self.estimator:
+                self.estimator.plan_made(planning_state)
+            if self.filter:
+                self.filter.plan_made()
             trigger = self._execute(actions)
             if trigger is None:
                 return self._finish(True, "goal reached")
             reason, why = trigger
+
+    def _planning_state(self) -> StateModel:
+        if self.estimator:
+            return self.estimator.state()
+        if self.filter:
+            return self.filter.state()
+        return self.true if self.settings.model else self.nominal
+
+    def _belief(self, state: StateModel) -> str:
+        """What the plan's record shows of the humans' state it was made with."""
+        if not self.estimator and not self.filter:
+            return ""
+        parts = []
+        for human in sorted(self.humans):
+            s = state.of(human)
+            capacity = ", ".join(f"{loc} {v:g}" for loc, v in s.capacities(
+                self.scenario.locations))
+            text = f"{human}: knowledge {s.knowledge:g}, motivation {s.motivation:g}, " \
+                   f"capacity {capacity}"
+            if self.estimator:
+                text += f" ({self.estimator.describe(human)})"
+            parts.append(text)
+        return "; ".join(parts)
 
     def _finish(self, success: bool, ended: str) -> Run:
         return Run(self.scenario.name, self.adapter.name, self.settings, success, ended,
@@ -269,9 +341,10 @@ class _Simulation:
             if not ends and not starts:
                 return self.trigger or (Reason.FAILURE, "the plan ended without the goal")
             now = min(ends + starts)
-            if self.timed and (self.timed[0].at or 0.0) < now:
-                self.time = self.timed[0].at or 0.0
-                self._change(self.timed.pop(0))
+            due = self._next_timed()
+            if due is not None and due < now:
+                self.time = due
+                self._fire_timed()
                 continue
             self.time = now
             for agent in self.order:
@@ -279,8 +352,8 @@ class _Simulation:
                     self._end(running.pop(agent))
             if self._goal_holds():
                 return None
-            while self.timed and (self.timed[0].at or 0.0) <= now:
-                self._change(self.timed.pop(0))
+            while (due := self._next_timed()) is not None and due <= now:
+                self._fire_timed()
             for agent in self.order:
                 queue = queues[agent]
                 if self.trigger or agent in running or not queue or queue[0].start > now:
@@ -290,6 +363,54 @@ class _Simulation:
                                                  planned.args))
                 if started is not None:
                     running[agent] = started
+
+    def _next_timed(self) -> float | None:
+        """When the next timeline event, sensor reading or sample is due."""
+        times = [self.timed[0].at or 0.0] if self.timed else []
+        if self.arrivals:
+            times.append(self.arrivals[0][0])
+        if self.sample_at is not None:
+            times.append(self.sample_at)
+        return min(times) if times else None
+
+    def _fire_timed(self) -> None:
+        """The next of them, in this order at equal times: an event, a reading, a sample."""
+        if self.timed and (self.timed[0].at or 0.0) == self.time:
+            self._change(self.timed.pop(0))
+        elif self.arrivals and self.arrivals[0][0] == self.time:
+            self._sensed(heapq.heappop(self.arrivals)[2], None)
+        elif self.sensor and self.sample_at is not None:
+            for agent in self.order:
+                self._read(agent)
+            self.sample_at += self.settings.sensor.period
+
+    def _read(self, agent: str) -> Reading | None:
+        """The sensor reads ``agent``'s true state: the reading if it arrives now, else
+        None (it is on the way, or dropped)."""
+        assert self.sensor is not None
+        reading = self.sensor.read(self.time, agent, self.true.of(agent))
+        if reading is None:
+            return None
+        if reading.time <= self.time:
+            return reading
+        self.sent += 1  # ties in arrival time keep the order of reading
+        heapq.heappush(self.arrivals, (reading.time, self.sent, reading))
+        return None
+
+    def _sensed(self, reading: Reading, event: str | None) -> bool:
+        """A reading reaches the filter; whether it made the controller replan. ``event``:
+        the true change it reads at once (recorded as that change), else None (recorded
+        only if it replans)."""
+        assert self.filter is not None
+        self.filter.add(reading)
+        why = self.filter.trigger()
+        replan = why is not None and self.trigger is None and self.started
+        if replan:
+            self.trigger = (Reason.STATE_CHANGE, event or why or "")
+        if event is None and replan:
+            self.changes.append(StateChange(self.time, f"{why} ({reading.describe()})", True,
+                                            True))
+        return replan
 
     def _start(self, action: PlanAction) -> _Running | None:
         ground = self.domain.ground(action.name, action.args)
@@ -323,6 +444,8 @@ class _Simulation:
             draw = self.rng.random()
             success = draw < p
             why = f"p(success) {p:.2f}, drew {draw:.2f}"
+            if self.estimator:
+                self.estimator.observe(action.agent, location, success)
         else:
             success, why = True, "robot actions succeed"
         if not success:
@@ -334,6 +457,11 @@ class _Simulation:
         self.facts -= ground.delete["end"]
         self.facts |= ground.add["end"]
         self.executed.append(Executed(len(self.plans) - 1, action, Outcome.SUCCEEDED, why))
+        if self.estimator and self.trigger is None:
+            belief = self.estimator.trigger()
+            if belief is not None:
+                self.trigger = (Reason.STATE_CHANGE, belief)
+                self.changes.append(StateChange(self.time, belief, True, True))
         self._drop_if_idle(action.agent)
         self.successes[(action.agent, action.name)] += 1
         for event in list(self.after):
@@ -353,11 +481,17 @@ class _Simulation:
         new = event.apply(old)
         self.true = self.true.with_agent(event.agent, new)
         self.causes[event.agent].update((c.component, c.location) for c in event.changes)
-        replan = self.settings.model and new != old and self.trigger is None and self.started
-        if replan:
-            self.trigger = (Reason.STATE_CHANGE, event.describe())
-        self.changes.append(StateChange(self.time, event.describe(), self.settings.model,
-                                        replan))
+        mode = self.settings.mode
+        if mode is Sensing.NOISY:
+            reading = self._read(event.agent) if event.changes else None
+            sensed = reading is not None
+            replan = sensed and reading is not None and self._sensed(reading, event.describe())
+        else:
+            sensed = mode is Sensing.PERFECT
+            replan = sensed and new != old and self.trigger is None and self.started
+            if replan:
+                self.trigger = (Reason.STATE_CHANGE, event.describe())
+        self.changes.append(StateChange(self.time, event.describe(), sensed, replan))
         if event.drop:
             self.dropping.add(event.agent)
             self._drop_if_idle(event.agent)
