@@ -25,6 +25,7 @@ from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.experiments import (
     CASES,
+    EXTENDED,
     draw_fig5,
     fig5_points,
     fig5_specs,
@@ -333,6 +334,9 @@ def sweep_table1(
     drop: Annotated[bool, typer.Option(
         "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
         "contributing (an addition to the paper).")] = True,
+    extended: Annotated[bool, typer.Option(
+        "--extended", help="Add cases 1c/2c (the state estimated from action outcomes) and "
+        "1d/2d (a noisy sensor), on the same draws.")] = False,
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
     resume: ResumeOpt = False,
@@ -345,13 +349,15 @@ def sweep_table1(
         _adapter(planner, None)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop)
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, extended)
         config = {"kind": "table1", "scenario": str(scenario), "runs": runs, "seed": seed,
-                  "planner": planner, "timeout": timeout, "drop": drop}
+                  "planner": planner, "timeout": timeout, "drop": drop,
+                  **({"extended": True} if extended else {})}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)
-        table = {case: aggregate(groups[case], agents) for case in CASES}
+        table = {case: aggregate(groups[case], agents)
+                 for case in (EXTENDED if extended else CASES)}
         data = table1_json(table, agents)
         _publish(out, {"table1.csv": table1_csv(table, agents), "table1.json": dumps(data) + "\n",
                        "runs.csv": rows_csv(rows, agents)},

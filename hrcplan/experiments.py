@@ -20,7 +20,7 @@ from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import COMPONENTS, AgentKind, Fields, Scenario, load_scenario, read_yaml
-from hrcplan.simulate import DEFAULT_MAX_REPLANS
+from hrcplan.simulate import DEFAULT_MAX_REPLANS, Sensing
 from hrcplan.sweep import RunSpec, aggregate, grouped, pct
 from hrcplan.timeline import Change, Event, load_timeline
 
@@ -46,6 +46,9 @@ PAPER_TABLE1 = {
 }
 """The paper's Table I (ROSPlan + POPF, 40 runs per case)."""
 CASES = ("1a", "1b", "2a", "2b")
+EXTENDED = ("1a", "1b", "1c", "1d", "2a", "2b", "2c", "2d")
+"""With --extended: c the state estimated from outcomes, d through the default noisy sensor."""
+SENSING_OF_CASE = {"a": "none", "b": "perfect", "c": "estimated", "d": "noisy"}
 
 
 def human_of(scenario: Scenario) -> str:
@@ -60,8 +63,9 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options) -> floa
 
 
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
-                 timeout_s: float, drop: bool = True) -> list[RunSpec]:
-    """The paper's four cases; ``a`` without the model, ``b`` with it, on the same draws.
+                 timeout_s: float, drop: bool = True, extended: bool = False) -> list[RunSpec]:
+    """The paper's four cases; ``a`` without the model, ``b`` with it, on the same draws;
+    ``extended`` adds ``c`` (estimated sensing) and ``d`` (noisy sensing), on them too.
 
     Case 1 (non-contributing human): at a time drawn uniformly over the
     nominal plan's makespan, one component drawn among knowledge, motivation
@@ -87,12 +91,13 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
             draw2.randrange(2**31)
         vary = Event(human, (Change(component2, float(level)),), at=0.0)
         for case, event, run_seed_ in (("1", stop, run_seed), ("2", vary, seed2)):
-            for suffix, model in (("a", False), ("b", True)):
+            for suffix in "abcd" if extended else "ab":
+                sensing = SENSING_OF_CASE[suffix] if suffix in "cd" else None
                 specs.append(RunSpec(
                     key=f"{case}{suffix}/{i:04d}", group=f"{case}{suffix}",
-                    scenario=str(scenario_path.resolve()), seed=run_seed_, model=model,
-                    planner=planner,
-                    planner_seed=seed, timeout_s=timeout_s, events=(event,)))
+                    scenario=str(scenario_path.resolve()), seed=run_seed_,
+                    model=suffix != "a", planner=planner, planner_seed=seed,
+                    timeout_s=timeout_s, events=(event,), sensing=sensing))
     return sorted(specs, key=lambda s: s.key)
 
 
@@ -188,7 +193,8 @@ def draw_fig5(points: Sequence[dict[str, Any]], path: Path, human: str) -> None:
 # -- general grids -------------------------------------------------------------------
 
 GRID_FIELDS = ("scenarios", "timeline", "runs", "seed", "timeout", "vary")
-RUN_PARAMETERS = ("model", "planner", "max_replans")
+RUN_PARAMETERS = ("model", "planner", "max_replans", "sensing", "sensor.sigma",
+                  "sensor.delay", "sensor.drop", "sensor.period", "sensor.resolution")
 
 
 def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
@@ -243,9 +249,13 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
             group = " ".join([name, *(f"{k}={v}" for k, v in params)])
             for i in range(runs):
                 run_seed = random.Random(f"grid/{seed}/{group}/{i}").randrange(2**31)
+                sensing = settings.get("sensing")
                 specs.append(RunSpec(
                     key=f"{group}/{i:04d}", group=group, scenario=path, seed=run_seed,
-                    model=bool(settings.get("model", True)),
+                    model=bool(settings.get("model", True)) and sensing != "none",
+                    sensing=str(sensing) if sensing is not None else None,
+                    sensor=tuple((k.split(".")[1], float(v)) for k, v in params
+                                 if k.startswith("sensor.")),
                     planner=str(settings.get("planner", "kairos")),
                     max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
                     planner_seed=seed, timeout_s=timeout, events=states, timeline=timeline,
@@ -284,6 +294,17 @@ def _check_parameter(f: Fields, name: str, values: list[Any],
         if any(not isinstance(v, bool) for v in values):
             raise f.fail(where, "values must be true or false")
         return
+    if name == "sensing":
+        choices = [s.value for s in Sensing]
+        for v in values:
+            if v not in choices:
+                raise f.fail(where, f"{v!r}: choose from {', '.join(choices)}")
+        return
+    if name.startswith("sensor.") and name in RUN_PARAMETERS:
+        field = name.split(".", 1)[1]
+        for v in values:
+            f.number(v, where, 0, 0.99 if field == "drop" else 1e6)
+        return
     if name == "planner":
         for v in values:
             if not isinstance(v, str) or v not in PLANNERS:
@@ -297,7 +318,8 @@ def _check_parameter(f: Fields, name: str, values: list[Any],
     parts = name.split(".")
     if len(parts) not in (2, 3) or parts[1] not in COMPONENTS or \
             (len(parts) == 3 and parts[1] != "capacity"):
-        raise f.fail(where, "vary model, planner, max_replans, or a state component as "
+        raise f.fail(where, "vary model, sensing, sensor.sigma (.delay, .drop, .period, "
+                     ".resolution), planner, max_replans, or a state component as "
                      "AGENT.knowledge, AGENT.motivation, AGENT.capacity or AGENT.capacity.LOCATION")
     for scenario in scenarios:
         if parts[0] not in {a.name for a in scenario.agents}:

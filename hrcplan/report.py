@@ -11,7 +11,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from hrcplan.errors import HrcplanError
-from hrcplan.experiments import PAPER_TABLE1
+from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
@@ -197,9 +197,12 @@ def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> 
 
 def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, Any]:
     """Ours per case, with the paper's row beside (its pairs are human / robot)."""
-    out = {}
+    out: dict[str, Any] = {}
     for case, ours in table.items():
-        paper = PAPER_TABLE1[case]
+        paper = PAPER_TABLE1.get(case)
+        if paper is None:  # the extended cases are ours alone
+            out[case] = {**ours, "sensing": SENSING_OF_CASE[case[-1]]}
+            continue
         out[case] = {**ours, "paper": {
             "runs": PAPER_RUNS, "success_rate": paper.success_rate,
             "success_ci": wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS),
@@ -226,11 +229,15 @@ def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
                    f"successful {who}"):
         result.add_column(column, justify="left" if column in ("case", "") else "right")
     for case, ours in table.items():
-        paper = PAPER_TABLE1[case]
-        result.add_row(case, "ours", _ci(ours["success_rate"], ours["success_ci"]),
+        paper = PAPER_TABLE1.get(case)
+        label = "ours" if paper else SENSING_OF_CASE[case[-1]]
+        result.add_row(case, label, _ci(ours["success_rate"], ours["success_ci"]),
                        _ci(ours["replans"], ours["replans_ci"]),
                        _ci(ours["failed_pct"], ours["failed_pct_ci"]),
-                       _pair(ours["assigned_pct"], order), _pair(ours["succeeded_pct"], order))
+                       _pair(ours["assigned_pct"], order), _pair(ours["succeeded_pct"], order),
+                       end_section=paper is None)
+        if paper is None:
+            continue
         paper_ci = wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS)
         result.add_row("", "paper", _ci(paper.success_rate, paper_ci), f"{paper.replans:.2f}",
                        f"{paper.failed_pct:.2f}", _pair(paper.assigned_pct, order),
@@ -242,6 +249,9 @@ def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
     """Ours and the paper's per case; an interval is two columns, ``_lo`` and ``_hi``."""
     records = []
     for case, row in table1_json(table, agents).items():
+        if "paper" not in row:
+            records.append({"case": case, "source": row.pop("sensing"), **row})
+            continue
         paper = row.pop("paper")
         for source, values in (("ours", row), ("paper", paper)):
             records.append({"case": case, "source": source, **values})

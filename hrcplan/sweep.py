@@ -27,7 +27,8 @@ from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import load_scenario
-from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
+from hrcplan.sensor import SensorModel
+from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Sensing, Settings, simulate
 from hrcplan.timeline import Event, Timeline, load_timeline
 
 DASK_CONNECT_S = 10
@@ -53,6 +54,10 @@ class RunSpec:
     events: tuple[Event, ...] = ()
     timeline: str | None = None
     params: tuple[tuple[str, Any], ...] = ()
+    sensing: str | None = None
+    """A Sensing value; None: perfect with ``model``, none without."""
+    sensor: tuple[tuple[str, float], ...] = ()
+    """Noisy sensing: the SensorModel fields that differ from its defaults."""
 
 
 def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
@@ -67,10 +72,13 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
         loaded = load_timeline(Path(spec.timeline), scenario, scenario_domain(scenario).actions)
         events = loaded.events + events
     settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
-                        options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
+                        options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed),
+                        sensing=Sensing(spec.sensing) if spec.sensing else None,
+                        sensor=SensorModel(**dict(spec.sensor)))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
     run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache)
     return {"key": spec.key, "group": spec.group, **dict(spec.params), "model": spec.model,
+            **({"sensing": spec.sensing} if spec.sensing else {}),
             "seed": spec.seed, **run_row(run)}
 
 

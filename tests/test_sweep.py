@@ -362,3 +362,45 @@ def test_wilson_intervals_at_the_edges() -> None:
     table = aggregate(same, ["human", "robot"])
     assert table["replans_ci"] == [1.0, 1.0] and table["failed_pct_ci"] == [0.0, 0.0]
     assert table["success_ci"] == wilson(5, 5)
+
+
+def test_table1_extended_is_the_same_with_one_or_two_workers_and_the_cache(
+        cli: Cli, tmp_path: Path) -> None:
+    one = _table1(cli, tmp_path / "one", "--extended", "--workers", "1", "--no-cache")
+    two = _table1(cli, tmp_path / "two", "--extended", "--workers", "2")
+    again = _table1(cli, tmp_path / "again", "--extended", "--workers", "2",
+                    "--cache-dir", tmp_path / "two" / "cache")
+    assert one == two == again
+    assert list(one) == ["1a", "1b", "1c", "1d", "2a", "2b", "2c", "2d"]
+    assert (one["1c"]["sensing"], one["2d"]["sensing"]) == ("estimated", "noisy")
+    assert "paper" not in one["1c"] and "paper" in one["1b"]
+    assert _rows(tmp_path / "one") == _rows(tmp_path / "two") == _rows(tmp_path / "again")
+    csv = (tmp_path / "one" / "table1.csv").read_text()
+    assert "\n1c,estimated,4," in csv and "\n2d,noisy,4," in csv
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
+                 "--out", tmp_path / "one", "--resume")
+    assert "other settings (extended)" in result.stderr
+
+
+def test_table1_extended_cases_share_the_draws() -> None:
+    specs = {s.key: s for s in table1_specs(PAPER, 2, 1, "kairos", 30, extended=True)}
+    for i in range(2):
+        for case in "12":
+            a, c, d = (specs[f"{case}{x}/{i:04d}"] for x in "acd")
+            assert a.events == c.events == d.events and a.seed == c.seed == d.seed
+            assert (a.sensing, c.sensing, d.sensing) == (None, "estimated", "noisy")
+
+
+def test_grid_varies_sensing_and_the_sensor(cli: Cli, tmp_path: Path) -> None:
+    config = _grid(tmp_path, f"scenarios: [{PAPER}]\nruns: 2\nvary:\n"
+                   "  sensing: [estimated, noisy]\n  sensor.sigma: [0, 2]\n")
+    result = cli("sweep", "grid", config, "--out", tmp_path / "out", "--json")
+    assert result.exit_code == 0, result.output
+    points = json.loads(result.stdout)["points"]
+    assert [(p["sensing"], p["sensor.sigma"]) for p in points] == [
+        ("estimated", 0), ("estimated", 2), ("noisy", 0), ("noisy", 2)]
+    bad = _grid(tmp_path, f"scenarios: [{PAPER}]\nvary:\n  sensing: [psychic]\n")
+    result = cli("sweep", "grid", bad, "--out", tmp_path / "bad")
+    assert result.exit_code == InputError.exit_code
+    assert "vary.sensing: 'psychic': choose from perfect, none, estimated, noisy" in \
+        result.stderr
