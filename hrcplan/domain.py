@@ -401,7 +401,9 @@ def _is_subtype(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
 
 def _cost_location(action: Any, path: Path) -> int:
     """Which parameter of a twin action names the location in its ``(cost-A ?a ?l)``."""
-    effects = getattr(action.effect, "operands", [action.effect])
+    # An action with one effect has no (and ...): the pddl package gives the effect itself.
+    single = type(action.effect).__name__ != "And"
+    effects = [action.effect] if single else getattr(action.effect, "operands", [])
     for effect in effects:
         if type(effect).__name__ != "Increase":
             continue

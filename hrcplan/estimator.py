@@ -266,6 +266,19 @@ class Estimator:
             belief = self.beliefs[agent].step(self.settings, self.weights)
             self.beliefs[agent] = belief.update(location, success)
 
+    def expect(self, agent: str, component: str, location: str | None) -> None:
+        """An action the controller dispatched reset ``component`` (an interaction that
+        succeeded): the causes it names are gone, their mass goes to ``none``."""
+        if agent not in self.beliefs:
+            return
+        belief = self.beliefs[agent]
+        gone = [h.component == component and (location is None or h.location in (None, location))
+                for h in belief.space]
+        moved = sum(p for p, g in zip(belief.probs, gone, strict=True) if g)
+        probs = [0.0 if g else p for p, g in zip(belief.probs, gone, strict=True)]
+        probs[0] += moved
+        self.beliefs[agent] = Belief(belief.space, _normalised(probs), belief.max_cost)
+
     def state(self) -> StateModel:
         """The state to plan with: the nominal one, each human's by its posterior mean."""
         model = self.nominal

@@ -150,6 +150,14 @@ class ReadingFilter:
                 track.estimate = (track.estimate * track.count + value) / (track.count + 1)
                 track.count += 1
 
+    def expect(self, agent: str, key: Key, value: float) -> None:
+        """An action the controller dispatched set this value (an interaction that
+        succeeded): the estimate starts from it, and the plan expected it."""
+        track = self.tracks.get((agent, key))
+        if track is not None:
+            track.estimate, track.count = value, 1
+            track.planned = self._value(track)
+
     def _value(self, track: _Track) -> float:
         top = self.nominal.max_cost
         return round(min(max(track.estimate, 0.0), top), 2) + 0.0

@@ -37,6 +37,7 @@ from collections import Counter
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import Enum
+from functools import cache
 from pathlib import Path
 
 from hrcplan.cache import PlanCache
@@ -55,8 +56,12 @@ from hrcplan.planners import Adapter, Options
 from hrcplan.scenario import AgentKind, AgentState, Atom, Scenario, StateModel
 from hrcplan.sensor import Reading, ReadingFilter, Sensor, SensorModel
 from hrcplan.timeline import Event, Timeline
+from hrcplan.twin import StateEffect, read_durative, state_effects
 
 DEFAULT_MAX_REPLANS = 5
+INTERACTION_SUCCESS = 0.8
+"""The probability that an action with a numeric effect on an agent's state (an
+interaction: encourage, explain) succeeds; only then does its effect apply."""
 NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPlan)
 """Planner outcomes that end a run as a failure rather than stop the program."""
 
@@ -215,6 +220,11 @@ def success_probability(state: AgentState, location: str, max_cost: float,
     return p
 
 
+@cache
+def _state_effects(text: str, path: Path) -> dict[str, tuple[StateEffect, ...]]:
+    return state_effects(read_durative(text, path), path)
+
+
 @dataclass
 class _Running:
     action: PlanAction
@@ -231,6 +241,8 @@ class _Simulation:
         self.scenario, self.adapter, self.settings = scenario, adapter, settings
         self.keep, self.cache = keep, cache
         self.domain = scenario_domain(scenario)
+        self.effects = _state_effects(self.domain.durative_text,
+                                      self.domain.directory / "domain.pddl")
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
         self.facts: set[Atom] = set(scenario.initial_facts(self.domain.roles))
@@ -448,6 +460,10 @@ class _Simulation:
                 self.estimator.observe(action.agent, location, success)
         else:
             success, why = True, "robot actions succeed"
+        if success and action.name in self.effects:
+            draw = self.rng.random()
+            success = draw < INTERACTION_SUCCESS
+            why = f"an interaction: p(success) {INTERACTION_SUCCESS:.2f}, drew {draw:.2f}"
         if not success:
             self.facts -= running.added
             self.facts |= running.removed
@@ -457,6 +473,8 @@ class _Simulation:
         self.facts -= ground.delete["end"]
         self.facts |= ground.add["end"]
         self.executed.append(Executed(len(self.plans) - 1, action, Outcome.SUCCEEDED, why))
+        for effect in self.effects.get(action.name, ()):
+            self._apply(effect, action)
         if self.estimator and self.trigger is None:
             belief = self.estimator.trigger()
             if belief is not None:
@@ -495,6 +513,25 @@ class _Simulation:
         if event.drop:
             self.dropping.add(event.agent)
             self._drop_if_idle(event.agent)
+
+    def _apply(self, effect: StateEffect, action: PlanAction) -> None:
+        """A numeric effect of a dispatched action on an agent's true state. The
+        controller expects it (its plan has it), so it is no surprise to replan on."""
+        agent = action.args[effect.arguments[0]]
+        location = action.args[effect.arguments[1]] if len(effect.arguments) > 1 else None
+        old = self.true.of(agent)
+        current = {"knowledge": old.knowledge, "motivation": old.motivation}.get(
+            effect.function, old.capacity_at(location or ""))
+        value = min(max(effect.apply(current), 0.0), self.true.max_cost)
+        self.true = self.true.with_agent(agent, old.with_component(effect.function, value,
+                                                                   location))
+        if self.estimator:
+            self.estimator.expect(agent, effect.function, location)
+        if self.filter:
+            self.filter.expect(agent, (effect.function, location), value)
+        where = f" at {location}" if location else ""
+        self.changes.append(StateChange(self.time, f"{action.pddl()}: {agent} "
+                                        f"{effect.function}{where} = {value:g}", True, False))
 
     def _drop_if_idle(self, agent: str) -> None:
         """An agent that stops contributing puts down what it holds, once its action ends.

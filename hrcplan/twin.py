@@ -320,3 +320,57 @@ def classical_twin(source: DurativeSource, terms: Mapping[str, CostTerm],
                   f"    :effect (and {' '.join(effects)}))"]
     lines[-1] += ")"
     return "\n".join(lines) + "\n"
+
+
+NUMERIC_OPS = ("assign", "increase", "decrease")
+"""The numeric effects on agent-state functions that the simulator applies."""
+
+
+@dataclass(frozen=True)
+class StateEffect:
+    """An action's numeric effect on an agent's state: ``(OP (FUNCTION ?x [?l]) VALUE)``.
+
+    ``arguments`` are the indices of the action's parameters that the function
+    takes (the agent, and for capacity the location); ``value`` is a number.
+    """
+
+    action: str
+    operation: str
+    function: str
+    arguments: tuple[int, ...]
+    value: float
+
+    def apply(self, current: float) -> float:
+        if self.operation == "assign":
+            return self.value
+        return current + self.value if self.operation == "increase" else current - self.value
+
+
+def state_effects(source: DurativeSource, path: Path) -> dict[str, tuple[StateEffect, ...]]:
+    """Each action's numeric effects on knowledge, motivation or capacity (a DomainError
+    for one the simulator cannot apply: a value that is not a number)."""
+    found: dict[str, tuple[StateEffect, ...]] = {}
+    for action in source.actions:
+        name = str(action[1]) if len(action) > 1 else "?"
+        variables = [v for v, _ in _parameters(action)]
+        effects = []
+        for effect in (_untimed(e) for e in _conjuncts(_keyword(action, ":effect"))):
+            if not (isinstance(effect, list) and len(effect) == 3 and effect[0] in NUMERIC_OPS
+                    and isinstance(effect[1], list) and effect[1]
+                    and effect[1][0] in ("knowledge", "motivation", "capacity")):
+                continue
+            function, *args = effect[1]
+            if any(a not in variables for a in args) or \
+                    len(args) != STATE_TERMS[str(function)]:
+                raise DomainError(f"{path}: action {name}: {_show(effect)}: the function's "
+                                  "arguments must be parameters of the action")
+            try:
+                value = float(str(effect[2]))
+            except ValueError:
+                raise DomainError(f"{path}: action {name}: {_show(effect)}: the simulator "
+                                  "applies numeric effects by a number; give one") from None
+            effects.append(StateEffect(name, str(effect[0]), str(function),
+                                       tuple(variables.index(str(a)) for a in args), value))
+        if effects:
+            found[name] = tuple(effects)
+    return found

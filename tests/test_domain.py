@@ -18,7 +18,9 @@ def test_every_domain_follows_the_convention(directory: Path) -> None:
     domain = load_domain(directory)
     assert domain.actions and set(domain.cost_location) == set(domain.actions)
     for action in domain.actions.values():
-        assert action.parameters[0][1] == "agent"
+        kind = action.parameters[0][1]  # the acting agent: agent, or a subtype (robot)
+        while kind != "agent":
+            kind = domain.types[kind]
         assert action.duration > 0
     assert domain.predicates[domain.roles.agent_at] == 2
     assert domain.predicates[domain.roles.object_at] == 2

@@ -6,17 +6,20 @@ import dataclasses
 import json
 from collections.abc import Callable
 from fractions import Fraction
+from pathlib import Path
 from typing import Any
 
 import pytest
 
+from hrcplan.errors import DomainError
 from hrcplan.estimator import Belief, Estimator, EstimatorSettings
 from hrcplan.pipeline import scenario_domain
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import AgentState, StateModel, load_scenario
 from hrcplan.sensor import Reading, ReadingFilter, Sensor, SensorModel
-from hrcplan.simulate import Reason, Run, Sensing, Settings, simulate
+from hrcplan.simulate import Outcome, Reason, Run, Sensing, Settings, simulate
 from hrcplan.timeline import Change, Event, Timeline, load_timeline
+from hrcplan.twin import StateEffect, read_durative, state_effects
 from tests.conftest import PAPER, PROBLEMS
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
@@ -209,3 +212,80 @@ def test_sensing_through_the_cli(cli: Cli) -> None:
     assert "planned with human:" in story.stdout
     clash = cli("simulate", str(PAPER), "--no-model", "--sensing", "perfect")
     assert clash.exit_code != 0 and "--no-model is --sensing none" in clash.output
+
+
+# -- interaction actions ---------------------------------------------------------------
+
+INTERACT = PROBLEMS / "paper-interact.yaml"
+UNMOTIVATED = PROBLEMS / "timelines" / "paper-unmotivated.yaml"
+
+
+def _interact(timeline: Path | None, seed: int = 1, planner: str = "kairos",
+              sensing: Sensing = Sensing.PERFECT) -> Run:
+    loaded = load_scenario(INTERACT)
+    events = load_timeline(timeline, loaded, scenario_domain(loaded).actions) if timeline \
+        else Timeline()
+    settings = Settings(seed=seed, sensing=sensing, options=Options(timeout_s=60, seed=seed))
+    return simulate(loaded, events, PLANNERS[planner], settings)
+
+
+def test_the_interaction_domain_declares_its_numeric_effects() -> None:
+    domain = scenario_domain(load_scenario(INTERACT))
+    path = domain.directory / "domain.pddl"
+    effects = state_effects(read_durative(domain.durative_text, path), path)
+    assert effects == {
+        "encourage": (StateEffect("encourage", "assign", "motivation", (1,), 0.0),),
+        "explain": (StateEffect("explain", "assign", "knowledge", (1,), 0.0),)}
+
+
+@pytest.mark.parametrize("effect", ["(assign (motivation ?h) (motivation ?r))",
+                                    "(assign (motivation ?x) 0)"])
+def test_a_numeric_effect_the_simulator_cannot_apply_is_refused(effect: str) -> None:
+    text = ("(define (domain d) (:durative-action talk :parameters (?r - robot ?h - human)"
+            f" :effect (and (at end {effect}))))")
+    with pytest.raises(DomainError, match="talk"):
+        state_effects(read_durative(text, Path("d.pddl")), Path("d.pddl"))
+
+
+@pytest.mark.parametrize("planner", ["kairos", "lpg"])
+@pytest.mark.parametrize("seed", [1, 3])
+def test_an_unmotivated_human_is_encouraged_and_the_goal_reached(planner: str,
+                                                                seed: int) -> None:
+    run = _interact(UNMOTIVATED, seed, planner)
+    assert run.success, run.ended
+    encouraged = [e for e in run.executed if e.action.name == "encourage"]
+    assert encouraged and encouraged[-1].outcome is Outcome.SUCCEEDED
+    assert "an interaction: p(success) 0.80" in encouraged[-1].why
+    # Its effect lowers the true state: the human's last actions cannot fail.
+    human = [e for e in run.executed if e.agent == "human"]
+    assert human[-1].action.pddl() == "(place human blue wp5)"
+    assert human[-1].why.startswith("p(success) 1.00")
+    assert any(c.event == "(encourage robot human wp4): human motivation = 0"
+               for c in run.state_changes)
+
+
+def test_a_human_at_0_is_not_encouraged() -> None:
+    run = _interact(None)
+    assert run.success and run.replans == 0
+    assert not any(e.action.name in ("encourage", "explain") for e in run.executed)
+
+
+def test_without_the_model_nobody_is_encouraged() -> None:
+    run = _interact(UNMOTIVATED, 1, sensing=Sensing.NONE)
+    assert not any(e.action.name in ("encourage", "explain") for e in run.executed)
+
+
+def test_an_interaction_resets_the_belief_and_the_filter() -> None:
+    nominal = StateModel(agents=(("h", AgentState()),))
+    estimator = Estimator(nominal, ["h"], ["a"])
+    for _ in range(2):
+        estimator.observe("h", "a", success=False)
+    estimator.expect("h", "motivation", None)
+    belief = estimator.beliefs["h"]
+    assert sum(p for h, p in zip(belief.space, belief.probs, strict=True)
+               if h.component == "motivation") == 0.0
+    assert estimator.state().of("h").motivation == 0.0
+    flt = ReadingFilter(nominal, ["h"], ["a"], SensorModel())
+    flt.add(Reading(0.0, "h", ((("motivation", None), 9.0),)))
+    flt.expect("h", ("motivation", None), 0.0)
+    assert flt.state().of("h").motivation == 0.0 and flt.trigger() is None
