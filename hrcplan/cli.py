@@ -3,83 +3,53 @@
 from __future__ import annotations
 
 import os
+import signal
+import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-    TimeRemainingColumn,
-)
-from rich.table import Table
 
 from hrcplan import __version__
 from hrcplan.errors import HrcplanError, InputError
-from hrcplan.experiments import (
-    CASES,
-    EXTENDED,
-    draw_fig5,
-    fig5_points,
-    fig5_specs,
-    grid_points,
-    grid_specs,
-    human_of,
-    parse_costs,
-    table1_specs,
-)
-from hrcplan.files import write_whole
-from hrcplan.gantt import check_path, draw_plan, draw_run
-from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
-from hrcplan.render import render_problem
-from hrcplan.report import (
-    dumps,
-    error_json,
-    fig5_table,
-    plan_json,
-    points_csv,
-    points_table,
-    print_plan,
-    print_run,
-    run_json,
-    table1_csv,
-    table1_json,
-    table1_table,
-)
-from hrcplan.scenario import load_scenario
-from hrcplan.sensor import SensorModel
-from hrcplan.simulate import DEFAULT_MAX_REPLANS, Sensing, Settings
-from hrcplan.simulate import simulate as run_simulation
-from hrcplan.sweep import (
-    RUNS_FILE,
-    Execution,
-    RunSpec,
-    aggregate,
-    grouped,
-    open_results,
-    rows_csv,
-    run_sweep,
-)
-from hrcplan.timeline import Timeline, load_timeline
+from hrcplan.sensing import Sensing, SensorModel
+
+# What a command needs is imported in its body, so that `--help` starts with Typer
+# alone, and the planning commands without the sweep machinery and the plotting.
+if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+
+    from hrcplan.planners import Adapter
+    from hrcplan.sweep import Execution, RunSpec
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
+PLANNER_NAMES = ("kairos", "lpg", "fast-downward")
+DEFAULT_PLANNER = "kairos"
+DEFAULT_MAX_REPLANS = 5
+"""The registry's names and the defaults --help shows, here so that it need not import
+the planners and the simulator; a test holds them equal to hrcplan.planners' and
+hrcplan.simulate's."""
 
 app = typer.Typer(
     help="Human-robot collaborative task planning that anticipates failures.",
     context_settings={"help_option_names": ["-h", "--help"]},
+    # Typer's rich help costs more start-up (rich, markdown-it, pygments) than the rest
+    # of `hrcplan --help` together; its plain help says the same.
+    rich_markup_mode=None,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-console = Console(highlight=False)
-errors = Console(stderr=True, highlight=False)
+
+
+def _console(stderr: bool = False) -> Console:
+    """Where a command prints (stdout) or reports (stderr)."""
+    from rich.console import Console
+
+    return Console(stderr=stderr, highlight=False, emoji=False)
+
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file, e.g. problems/paper.yaml.")]
 StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads Optional)
@@ -88,7 +58,7 @@ StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads O
 
 def _version(value: bool) -> None:
     if value:
-        console.print(f"hrcplan {__version__}")
+        _console().print(f"hrcplan {__version__}")
         raise typer.Exit()
 
 
@@ -100,21 +70,50 @@ def main_options(
     """Plan and simulate human-robot collaboration with agent-state action costs."""
 
 
+_held = ExitStack()
+"""What a command holds until it ends (a results directory's lock)."""
+
+
 @contextmanager
 def _reported(json_output: bool = False, planner: str | None = None) -> Iterator[None]:
     """Turn hrcplan's errors into one clear line (or JSON object) and an exit code."""
     try:
         yield
     except HrcplanError as e:
-        if json_output:
-            console.print_json(dumps(error_json(e, planner)))
-        else:
-            errors.print(f"[bold red]error:[/] {escape(str(e))}", markup=True, soft_wrap=True)
-        raise typer.Exit(e.exit_code) from None
+        _fail(e, json_output, planner)
+    except KeyboardInterrupt:
+        _console(stderr=True).print("interrupted", markup=False)
+        raise typer.Exit(130) from None
+    except typer.Exit:
+        raise
+    except Exception as e:  # a bug: still one line, and the JSON object if asked for
+        if os.environ.get("HRCPLAN_TRACEBACK"):
+            raise
+        bug = HrcplanError(f"internal error, a bug in hrcplan ({type(e).__name__}: "
+                           f"{str(e)[:200]}); please report it with the command "
+                           "(HRCPLAN_TRACEBACK=1 shows where)")
+        _fail(bug, json_output, planner)
+    finally:
+        _held.close()
+
+
+def _fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
+    if json_output:
+        from hrcplan.report import dumps, error_json
+
+        _console().print_json(dumps(error_json(error, planner)))
+    else:
+        from rich.markup import escape
+
+        _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
+                                    soft_wrap=True)
+    raise typer.Exit(error.exit_code) from None
 
 
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
-    if planner_cmd:
+    from hrcplan.planners import PLANNERS, CommandTemplate
+
+    if planner_cmd is not None:
         return CommandTemplate(planner_cmd)
     if planner not in PLANNERS:
         raise InputError(f"--planner: unknown planner {planner!r}; choose one of "
@@ -123,11 +122,11 @@ def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
 
 
 def _complete_planner(incomplete: str) -> list[str]:
-    return [name for name in PLANNERS if name.startswith(incomplete)]
+    return [name for name in PLANNER_NAMES if name.startswith(incomplete)]
 
 
 PlannerOpt = Annotated[str, typer.Option(
-    "--planner", "-p", help=f"Planner: {', '.join(PLANNERS)}.",
+    "--planner", "-p", help=f"Planner: {', '.join(PLANNER_NAMES)}.",
     autocompletion=_complete_planner)]
 PlannerCmdOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
     "--planner-cmd", help="Your own POPF/OPTIC-compatible planner, as a command with the words "
@@ -149,11 +148,16 @@ def render(
         "--output", "-o", help="Write the problem to this file instead of printing it.")] = None,
 ) -> None:
     """Print (or write) the PDDL problem of a scenario and agent state."""
+    from hrcplan.files import write_whole
+    from hrcplan.pipeline import scenario_domain
+    from hrcplan.render import render_problem
+    from hrcplan.scenario import load_scenario
+
     with _reported():
         loaded = load_scenario(scenario, state)
         text = render_problem(loaded, scenario_domain(loaded), classical=classical)
         if output is None:
-            console.out(text, end="")
+            _console().out(text, end="")
         else:
             write_whole(output, text)
 
@@ -175,19 +179,27 @@ def plan(
     )] = None,
 ) -> None:
     """Plan a scenario with a real planner, validate the plan with VAL and show it."""
+    from hrcplan.files import check_chart_path
+    from hrcplan.pipeline import solve
+    from hrcplan.planners import Options
+    from hrcplan.report import dumps, plan_json, print_plan
+    from hrcplan.scenario import load_scenario
+
     with _reported(json_output, planner_cmd or planner):
-        check_path(gantt, "--gantt")
+        check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         adapter = _adapter(planner, planner_cmd)
         result = solve(loaded, adapter, Options(timeout_s=timeout, seed=seed), keep=out)
         if gantt is not None:
+            from hrcplan.gantt import draw_plan
+
             draw_plan(result.plan, [a.name for a in loaded.agents],
                       f"{loaded.name}: plan from {result.planner}, cost {round(result.cost, 2):g}",
                       gantt)
         if json_output:
-            console.print_json(dumps(plan_json(result, loaded)))
+            _console().print_json(dumps(plan_json(result, loaded)))
         else:
-            print_plan(console, result, loaded)
+            print_plan(_console(), result, loaded)
 
 
 @app.command()
@@ -228,8 +240,17 @@ def simulate(
     )] = None,
 ) -> None:
     """Simulate executing a scenario while agents' states change, replanning as needed."""
+    from hrcplan.files import check_chart_path, write_whole
+    from hrcplan.pipeline import scenario_domain
+    from hrcplan.planners import Options
+    from hrcplan.report import dumps, print_run, run_json
+    from hrcplan.scenario import load_scenario
+    from hrcplan.simulate import Settings
+    from hrcplan.simulate import simulate as run_simulation
+    from hrcplan.timeline import Timeline, load_timeline
+
     with _reported(json_output, planner_cmd or planner):
-        check_path(gantt, "--gantt")
+        check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         events = Timeline()
         if timeline is not None:
@@ -246,16 +267,19 @@ def simulate(
         if out is not None:
             write_whole(out / "run.json", dumps(data) + "\n")
         if gantt is not None:
+            from hrcplan.gantt import draw_run
+
             draw_run(run, gantt)
         if json_output:
-            console.print_json(dumps(data))
+            _console().print_json(dumps(data))
         else:
-            print_run(console, run, loaded)
+            print_run(_console(), run, loaded)
 
 
 sweep_app = typer.Typer(
     help="Many seeded runs: the paper's Table I and Figure 5, and general grids.",
     context_settings={"help_option_names": ["-h", "--help"]},
+    rich_markup_mode=None,
     no_args_is_help=True,
 )
 app.add_typer(sweep_app, name="sweep")
@@ -282,10 +306,23 @@ CPUS = os.cpu_count() or 1
 def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str, Any],
                resume: bool) -> list[dict[str, Any]]:
     """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from hrcplan.sweep import RUNS_FILE, open_results, results_lock, run_sweep
+
+    errors = _console(stderr=True)
+    _held.enter_context(results_lock(out))  # until the command ends: its files too
     done = open_results(out, config, resume)
     if resume and not done:
         errors.print(f"note: {out} held no finished runs; running the whole sweep",
-                     soft_wrap=True)
+                     soft_wrap=True, markup=False)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
@@ -297,26 +334,33 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
             return run_sweep(specs, out, how, done, report)
     except KeyboardInterrupt:
         runs = out / RUNS_FILE
-        kept = len(runs.read_text(encoding="utf-8").splitlines()) if runs.exists() else 0
+        kept = len(runs.read_bytes().splitlines()) if runs.exists() else 0
         errors.print(f"interrupted: {kept} finished runs are kept in {runs}; run the same "
-                     "command with --resume to complete the sweep", soft_wrap=True)
+                     "command with --resume to complete the sweep", soft_wrap=True,
+                     markup=False)
         raise typer.Exit(130) from None
 
 
 def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Table,
              json_output: bool, drawn: tuple[str, ...] = ()) -> None:
     """Write a sweep's result files (each whole), then show its table or JSON."""
+    from hrcplan.files import write_whole
+    from hrcplan.report import dumps
+
     for name, text in files.items():
         write_whole(out / name, text)
     if json_output:
-        console.print_json(dumps(data))
+        _console().print_json(dumps(data))
     else:
-        console.print(table)
-        console.print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
+        _console().print(table)
+        _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True,
+                         markup=False)
 
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
                cache_dir: Path | None, out: Path) -> Execution:
+    from hrcplan.sweep import Execution
+
     cache = None if no_cache else (cache_dir or out / "cache")
     return Execution(workers, executor, scheduler, cache)
 
@@ -345,12 +389,18 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
+    from hrcplan.experiments import CASES, EXTENDED, table1_specs
+    from hrcplan.report import dumps, table1_csv, table1_json, table1_table
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sweep import aggregate, grouped, rows_csv
+
     with _reported(json_output, planner):
         _adapter(planner, None)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         specs = table1_specs(scenario, runs, seed, planner, timeout, drop, extended)
-        config = {"kind": "table1", "scenario": str(scenario), "runs": runs, "seed": seed,
+        config = {"kind": "table1", "scenario": str(scenario.resolve()), "runs": runs,
+                  "seed": seed,
                   "planner": planner, "timeout": timeout, "drop": drop,
                   **({"extended": True} if extended else {})}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
@@ -384,14 +434,19 @@ def sweep_fig5(
 ) -> None:
     """The paper's Figure 5: the human's motivation cost raised early in the run to each
     value; the share of actions allocated to the human, as data and a PNG plot."""
+    from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
+    from hrcplan.report import dumps, fig5_table, points_csv
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sweep import rows_csv
+
     with _reported(json_output, planner):
         _adapter(planner, None)
         values = parse_costs(costs)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout)
-        config = {"kind": "fig5", "scenario": str(scenario), "costs": values, "runs": runs,
-                  "seed": seed, "planner": planner, "timeout": timeout}
+        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "costs": values,
+                  "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         human = human_of(loaded)
@@ -401,6 +456,100 @@ def sweep_fig5(
         _publish(out, {"fig5.csv": points_csv(points), "fig5.json": dumps(data) + "\n",
                        "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points),
                  json_output, drawn=("fig5.png",))
+
+
+@sweep_app.command("sensing")
+def sweep_sensing(
+    runs: RunsOpt = 20,
+    seed: SeedOpt = 1,
+    workers: WorkersOpt = CPUS,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    no_cache: NoCacheOpt = False,
+    cache_dir: CacheDirOpt = None,
+    resume: ResumeOpt = False,
+    json_output: JsonOpt = False,
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/sensing"),
+) -> None:
+    """Noisy sensing on Table I's case-2 draws: success and replans against the sensor's
+    sigma and delay, and the controller's error over time in one case-2 run (sensing.png)."""
+    from hrcplan.report import dumps, points_csv, points_table
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sensing_experiments import (
+        draw_sensing,
+        estimator_error,
+        sensor_points,
+        sensor_specs,
+    )
+    from hrcplan.sweep import rows_csv
+
+    with _reported(json_output, planner):
+        _adapter(planner, None)
+        loaded = load_scenario(scenario)
+        agents = [a.name for a in loaded.agents]
+        specs = sensor_specs(scenario, runs, seed, planner, timeout)
+        config = {"kind": "sensing", "scenario": str(scenario.resolve()), "runs": runs,
+                  "seed": seed, "planner": planner, "timeout": timeout}
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        rows = _run_specs(specs, out, how, config, resume)
+        points = sensor_points(rows, agents)
+        errors = {mode.value: estimator_error(scenario, seed, planner, timeout, mode)
+                  for mode in (Sensing.ESTIMATED, Sensing.NOISY)}
+        draw_sensing(points, errors, out / "sensing.png")
+        data = {"points": points, "error_over_time": errors}
+        _publish(out, {"sensing.csv": points_csv(points), "sensing.json": dumps(data) + "\n",
+                       "runs.csv": rows_csv(rows, agents)}, data, points_table(points),
+                 json_output, drawn=("sensing.png",))
+
+
+@sweep_app.command("interaction")
+def sweep_interaction(
+    runs: RunsOpt = 40,
+    seed: SeedOpt = 1,
+    workers: WorkersOpt = CPUS,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    interact: Annotated[Path, typer.Option(
+        "--interact", help="The same task in a domain with interaction actions.")
+    ] = Path("problems/paper-interact.yaml"),
+    no_cache: NoCacheOpt = False,
+    cache_dir: CacheDirOpt = None,
+    resume: ResumeOpt = False,
+    json_output: JsonOpt = False,
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path(
+        "out/interaction"),
+) -> None:
+    """Reallocation alone against reallocation plus interaction (encourage, explain), on
+    Table I's case-2 draws with the model: success, makespan, the human's share."""
+    from hrcplan.experiments import human_of
+    from hrcplan.report import dumps, interaction_table, points_csv
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sensing_experiments import interaction_points, interaction_specs
+    from hrcplan.sweep import rows_csv
+
+    with _reported(json_output, planner):
+        _adapter(planner, None)
+        loaded = load_scenario(scenario)
+        load_scenario(interact)
+        agents = [a.name for a in loaded.agents]
+        specs = interaction_specs(scenario, interact, runs, seed, planner, timeout)
+        config = {"kind": "interaction", "scenario": str(scenario.resolve()),
+                  "interact": str(interact.resolve()), "runs": runs, "seed": seed,
+                  "planner": planner, "timeout": timeout}
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        rows = _run_specs(specs, out, how, config, resume)
+        points = interaction_points(rows, human_of(loaded))
+        data = {"points": points}
+        _publish(out, {"interaction.csv": points_csv(points),
+                       "interaction.json": dumps(data) + "\n",
+                       "runs.csv": rows_csv(rows, agents)}, data, interaction_table(points),
+                 json_output)
 
 
 @sweep_app.command("grid")
@@ -416,6 +565,10 @@ def sweep_grid(
     out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/grid"),
 ) -> None:
     """A general sweep: scenarios x every combination of the varied parameters x runs."""
+    from hrcplan.experiments import grid_points, grid_specs
+    from hrcplan.report import dumps, points_csv, points_table
+    from hrcplan.sweep import rows_csv
+
     with _reported(json_output):
         specs, config = grid_specs(config_file)
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
@@ -428,7 +581,15 @@ def sweep_grid(
                  json_output)
 
 
+def _terminated(signum: int, frame: object) -> None:
+    planners = sys.modules.get("hrcplan.planners")  # not loaded: no planner is running
+    if planners is not None:
+        planners.end_running_planners()
+    raise SystemExit(128 + signum)  # unwinds: sweep workers are ended on the way out
+
+
 def main() -> None:
     """Entry point of the ``hrcplan`` console script."""
+    signal.signal(signal.SIGTERM, _terminated)
     app()
 

@@ -128,8 +128,13 @@ class Domain:
     """The classical twin was generated from the durative domain (no classical.pddl)."""
     own_template: bool = True
     """The directory has its own problem.pddl.j2; otherwise the convention's is used."""
+    signatures: Mapping[str, tuple[frozenset[str], ...]] = field(default_factory=dict)
+    """Per predicate, the types each argument may have (empty: any type)."""
     durative_text: str = field(repr=False, default="")
     classical_text: str = field(repr=False, default="")
+    _grounded: dict[tuple[str, tuple[str, ...]], GroundAction] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
+    """Actions grounded so far: a run grounds the same few actions again and again."""
 
     @property
     def cost_location(self) -> dict[str, int]:
@@ -145,7 +150,9 @@ class Domain:
         return self.classical_text if classical else self.durative_text
 
     def ground(self, name: str, args: tuple[str, ...]) -> GroundAction:
-        return self.actions[name].ground(args)
+        if (known := self._grounded.get((name, args))) is None:
+            known = self._grounded[name, args] = self.actions[name].ground(args)
+        return known
 
 
 
@@ -265,7 +272,10 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     if roles_text:
         from hrcplan.scenario import parse_yaml_text
 
-        roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
+        try:
+            roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
+        except InputError as e:  # a domain's file: a domain error
+            raise DomainError(str(e)) from None
     roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
                         location_type, declared_roles(directory, roles_data), path)
     schemas: dict[str, ActionSchema] = {}
@@ -311,6 +321,8 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
         roles=roles,
         generated_twin=generated,
         own_template=own_template,
+        signatures={str(p.name): tuple(frozenset(map(str, t.type_tags)) for t in p.terms)
+                    for p in classical.predicates},
         durative_text=durative_text,
         classical_text=classical_text,
     )
@@ -349,6 +361,8 @@ def _write_cached(path: Path, domain: Domain) -> None:
         "cost_terms": [[t.action, t.expression, t.location] for t in domain.cost_terms.values()],
         "roles": asdict(domain.roles), "generated_twin": domain.generated_twin,
         "classical_text": domain.classical_text,
+        "signatures": {p: [sorted(kinds) for kinds in args]
+                       for p, args in domain.signatures.items()},
         "actions": [{"name": a.name, "parameters": a.parameters, "duration": a.duration,
                      "cond_pos": _atoms(a.cond_pos), "cond_neg": _atoms(a.cond_neg),
                      "add": _atoms(a.add), "delete": _atoms(a.delete)}
@@ -386,6 +400,8 @@ def _read_cached(path: Path, directory: Path, durative_text: str, classical_text
             roles=Roles(**data["roles"]), generated_twin=bool(data["generated_twin"]),
             own_template=own_template, durative_text=durative_text,
             classical_text=str(data["classical_text"]),
+            signatures={str(p): tuple(frozenset(map(str, kinds)) for kinds in args)
+                        for p, args in data["signatures"].items()},
         )
     except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError):
         return None  # a missing or damaged entry is a miss; it is written anew
@@ -420,6 +436,9 @@ def _cost_location(action: Any, path: Path) -> int:
 def check_scenario(scenario: Scenario, domain: Domain) -> None:
     """Check the scenario's types and facts against the domain's vocabulary."""
     where = scenario.path
+    kinds = {a.name: a.kind.value for a in scenario.agents}
+    kinds |= {loc: domain.roles.location for loc in scenario.locations}
+    kinds |= {o.name: o.type for o in scenario.objects}
     for i, thing in enumerate(scenario.objects):
         if thing.type not in domain.types:
             raise InputError(f"{where}: objects[{i}].type: {thing.type!r} is not a type of "
@@ -434,3 +453,11 @@ def check_scenario(scenario: Scenario, domain: Domain) -> None:
             if arity != len(fact) - 1:
                 raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}) gives "
                                  f"{len(fact) - 1} arguments; {fact[0]} takes {arity}")
+            for n, (arg, allowed) in enumerate(zip(fact[1:], domain.signatures.get(fact[0], ()),
+                                                   strict=False), 1):
+                kind = kinds.get(arg)
+                if allowed and "object" not in allowed and kind is not None and \
+                        not any(_is_subtype(domain.types, kind, t) for t in allowed):
+                    raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}): argument "
+                                     f"{n} of {fact[0]} must be a {' or '.join(sorted(allowed))}"
+                                     f"; {arg} is a {kind}")

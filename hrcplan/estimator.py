@@ -279,6 +279,33 @@ class Estimator:
         probs[0] += moved
         self.beliefs[agent] = Belief(belief.space, _normalised(probs), belief.max_cost)
 
+    def observe_value(self, agent: str, component: str, location: str | None,
+                      value: float) -> None:
+        """A report of one component's value (``run``'s state messages): under single
+        causes, the value itself if it is not the nominal one (the nearest level), else
+        no cause of that component there."""
+        if agent not in self.beliefs:
+            return
+        belief, nominal = self.beliefs[agent], self.nominal.of(agent)
+        at = location or (self.locations[0] if self.locations else None)
+        base = nominal.knowledge if component == "knowledge" else \
+            nominal.motivation if component == "motivation" else \
+            nominal.capacity_at(at) if at else nominal.capacity_default
+        bears = [h.component == component and (location is None or h.location in (None, location))
+                 for h in belief.space]
+        if value == base:
+            keep = [not b for b in bears]
+        else:
+            levels = [h.level for h, b in zip(belief.space, bears, strict=True) if b]
+            nearest = min(levels, key=lambda level: (abs(level - value), level))
+            exact = location if component == "capacity" else None
+            keep = [h.component == component and h.location == exact and h.level == nearest
+                    for h in belief.space]
+        probs = [p if k else 0.0 for p, k in zip(belief.probs, keep, strict=True)]
+        if sum(probs) <= 0.0:  # the prior gave it no mass: believe the report alone
+            probs = [1.0 if k else 0.0 for k in keep]
+        self.beliefs[agent] = Belief(belief.space, _normalised(probs), belief.max_cost)
+
     def state(self) -> StateModel:
         """The state to plan with: the nominal one, each human's by its posterior mean."""
         model = self.nominal

@@ -19,8 +19,17 @@ from hrcplan.errors import InputError
 from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import PLANNERS, Options
-from hrcplan.scenario import COMPONENTS, AgentKind, Fields, Scenario, load_scenario, read_yaml
-from hrcplan.simulate import DEFAULT_MAX_REPLANS, Sensing
+from hrcplan.scenario import (
+    COMPONENTS,
+    MIN_MAGNITUDE,
+    AgentKind,
+    Fields,
+    Scenario,
+    load_scenario,
+    read_yaml,
+)
+from hrcplan.sensing import Sensing
+from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.sweep import RunSpec, aggregate, grouped, pct
 from hrcplan.timeline import Change, Event, load_timeline
 
@@ -86,10 +95,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
         at, component, run_seed = round(draw.uniform(0, window), 3), draw.choice(COMPONENTS), \
             draw.randrange(2**31)
         stop = Event(human, (Change(component, top),), at=at, drop=drop)
-        draw2 = random.Random(f"table1/{seed}/case2/{i}")
-        level, component2, seed2 = draw2.randint(0, int(top)), draw2.choice(COMPONENTS), \
-            draw2.randrange(2**31)
-        vary = Event(human, (Change(component2, float(level)),), at=0.0)
+        vary, seed2 = case2_draw(seed, i, human, top)
         for case, event, run_seed_ in (("1", stop, run_seed), ("2", vary, seed2)):
             for suffix in "abcd" if extended else "ab":
                 sensing = SENSING_OF_CASE[suffix] if suffix in "cd" else None
@@ -99,6 +105,15 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                     model=suffix != "a", planner=planner, planner_seed=seed,
                     timeout_s=timeout_s, events=(event,), sensing=sensing))
     return sorted(specs, key=lambda s: s.key)
+
+
+def case2_draw(seed: int, i: int, human: str, top: float) -> tuple[Event, int]:
+    """Case 2's ``i``-th draw: the human's component at its level from the start, and
+    the run's outcome seed (the same draws for every experiment that uses case 2)."""
+    draw = random.Random(f"table1/{seed}/case2/{i}")
+    level, component, run_seed = draw.randint(0, int(top)), draw.choice(COMPONENTS), \
+        draw.randrange(2**31)
+    return Event(human, (Change(component, float(level)),), at=0.0), run_seed
 
 
 def parse_costs(text: str) -> list[float]:
@@ -114,13 +129,18 @@ def parse_costs(text: str) -> list[float]:
         else:
             values = [float(p) for p in text.split(",")]
         if not values or len(values) > MAX_COSTS or \
-                any(not math.isfinite(v) or not 0 <= v <= MAX_COST_VALUE for v in values):
+                any(not math.isfinite(v) or not 0 <= v <= MAX_COST_VALUE
+                    or 0 < v < MIN_MAGNITUDE for v in values):
             raise ValueError
-        return values
     except ValueError:
         raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
                          f"(e.g. 0,5,10): at most {MAX_COSTS} numbers from 0 to "
                          f"{MAX_COST_VALUE:g}") from None
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        raise InputError(f"--costs: {text!r} gives {', '.join(f'{v:g}' for v in twice)} more "
+                         "than once; each cost is one point of the figure")
+    return values
 
 
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
@@ -215,8 +235,9 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         if (base / name).resolve() in {s.path.resolve() for s in loaded}:
             raise f.fail(f"scenarios[{i}]", f"{name} is listed twice")
         loaded.append(load_scenario(base / name))
-    timeline = str(base / _path(f, data["timeline"], "timeline")) if data.get("timeline") \
-        else None
+    # Resolved: workers (Dask's too) may run in another directory.
+    timeline = str((base / _path(f, data["timeline"], "timeline")).resolve()) \
+        if data.get("timeline") else None
     for i, scenario in enumerate(loaded):  # the timeline must fit every scenario, up front
         if timeline is not None:
             try:
@@ -230,8 +251,6 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
     vary = f.mapping(data.get("vary", {}), "vary")
     axes: list[tuple[str, list[Any]]] = []
     for name, values in vary.items():
-        if not isinstance(name, str):
-            raise f.fail(f"vary.{name}", "a parameter's name is text, e.g. human.motivation")
         values = f.items(values, f"vary.{name}")
         if not values:
             raise f.fail(f"vary.{name}", "give at least one value")

@@ -11,12 +11,13 @@ from rich.markup import escape
 from rich.table import Table
 
 from hrcplan.errors import HrcplanError
-from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, Sensing, StateChange
-from hrcplan.sweep import records_csv, wilson
+
+# The sweeps' tables import the experiments and the sweep machinery when they are
+# made, so that showing one plan or run does not.
 
 PAPER_RUNS = 40
 
@@ -90,7 +91,7 @@ def _at(t: float) -> str:
 def print_run(console: Console, run: Run, scenario: Scenario) -> None:
     """The run as a story: each plan, each action's outcome, state changes, replans."""
     mode = "with the agent-state model" if run.settings.model else "without the model"
-    sensing = run.settings.mode
+    sensing = run.settings.sensing
     if sensing is Sensing.ESTIMATED:
         mode += ", the state estimated from action outcomes"
     elif sensing is Sensing.NOISY:
@@ -164,7 +165,7 @@ def run_json(run: Run) -> dict[str, Any]:
         "scenario": run.scenario,
         "planner": run.planner,
         "model": run.settings.model,
-        **({"sensing": run.settings.mode.value} if run.settings.sensing else {}),
+        **({"sensing": run.settings.mode.value} if run.settings.estimates else {}),
         "seed": run.settings.seed,
         "max_replans": run.settings.max_replans,
         "success": run.success,
@@ -197,6 +198,9 @@ def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> 
 
 def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, Any]:
     """Ours per case, with the paper's row beside (its pairs are human / robot)."""
+    from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
+    from hrcplan.sweep import wilson
+
     out: dict[str, Any] = {}
     for case, ours in table.items():
         paper = PAPER_TABLE1.get(case)
@@ -220,6 +224,9 @@ def _ci(value: float, interval: list[float]) -> str:
 
 
 def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
+    from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
+    from hrcplan.sweep import wilson
+
     order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
     who = "/".join(a[0].upper() for a in order)
     runs = sorted({ours["runs"] for ours in table.values()})
@@ -260,6 +267,8 @@ def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
 
 def points_csv(points: list[dict[str, Any]]) -> str:
     """Points as CSV; per-agent maps become one column per agent, intervals two (lo, hi)."""
+    from hrcplan.sweep import records_csv
+
     return records_csv([dict(_flat(point)) for point in points])
 
 
@@ -318,3 +327,19 @@ def _cell(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:g}"
     return str(value)
+
+
+def interaction_table(points: list[dict[str, Any]]) -> Table:
+    """Reallocation alone against reallocation plus interaction, on the same draws."""
+    table = Table(title="Interaction against reallocation (Table I's case-2 draws, with the "
+                  "model); [95% interval]", title_justify="left")
+    for column in ("arm", "runs", "success %", "makespan (successes)",
+                   "human's share of successful actions %", "interactions a run"):
+        table.add_column(column, justify="left" if column == "arm" else "right")
+    for p in points:
+        makespan = "-" if p["makespan"] is None else _ci(p["makespan"], p["makespan_ci"])
+        table.add_row(p["arm"], str(p["runs"]), _ci(p["success_rate"], p["success_ci"]),
+                      makespan, _ci(p["human_succeeded_pct"], p["human_succeeded_ci"]),
+                      f"{p['interactions']:.2f}")
+    return table
+

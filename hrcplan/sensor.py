@@ -4,8 +4,7 @@
 motivation, capacity at each location) when that state changes and every
 ``period`` time units. A reading is each true value plus Gaussian noise of
 standard deviation ``sigma``, rounded to a multiple of ``resolution`` (0: not
-rounded), not clipped (a filter averages noise better when readings below 0
-are kept; the planner only ever sees values clipped to [0, max_cost]). It
+rounded), clipped to [0, max_cost] as every state report is. It
 arrives ``delay`` time units later, or, with probability ``drop``, never. The
 sensor draws from its own generator, seeded from the run's seed, so the
 world's outcome draws are the same with or without it.
@@ -26,10 +25,12 @@ from __future__ import annotations
 
 import math
 import random
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 from hrcplan.scenario import AgentState, StateModel
+from hrcplan.sensing import SensorModel
+from hrcplan.timeline import Change
 
 Z = 4.0
 """How many standard deviations make a change (or a replan): 4, not 3, because
@@ -39,49 +40,22 @@ Key = tuple[str, str | None]
 """A component, and for capacity its location."""
 
 
-@dataclass(frozen=True)
-class SensorModel:
-    """The noise model; the defaults are the README's "default sensor"."""
-
-    sigma: float = 1.0
-    resolution: float = 1.0
-    delay: float = 5.0
-    drop: float = 0.1
-    period: float = 10.0
-
-    def __post_init__(self) -> None:
-        for name in ("sigma", "resolution", "delay", "period"):
-            value = getattr(self, name)
-            if not math.isfinite(value) or value < 0:
-                raise ValueError(f"sensor {name} must be a number, 0 or more")
-        if not 0.0 <= self.drop < 1.0:
-            raise ValueError("sensor drop is a probability, in [0, 1)")
-
-    @property
-    def spread(self) -> float:
-        """The standard deviation of one reading's error: noise and rounding; 0 for a
-        noise-free sensor (rounding then only rounds, and whole values stay exact)."""
-        if self.sigma == 0:
-            return 0.0
-        return math.sqrt(self.sigma ** 2 + self.resolution ** 2 / 12)
-
-    def describe(self) -> str:
-        return (f"sigma {self.sigma:g}, resolution {self.resolution:g}, delay "
-                f"{self.delay:g}, drop {self.drop:g}, period {self.period:g}")
-
-
 def keys(locations: Sequence[str]) -> tuple[Key, ...]:
     return (("knowledge", None), ("motivation", None),
             *(("capacity", loc) for loc in locations))
 
 
-def value_of(state: AgentState, key: Key) -> float:
-    component, location = key
+def component_value(state: AgentState, component: str, location: str | None) -> float:
+    """One component of a state (capacity at ``location``; None: its default)."""
     if component == "knowledge":
         return state.knowledge
     if component == "motivation":
         return state.motivation
-    return state.capacity_at(location or "")
+    return state.capacity_at(location) if location else state.capacity_default
+
+
+def value_of(state: AgentState, key: Key) -> float:
+    return component_value(state, *key)
 
 
 @dataclass(frozen=True)
@@ -97,12 +71,25 @@ class Reading:
                           for (c, loc), v in self.values)
         return f"sensor: {self.agent} {shown}"
 
+    @classmethod
+    def of(cls, agent: str, time: float, changes: Iterable[Change],
+           locations: Sequence[str]) -> Reading:
+        """A state report as a reading; capacity everywhere is capacity at each location."""
+        values: list[tuple[Key, float]] = []
+        for change in changes:
+            if change.component == "capacity" and change.location is None:
+                values += [(("capacity", loc), change.value) for loc in locations]
+            else:
+                values.append(((change.component, change.location), change.value))
+        return cls(time, agent, tuple(values))
+
 
 class Sensor:
     """The sensor of one run: ``read`` the true state, get a Reading (or None: dropped)."""
 
-    def __init__(self, model: SensorModel, locations: Sequence[str], seed: int) -> None:
-        self.model, self.keys = model, keys(locations)
+    def __init__(self, model: SensorModel, locations: Sequence[str], seed: int,
+                 max_cost: float) -> None:
+        self.model, self.keys, self.max_cost = model, keys(locations), max_cost
         self.rng = random.Random(f"sensor/{seed}")
 
     def read(self, time: float, agent: str, state: AgentState) -> Reading | None:
@@ -114,6 +101,7 @@ class Sensor:
                 value += self.rng.gauss(0.0, model.sigma)
             if model.resolution > 0:
                 value = round(value / model.resolution) * model.resolution
+            value = min(max(value, 0.0), self.max_cost)
             values.append((key, round(value, 6) + 0.0))
         if model.drop > 0 and self.rng.random() < model.drop:
             return None

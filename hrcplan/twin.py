@@ -21,10 +21,14 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
-from typing import Union
+from typing import TYPE_CHECKING, Union
 
 from hrcplan.errors import DomainError
+
+if TYPE_CHECKING:
+    from hrcplan.domain import Domain
 
 SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the string)
 TypeCheck = Callable[[str], bool]
@@ -344,6 +348,16 @@ class StateEffect:
         if self.operation == "assign":
             return self.value
         return current + self.value if self.operation == "increase" else current - self.value
+
+
+def domain_state_effects(domain: Domain) -> dict[str, tuple[StateEffect, ...]]:
+    """The state effects of a loaded domain's actions (read once per domain text)."""
+    return _state_effects(domain.durative_text, domain.directory / "domain.pddl")
+
+
+@cache
+def _state_effects(text: str, path: Path) -> dict[str, tuple[StateEffect, ...]]:
+    return state_effects(read_durative(text, path), path)
 
 
 def state_effects(source: DurativeSource, path: Path) -> dict[str, tuple[StateEffect, ...]]:

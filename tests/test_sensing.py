@@ -16,7 +16,8 @@ from hrcplan.estimator import Belief, Estimator, EstimatorSettings
 from hrcplan.pipeline import scenario_domain
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import AgentState, StateModel, load_scenario
-from hrcplan.sensor import Reading, ReadingFilter, Sensor, SensorModel
+from hrcplan.sensing import SensorModel
+from hrcplan.sensor import Reading, ReadingFilter, Sensor
 from hrcplan.simulate import Outcome, Reason, Run, Sensing, Settings, simulate
 from hrcplan.timeline import Change, Event, Timeline, load_timeline
 from hrcplan.twin import StateEffect, read_durative, state_effects
@@ -181,8 +182,8 @@ def test_a_noisy_sensor_still_sees_the_distraction() -> None:
 
 def test_sensor_readings_are_seeded_and_delayed() -> None:
     model = SensorModel(sigma=2.0, delay=5.0, drop=0.0)
-    one = Sensor(model, ["a"], 7).read(1.0, "h", AgentState(knowledge=3.0))
-    two = Sensor(model, ["a"], 7).read(1.0, "h", AgentState(knowledge=3.0))
+    one = Sensor(model, ["a"], 7, 10.0).read(1.0, "h", AgentState(knowledge=3.0))
+    two = Sensor(model, ["a"], 7, 10.0).read(1.0, "h", AgentState(knowledge=3.0))
     assert one == two and one is not None and one.time == 6.0
     assert all(float(v).is_integer() for _, v in one.values)  # resolution 1
 

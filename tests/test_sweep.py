@@ -16,7 +16,7 @@ import pytest
 
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
-from hrcplan.sweep import Execution, aggregate, wilson
+from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -282,7 +282,7 @@ def test_fig5_costs_must_be_finite_and_few(costs: str) -> None:
 @pytest.mark.parametrize(("text", "message"), [
     (f"scenarios: [{PAPER}, {PAPER}]\n", r"scenarios\[1\]: .* is listed twice"),
     (f"scenarios: [{PAPER}]\nvary:\n  model: [true, true]\n", "a value is listed twice"),
-    (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "a parameter's name is text"),
+    (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "line 3, column 3: .*the key 5 is not text"),
     (f"scenarios: [{PAPER}]\nruns: 1.5\n", r"runs: expected a whole number, got float 1\.5"),
     (f"scenarios: [{PAPER}]\ntimeout: .inf\n", "timeout: expected a finite number"),
 ])
@@ -404,3 +404,25 @@ def test_grid_varies_sensing_and_the_sensor(cli: Cli, tmp_path: Path) -> None:
     assert result.exit_code == InputError.exit_code
     assert "vary.sensing: 'psychic': choose from perfect, none, estimated, noisy" in \
         result.stderr
+
+
+def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path: Path) -> None:
+    scenario, timeline = tmp_path / "scenario.yaml", tmp_path / "timeline.yaml"
+    scenario.write_text(PAPER.read_text().replace("../domains/paper",
+                                                  str(ROOT / "domains" / "paper")))
+    timeline.write_text((ROOT / "problems" / "timelines" / "paper-distracted.yaml").read_text())
+    spec = RunSpec("k", "g", str(scenario), seed=1, timeline=str(timeline))
+
+    def row() -> dict[str, Any]:
+        done = execute(spec)
+        done.pop("planner_time_s")
+        return done
+
+    distracted = row()
+    assert row() == distracted and distracted["replans"] == 1
+    timeline.write_text(timeline.read_text().replace("after: {agent: human, action: grasp}",
+                                                     "at: 100000"))  # after the run
+    assert row()["replans"] == 0
+    scenario.write_text(scenario.read_text().replace("human: {knowledge: 1, motivation: 0",
+                                                     "human: {knowledge: 10, motivation: 0"))
+    assert row()["assigned"]["human"] == 0
