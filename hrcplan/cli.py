@@ -512,7 +512,7 @@ def sweep_interaction(
     workers: WorkersOpt = CPUS,
     executor: ExecutorOpt = "local",
     scheduler: SchedulerOpt = None,
-    planner: PlannerOpt = DEFAULT_PLANNER,
+    planner: PlannerOpt = "lpg",
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = Path("problems/paper.yaml"),
     interact: Annotated[Path, typer.Option(
@@ -526,7 +526,8 @@ def sweep_interaction(
         "out/interaction"),
 ) -> None:
     """Reallocation alone against reallocation plus interaction (encourage, explain), on
-    Table I's case-2 draws with the model: success, makespan, the human's share."""
+    Table I's case-2 draws with the model: success, makespan, the human's share. The
+    default planner is LPG: Kairos' temporal search counts actions, not costs."""
     from hrcplan.experiments import human_of
     from hrcplan.report import dumps, interaction_table, points_csv
     from hrcplan.scenario import load_scenario

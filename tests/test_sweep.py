@@ -426,3 +426,35 @@ def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path
     scenario.write_text(scenario.read_text().replace("human: {knowledge: 1, motivation: 0",
                                                      "human: {knowledge: 10, motivation: 0"))
     assert row()["assigned"]["human"] == 0
+
+
+def test_sweep_sensing_draws_success_and_replans_against_the_sensor(
+        cli: Cli, tmp_path: Path) -> None:
+    result = cli("sweep", "sensing", "--runs", "2", "--out", tmp_path, "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    sensors = sorted((p["sigma"], p["delay"]) for p in data["points"])
+    assert sensors == sorted({(s, 5.0) for s in (0.0, 0.5, 1.0, 2.0, 3.0)}
+                             | {(1.0, d) for d in (0.0, 10.0, 20.0, 40.0)})
+    for mode in ("estimated", "noisy"):
+        trace = data["error_over_time"][mode]
+        assert trace[0][0] == 0.0 and trace[-1][1] < trace[0][1]  # it learns
+    assert (tmp_path / "sensing.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sweep_interaction_pairs_the_arms_on_the_same_draws(cli: Cli, tmp_path: Path) -> None:
+    one = cli("sweep", "interaction", "--runs", "3", "--workers", "1", "--out",
+              tmp_path / "one", "--json")
+    two = cli("sweep", "interaction", "--runs", "3", "--workers", "2", "--out",
+              tmp_path / "two", "--json")
+    assert one.exit_code == 0, one.output
+    assert json.loads(one.stdout) == json.loads(two.stdout)
+    arms = {p["arm"]: p for p in json.loads(one.stdout)["points"]}
+    assert set(arms) == {"reallocation", "interaction"}
+    rows = _rows(tmp_path / "one")
+    by_arm = {r["key"].split("/")[0]: r for r in rows if r["key"].endswith("/0002")}
+    # Draw 2 has the human's motivation at 9: the robot encourages instead of taking over.
+    assert by_arm["interaction"]["interactions"] == 1 and "interactions" not in \
+        by_arm["reallocation"]
+    assert by_arm["interaction"]["succeeded"]["human"] > \
+        by_arm["reallocation"]["succeeded"]["human"]
