@@ -33,8 +33,10 @@ from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain
 from hrcplan.planners import PLANNERS, PR_SET_PDEATHSIG, Options, end_running_planners, prctl
 from hrcplan.scenario import Scenario, load_scenario
-from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
+from hrcplan.sensing import SensorModel
+from hrcplan.simulate import DEFAULT_MAX_REPLANS, Outcome, Run, Sensing, Settings, simulate
 from hrcplan.timeline import Event, Timeline, load_timeline
+from hrcplan.twin import domain_state_effects
 
 DASK_CONNECT_S = 10
 RUNS_FILE = "runs.jsonl"
@@ -66,6 +68,10 @@ class RunSpec:
     scenario_fields: tuple[tuple[str, float], ...] = ()
     """Scenario fields (base_cost, time_weight) that replace the file's values."""
     params: tuple[tuple[str, Any], ...] = ()
+    sensing: str | None = None
+    """A Sensing value; None: perfect with ``model``, none without."""
+    sensor: tuple[tuple[str, float], ...] = ()
+    """Noisy sensing: the SensorModel fields that differ from its defaults."""
 
 
 def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
@@ -81,11 +87,18 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
     if spec.timeline is not None:
         events = _timeline(spec.timeline, spec.scenario).events + events
     settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
-                        options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
+                        options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed),
+                        sensing=Sensing(spec.sensing) if spec.sensing else None,
+                        sensor=SensorModel(**dict(spec.sensor)))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
     run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache)
+    # Interactions are the actions with effects on an agent's state, in a domain with any.
+    effects = domain_state_effects(scenario_domain(scenario))
+    interactions = {"interactions": sum(e.action.name in effects for e in run.executed
+                                        if e.outcome is Outcome.SUCCEEDED)} if effects else {}
     return {"key": spec.key, "group": spec.group, **dict(spec.params), "model": spec.model,
-            "seed": spec.seed, **run_row(run)}
+            **({"sensing": spec.sensing} if spec.sensing else {}),
+            "seed": spec.seed, **run_row(run), **interactions}
 
 
 _SCENARIOS: dict[tuple[str, bytes | None], Scenario] = {}

@@ -377,6 +377,48 @@ def test_wilson_intervals_at_the_edges() -> None:
     assert table["success_ci"] == wilson(5, 5)
 
 
+def test_table1_extended_is_the_same_with_one_or_two_workers_and_the_cache(
+        cli: Cli, tmp_path: Path) -> None:
+    one = _table1(cli, tmp_path / "one", "--extended", "--workers", "1", "--no-cache")
+    two = _table1(cli, tmp_path / "two", "--extended", "--workers", "2")
+    again = _table1(cli, tmp_path / "again", "--extended", "--workers", "2",
+                    "--cache-dir", tmp_path / "two" / "cache")
+    assert one == two == again
+    assert list(one) == ["1a", "1b", "1c", "1d", "2a", "2b", "2c", "2d"]
+    assert (one["1c"]["sensing"], one["2d"]["sensing"]) == ("estimated", "noisy")
+    assert "paper" not in one["1c"] and "paper" in one["1b"]
+    assert _rows(tmp_path / "one") == _rows(tmp_path / "two") == _rows(tmp_path / "again")
+    csv = (tmp_path / "one" / "table1.csv").read_text()
+    assert "\n1c,estimated,4," in csv and "\n2d,noisy,4," in csv
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
+                 "--out", tmp_path / "one", "--resume")
+    assert "other settings (extended)" in result.stderr
+
+
+def test_table1_extended_cases_share_the_draws() -> None:
+    specs = {s.key: s for s in table1_specs(PAPER, 2, 1, "kairos", 30, extended=True)}
+    for i in range(2):
+        for case in "12":
+            a, c, d = (specs[f"{case}{x}/{i:04d}"] for x in "acd")
+            assert a.events == c.events == d.events and a.seed == c.seed == d.seed
+            assert (a.sensing, c.sensing, d.sensing) == (None, "estimated", "noisy")
+
+
+def test_grid_varies_sensing_and_the_sensor(cli: Cli, tmp_path: Path) -> None:
+    config = _grid(tmp_path, f"scenarios: [{PAPER}]\nruns: 2\nvary:\n"
+                   "  sensing: [estimated, noisy]\n  sensor.sigma: [0, 2]\n")
+    result = cli("sweep", "grid", config, "--out", tmp_path / "out", "--json")
+    assert result.exit_code == 0, result.output
+    points = json.loads(result.stdout)["points"]
+    assert [(p["sensing"], p["sensor.sigma"]) for p in points] == [
+        ("estimated", 0), ("estimated", 2), ("noisy", 0), ("noisy", 2)]
+    bad = _grid(tmp_path, f"scenarios: [{PAPER}]\nvary:\n  sensing: [psychic]\n")
+    result = cli("sweep", "grid", bad, "--out", tmp_path / "bad")
+    assert result.exit_code == InputError.exit_code
+    assert "vary.sensing: 'psychic': choose from perfect, none, estimated, noisy" in \
+        result.stderr
+
+
 def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path: Path) -> None:
     scenario, timeline = tmp_path / "scenario.yaml", tmp_path / "timeline.yaml"
     scenario.write_text(PAPER.read_text().replace("../domains/paper",
@@ -433,3 +475,35 @@ vary:
     for case in (1, 2):
         for weight in (0, 0.1):
             assert share[(case, weight, 10)] >= share[(case, weight, 1)]
+
+
+def test_sweep_sensing_draws_success_and_replans_against_the_sensor(
+        cli: Cli, tmp_path: Path) -> None:
+    result = cli("sweep", "sensing", "--runs", "2", "--out", tmp_path, "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    sensors = sorted((p["sigma"], p["delay"]) for p in data["points"])
+    assert sensors == sorted({(s, 5.0) for s in (0.0, 0.5, 1.0, 2.0, 3.0)}
+                             | {(1.0, d) for d in (0.0, 10.0, 20.0, 40.0)})
+    for mode in ("estimated", "noisy"):
+        trace = data["error_over_time"][mode]
+        assert trace[0][0] == 0.0 and trace[-1][1] < trace[0][1]  # it learns
+    assert (tmp_path / "sensing.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sweep_interaction_pairs_the_arms_on_the_same_draws(cli: Cli, tmp_path: Path) -> None:
+    one = cli("sweep", "interaction", "--runs", "3", "--workers", "1", "--out",
+              tmp_path / "one", "--json")
+    two = cli("sweep", "interaction", "--runs", "3", "--workers", "2", "--out",
+              tmp_path / "two", "--json")
+    assert one.exit_code == 0, one.output
+    assert json.loads(one.stdout) == json.loads(two.stdout)
+    arms = {p["arm"]: p for p in json.loads(one.stdout)["points"]}
+    assert set(arms) == {"reallocation", "interaction"}
+    rows = _rows(tmp_path / "one")
+    by_arm = {r["key"].split("/")[0]: r for r in rows if r["key"].endswith("/0002")}
+    # Draw 2 has the human's motivation at 9: the robot encourages instead of taking over.
+    assert by_arm["interaction"]["interactions"] == 1 and "interactions" not in \
+        by_arm["reallocation"]
+    assert by_arm["interaction"]["succeeded"]["human"] > \
+        by_arm["reallocation"]["succeeded"]["human"]
