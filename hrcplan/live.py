@@ -12,7 +12,7 @@ or an interrupt, ends it at once as a failure (the ``end`` is still sent).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from contextlib import suppress
 from enum import Enum
 
@@ -28,7 +28,7 @@ class Clock(str, Enum):
 
 
 def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
-          scale: float = 1.0, monotonic: Callable[[], float] = time.monotonic) -> None:
+          scale: float = 1.0) -> None:
     """Run until the controller ends. A closed world, a planner or input error that
     stops the program, or an interrupt ends the run too (the world still gets the
     ``end``), and the error goes on."""
@@ -36,7 +36,7 @@ def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
         if clock is Clock.VIRTUAL:
             _virtual(controller, world)
         else:
-            _wall(controller, world, scale, monotonic)
+            _wall(controller, world, scale)
     except (HrcplanError, KeyboardInterrupt) as e:
         out: list[Command] = []
         why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e)
@@ -47,14 +47,9 @@ def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
         raise
 
 
-def _send(world: World, commands: Iterable[Command]) -> float | None:
-    """Pass the commands on; the time of the last ``waiting`` among them, if any."""
-    until = None
+def _send(world: World, commands: Iterable[Command]) -> None:
     for command in commands:
-        if isinstance(command, Waiting):
-            until = command.until
         world.send(command)
-    return until
 
 
 def _virtual(controller: Controller, world: World) -> None:
@@ -70,12 +65,11 @@ def _virtual(controller: Controller, world: World) -> None:
         _send(world, commands)
 
 
-def _wall(controller: Controller, world: World, scale: float,
-          monotonic: Callable[[], float]) -> None:
-    began = monotonic()
+def _wall(controller: Controller, world: World, scale: float) -> None:
+    began = time.monotonic()
 
     def now() -> float:
-        return max((monotonic() - began) * scale, controller.time)
+        return max((time.monotonic() - began) * scale, controller.time)
 
     def act() -> float | None:
         commands = controller.handle(Advance(time=now()))

@@ -75,7 +75,6 @@ class SimulatedWorld:
     """One run's simulated world; a World (hrcplan.worlds)."""
 
     def __init__(self, scenario: Scenario, timeline: Timeline, seed: int) -> None:
-        self.scenario = scenario
         self.domain = scenario_domain(scenario)
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
