@@ -302,7 +302,8 @@ BAD_LINES: list[tuple[bytes, str]] = [
 def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Any) -> None:
     run: Session = session(PAPER)
     world = PerfectWorld(run)
-    got = world.advance(0.0)
+    run.send(b'\xef\xbb\xbf{"type": "advance", "time": 0}\r')  # a BOM, a CRLF: fine
+    got = world.commands()
     for line, expected in BAD_LINES:
         run.send(line)
         error = run.read()

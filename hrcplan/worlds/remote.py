@@ -115,6 +115,8 @@ class RemoteWorld:
             if raw is None:
                 return None
             self.line += 1
+            if self.line == 1:  # a byte-order mark some editors and tools write first
+                raw = raw.removeprefix(b"\xef\xbb\xbf")
             if not raw.strip():
                 continue
             try:
