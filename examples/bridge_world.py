@@ -9,6 +9,7 @@ script's stdin and reads this script's stdout. This bridge:
   action's duration -- and reports ``done`` when it ends;
 - on ``dispatch`` of a human action, asks the person at the terminal, once the
   action's time is up, whether the human did it (``--yes``: yes, without asking);
+  an answer that comes after the controller's overdue margin counts as a failure;
 - on ``cancel``, forgets those actions; on ``end``, exits.
 
 On the wall clock the controller stamps each message with its own clock, so

@@ -314,8 +314,8 @@ def world_command(
 ) -> None:
     """Be the simulated world of hrcplan run: the protocol on stdin/stdout, virtual clock.
 
-    hrcplan run SCENARIO --world 'hrcplan world SCENARIO --seed N' makes the same run
-    as hrcplan simulate SCENARIO --seed N.
+    hrcplan run SCENARIO --seed N --world 'hrcplan world SCENARIO --seed N' makes the
+    same run as hrcplan simulate SCENARIO --seed N.
     """
     with _reported():
         loaded = load_scenario(scenario, state)
