@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -131,15 +131,19 @@ def _run_to_end(world: PerfectWorld, got: list[Message]) -> Message:
     return got[-1]
 
 
+Start = Callable[..., Session]
+
+
 @pytest.fixture
-def session() -> Iterator[Session]:
+def session() -> Iterator[Start]:
+    """Start ``hrcplan run`` with these arguments; killed after the test if still running."""
     sessions: list[Session] = []
 
     def start(*args: str | Path) -> Session:
         sessions.append(Session(*args))
         return sessions[-1]
 
-    yield start  # type: ignore[misc]
+    yield start
     for s in sessions:
         if s.process.poll() is None:
             s.process.kill()
@@ -150,8 +154,8 @@ def session() -> Iterator[Session]:
 
 
 def test_a_reported_state_change_replans_and_the_human_keeps_away_from_wp5(
-        session: Any) -> None:
-    run: Session = session(PAPER)
+        session: Start) -> None:
+    run = session(PAPER)
     world = PerfectWorld(run)
     got = world.advance(0.0)
     assert got[0]["type"] == "plan" and got[0]["reason"] == "initial"
@@ -199,7 +203,7 @@ def test_run_with_the_simulated_world_is_simulate(tmp_path: Path, extra: list[st
     assert simulated.returncode == 0, simulated.stderr.decode()
     live = json.loads((tmp_path / "run" / "run.json").read_text())
     assert _masked(live) == _masked(json.loads((tmp_path / "sim" / "run.json").read_text()))
-    assert live["success"] is not extra and live["replans"] == (5 if extra else 1)
+    assert live["success"] is (not extra) and live["replans"] == (5 if extra else 1)
     lines = [json.loads(line) for line in ran.stdout.decode().splitlines()]
     assert lines[-1]["type"] == "end" and lines[-1]["replans"] == live["replans"]
     assert [m["reason"] for m in lines if m["type"] == "plan"] == [p["reason"] for p in
@@ -299,8 +303,8 @@ BAD_LINES: list[tuple[bytes, str]] = [
 ]
 
 
-def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Any) -> None:
-    run: Session = session(PAPER)
+def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Start) -> None:
+    run = session(PAPER)
     world = PerfectWorld(run)
     run.send(b'\xef\xbb\xbf{"type": "advance", "time": 0}\r')  # a BOM, a CRLF: fine
     got = world.commands()
@@ -323,8 +327,8 @@ def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Any) -> No
     assert code == 0 and err.count("not used") == len(BAD_LINES) + 1
 
 
-def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Any) -> None:
-    run: Session = session(PAPER)
+def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Start) -> None:
+    run = session(PAPER)
     PerfectWorld(run).advance(0.0)
     began = time.monotonic()
     assert run.process.stdin is not None
@@ -337,9 +341,9 @@ def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Any) -> None:
     assert time.monotonic() - began < 5
 
 
-def test_a_world_that_never_answers_wall_clock_overdue_actions_fail(session: Any) -> None:
+def test_a_world_that_never_answers_wall_clock_overdue_actions_fail(session: Start) -> None:
     began = time.monotonic()
-    run: Session = session(PAPER, "--clock", "wall", "--time-scale", "100", "--max-replans",
+    run = session(PAPER, "--clock", "wall", "--time-scale", "100", "--max-replans",
                            "0")
     got = run.read_until("end")
     assert "waiting" not in {m["type"] for m in got}  # the wall clock has its own timers
@@ -358,8 +362,8 @@ def test_a_world_that_never_answers_wall_clock_overdue_actions_fail(session: Any
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupt_ends_the_run_with_an_end_line(session: Any, signum: int) -> None:
-    run: Session = session(PAPER)
+def test_an_interrupt_ends_the_run_with_an_end_line(session: Start, signum: int) -> None:
+    run = session(PAPER)
     PerfectWorld(run).advance(0.0)
     run.process.send_signal(signum)
     got = run.read_until("end")
@@ -368,8 +372,8 @@ def test_an_interrupt_ends_the_run_with_an_end_line(session: Any, signum: int) -
     assert code == 130 and "interrupted" in err
 
 
-def test_stop_ends_the_run(session: Any) -> None:
-    run: Session = session(PAPER)
+def test_stop_ends_the_run(session: Start) -> None:
+    run = session(PAPER)
     PerfectWorld(run).advance(0.0)
     run.send({"type": "stop", "why": "the operator pressed stop"})
     end = run.read_until("end")[-1]
@@ -378,8 +382,8 @@ def test_stop_ends_the_run(session: Any) -> None:
     assert run.finish()[0] == 0
 
 
-def test_advance_on_the_wall_clock_is_an_error(session: Any) -> None:
-    run: Session = session(PAPER, "--clock", "wall", "--time-scale", "1")
+def test_advance_on_the_wall_clock_is_an_error(session: Start) -> None:
+    run = session(PAPER, "--clock", "wall", "--time-scale", "1")
     run.read_until("dispatch")
     run.send({"type": "advance", "time": 5})
     error = next(m for m in run.read_until("error") if m["type"] == "error")
@@ -446,8 +450,8 @@ def test_a_world_that_never_reads_counts_as_gone() -> None:
         os.close(fd)
 
 
-def test_a_planner_that_stops_the_program_still_ends_the_run(session: Any) -> None:
-    run: Session = session(PAPER, "--planner-cmd", "no-such-planner DOMAIN PROBLEM")
+def test_a_planner_that_stops_the_program_still_ends_the_run(session: Start) -> None:
+    run = session(PAPER, "--planner-cmd", "no-such-planner DOMAIN PROBLEM")
     run.send({"type": "advance", "time": 0})
     end = run.read_until("end")[-1]
     assert end["success"] is False and "no-such-planner" in end["why"]
