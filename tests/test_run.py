@@ -255,18 +255,6 @@ def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
 # -- protocol faults: an error line for each, nothing changed, bounded exits ----------------
 
 
-def _clean_end() -> Message:
-    run = Session(PAPER)
-    try:
-        world = PerfectWorld(run)
-        end = _run_to_end(world, world.advance(0.0))
-        assert run.finish()[0] == 0
-        return end
-    finally:
-        run.process.kill()
-        run.process.wait()
-
-
 BAD_LINES: list[tuple[bytes, str]] = [
     (b"not json", "Invalid JSON"),
     (b"[1, 2]", "expected a JSON object"),
@@ -320,8 +308,10 @@ def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Start) -> 
     backwards = run.read()
     assert backwards["type"] == "error" and "times must not go backwards" in backwards["error"]
     end = _run_to_end(world, got)
-    assert {k: v for k, v in end.items() if k != "time"} == \
-        {k: v for k, v in _clean_end().items() if k != "time"}
+    # The nominal run, as if none of those lines had come.
+    assert end == {"type": "end", "time": 120.0, "success": True, "why": "goal reached",
+                   "replans": 0, "executed": 7, "failed": 0,
+                   "assigned": {"robot": 4, "human": 3}, "succeeded": {"robot": 4, "human": 3}}
     assert [m["reason"] for m in run.seen if m["type"] == "plan"] == ["initial"]
     code, err = run.finish()
     assert code == 0 and err.count("not used") == len(BAD_LINES) + 1
