@@ -308,3 +308,14 @@ def test_every_planner_shows_the_papers_example(planner: str) -> None:
         run = simulate(loaded, events, PLANNERS[planner], Settings(model=model))
         assert run.success is model
         assert run.replans == (1 if model else 5)
+
+
+def test_changes_at_one_time_make_one_replan() -> None:
+    """The world reports all that happens at one time before the controller acts on it."""
+    loaded = load_scenario(PAPER)
+    both = Timeline((Event("human", (Change("motivation", 4),), at=5.0),
+                     Event("human", (Change("knowledge", 4),), at=5.0)))
+    run = simulate(loaded, both, PLANNERS["kairos"], Settings(seed=2))
+    assert [c.replan for c in run.state_changes] == [True, False]
+    assert [p.reason for p in run.plans].count(Reason.STATE_CHANGE) == 1
+    assert run.plans[1].time == 50.0  # once the robot's move, under way at t=5, ended
