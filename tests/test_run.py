@@ -459,3 +459,18 @@ def test_a_world_that_will_not_exit_is_stopped() -> None:
     assert json.loads(ran.stdout.splitlines()[-1])["type"] == "end"
     # The run takes about a second; then the world has 5 s to exit before SIGTERM.
     assert time.monotonic() - began < 15
+
+
+def test_without_the_model_a_reported_state_is_recorded_not_sensed(session: Start,
+                                                                    tmp_path: Path) -> None:
+    run = session(PAPER, "--no-model", "--out", tmp_path)
+    world = PerfectWorld(run)
+    world.advance(0.0)
+    run.send({"type": "state", "agent": "human", "time": 0, "capacity": {"wp5": 10}})
+    end = _run_to_end(world, world.advance(0.0))
+    assert end["success"] is True and end["replans"] == 0  # the world never failed it
+    assert "cancel" not in {m["type"] for m in run.seen}
+    assert run.finish()[0] == 0
+    (change,) = json.loads((tmp_path / "run.json").read_text())["state_changes"]
+    assert change == {"time": 0.0, "event": "human: capacity at wp5 = 10", "sensed": False,
+                      "replan": False}
