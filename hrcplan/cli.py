@@ -39,7 +39,7 @@ from hrcplan.experiments import (
 )
 from hrcplan.files import write_whole
 from hrcplan.gantt import draw_plan, draw_run
-from hrcplan.live import Clock, drive
+from hrcplan.live import Clock, WallClock, drive
 from hrcplan.messages import Command
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Adapter, CommandTemplate, Options
@@ -282,8 +282,8 @@ def run(
         adapter = _adapter(planner, planner_cmd)
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
                             options=Options(timeout_s=timeout, seed=seed))
-        controller = Controller(loaded, adapter, settings, keep=out,
-                                overdue=clock is Clock.WALL)
+        wall = WallClock(time_scale) if clock is Clock.WALL else None
+        controller = Controller(loaded, adapter, settings, keep=out, clock=wall)
 
         def note(command: Command) -> None:
             text = command_note(command)
@@ -293,7 +293,7 @@ def run(
         previous = signal.signal(signal.SIGTERM, _interrupt)
         try:
             with connect(world, note) as remote:
-                drive(controller, remote, clock, time_scale)
+                drive(controller, remote, wall)
         except KeyboardInterrupt:
             errors.print("interrupted: the run ended as a failure", soft_wrap=True)
             raise typer.Exit(130) from None

@@ -19,13 +19,15 @@ It reacts to events with commands (hrcplan.messages):
   planner keeps the nominal state; reports are recorded, not sensed.
 - The run succeeds when the goal holds; it fails when it needs more than
   ``max_replans`` replans, or no plan exists.
-- With an overdue margin (the wall clock), a running action whose ``done``
-  has not come by its planned end plus the margin counts as failed.
+- On the wall clock, planning takes the time it takes (a plan starts when it
+  is ready), and a running action whose ``done`` has not come by its planned
+  end plus the overdue margin counts as failed.
 """
 
 from __future__ import annotations
 
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -190,13 +192,15 @@ class Controller:
 
     def __init__(self, scenario: Scenario, adapter: Adapter, settings: Settings, *,
                  keep: Path | None = None, cache: PlanCache | None = None,
-                 overdue: bool = False, max_value: float | None = None) -> None:
+                 clock: Callable[[], float] | None = None,
+                 max_value: float | None = None) -> None:
         """``keep``: a directory for each plan's planner files (``plan-N/``); ``cache``:
-        reuse plans of identical problems; ``overdue``: fail actions whose done is late
-        (a wall clock); ``max_value``: the highest state value a world may report
-        (default the scenario's max_cost; Figure 5's simulated world goes beyond)."""
+        reuse plans of identical problems; ``clock``: the wall clock, if time is real:
+        planning then takes the time it takes, and actions whose done is late fail;
+        ``max_value``: the highest state value a world may report (default the
+        scenario's max_cost; Figure 5's simulated world goes beyond)."""
         self.scenario, self.adapter, self.settings = scenario, adapter, settings
-        self.keep, self.cache, self.overdue = keep, cache, overdue
+        self.keep, self.cache, self.clock = keep, cache, clock
         self.domain = scenario_domain(scenario)
         self.order = tuple(a.name for a in scenario.agents)
         self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
@@ -337,7 +341,7 @@ class Controller:
 
     def _act(self, out: list[Command]) -> None:
         """Do everything due at ``self.time``, then say until when the controller waits."""
-        if self.overdue:
+        if self.clock is not None:
             self._fail_overdue(out)
         while True:
             if all(g in self.belief for g in self.scenario.goal):
@@ -367,6 +371,8 @@ class Controller:
         except NO_PLAN as e:
             self._finish(False, f"no plan at t={self.time:g}: {e}", out)
             return False
+        if self.clock is not None:  # the plan starts when it is ready
+            self.time = max(self.time, self.clock())
         index = len(self.plans)
         actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
                         for a in result.plan.actions)
@@ -403,7 +409,7 @@ class Controller:
                 self._due(Reason.FAILURE, f"{action.pddl()} failed at t={self.time:g}", out)
                 continue
             deadline = None
-            if self.overdue:
+            if self.clock is not None:
                 deadline = action.end + max(OVERDUE_MIN, OVERDUE_FRACTION * action.duration)
             self.running[agent] = _Running(action_id, len(self.plans) - 1, action,
                                            start(ground, self.belief), deadline)

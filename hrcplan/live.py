@@ -27,16 +27,28 @@ class Clock(str, Enum):
     WALL = "wall"
 
 
-def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
-          scale: float = 1.0) -> None:
+class WallClock:
+    """Time units since the first reading: seconds times ``scale``."""
+
+    def __init__(self, scale: float = 1.0) -> None:
+        self.scale = scale
+        self.began: float | None = None
+
+    def __call__(self) -> float:
+        if self.began is None:
+            self.began = time.monotonic()
+        return (time.monotonic() - self.began) * self.scale
+
+
+def drive(controller: Controller, world: World, wall: WallClock | None = None) -> None:
     """Run until the controller ends. A closed world, a planner or input error that
     stops the program, or an interrupt ends the run too (the world still gets the
     ``end``), and the error goes on."""
     try:
-        if clock is Clock.VIRTUAL:
+        if wall is None:
             _virtual(controller, world)
         else:
-            _wall(controller, world, scale)
+            _wall(controller, world, wall)
     except (HrcplanError, KeyboardInterrupt) as e:
         out: list[Command] = []
         why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e)
@@ -65,11 +77,9 @@ def _virtual(controller: Controller, world: World) -> None:
         _send(world, commands)
 
 
-def _wall(controller: Controller, world: World, scale: float) -> None:
-    began = time.monotonic()
-
+def _wall(controller: Controller, world: World, clock: WallClock) -> None:
     def now() -> float:
-        return max((time.monotonic() - began) * scale, controller.time)
+        return max(clock(), controller.time)
 
     def act() -> float | None:
         commands = controller.handle(Advance(time=now()))
@@ -78,7 +88,7 @@ def _wall(controller: Controller, world: World, scale: float) -> None:
 
     until = act()
     while controller.end is None:
-        timeout = None if until is None else max(until - now(), 0.0) / scale
+        timeout = None if until is None else max(until - now(), 0.0) / clock.scale
         event = world.receive(timeout)
         if event is not None:
             if isinstance(event, Advance):

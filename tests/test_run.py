@@ -474,3 +474,16 @@ def test_without_the_model_a_reported_state_is_recorded_not_sensed(session: Star
     (change,) = json.loads((tmp_path / "run.json").read_text())["state_changes"]
     assert change == {"time": 0.0, "event": "human: capacity at wp5 = 10", "sensed": False,
                       "replan": False}
+
+
+def test_on_the_wall_clock_a_plan_starts_when_it_is_ready(session: Start) -> None:
+    kairos = Path(sys.executable).parent / "kairos"
+    slow = f"sh -c 'sleep 0.5; exec {kairos} \"$0\" \"$1\" --format popf' DOMAIN PROBLEM"
+    run = session(PAPER, "--clock", "wall", "--time-scale", "100", "--planner-cmd", slow)
+    plan, dispatch = run.read_until("dispatch")
+    # Half a second of planning is 50 time units at this scale.
+    assert plan["type"] == "plan" and plan["time"] >= 50
+    assert min(a["start"] for a in plan["actions"]) == plan["time"] == dispatch["time"]
+    run.send({"type": "stop"})
+    assert run.read_until("end")[-1]["why"] == "stopped by the world"
+    assert run.finish()[0] == 0
