@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from hrcplan import __version__
-from hrcplan.clock import Clock
+from hrcplan.clock import Clock, WallClock
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.sensing import Sensing, SensorModel
 
@@ -314,7 +314,7 @@ def run(
 
     The controller's messages go to stdout (and to the world), diagnostics to stderr.
     """
-    from hrcplan.controller import Controller, overdue_margin
+    from hrcplan.controller import Controller
     from hrcplan.files import write_whole
     from hrcplan.live import drive
     from hrcplan.planners import Options
@@ -329,9 +329,8 @@ def run(
         adapter = _adapter(planner, planner_cmd)
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
                             options=Options(timeout_s=timeout, seed=seed))
-        controller = Controller(loaded, adapter, settings, keep=out,
-                                overdue=overdue_margin(time_scale) if clock is Clock.WALL
-                                else None)
+        wall = WallClock(time_scale) if clock is Clock.WALL else None
+        controller = Controller(loaded, adapter, settings, keep=out, clock=wall)
 
         def note(command: Command) -> None:
             text = command_note(command)
@@ -341,7 +340,7 @@ def run(
         previous = signal.signal(signal.SIGTERM, _interrupt)
         try:
             with connect(world, note) as remote:
-                drive(controller, remote, clock, time_scale)
+                drive(controller, remote, wall)
         except KeyboardInterrupt:
             errors.print("interrupted: the run ended as a failure", soft_wrap=True)
             raise typer.Exit(130) from None
@@ -362,8 +361,8 @@ def world_command(
 ) -> None:
     """Be the simulated world of hrcplan run: the protocol on stdin/stdout, virtual clock.
 
-    hrcplan run SCENARIO --world 'hrcplan world SCENARIO --seed N' makes the same run
-    as hrcplan simulate SCENARIO --seed N.
+    hrcplan run SCENARIO --seed N --world 'hrcplan world SCENARIO --seed N' makes the
+    same run as hrcplan simulate SCENARIO --seed N.
     """
     from hrcplan.pipeline import scenario_domain
     from hrcplan.scenario import load_scenario

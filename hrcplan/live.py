@@ -11,27 +11,25 @@ or an interrupt, ends it at once as a failure (the ``end`` is still sent).
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from contextlib import suppress
 
-from hrcplan.clock import Clock
+from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Rejected
 from hrcplan.errors import HrcplanError
 from hrcplan.messages import Advance, Command, Waiting
 from hrcplan.worlds import World
 
 
-def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
-          scale: float = 1.0, monotonic: Callable[[], float] = time.monotonic) -> None:
+def drive(controller: Controller, world: World, wall: WallClock | None = None) -> None:
     """Run until the controller ends. A closed world, a planner or input error that
     stops the program, or an interrupt ends the run too (the world still gets the
     ``end``), and the error goes on."""
     try:
-        if clock is Clock.VIRTUAL:
+        if wall is None:
             _virtual(controller, world)
         else:
-            _wall(controller, world, scale, monotonic)
+            _wall(controller, world, wall)
     except (HrcplanError, KeyboardInterrupt) as e:
         out: list[Command] = []
         why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e)
@@ -42,14 +40,9 @@ def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
         raise
 
 
-def _send(world: World, commands: Iterable[Command]) -> float | None:
-    """Pass the commands on; the time of the last ``waiting`` among them, if any."""
-    until = None
+def _send(world: World, commands: Iterable[Command]) -> None:
     for command in commands:
-        if isinstance(command, Waiting):
-            until = command.until
         world.send(command)
-    return until
 
 
 def _virtual(controller: Controller, world: World) -> None:
@@ -65,12 +58,9 @@ def _virtual(controller: Controller, world: World) -> None:
         _send(world, commands)
 
 
-def _wall(controller: Controller, world: World, scale: float,
-          monotonic: Callable[[], float]) -> None:
-    began = monotonic()
-
+def _wall(controller: Controller, world: World, clock: WallClock) -> None:
     def now() -> float:
-        return max((monotonic() - began) * scale, controller.time)
+        return max(clock(), controller.time)
 
     def act() -> float | None:
         commands = controller.handle(Advance(time=now()))
@@ -79,7 +69,7 @@ def _wall(controller: Controller, world: World, scale: float,
 
     until = act()
     while controller.end is None:
-        timeout = None if until is None else max(until - now(), 0.0) / scale
+        timeout = None if until is None else max(until - now(), 0.0) / clock.scale
         event = world.receive(timeout)
         if event is not None:
             if isinstance(event, Advance):

@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -131,15 +131,19 @@ def _run_to_end(world: PerfectWorld, got: list[Message]) -> Message:
     return got[-1]
 
 
+Start = Callable[..., Session]
+
+
 @pytest.fixture
-def session() -> Iterator[Session]:
+def session() -> Iterator[Start]:
+    """Start ``hrcplan run`` with these arguments; killed after the test if still running."""
     sessions: list[Session] = []
 
     def start(*args: str | Path) -> Session:
         sessions.append(Session(*args))
         return sessions[-1]
 
-    yield start  # type: ignore[misc]
+    yield start
     for s in sessions:
         if s.process.poll() is None:
             s.process.kill()
@@ -150,8 +154,8 @@ def session() -> Iterator[Session]:
 
 
 def test_a_reported_state_change_replans_and_the_human_keeps_away_from_wp5(
-        session: Any) -> None:
-    run: Session = session(PAPER)
+        session: Start) -> None:
+    run = session(PAPER)
     world = PerfectWorld(run)
     got = world.advance(0.0)
     assert got[0]["type"] == "plan" and got[0]["reason"] == "initial"
@@ -199,7 +203,7 @@ def test_run_with_the_simulated_world_is_simulate(tmp_path: Path, extra: list[st
     assert simulated.returncode == 0, simulated.stderr.decode()
     live = json.loads((tmp_path / "run" / "run.json").read_text())
     assert _masked(live) == _masked(json.loads((tmp_path / "sim" / "run.json").read_text()))
-    assert live["success"] is not extra and live["replans"] == (5 if extra else 1)
+    assert live["success"] is (not extra) and live["replans"] == (5 if extra else 1)
     lines = [json.loads(line) for line in ran.stdout.decode().splitlines()]
     assert lines[-1]["type"] == "end" and lines[-1]["replans"] == live["replans"]
     assert [m["reason"] for m in lines if m["type"] == "plan"] == [p["reason"] for p in
@@ -251,18 +255,6 @@ def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
 # -- protocol faults: an error line for each, nothing changed, bounded exits ----------------
 
 
-def _clean_end() -> Message:
-    run = Session(PAPER)
-    try:
-        world = PerfectWorld(run)
-        end = _run_to_end(world, world.advance(0.0))
-        assert run.finish()[0] == 0
-        return end
-    finally:
-        run.process.kill()
-        run.process.wait()
-
-
 BAD_LINES: list[tuple[bytes, str]] = [
     (b"not json", "Invalid JSON"),
     (b"[1, 2]", "expected a JSON object"),
@@ -299,10 +291,11 @@ BAD_LINES: list[tuple[bytes, str]] = [
 ]
 
 
-def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Any) -> None:
-    run: Session = session(PAPER)
+def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Start) -> None:
+    run = session(PAPER)
     world = PerfectWorld(run)
-    got = world.advance(0.0)
+    run.send(b'\xef\xbb\xbf{"type": "advance", "time": 0}\r')  # a BOM, a CRLF: fine
+    got = world.commands()
     for line, expected in BAD_LINES:
         run.send(line)
         error = run.read()
@@ -315,15 +308,17 @@ def test_bad_lines_get_an_error_line_each_and_change_nothing(session: Any) -> No
     backwards = run.read()
     assert backwards["type"] == "error" and "times must not go backwards" in backwards["error"]
     end = _run_to_end(world, got)
-    assert {k: v for k, v in end.items() if k != "time"} == \
-        {k: v for k, v in _clean_end().items() if k != "time"}
+    # The nominal run, as if none of those lines had come.
+    assert end == {"type": "end", "time": 120.0, "success": True, "why": "goal reached",
+                   "replans": 0, "executed": 7, "failed": 0,
+                   "assigned": {"robot": 4, "human": 3}, "succeeded": {"robot": 4, "human": 3}}
     assert [m["reason"] for m in run.seen if m["type"] == "plan"] == ["initial"]
     code, err = run.finish()
     assert code == 0 and err.count("not used") == len(BAD_LINES) + 1
 
 
-def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Any) -> None:
-    run: Session = session(PAPER)
+def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Start) -> None:
+    run = session(PAPER)
     PerfectWorld(run).advance(0.0)
     began = time.monotonic()
     assert run.process.stdin is not None
@@ -336,9 +331,9 @@ def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Any) -> None:
     assert time.monotonic() - began < 5
 
 
-def test_a_world_that_never_answers_wall_clock_overdue_actions_fail(session: Any) -> None:
+def test_a_world_that_never_answers_wall_clock_overdue_actions_fail(session: Start) -> None:
     began = time.monotonic()
-    run: Session = session(PAPER, "--clock", "wall", "--time-scale", "100", "--max-replans",
+    run = session(PAPER, "--clock", "wall", "--time-scale", "100", "--max-replans",
                            "0")
     got = run.read_until("end")
     assert "waiting" not in {m["type"] for m in got}  # the wall clock has its own timers
@@ -357,8 +352,8 @@ def test_a_world_that_never_answers_wall_clock_overdue_actions_fail(session: Any
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupt_ends_the_run_with_an_end_line(session: Any, signum: int) -> None:
-    run: Session = session(PAPER)
+def test_an_interrupt_ends_the_run_with_an_end_line(session: Start, signum: int) -> None:
+    run = session(PAPER)
     PerfectWorld(run).advance(0.0)
     run.process.send_signal(signum)
     got = run.read_until("end")
@@ -367,8 +362,8 @@ def test_an_interrupt_ends_the_run_with_an_end_line(session: Any, signum: int) -
     assert code == 130 and "interrupted" in err
 
 
-def test_stop_ends_the_run(session: Any) -> None:
-    run: Session = session(PAPER)
+def test_stop_ends_the_run(session: Start) -> None:
+    run = session(PAPER)
     PerfectWorld(run).advance(0.0)
     run.send({"type": "stop", "why": "the operator pressed stop"})
     end = run.read_until("end")[-1]
@@ -377,8 +372,8 @@ def test_stop_ends_the_run(session: Any) -> None:
     assert run.finish()[0] == 0
 
 
-def test_advance_on_the_wall_clock_is_an_error(session: Any) -> None:
-    run: Session = session(PAPER, "--clock", "wall", "--time-scale", "1")
+def test_advance_on_the_wall_clock_is_an_error(session: Start) -> None:
+    run = session(PAPER, "--clock", "wall", "--time-scale", "1")
     run.read_until("dispatch")
     run.send({"type": "advance", "time": 5})
     error = next(m for m in run.read_until("error") if m["type"] == "error")
@@ -445,8 +440,8 @@ def test_a_world_that_never_reads_counts_as_gone() -> None:
         os.close(fd)
 
 
-def test_a_planner_that_stops_the_program_still_ends_the_run(session: Any) -> None:
-    run: Session = session(PAPER, "--planner-cmd", "no-such-planner DOMAIN PROBLEM")
+def test_a_planner_that_stops_the_program_still_ends_the_run(session: Start) -> None:
+    run = session(PAPER, "--planner-cmd", "no-such-planner DOMAIN PROBLEM")
     run.send({"type": "advance", "time": 0})
     end = run.read_until("end")[-1]
     assert end["success"] is False and "no-such-planner" in end["why"]
@@ -464,3 +459,31 @@ def test_a_world_that_will_not_exit_is_stopped() -> None:
     assert json.loads(ran.stdout.splitlines()[-1])["type"] == "end"
     # The run takes about a second; then the world has 5 s to exit before SIGTERM.
     assert time.monotonic() - began < 15
+
+
+def test_without_the_model_a_reported_state_is_recorded_not_sensed(session: Start,
+                                                                    tmp_path: Path) -> None:
+    run = session(PAPER, "--no-model", "--out", tmp_path)
+    world = PerfectWorld(run)
+    world.advance(0.0)
+    run.send({"type": "state", "agent": "human", "time": 0, "capacity": {"wp5": 10}})
+    end = _run_to_end(world, world.advance(0.0))
+    assert end["success"] is True and end["replans"] == 0  # the world never failed it
+    assert "cancel" not in {m["type"] for m in run.seen}
+    assert run.finish()[0] == 0
+    (change,) = json.loads((tmp_path / "run.json").read_text())["state_changes"]
+    assert change == {"time": 0.0, "event": "human: capacity at wp5 = 10", "sensed": False,
+                      "replan": False}
+
+
+def test_on_the_wall_clock_a_plan_starts_when_it_is_ready(session: Start) -> None:
+    kairos = Path(sys.executable).parent / "kairos"
+    slow = f"sh -c 'sleep 0.5; exec {kairos} \"$0\" \"$1\" --format popf' DOMAIN PROBLEM"
+    run = session(PAPER, "--clock", "wall", "--time-scale", "100", "--planner-cmd", slow)
+    plan, dispatch = run.read_until("dispatch")
+    # Half a second of planning is 50 time units at this scale.
+    assert plan["type"] == "plan" and plan["time"] >= 50
+    assert min(a["start"] for a in plan["actions"]) == plan["time"] == dispatch["time"]
+    run.send({"type": "stop"})
+    assert run.read_until("end")[-1]["why"] == "stopped by the world"
+    assert run.finish()[0] == 0

@@ -317,3 +317,14 @@ def test_gantt_names_objects_units_and_state_changes(cli: Cli, tmp_path: Path) -
     for label in ("grasp blue", "place blue", "move wp1 wp3", "time (s)", "1 replan<",
                   "replan 1: state-change", "human: capacity at wp5 = 10", "state change"):
         assert label in text, label
+
+
+def test_changes_at_one_time_make_one_replan() -> None:
+    """The world reports all that happens at one time before the controller acts on it."""
+    loaded = load_scenario(PAPER)
+    both = Timeline((Event("human", (Change("motivation", 4),), at=5.0),
+                     Event("human", (Change("knowledge", 4),), at=5.0)))
+    run = simulate(loaded, both, PLANNERS["kairos"], Settings(seed=2))
+    assert [c.replan for c in run.state_changes] == [True, False]
+    assert [p.reason for p in run.plans].count(Reason.STATE_CHANGE) == 1
+    assert run.plans[1].time == 50.0  # once the robot's move, under way at t=5, ended
