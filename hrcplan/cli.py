@@ -44,6 +44,7 @@ from hrcplan.planners import (
     Adapter,
     CommandTemplate,
     Options,
+    become_subreaper,
     end_running_planners,
 )
 from hrcplan.render import render_problem
@@ -447,5 +448,6 @@ def _terminated(signum: int, frame: object) -> None:
 def main() -> None:
     """Entry point of the ``hrcplan`` console script."""
     signal.signal(signal.SIGTERM, _terminated)
+    become_subreaper()
     app()
 

@@ -8,7 +8,6 @@ parsing. ``PLANNERS`` feeds the ``--planner`` choices.
 from __future__ import annotations
 
 import contextlib
-import functools
 import importlib.util
 import math
 import os
@@ -379,10 +378,11 @@ def prctl(option: int, value: int) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0)
 
 
-@functools.cache
-def _become_subreaper() -> None:
-    # Processes a planner leaves behind in sessions of their own become our children
-    # rather than init's, so that hrcplan can end them (Linux).
+def become_subreaper() -> None:
+    """Have processes that planners leave behind in sessions of their own become this
+    process's children rather than init's, so that run_process can end them (Linux).
+    For processes hrcplan owns (the command, sweep workers), not for a library's host,
+    which would collect their remains."""
     prctl(PR_SET_CHILD_SUBREAPER, 1)
 
 
@@ -412,7 +412,6 @@ def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished
     limit), what is left of its process group is killed, its output is read for at
     most DRAIN_S more, and processes it left in other sessions are ended too.
     """
-    _become_subreaper()
     before = _children() if _LINUX else set()
     began = time.perf_counter()
     try:

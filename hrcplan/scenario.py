@@ -49,7 +49,7 @@ DEFAULT_MAX_COST = 10.0
 MAX_VALUE = 1e6
 """Largest number an input may hold: VAL reads whole numbers as 32-bit integers and
 Fast Downward sums whole action costs in 32 bits, so values stay far below 2**31."""
-MIN_MAGNITUDE = 1e-6
+MIN_MAGNITUDE = 1e-12
 """Smallest non-zero number: planners read a limited number of digits (LPG crashes on
 long numbers), and finer values change no plan."""
 MAX_INPUT_BYTES = 4 * 1024 * 1024

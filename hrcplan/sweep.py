@@ -29,7 +29,14 @@ from hrcplan.cache import PlanCache
 from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain
-from hrcplan.planners import PLANNERS, PR_SET_PDEATHSIG, Options, end_running_planners, prctl
+from hrcplan.planners import (
+    PLANNERS,
+    PR_SET_PDEATHSIG,
+    Options,
+    become_subreaper,
+    end_running_planners,
+    prctl,
+)
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Run, Settings, simulate
 from hrcplan.timeline import Event, Timeline, load_timeline
@@ -164,6 +171,7 @@ def _start_worker(parent: int) -> None:
     ends, even by kill -9 (Linux: the parent-death signal)."""
     signal.signal(signal.SIGTERM, _worker_terminated)
     prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    become_subreaper()
     if os.getppid() != parent:  # the parent died before the signal was set up
         _worker_terminated(signal.SIGTERM, None)
 
@@ -283,6 +291,8 @@ def _append(sink: io.FileIO, path: Path, line: bytes) -> None:
 
 def _read(path: Path) -> str:
     """A results file as text; bytes that are not UTF-8 make an error naming the file."""
+    if not path.is_file():  # a device such as /dev/zero would never end
+        raise InputError(f"{path}: not a regular file; choose another --out")
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as e:

@@ -1,0 +1,518 @@
+"""Hardening: no wrong result reported as success, no hang, no unbounded memory, no
+traceback, no code run from a template. One test (at least) per class of fault."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import random
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from hrcplan.cache import PlanCache
+from hrcplan.domain import check_scenario, load_domain
+from hrcplan.errors import (
+    DomainError,
+    InputError,
+    InvalidPlan,
+    OutputError,
+    PlannerNotFound,
+    PlannerRejected,
+    PlannerTimeout,
+    PlanParseError,
+)
+from hrcplan.pipeline import solve
+from hrcplan.planners import PLANNERS, FastDownward, Finished, Kairos, Options, run_planner
+from hrcplan.render import pddl_number, render_problem
+from hrcplan.scenario import MAX_ALIASES, MAX_INPUT_BYTES, load_scenario
+from hrcplan.sweep import _append, results_lock
+from hrcplan.validate import FINAL_VALUE, Validation, check_cost
+from tests.conftest import PAPER, ROOT
+from tests.test_faults import _solve
+from tests.test_planners import fake
+
+Cli = Callable[..., Any]
+DOMAIN = str(ROOT / "domains" / "paper")
+
+
+def _scenario(tmp_path: Path, **changes: object) -> Path:
+    data = yaml.safe_load(PAPER.read_text())
+    data["domain"] = DOMAIN
+    data.update(changes)
+    path = tmp_path / "scenario.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _gone(pid: int) -> bool:
+    """The process ended (a zombie waiting for its parent has ended too)."""
+    for _ in range(100):
+        try:
+            if Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z":
+                return True
+        except (FileNotFoundError, ProcessLookupError):
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def _plan_command(*args: str | Path, timeout: float = 120) -> subprocess.CompletedProcess[str]:
+    """``hrcplan plan`` as its own process, as users run it."""
+    return subprocess.run([sys.executable, "-m", "hrcplan", "plan", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+# -- 1. wrong results reported as success ------------------------------------------
+
+
+def test_a_swapped_or_damaged_cache_entry_is_a_miss(tmp_path: Path) -> None:
+    cache = PlanCache(tmp_path)
+    scenario = load_scenario(PAPER)
+    tired = scenario.with_state(scenario.state.with_agent(
+        "human", scenario.state.of("human").with_component("motivation", 10, None)))
+    options = Options(timeout_s=30)
+    fresh = [solve(s, PLANNERS["kairos"], options) for s in (scenario, tired)]
+    [solve(s, PLANNERS["kairos"], options, cache=cache) for s in (scenario, tired)]
+    first, second = sorted(tmp_path.rglob("*.json"))
+    a, b = first.read_bytes(), second.read_bytes()
+    first.write_bytes(b)  # swapped: valid entries, each under the other's key
+    second.write_bytes(a)
+    again = [solve(s, PLANNERS["kairos"], options, cache=cache) for s in (scenario, tired)]
+    assert [r.plan.actions for r in again] == [r.plan.actions for r in fresh]
+    assert [r.cost for r in again] == [r.cost for r in fresh]
+    for damage in (b"{}", b"\xff\xfe", b'{"key": 1, "hash": [], "data": 5}', b"[" * 10**5):
+        first.write_bytes(damage)
+        key = first.stem
+        assert cache.get(key) is None
+    entry = json.loads(second.read_text())
+    entry["data"]["value"] = 0.0  # edited: the hash no longer matches
+    second.write_text(json.dumps(entry))
+    assert cache.get(second.stem) is None
+
+
+NUMBERS = [3.0000000000000004, 1e-7, 1e-12, 1e-300, 5e-324, 0.1, 2.5, 1e6, 3e9, 2**31,
+           2**31 - 1, 2**53 + 2, 1.7976931348623157e308, 0.0, 123456.789]
+
+
+def test_every_finite_number_renders_as_a_pddl_number_that_reads_back() -> None:
+    draw = random.Random("pddl-number")
+    values = NUMBERS + [10 ** draw.uniform(-300, 300) for _ in range(3000)]
+    values += [draw.uniform(0, 10) for _ in range(2000)]
+    values += [float(draw.randrange(10**12)) / 10 ** draw.randrange(12) for _ in range(2000)]
+    for value in values:
+        text = pddl_number(value)
+        assert re.fullmatch(r"\d+(\.\d+)?", text), (value, text)
+        assert float(text) == value, (value, text)
+        if "." not in text:
+            assert int(text) < 2**31  # VAL reads whole numbers as 32-bit integers
+    for bad in (math.inf, math.nan, -1.0):
+        with pytest.raises(ValueError):
+            pddl_number(bad)
+
+
+@pytest.mark.parametrize("planner", sorted(PLANNERS))
+def test_values_that_once_rendered_wrongly_plan_correctly(tmp_path: Path, planner: str) -> None:
+    state = {"agents": {"human": {"knowledge": 3.0000000000000004, "motivation": 1e-7,
+                                  "capacity": 1e-12}}}
+    scenario = load_scenario(_scenario(tmp_path, state=state))
+    problem = render_problem(scenario, load_domain(scenario.domain_dir))
+    assert "(= (knowledge human) 3.0000000000000004)" in problem
+    assert "(= (motivation human) 0.0000001)" in problem
+    result = solve(scenario, PLANNERS[planner], Options(timeout_s=60))
+    assert result.plan.actions and result.cost > 0
+
+
+def test_fast_downward_gets_whole_seconds_and_plans_with_a_fractional_timeout() -> None:
+    command = FastDownward().command(Path("D"), Path("P"), Options(timeout_s=2.5))
+    assert command[command.index("--overall-time-limit") + 1] == "3s"
+    result = solve(load_scenario(PAPER), PLANNERS["fast-downward"], Options(timeout_s=2.5))
+    assert result.plan.actions
+
+
+@pytest.mark.parametrize(("code", "error"), [(36, PlannerRejected), (33, PlannerRejected),
+                                             (232, PlannerTimeout), (21, PlannerTimeout)])
+def test_fast_downward_exit_codes(tmp_path: Path, code: int, error: type[Exception]) -> None:
+    domain = load_domain(load_scenario(PAPER).domain_dir)
+    with pytest.raises(error):
+        FastDownward().outcome(Finished(code, "", tmp_path, 0.1), domain)
+
+
+class _RejectedKairos(Kairos):
+    """Kairos given a problem it refuses, as a broken template would make."""
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        problem.write_text(problem.read_text().replace("(= (base-cost) 1)", "(= (base-cost) 1.)"))
+        return super().command(domain, problem, options)
+
+
+def test_a_planner_refusing_its_input_stops_a_simulation_rather_than_fail_a_run() -> None:
+    from hrcplan.simulate import Settings, simulate
+    from hrcplan.timeline import Timeline
+
+    with pytest.raises(PlannerRejected, match="kairos refused the domain or problem"):
+        simulate(load_scenario(PAPER), Timeline(), _RejectedKairos(), Settings())
+
+
+def test_numbers_are_bounded_and_val_must_agree_with_the_planner(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r"base_cost: 3000000000(\.0)? is outside \[0, 1e\+06\]"):
+        load_scenario(_scenario(tmp_path, base_cost=3e9))
+    with pytest.raises(InputError, match=r"knowledge: 10+\.\.\.0+ is outside"):
+        load_scenario(_scenario(tmp_path, state={"agents": {"human": {"knowledge": 10**400}}}))
+    big = load_scenario(_scenario(tmp_path, base_cost=1e6, state={"max_cost": 1e6, "agents": {
+        "human": {"knowledge": 1e6, "motivation": 1e6, "capacity": 1e6}}}))
+    result = solve(big, PLANNERS["kairos"], Options(timeout_s=60))
+    assert result.plan.planner_cost is not None
+    assert abs(result.cost - result.plan.planner_cost) < 1e-3 * result.cost
+    with pytest.raises(InputError, match="above Fast Downward's limit"):
+        render_problem(big, load_domain(big.domain_dir), classical=True)
+    with pytest.raises(InvalidPlan, match=r"VAL computed the plan's value as -9\.06e\+09"):
+        check_cost(Validation(-9.06e9, ""), 2.1e10, "kairos")
+    check_cost(Validation(22.0004, ""), 22.0, "kairos")
+    match = FINAL_VALUE.search("Plan valid\nFinal value: 2.100000002e+10 \n")
+    assert match and float(match.group(1)) == 2.100000002e10
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"locations": ["wp1", "wp2", "wp3", "wp4", "wp5\n"]}, r"locations\[4\]: 'wp5\\n' is not"),
+    ({"locations": ["wp1", "wp2", "wp3", "wp4", "either"]}, r"locations\[4\]: 'either' is a PDDL"),
+    ({"name": "define"}, "name: 'define' is a PDDL keyword"),
+    ({"objects": [{"name": "and", "type": "box", "at": "wp3"}]}, r"objects\[0\]\.name: 'and'"),
+    ({"objects": [{"name": "number", "type": "box", "at": "wp3"}]}, "'number' is a PDDL"),
+    ({"objects": [{"name": "total-time", "type": "box"}]}, "'total-time' is a PDDL"),
+    ({"agents": [{"name": "not", "type": "robot", "at": "wp1"}]}, "'not' is a PDDL keyword"),
+    ({"locations": ["wp1", "typing"]}, "'typing' is a PDDL keyword"),
+    ({"locations": ["w" * 65]}, "at most 64 characters"),
+])
+def test_names_are_whole_pddl_names_and_not_keywords(tmp_path: Path, change: dict[str, Any],
+                                                     message: str) -> None:
+    with pytest.raises(InputError, match=message):
+        load_scenario(_scenario(tmp_path, **change))
+
+
+@pytest.mark.parametrize(("goal", "message"), [
+    (["at wp1 wp2"], r"goal\[0\]: \(at wp1 wp2\): argument 1 of at must be a locatable; "
+                     "wp1 is a location"),
+    (["at blue green"], r"argument 2 of at must be a location; green is a box"),
+    (["holding blue blue"], r"argument 1 of holding must be a agent; blue is a box"),
+    (["hand-free wp3"], r"argument 1 of hand-free must be a agent; wp3 is a location"),
+])
+def test_fact_arguments_are_type_checked(tmp_path: Path, goal: list[str], message: str) -> None:
+    scenario = load_scenario(_scenario(tmp_path, goal=goal))
+    with pytest.raises(InputError, match=message) as raised:
+        check_scenario(scenario, load_domain(scenario.domain_dir))
+    assert str(raised.value).startswith(str(scenario.path))
+
+
+def test_a_badly_typed_fact_is_exit_2_on_the_command_line(cli: Cli, tmp_path: Path) -> None:
+    result = cli("plan", _scenario(tmp_path, goal=["at wp1 wp2"]))
+    assert result.exit_code == InputError.exit_code
+    assert "goal[0]" in result.stderr and "Traceback" not in result.stderr
+
+
+# -- 2. hangs and leaks -------------------------------------------------------------
+
+
+def _fake_command(mode: str, *extra: str | Path) -> str:
+    return shlex.join(fake(mode, *map(str, extra)).words)
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux subreaper")
+def test_a_child_in_its_own_session_cannot_hold_hrcplan_past_the_timeout(tmp_path: Path) -> None:
+    pidfile = tmp_path / "child.pid"
+    began = time.monotonic()
+    done = _plan_command(PAPER, "--planner-cmd", _fake_command("session", pidfile),
+                         "--timeout", "1")
+    assert done.returncode == PlannerTimeout.exit_code, done.stderr
+    assert time.monotonic() - began < 30
+    assert _gone(int(pidfile.read_text())), "the planner's child outlived hrcplan"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux subreaper")
+def test_a_planner_that_exits_leaving_a_child_holding_its_output(tmp_path: Path) -> None:
+    pidfile = tmp_path / "child.pid"
+    began = time.monotonic()
+    done = _plan_command(PAPER, "--planner-cmd", _fake_command("leave", pidfile),
+                         "--timeout", "100", "--json")
+    assert done.returncode == 0, done.stderr
+    assert time.monotonic() - began < 60  # not the 100 s of the timeout
+    assert len(json.loads(done.stdout)["actions"]) == 7
+    assert _gone(int(pidfile.read_text())), "the planner's child outlived hrcplan"
+    began = time.monotonic()  # in a library's host, no wait either
+    result = solve(load_scenario(PAPER), fake("leave", str(pidfile)), Options(timeout_s=100))
+    assert time.monotonic() - began < 60 and len(result.plan.actions) == 7
+    os.kill(int(pidfile.read_text()), signal.SIGKILL)
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for path in Path(f"/proc/{pid}/task").glob("*/children"):
+        found += [int(p) for p in path.read_text().split()]
+    return found
+
+
+def _sweep_process(out: Path) -> subprocess.Popen[bytes]:
+    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "40",
+               "--workers", "2", "--no-cache", "--scenario", str(PAPER), "--out", str(out)]
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    for _ in range(600):
+        if (out / "runs.jsonl").exists() and (out / "runs.jsonl").read_text():
+            return process
+        time.sleep(0.05)
+    process.kill()
+    pytest.fail("the sweep wrote no run")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="Linux parent-death signal")
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
+def test_sweep_workers_end_with_the_main_process(tmp_path: Path, how: signal.Signals) -> None:
+    process = _sweep_process(tmp_path)
+    workers = _children(process.pid)
+    assert len(workers) >= 2
+    process.send_signal(how)
+    process.wait(timeout=30)
+    for worker in workers:
+        assert _gone(worker), f"sweep worker {worker} outlived the main process ({how.name})"
+    if how == signal.SIGTERM:
+        assert process.returncode == 128 + signal.SIGTERM
+        assert process.stderr is not None
+        stderr = process.stderr.read()
+        assert b"Traceback" not in stderr, stderr
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_a_killed_worker_is_a_one_line_error_and_resume_completes(cli: Cli,
+                                                                   tmp_path: Path) -> None:
+    process = _sweep_process(tmp_path)
+    os.kill(_children(process.pid)[0], signal.SIGKILL)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 11, stderr
+    assert b"a sweep worker process died" in stderr and b"Traceback" not in stderr
+    result = cli("sweep", "table1", "--runs", "40", "--workers", "1", "--scenario", PAPER,
+                 "--out", tmp_path, "--resume", "--json")
+    assert result.exit_code == 0, result.output
+    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 160
+
+
+# -- 3. unbounded memory and output ----------------------------------------------------
+
+
+def test_endless_planner_output_is_capped_and_the_plan_kept() -> None:
+    result = run_planner(fake("endless"), load_domain(load_scenario(PAPER).domain_dir),
+                         render_problem(load_scenario(PAPER),
+                                        load_domain(load_scenario(PAPER).domain_dir)),
+                         Options(timeout_s=3))
+    assert len(result.plan.actions) == 7
+    assert len(result.log) < 3 * 2**20
+    assert "bytes of output left out here" in result.log
+
+
+def test_yaml_alias_bombs_huge_files_and_long_lists_are_refused_briefly(tmp_path: Path) -> None:
+    bomb = tmp_path / "bomb.yaml"
+    lines = ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x"]']
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 13)]
+    bomb.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match=f"more than {MAX_ALIASES} aliases"):
+        load_scenario(bomb)
+    huge = tmp_path / "huge.yaml"
+    huge.write_bytes(b"#" * (MAX_INPUT_BYTES + 1))
+    with pytest.raises(InputError, match="larger than 4 MiB"):
+        load_scenario(huge)
+    many = _scenario(tmp_path, init={f"k{i}": i for i in range(10**5)},
+                     locations=list(range(10**5)))
+    with pytest.raises(InputError) as raised:
+        load_scenario(many)
+    assert len(str(raised.value)) < 300
+
+
+def test_the_duplicate_name_check_names_a_few(tmp_path: Path) -> None:
+    names = [f"wp{i}" for i in range(40_000)]
+    path = _scenario(tmp_path, locations=names + names[:30])
+    with pytest.raises(InputError, match=r"names used twice: wp0, wp1, .* \(20 more\)") as raised:
+        load_scenario(path)
+    assert len(str(raised.value)) < 400
+
+
+# -- 4. tracebacks -> one-line errors ----------------------------------------------------
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    (b"name: \xff\xfe\n", "byte 7 is not UTF-8"),
+    (b"name: paper\n1: x\n", "line 2, column 1: not valid YAML: the key 1 is not text"),
+    (b"name: paper\nname: other\n", "line 2, column 1: .*the key 'name' is given twice "
+                                    r"\(first on line 1\)"),
+    (b"base_cost: " + b"9" * 5000 + b"\n", "not usable YAML"),
+    (b"x: " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply|not valid YAML"),
+])
+def test_bad_yaml_is_a_one_line_error(tmp_path: Path, text: bytes, message: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_bytes(text)
+    with pytest.raises(InputError, match=message):
+        load_scenario(path)
+
+
+def test_sums_cannot_overflow(tmp_path: Path) -> None:
+    state = {"max_cost": 1e308, "agents": {"human": {"knowledge": 1e308, "motivation": 1e308}}}
+    with pytest.raises(InputError, match=r"max_cost: 1e\+308 is outside"):
+        load_scenario(_scenario(tmp_path, state=state))
+
+
+def test_results_that_are_not_utf8_or_not_a_file(cli: Cli, tmp_path: Path) -> None:
+    args = ["sweep", "table1", "--runs", "1", "--workers", "1", "--scenario", PAPER,
+            "--out", tmp_path, "--resume", "--json"]
+    (tmp_path / "runs.jsonl").write_bytes(b'{"key": "\xff"}\n')
+    result = cli(*args)
+    assert result.exit_code == InputError.exit_code
+    assert "is not UTF-8" in json.loads(result.stdout)["error"]
+    (tmp_path / "runs.jsonl").unlink()
+    (tmp_path / "runs.jsonl").symlink_to("/dev/zero")
+    result = cli(*args)
+    assert result.exit_code == InputError.exit_code
+    assert "not a regular file" in json.loads(result.stdout)["error"]
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_a_full_disk_is_an_output_error() -> None:
+    with open("/dev/full", "ab", buffering=0) as sink, \
+            pytest.raises(OutputError, match="the disk is full"):
+        _append(sink, Path("runs.jsonl"), b'{"key": "x"}\n')
+
+
+def test_a_planner_script_without_a_shebang(cli: Cli, tmp_path: Path) -> None:
+    script = tmp_path / "planner"
+    script.write_text("echo hello\n")
+    script.chmod(0o755)
+    result = cli("plan", PAPER, "--planner-cmd", f"{script} DOMAIN PROBLEM", "--json")
+    assert result.exit_code == PlannerNotFound.exit_code
+    assert "a '#!' first line" in json.loads(result.stdout)["error"]
+
+
+@pytest.mark.parametrize(("mode", "message"), [
+    ("noop", r"has an action without arguments"),
+    ("badcost", r"cannot read the number '1\.2\.3'"),
+])
+def test_odd_planner_lines(mode: str, message: str) -> None:
+    with pytest.raises(PlanParseError, match=message):
+        _solve(fake(mode))
+
+
+def _domain_with_template(tmp_path: Path, template: str) -> Path:
+    domain = tmp_path / "domain"
+    domain.mkdir()
+    for name in ("domain.pddl", "classical.pddl"):
+        (domain / name).write_text((ROOT / "domains" / "paper" / name).read_text())
+    (domain / "problem.pddl.j2").write_text(template)
+    return _scenario(tmp_path, domain=str(domain))
+
+
+@pytest.mark.parametrize(("template", "message"), [
+    ("{{ 1/0 }}", "ZeroDivisionError"),
+    ("{% macro f() %}{{ f() }}{% endmacro %}{{ f() }}", "recurses without end"),
+    ("{{ 'a' * 10**9 }}", "repeating text"),
+    ("{{ 10 ** 100000 }}", "an exponent above 64"),
+    ("{{ cycler.__init__.__globals__.os.system('touch PWNED') }}", "unsafe"),
+    ("{{ lipsum.__globals__['os'].system('touch PWNED') }}", "unsafe"),
+    ("{{ name.__class__.__mro__ }}", "unsafe"),
+])
+def test_templates_run_in_a_sandbox(cli: Cli, tmp_path: Path, template: str,
+                                    message: str) -> None:
+    scenario = _domain_with_template(tmp_path, template)
+    with pytest.raises(DomainError, match=message):
+        render_problem(load_scenario(scenario), load_domain(scenario.parent / "domain"))
+    result = cli("render", scenario)
+    assert result.exit_code == DomainError.exit_code and "Traceback" not in result.output
+    assert not list(Path.cwd().glob("PWNED")) and not list(tmp_path.glob("PWNED"))
+
+
+# -- 5. security ------------------------------------------------------------------------
+
+
+def test_an_error_does_not_print_a_file_given_in_the_wrong_place(cli: Cli,
+                                                                 tmp_path: Path) -> None:
+    secret = tmp_path / "secret"
+    secret.write_text("root:x:0:0:s3cr3t-value:/root:/bin/bash\nuser:x:1000:1000::/home\n")
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(f"scenarios: [{PAPER}]\ntimeline: {secret}\n")
+    result = cli("sweep", "grid", grid, "--out", tmp_path / "out")
+    assert result.exit_code == InputError.exit_code
+    assert "s3cr3t" not in result.output and "root:x" not in result.output
+    for option in ("--state", "--timeline"):
+        result = cli("simulate", PAPER, option, secret)
+        assert result.exit_code == InputError.exit_code
+        assert "s3cr3t" not in result.output
+
+
+def test_two_sweeps_cannot_write_one_results_directory(cli: Cli, tmp_path: Path) -> None:
+    with results_lock(tmp_path):
+        result = cli("sweep", "table1", "--runs", "1", "--scenario", PAPER, "--out", tmp_path)
+    assert result.exit_code == OutputError.exit_code
+    assert "another sweep is writing its results here" in result.stderr
+    assert not (tmp_path / "runs.jsonl").exists()
+    result = cli("sweep", "table1", "--runs", "1", "--workers", "1", "--scenario", PAPER,
+                 "--out", tmp_path)
+    assert result.exit_code == 0, result.output  # the lock went with its holder
+
+
+# -- 6. smaller ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("goal", [[], ["at blue wp4", "hand-free robot"]], ids=["empty", "true"])
+def test_a_goal_that_holds_is_solved_by_the_empty_plan(cli: Cli, tmp_path: Path, planner: str,
+                                                       goal: list[str]) -> None:
+    result = cli("plan", _scenario(tmp_path, goal=goal), "--planner", planner, "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    assert data["actions"] == [] and data["cost"] == 0 and data["valid"]
+
+
+def test_duplicate_costs_are_refused(cli: Cli, tmp_path: Path) -> None:
+    for costs in ("1,1", "1,1.0", "0:0.0000001:0.00000001"):
+        result = cli("sweep", "fig5", "--costs", costs, "--out", tmp_path)
+        assert result.exit_code == InputError.exit_code, costs
+        assert "--costs" in result.stderr
+
+
+def test_resume_accepts_another_spelling_of_the_same_paths(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    base = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "1", "--workers",
+            "1", "--json"]
+    first = subprocess.run([*base, "--scenario", "problems/paper.yaml", "--out", str(out)],
+                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert first.returncode == 0, first.stderr
+    again = subprocess.run([*base, "--scenario", str(PAPER), "--out", "out", "--resume"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout) == json.loads(first.stdout)
+
+
+def test_the_grid_timeline_is_stored_resolved(cli: Cli, tmp_path: Path) -> None:
+    (tmp_path / "t.yaml").write_text("events:\n  - {at: 5, agent: human, motivation: 3}\n")
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(f"scenarios: [{PAPER}]\ntimeline: ./t.yaml\nruns: 1\n")
+    result = cli("sweep", "grid", grid, "--workers", "1", "--out", tmp_path / "out")
+    assert result.exit_code == 0, result.output
+    stored = json.loads((tmp_path / "out" / "sweep.json").read_text())["timeline"]
+    assert stored == str((tmp_path / "t.yaml").resolve())
+
+
+def test_error_text_is_printed_as_it_is(cli: Cli) -> None:
+    result = cli("plan", "run:x:1.yaml")
+    assert result.exit_code == InputError.exit_code
+    assert "run:x:1.yaml" in result.stderr and "\u274c" not in result.stderr
+
+
+def test_an_empty_planner_command_is_an_error(cli: Cli) -> None:
+    result = cli("plan", PAPER, "--planner-cmd", "")
+    assert result.exit_code == InputError.exit_code
+    assert "--planner-cmd" in result.stderr
