@@ -17,11 +17,13 @@ result.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 from pathlib import Path
 from typing import Any
 
+from hrcplan.errors import OutputError
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan, PlanAction
 
@@ -56,8 +58,11 @@ class PlanCache:
         return data
 
     def put(self, key: str, data: dict[str, Any]) -> None:
+        """Store an entry; if it cannot be written (a damaged or full cache), the plan
+        simply is not cached: the results are the same without it."""
         entry = {"key": key, "hash": _digest(data), "data": data}
-        write_whole(self._path(key), json.dumps(entry, sort_keys=True))
+        with contextlib.suppress(OutputError):
+            write_whole(self._path(key), json.dumps(entry, sort_keys=True))
 
 
 def _digest(data: Any) -> str:

@@ -172,7 +172,8 @@ def load_domain(directory: Path) -> Domain:
     try:
         classical = DomainParser()(classical_text)
     except Exception as e:  # the pddl package raises its own errors and lark's
-        raise DomainError(f"{directory / CLASSICAL_FILE}: cannot parse: {e}") from None
+        raise DomainError(f"{directory / CLASSICAL_FILE}: cannot parse: {str(e)[:300]}"
+                          ) from None
     missing = [f for f in STATE_FUNCTIONS if f not in durative.functions]
     if missing:
         raise DomainError(f"{directory / DOMAIN_FILE}: missing the agent-state functions "

@@ -25,6 +25,8 @@ from hrcplan.scenario import (
     AgentKind,
     Fields,
     Scenario,
+    cut,
+    listing,
     load_scenario,
     read_yaml,
 )
@@ -120,12 +122,12 @@ def parse_costs(text: str) -> list[float]:
                     or 0 < v < MIN_MAGNITUDE for v in values):
             raise ValueError
     except ValueError:
-        raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
+        raise InputError(f"--costs: {cut(text)}; give START:STOP[:STEP] (e.g. 0:12) or a list "
                          f"(e.g. 0,5,10): at most {MAX_COSTS} numbers from 0 to "
                          f"{MAX_COST_VALUE:g}") from None
     twice = sorted({v for v in values if values.count(v) > 1})
     if twice:
-        raise InputError(f"--costs: {text!r} gives {', '.join(f'{v:g}' for v in twice)} more "
+        raise InputError(f"--costs: {cut(text)} gives {listing([f'{v:g}' for v in twice])} more "
                          "than once; each cost is one point of the figure")
     return values
 
@@ -239,8 +241,8 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         if not values:
             raise f.fail(f"vary.{name}", "give at least one value")
         _check_parameter(f, name, values, loaded)
-        if len({repr(v) for v in values}) < len(values):
-            raise f.fail(f"vary.{name}", f"a value is listed twice in {values}")
+        if len({(type(v) is bool, v) for v in values}) < len(values):  # 1 and 1.0 are one
+            raise f.fail(f"vary.{name}", f"a value is listed twice in {cut(values)}")
         axes.append((name, values))
     specs = []
     for name, scenario in zip(names, loaded, strict=True):

@@ -16,6 +16,16 @@ def write_whole(path: Path, data: str | bytes) -> None:
     (a plan cache shared by workers) each rename a whole file of their own.
     """
     raw = data.encode("utf-8") if isinstance(data, str) else data
+    if path.is_dir():
+        raise OutputError(f"{path}: is a directory; give a file's path")
+    if path.exists() and not path.is_file():
+        # A device or pipe (/dev/stdout): renaming onto it would replace it; write into it.
+        try:
+            with path.open("wb") as f:
+                f.write(raw)
+        except OSError as e:
+            raise OutputError(f"{path}: cannot write: {e.strerror}") from None
+        return
     make_dir(path.parent)
     try:
         fd, partial = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",

@@ -93,19 +93,25 @@ FD_COST = re.compile(r"^;\s*cost\s*=\s*(\S*)", re.MULTILINE)
 ACTION_LIKE = re.compile(r"^\s*(\d+(?:\.\d*)?\s*:|\()")
 
 
+def quote(line: str, most: int = 80) -> str:
+    """A line of a planner's output for a message: stripped, cut, quoted."""
+    line = line.strip()
+    return repr(line if len(line) <= most else line[:most - 3] + "...")
+
+
 def _number(text: str, line: str, planner: str) -> float:
     """A finite number the planner printed, or a PlanParseError quoting its line."""
     value = float(text) if re.fullmatch(_NUMBER, text) else math.nan
     if not math.isfinite(value):
-        raise PlanParseError(f"{planner}: cannot read the number {text[:40]!r} in "
-                             f"{line.strip()[:80]!r}")
+        raise PlanParseError(f"{planner}: cannot read the number {quote(text)} in "
+                             f"{quote(line)}")
     return value
 
 
 def _timed(match: re.Match[str], planner: str) -> PlanAction:
     name, *args = match.group(2).lower().split()
     if not args:
-        raise PlanParseError(f"{planner}: plan line {match.group(0).strip()[:80]!r} has an "
+        raise PlanParseError(f"{planner}: plan line {quote(match.group(0))} has an "
                              "action without arguments; every action names its agent first")
     line = match.group(0)
     return PlanAction(_number(match.group(1), line, planner),
@@ -143,7 +149,7 @@ def parse_popf(text: str, planner: str, finished: bool = True) -> Plan | None:
                 i += 1  # an action line cut off when the planner was killed
                 break
             elif ACTION_LIKE.match(line):
-                raise PlanParseError(f"{planner}: cannot read plan line {i + 1}: {line.strip()!r};"
+                raise PlanParseError(f"{planner}: cannot read plan line {i + 1}: {quote(line)};"
                                      " expected 'TIME: (action args) [DURATION]'")
             else:
                 ended = True  # what follows is search output
@@ -162,7 +168,7 @@ def _plan_lines(text: str, pattern: re.Pattern[str], planner: str,
             continue
         match = pattern.match(line)
         if not match:
-            raise PlanParseError(f"{planner}: cannot read plan line {number}: {line.strip()!r}; "
+            raise PlanParseError(f"{planner}: cannot read plan line {number}: {quote(line)}; "
                                  f"expected {expected!r}")
         yield match
 

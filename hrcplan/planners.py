@@ -36,6 +36,7 @@ from hrcplan.errors import (
 )
 from hrcplan.files import write_whole
 from hrcplan.plan import POPF_HEADER, Plan, parse_lpg, parse_popf, parse_sequential, schedule
+from hrcplan.scenario import cut
 
 LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
                             r"reached", re.IGNORECASE)
@@ -70,8 +71,14 @@ class Finished:
     workdir: Path
     wall_time_s: float
 
-    def tail(self, lines: int = 8) -> str:
-        return "\n".join(self.output.strip().splitlines()[-lines:]) or "(no output)"
+    def tail(self, lines: int = 8, width: int = 160) -> str:
+        """The last lines of the output for a message: each cut to ``width`` characters,
+        characters that a terminal would act on shown as '?'."""
+        kept = []
+        for line in self.output[-lines * 4 * width:].strip().splitlines()[-lines:]:
+            line = "".join(c if c.isprintable() or c == "\t" else "?" for c in line)
+            kept.append(line if len(line) <= width else line[:width - 3] + "...")
+        return "\n".join(kept) or "(no output)"
 
 
 @dataclass(frozen=True)
@@ -272,9 +279,9 @@ class CommandTemplate(Adapter):
         try:
             words = shlex.split(template)
         except ValueError as e:
-            raise InputError(f"--planner-cmd: {template!r}: {e}; check its quotes") from None
+            raise InputError(f"--planner-cmd: {cut(template)}: {e}; check its quotes") from None
         if not words or "DOMAIN" not in words or "PROBLEM" not in words:
-            raise InputError(f"--planner-cmd: {template!r} must name a program and "
+            raise InputError(f"--planner-cmd: {cut(template)} must name a program and "
                                   "contain the words DOMAIN and PROBLEM, e.g. "
                                   "'optic-clp DOMAIN PROBLEM'")
         self.words = words

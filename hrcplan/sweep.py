@@ -329,7 +329,7 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
     for number, line in enumerate(lines, 1):
         try:
             row = json.loads(line)
-            if not isinstance(row, dict) or "key" not in row:
+            if not _is_row(row):
                 raise ValueError
         except ValueError:  # json.JSONDecodeError is one
             if number == len(lines):
@@ -341,6 +341,20 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
         kept.append(line if line.endswith("\n") else line + "\n")
     write_whole(path, "".join(kept))
     return rows
+
+
+ROW_FIELDS: dict[str, type | tuple[type, ...]] = {
+    "key": str, "spec": str, "group": str, "success": bool, "replans": int, "executed": int,
+    "failed": int, "assigned": dict, "succeeded": dict, "makespan": (int, float)}
+
+
+def _is_row(row: Any) -> bool:
+    """A row as run_sweep writes it: the fields the aggregates read, of their types."""
+    return isinstance(row, dict) and all(
+        isinstance(row.get(k), t) and (t is bool or not isinstance(row.get(k), bool))
+        for k, t in ROW_FIELDS.items()) and all(
+        isinstance(v, int) and not isinstance(v, bool)
+        for k in ("assigned", "succeeded") for v in row[k].values())
 
 
 # -- aggregates ----------------------------------------------------------------

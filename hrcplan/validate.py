@@ -57,4 +57,5 @@ def check_cost(validation: Validation, claimed: float | None, planner: str) -> N
 def _reason(report: str) -> str:
     lines = [ln for ln in report.splitlines() if ln.strip()]
     keep = [ln for ln in lines if not ln.startswith(("Checking plan", "Plan executed"))]
-    return "\n".join(keep[-12:]) or "(VAL printed nothing)"
+    return "\n".join(ln if len(ln) <= 160 else ln[:157] + "..." for ln in keep[-12:]) \
+        or "(VAL printed nothing)"

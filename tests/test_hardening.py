@@ -516,3 +516,43 @@ def test_an_empty_planner_command_is_an_error(cli: Cli) -> None:
     result = cli("plan", PAPER, "--planner-cmd", "")
     assert result.exit_code == InputError.exit_code
     assert "--planner-cmd" in result.stderr
+
+
+# -- found by the adversarial pass ----------------------------------------------------
+
+
+def test_grid_values_equal_as_numbers_are_duplicates(tmp_path: Path) -> None:
+    from hrcplan.experiments import grid_specs
+
+    grid = tmp_path / "grid.yaml"
+    grid.write_text(f"scenarios: [{PAPER}]\nvary:\n  human.motivation: [1, 1.0]\n")
+    with pytest.raises(InputError, match="a value is listed twice"):
+        grid_specs(grid)
+
+
+def test_result_rows_of_the_wrong_shape_are_refused(cli: Cli, tmp_path: Path) -> None:
+    args = ["sweep", "table1", "--runs", "1", "--workers", "1", "--scenario", PAPER,
+            "--out", tmp_path]
+    assert cli(*args).exit_code == 0
+    rows = (tmp_path / "runs.jsonl").read_text()
+    (tmp_path / "runs.jsonl").write_text(rows.replace('"success": true', '"success": "yes"')
+                                         .replace('"success": false', '"success": "no"'))
+    result = cli(*args, "--resume")
+    assert result.exit_code == InputError.exit_code
+    assert "line 1 is not a result row" in result.stderr
+
+
+def test_a_cache_entry_that_cannot_be_written_is_not_cached(tmp_path: Path) -> None:
+    cache = PlanCache(tmp_path)
+    key = cache.key("x")
+    cache._path(key).mkdir(parents=True)  # in the way of the entry
+    cache.put(key, {"plan": {}})
+    assert cache.get(key) is None
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_an_output_onto_a_device_writes_into_it_and_never_replaces_it(cli: Cli) -> None:
+    result = cli("render", PAPER, "-o", "/dev/full")
+    assert result.exit_code == OutputError.exit_code
+    assert "No space left on device" in result.stderr
+    assert Path("/dev/full").is_char_device()
