@@ -447,7 +447,9 @@ def _terminated(signum: int, frame: object) -> None:
 
 def main() -> None:
     """Entry point of the ``hrcplan`` console script."""
-    signal.signal(signal.SIGTERM, _terminated)
+    for name in ("SIGTERM", "SIGHUP"):  # SIGHUP: the terminal closed
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _terminated)
     become_subreaper()
     app()
 

@@ -8,6 +8,7 @@ parsing. ``PLANNERS`` feeds the ``--planner`` choices.
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.util
 import math
 import os
@@ -21,6 +22,7 @@ import sys
 import sysconfig
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -101,7 +103,7 @@ class Adapter:
 
     name: str
     classical = False  # plans on the domain's classical twin
-    grace_s = 0.0  # GRACE_S for planners that stop at their own time limit
+    grace_s = 0.0  # GRACE_S for planners that stop at their own time limit (0: none)
     attempts = 1  # runs to try when a run flakes (PlannerFlaked)
     reports_metric = False  # the cost it prints is the problem's metric, as VAL computes it
 
@@ -378,12 +380,23 @@ PR_SET_CHILD_SUBREAPER = 36
 
 def prctl(option: int, value: int) -> None:
     """Linux's prctl(2), where it exists; elsewhere nothing."""
+    call = _prctl()
+    if call is not None:
+        call(option, value, 0, 0, 0)
+
+
+@functools.cache
+def _prctl() -> Callable[..., int] | None:
+    # Looked up once, in the parent: a planner's process calls it between fork and exec.
     if not _LINUX:
-        return
+        return None
     import ctypes
 
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0)
+    try:
+        function: Callable[..., int] = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    return function
 
 
 def become_subreaper() -> None:
@@ -396,6 +409,9 @@ def become_subreaper() -> None:
 
 def _die_with_parent() -> None:  # runs in the planner's process before exec
     prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+_PREEXEC = _die_with_parent if _LINUX else None
 
 
 def _children() -> set[int]:
@@ -413,8 +429,13 @@ def end_running_planners() -> None:
             os.killpg(group, signal.SIGKILL)
 
 
-def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished:
+def run_process(command: list[str], workdir: Path, timeout_s: float,
+                die_with_parent: bool = False) -> Finished:
     """Run a command in ``workdir``; on timeout kill its process group, keep its output.
+
+    ``die_with_parent``: on Linux the process is killed if this one dies, even by
+    kill -9; for programs without a time limit of their own (it costs a few ms a
+    start: Python can no longer use vfork).
 
     Every wait is bounded: once the process has exited (or been killed at the time
     limit), what is left of its process group is killed, its output is read for at
@@ -426,7 +447,8 @@ def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished
         process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                    start_new_session=True,
-                                   preexec_fn=_die_with_parent if _LINUX else None)
+                                   preexec_fn=_PREEXEC if die_with_parent and _prctl()
+                                   else None)
     except FileNotFoundError:
         raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
     except PermissionError:
@@ -544,7 +566,8 @@ def _attempt(adapter: Adapter, domain: Domain, domain_text: str, problem_text: s
         (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
         (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
         command = adapter.command(workdir / "domain.pddl", workdir / "problem.pddl", options)
-        finished = run_process(command, workdir, options.timeout_s + adapter.grace_s)
+        finished = run_process(command, workdir, options.timeout_s + adapter.grace_s,
+                               die_with_parent=not adapter.grace_s)
         if keep is not None:
             write_whole(keep / "domain.pddl", domain_text)
             write_whole(keep / "problem.pddl", problem_text)

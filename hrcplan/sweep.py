@@ -169,7 +169,8 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, A
 def _start_worker(parent: int) -> None:
     """Set up a sweep worker: it ends, with its planner, when the sweep's main process
     ends, even by kill -9 (Linux: the parent-death signal)."""
-    signal.signal(signal.SIGTERM, _worker_terminated)
+    for name in ("SIGTERM", "SIGHUP"):
+        signal.signal(getattr(signal, name), _worker_terminated)
     prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     become_subreaper()
     if os.getppid() != parent:  # the parent died before the signal was set up
