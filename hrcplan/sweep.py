@@ -31,7 +31,8 @@ from hrcplan.cache import PlanCache
 from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain
-from hrcplan.planners import PLANNERS, PR_SET_PDEATHSIG, Options, end_running_planners, prctl
+from hrcplan.planners import PLANNERS, Options, end_running_planners
+from hrcplan.prctl import PR_SET_PDEATHSIG, become_subreaper, prctl
 from hrcplan.scenario import Scenario, load_scenario
 from hrcplan.sensing import SensorModel
 from hrcplan.simulate import DEFAULT_MAX_REPLANS, Outcome, Run, Sensing, Settings, simulate
@@ -213,8 +214,10 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, A
 def _start_worker(parent: int) -> None:
     """Set up a sweep worker: it ends, with its planner, when the sweep's main process
     ends, even by kill -9 (Linux: the parent-death signal)."""
-    signal.signal(signal.SIGTERM, _worker_terminated)
+    for name in ("SIGTERM", "SIGHUP"):
+        signal.signal(getattr(signal, name), _worker_terminated)
     prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    become_subreaper()
     if os.getppid() != parent:  # the parent died before the signal was set up
         _worker_terminated(signal.SIGTERM, None)
 
@@ -342,6 +345,8 @@ def _append(sink: io.FileIO, path: Path, line: bytes, sync: bool) -> None:
 
 def _read(path: Path) -> str:
     """A results file as text; bytes that are not UTF-8 make an error naming the file."""
+    if not path.is_file():  # a device such as /dev/zero would never end
+        raise InputError(f"{path}: not a regular file; choose another --out")
     try:
         return path.read_bytes().decode("utf-8")
     except UnicodeDecodeError as e:
@@ -378,7 +383,7 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
     for number, line in enumerate(lines, 1):
         try:
             row = json.loads(line)
-            if not isinstance(row, dict) or "key" not in row:
+            if not _is_row(row):
                 raise ValueError
         except ValueError:  # json.JSONDecodeError is one
             if number == len(lines):
@@ -390,6 +395,20 @@ def _read_rows(path: Path) -> dict[str, dict[str, Any]]:
         kept.append(line if line.endswith("\n") else line + "\n")
     write_whole(path, "".join(kept))
     return rows
+
+
+ROW_FIELDS: dict[str, type | tuple[type, ...]] = {
+    "key": str, "spec": str, "group": str, "success": bool, "replans": int, "executed": int,
+    "failed": int, "assigned": dict, "succeeded": dict, "makespan": (int, float)}
+
+
+def _is_row(row: Any) -> bool:
+    """A row as run_sweep writes it: the fields the aggregates read, of their types."""
+    return isinstance(row, dict) and all(
+        isinstance(row.get(k), t) and (t is bool or not isinstance(row.get(k), bool))
+        for k, t in ROW_FIELDS.items()) and all(
+        isinstance(v, int) and not isinstance(v, bool)
+        for k in ("assigned", "succeeded") for v in row[k].values())
 
 
 # -- aggregates ----------------------------------------------------------------

@@ -327,7 +327,7 @@ def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Start) -> Non
     assert cancel["type"] == "cancel" and set(cancel["ids"]) >= {"p0-0", "p0-1"}
     assert end["success"] is False and "the world closed its end" in end["why"]
     code, err = run.finish()
-    assert code == 12 and "error: the world closed its end" in err
+    assert code == WorldError.exit_code and "error: the world closed its end" in err
     assert time.monotonic() - began < 5
 
 
@@ -393,7 +393,7 @@ def test_a_world_command_that_fails(world: str, expected: str) -> None:
     ran = subprocess.run([*HRCPLAN, "run", str(PAPER), "--world", world], capture_output=True,
                          timeout=LIMIT_S, cwd=ROOT)
     err = ran.stderr.decode()
-    assert ran.returncode == 12 and expected in err and "Traceback" not in err
+    assert ran.returncode == WorldError.exit_code and expected in err and "Traceback" not in err
     assert time.monotonic() - began < 10
 
 
@@ -408,7 +408,8 @@ def test_the_simulated_world_without_its_controller_exits_cleanly() -> None:
     assert json.loads(out.splitlines()[0]) == {"type": "advance", "time": 0.0}
     closed = subprocess.run([*HRCPLAN, "world", str(PAPER)], input=b"", capture_output=True,
                             timeout=LIMIT_S, cwd=ROOT)
-    assert closed.returncode == 12 and b"the controller closed its end" in closed.stderr
+    assert closed.returncode == WorldError.exit_code
+    assert b"the controller closed its end" in closed.stderr
     assert b"Traceback" not in closed.stderr
 
 
