@@ -1,29 +1,32 @@
 """Render a PDDL problem from a scenario, a world state and an agent state.
 
-Each domain has its own Jinja2 template beside it, which may extend the
-convention's template shipped with hrcplan (``agent-state-problem.pddl.j2``).
-The template receives:
+A domain's problems come from its own Jinja2 template beside it, which may
+extend the convention's template shipped with hrcplan
+(``agent-state-problem.pddl.j2``), or from the convention's template itself.
+Templates render in Jinja's sandbox. The template receives:
 ``name``, ``domain`` (the PDDL domain name), ``objects`` (pairs of type and
 sorted names), ``facts`` (sorted ground atoms), ``goal``, ``locations``,
 ``state`` (pairs of agent and AgentState), ``base_cost``, ``time_weight``,
 ``classical`` and, for the classical twin, ``action_costs``: tuples of
 (``cost-ACTION``, agent, location, cost) with cost = CLASSICAL_COST_SCALE *
-(base cost + the agent's state cost at the location + time_weight * the
-action's duration), rounded: classical planners (Fast Downward) take only
+(the action's cost term on the agent's state at the location + time_weight *
+the action's duration), rounded: classical planners (Fast Downward) take only
 whole numbers as action costs.
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 from collections import defaultdict
 from collections.abc import Iterable
+from decimal import Decimal
 from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hrcplan.domain import Domain
-from hrcplan.errors import DomainError
+from hrcplan.errors import DomainError, InputError
 from hrcplan.files import user_cache_dir
 from hrcplan.scenario import Atom, Scenario, StateModel
 
@@ -31,13 +34,25 @@ if TYPE_CHECKING:
     import jinja2
 
 CLASSICAL_COST_SCALE = 100
+MAX_CLASSICAL_COST = 10**7
+"""Largest whole action cost for Fast Downward, which sums costs in 32-bit integers."""
+MAX_PROBLEM_CHARS = 64 * 1024 * 1024
+"""A template whose output grows past this is stopped."""
 
 
 def pddl_number(value: float) -> str:
-    """A number as PDDL reads it: no exponent, no trailing zeros."""
-    if float(value).is_integer():
-        return str(int(value))
-    return f"{value:.6f}".rstrip("0")
+    """A number as PDDL reads it: no exponent; ``float()`` of the text gives ``value`` back.
+
+    Whole numbers below 2**31 are written as integers, others with a decimal
+    point: VAL reads integers as 32-bit ones.
+    """
+    number = float(value)
+    if not math.isfinite(number) or number < 0:
+        raise ValueError(f"{value!r} has no PDDL number (finite and not negative)")
+    if number.is_integer() and number < 2**31:
+        return str(int(number))
+    text = format(Decimal(repr(number)), "f")  # repr: the shortest text that round-trips
+    return text if "." in text else text + ".0"
 
 
 @cache
@@ -46,7 +61,7 @@ def _environment(directory: Path) -> jinja2.Environment:
     template once and recompiles it only when its file changes."""
     import jinja2  # imported here: commands that render nothing need not load it
 
-    env = jinja2.Environment(
+    env = _sandbox()(
         loader=jinja2.FileSystemLoader([directory, Path(__file__).parent / "templates"]),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
@@ -55,6 +70,29 @@ def _environment(directory: Path) -> jinja2.Environment:
     )
     env.filters["pddl_number"] = pddl_number
     return env
+
+
+@cache
+def _sandbox() -> type[jinja2.Environment]:
+    """Jinja2's sandbox (no attribute escapes to Python), with ``*`` and ``**`` bounded
+    so a template cannot build a huge value in one step."""
+    import jinja2.runtime
+    import jinja2.sandbox
+    from jinja2.exceptions import SecurityError
+
+    class Sandbox(jinja2.sandbox.SandboxedEnvironment):
+        intercepted_binops = frozenset({"*", "**"})
+
+        def call_binop(self, context: jinja2.runtime.Context, operator: str, left: object,
+                       right: object) -> object:
+            if operator == "**" and isinstance(right, (int, float)) and abs(right) > 64:
+                raise SecurityError("an exponent above 64 in a template")
+            if operator == "*" and any(isinstance(x, (str, list, tuple)) for x in (left, right)) \
+                    and any(isinstance(x, int) and x > 10_000 for x in (left, right)):
+                raise SecurityError("repeating text more than 10000 times")
+            return super().call_binop(context, operator, left, right)
+
+    return Sandbox
 
 
 def _compiled_cache() -> jinja2.BytecodeCache | None:
@@ -95,26 +133,37 @@ def render_problem(
     classical: bool = False,
 ) -> str:
     """The problem text; ``facts`` and ``state`` default to the scenario's initial ones."""
-    facts = scenario.initial_facts() if facts is None else facts
+    facts = scenario.initial_facts(domain.roles) if facts is None else facts
     state = scenario.state if state is None else state
     grouped: dict[str, list[str]] = defaultdict(list)
     for agent in scenario.agents:
         grouped[agent.kind.value].append(agent.name)
-    grouped["location"].extend(scenario.locations)
+    grouped[domain.roles.location].extend(scenario.locations)
     for thing in scenario.objects:
         grouped[thing.type].append(thing.name)
     agents = [(a.name, state.of(a.name)) for a in scenario.agents]
     action_costs = [
         (f"cost-{action.name}", name, loc, round(CLASSICAL_COST_SCALE * (
-            scenario.base_cost + s.cost_at(loc) + scenario.time_weight * action.duration)))
+            domain.cost_terms[action.name].evaluate(s.knowledge, s.motivation,
+                                                    s.capacity_at(loc), scenario.base_cost)
+            + scenario.time_weight * action.duration)))
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]
+    too_high = [c for c in action_costs if c[3] > MAX_CLASSICAL_COST]
+    if classical and too_high:
+        function, who, where, cost = too_high[0]
+        raise InputError(f"{scenario.path}: base_cost, time_weight and the agent state make "
+                         f"({function} {who} {where}) {cost} for the classical twin, above "
+                         f"Fast Downward's limit of {MAX_CLASSICAL_COST}; use smaller values")
     import jinja2
 
+    template_path = domain.directory / domain.template_name
     try:
-        template = _environment(domain.directory).get_template(domain.template_path.name)
-        return template.render(
+        template = _environment(domain.directory).get_template(domain.template_name)
+        pieces: list[str] = []
+        size = 0
+        for piece in template.generate(
             name=scenario.name,
             domain=domain.classical_name if classical else domain.name,
             objects=sorted((t, sorted(names)) for t, names in grouped.items()),
@@ -126,11 +175,23 @@ def render_problem(
             time_weight=scenario.time_weight,
             classical=classical,
             action_costs=action_costs,
-        )
-    except UnicodeDecodeError as e:
-        raise DomainError(f"{domain.template_path} (or a template it extends): byte {e.start} "
-                          "is not UTF-8 text; save it as UTF-8") from None
+        ):
+            size += len(piece)
+            if size > MAX_PROBLEM_CHARS:
+                raise DomainError(f"{template_path}: renders more than "
+                                  f"{MAX_PROBLEM_CHARS // 2**20} MiB; check its loops")
+            pieces.append(piece)
+        return "".join(pieces)
     except jinja2.TemplateError as e:
         line = getattr(e, "lineno", None)
         where = f"line {line}: " if line else ""
-        raise DomainError(f"{domain.template_path}: {where}{e}") from None
+        raise DomainError(f"{template_path}: {where}{str(e)[:200]}") from None
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{template_path} (or a template it extends): byte {e.start + 1} "
+                          "is not UTF-8 text; save it as UTF-8") from None
+    except RecursionError:
+        raise DomainError(f"{template_path}: the template recurses without end") from None
+    except (ArithmeticError, TypeError, ValueError, LookupError, AttributeError) as e:
+        # Runtime errors inside the template ({{ 1/0 }}, a filter on the wrong value).
+        raise DomainError(f"{template_path}: the template failed: "
+                          f"{type(e).__name__}: {str(e)[:200]}") from None

@@ -77,6 +77,30 @@ def test_plan_with_unmotivated_human(cli: Cli, tmp_path: Path) -> None:
     assert data["assigned"] == {"robot": 8, "human": 0}
 
 
+def _weighted(tmp_path: Path, time_weight: float) -> Path:
+    """The paper scenario with another time_weight (its domain path made absolute)."""
+    text = PAPER.read_text().replace("domain: ../domains/paper",
+                                     f"domain: {PAPER.parent.parent / 'domains' / 'paper'}")
+    path = tmp_path / f"paper-{time_weight:g}.yaml"
+    path.write_text(text.replace("time_weight: 0.1", f"time_weight: {time_weight:g}"))
+    return path
+
+
+@pytest.mark.parametrize("time_weight", [0, 0.1])
+@pytest.mark.parametrize("planner", ["kairos", "lpg", "fast-downward"])
+def test_an_unmotivated_human_gets_nothing_at_any_time_weight(
+        cli: Cli, tmp_path: Path, planner: str, time_weight: float) -> None:
+    # A zero time term once read as "unit costs" by Kairos, which then gave the
+    # human 3 actions: the metric must still be the state's costs.
+    state = tmp_path / "state.yaml"
+    state.write_text("agents:\n  human: {motivation: 10}\n")
+    scenario = _weighted(tmp_path, time_weight)
+    assert ("(* 0 (total-time))" in cli("render", scenario).stdout) is False
+    data = json.loads(cli("plan", scenario, "--state", state, "--json",
+                          "--planner", planner).stdout)
+    assert data["assigned"] == {"robot": 8, "human": 0}
+
+
 def test_plan_out_dir_and_gantt(cli: Cli, tmp_path: Path) -> None:
     assert cli("plan", PAPER, "--out", tmp_path / "run", "--gantt", tmp_path / "plan.png"
                ).exit_code == 0
@@ -198,6 +222,16 @@ def test_unwritable_output_is_one_clear_error(cli: Cli, tmp_path: Path, args: li
     result = _script_error(cli, *[str(a).format(blocker=blocker) for a in args])
     assert result.exit_code == OutputError.exit_code
     assert "choose another path" in result.stderr
+
+
+@pytest.mark.parametrize(("suffix", "magic"), [(".svg", b"<?xml"), (".pdf", b"%PDF")])
+def test_gantt_in_vector_formats_the_same_bytes_every_time(cli: Cli, tmp_path: Path,
+                                                           suffix: str, magic: bytes) -> None:
+    charts = [tmp_path / f"plan{i}{suffix}" for i in (1, 2)]
+    for chart in charts:
+        assert cli("plan", PAPER, "--gantt", chart).exit_code == 0
+    assert charts[0].read_bytes().startswith(magic)
+    assert charts[0].read_bytes() == charts[1].read_bytes()
 
 
 def test_gantt_must_be_png(cli: Cli, tmp_path: Path) -> None:

@@ -9,7 +9,9 @@ from typing import Any
 
 import pytest
 
+from hrcplan.controller import Controller
 from hrcplan.errors import InputError
+from hrcplan.messages import Advance, Cancel, Dispatch, Done
 from hrcplan.pipeline import scenario_domain
 from hrcplan.plan import PlanAction
 from hrcplan.planners import PLANNERS, Options
@@ -19,11 +21,11 @@ from hrcplan.simulate import (
     Reason,
     Run,
     Settings,
-    _Simulation,
     simulate,
     success_probability,
 )
-from hrcplan.timeline import Change, Event, Timeline, load_timeline
+from hrcplan.timeline import After, Change, Event, Timeline, load_timeline
+from hrcplan.worlds.simulated import SimulatedWorld
 from tests.conftest import PAPER, PROBLEMS, mask
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
@@ -81,8 +83,19 @@ def test_same_seed_same_run_byte_for_byte(cli: Cli) -> None:
 
 
 def test_a_different_seed_can_change_the_outcomes() -> None:
-    draws = {tuple(e.why for e in _run(PAPER, None, seed=s).executed) for s in (1, 2, 3)}
-    assert len(draws) > 1
+    loaded = load_scenario(PAPER)
+    half = Timeline((Event("human", (Change("motivation", 5),), at=0.0),))
+    outcomes = {tuple((e.action.pddl(), e.outcome) for e in simulate(
+        loaded, half, PLANNERS["kairos"], Settings(model=False, seed=s)).executed)
+        for s in range(1, 6)}
+    assert len(outcomes) > 1
+
+
+@pytest.mark.parametrize("seed", range(1, 11))
+def test_the_nominal_paper_run_has_no_failure(seed: int) -> None:
+    run = _run(PAPER, None, seed=seed)
+    assert run.success and run.replans == 0 and run.failed == 0
+    assert run.assigned()["human"] > 0  # the human still works: nominal values are costs
 
 
 def test_second_domain_simulates_with_no_code_of_its_own() -> None:
@@ -98,11 +111,35 @@ def test_second_domain_simulates_with_no_code_of_its_own() -> None:
 
 
 def test_outcome_model() -> None:
-    assert success_probability(AgentState(), "wp1", 10) == 1.0
     state = AgentState(knowledge=2, motivation=5, capacity_default=0, capacity=(("wp5", 10),))
-    assert success_probability(state, "wp1", 10) == pytest.approx(0.8 * 0.5)
-    assert success_probability(state, "wp5", 10) == 0.0
-    assert success_probability(AgentState(motivation=12), "wp1", 10) == 0.0
+    everything = [("knowledge", None), ("motivation", None), ("capacity", None)]
+    assert success_probability(AgentState(), "wp1", 10, everything) == 1.0
+    assert success_probability(state, "wp1", 10, everything) == pytest.approx(0.8 * 0.5)
+    assert success_probability(state, "wp5", 10, everything) == 0.0
+    assert success_probability(AgentState(motivation=12), "wp1", 10, everything) == 0.0
+    # Only the causes count: nominal values are costs, not failures.
+    assert success_probability(state, "wp5", 10, []) == 1.0
+    assert success_probability(state, "wp1", 10, [("capacity", "wp5")]) == 1.0
+    assert success_probability(state, "wp5", 10, [("capacity", "wp5")]) == 0.0
+    assert success_probability(state, "wp1", 10, [("motivation", None)]) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("component", ["knowledge", "motivation", "capacity"])
+def test_a_level_fails_with_probability_level_over_max(component: str) -> None:
+    """Case 2: one component at level L fails a human action with probability L / 10,
+    whatever the scenario's nominal values of the others."""
+    state = load_scenario(PAPER).state.of("human").with_component(component, 3.0, None)
+    assert success_probability(state, "wp4", 10, [(component, None)]) == pytest.approx(0.7)
+
+
+def test_a_put_down_is_seen_without_the_model() -> None:
+    loaded = load_scenario(PAPER)
+    stop = Timeline((Event("human", (Change("motivation", 10),), after=After("human", "grasp"),
+                           drop=True),))
+    run = simulate(loaded, stop, PLANNERS["kairos"], Settings(model=False))
+    put_down = next(c for c in run.state_changes if "puts down blue" in c.event)
+    assert put_down.sensed and put_down.replan
+    assert Reason.WORLD_CHANGE in {p.reason for p in run.plans}
 
 
 def test_robot_actions_always_succeed() -> None:
@@ -115,13 +152,35 @@ def test_robot_actions_always_succeed() -> None:
 
 
 def test_an_action_whose_conditions_do_not_hold_is_a_failure() -> None:
-    sim = _Simulation(load_scenario(PAPER), Timeline(), PLANNERS["kairos"], Settings(), None,
-                      None)
-    assert sim._start(PlanAction(0, 10, "grasp", ("robot", "blue", "wp4"))) is None
-    (done,) = sim.executed
+    """The controller does not dispatch it: it fails at once, taking no time."""
+    controller = Controller(load_scenario(PAPER), PLANNERS["kairos"], Settings())
+    controller.queues["robot"].append(("x", PlanAction(0, 10, "grasp", ("robot", "blue",
+                                                                         "wp4"))))
+    commands = controller.handle(Advance(time=0.0))
+    (done,) = controller.executed
     assert done.outcome is Outcome.FAILED and done.action.duration == 0
     assert done.why == "conditions did not hold at its start: (at robot wp4)"
-    assert sim.trigger is not None and sim.trigger[0] is Reason.FAILURE
+    # Nothing else was running: the controller replanned at once.
+    assert [(p.reason, p.time) for p in controller.plans] == [(Reason.INITIAL, 0.0),
+                                                             (Reason.FAILURE, 0.0)]
+    cancels = [c for c in commands if isinstance(c, Cancel)]
+    assert cancels[0].ids == ("x",) and "x" not in {
+        c.id for c in commands if isinstance(c, Dispatch)}
+
+
+def test_the_simulated_world_fails_a_dispatch_that_cannot_start() -> None:
+    world = SimulatedWorld(load_scenario(PAPER), Timeline(), seed=1)
+    assert world.receive() == Advance(time=0.0)
+    world.send(Dispatch(id="g", agent="robot", name="grasp", args=("robot", "blue", "wp4"),
+                        time=0.0, duration=10.0))
+    world.send(Dispatch(id="f", agent="robot", name="fly", args=("robot",), time=0.0,
+                        duration=1.0))
+    assert world.receive() == Done(id="g", outcome=Outcome.FAILED, time=0.0,
+                                   why="conditions did not hold at its start: (at robot wp4)")
+    refused = world.receive()
+    assert isinstance(refused, Done) and refused.outcome is Outcome.FAILED
+    assert refused.why == "(fly robot) is not an action of 'robot'"
+    assert world.receive() == Advance(time=0.0)  # the controller acts again at once
 
 
 def test_time_events_change_the_true_state_without_the_model() -> None:
@@ -249,3 +308,12 @@ def test_every_planner_shows_the_papers_example(planner: str) -> None:
         run = simulate(loaded, events, PLANNERS[planner], Settings(model=model))
         assert run.success is model
         assert run.replans == (1 if model else 5)
+
+
+def test_gantt_names_objects_units_and_state_changes(cli: Cli, tmp_path: Path) -> None:
+    chart = tmp_path / "run.svg"
+    assert cli("simulate", PAPER, "--timeline", DISTRACTED, "--gantt", chart).exit_code == 0
+    text = chart.read_text(encoding="utf-8")
+    for label in ("grasp blue", "place blue", "move wp1 wp3", "time (s)", "1 replan<",
+                  "replan 1: state-change", "human: capacity at wp5 = 10", "state change"):
+        assert label in text, label

@@ -16,7 +16,8 @@ import pytest
 
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
-from hrcplan.sweep import Execution, RunSpec, execute
+from hrcplan.planners import DEFAULT_PLANNER
+from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -47,8 +48,10 @@ def test_table1_is_the_same_with_one_or_two_workers_and_with_or_without_cache(
     assert one == two == again
     assert sorted(one) == ["1a", "1b", "2a", "2b"]
     for case in one.values():
-        assert {"runs", "success_rate", "replans", "failed_pct", "assigned_pct",
-                "succeeded_pct", "paper"} <= set(case)
+        assert {"runs", "success_rate", "success_ci", "replans", "replans_ci", "failed_pct",
+                "failed_pct_ci", "assigned_pct", "succeeded_pct", "paper"} <= set(case)
+        lo, hi = case["success_ci"]
+        assert lo <= case["success_rate"] <= hi and case["paper"]["success_ci"][0] > 0
         assert set(case["assigned_pct"]) == {"robot", "human"}
     texts = {(tmp_path / d / "table1.json").read_bytes() for d in ("one", "two", "again")}
     assert len(texts) == 1  # byte for byte
@@ -66,6 +69,18 @@ def test_table1_draws_are_paired_and_fixed_by_the_seed() -> None:
         assert event.drop and event.changes[0].value == 10 and 0 <= (event.at or 0) <= 120
     assert table1_specs(PAPER, 3, 1, "kairos", 30) == specs
     assert table1_specs(PAPER, 3, 2, "kairos", 30) != specs
+    kept = table1_specs(PAPER, 3, 1, "kairos", 30, drop=False)
+    assert [s.key for s in kept] == [s.key for s in specs]
+    assert all(not e.drop for s in kept for e in s.events)
+    early = table1_specs(PAPER, 20, 1, "kairos", 30, change_window=(5.0, 10.0))
+    assert all(5 <= (s.events[0].at or 0) <= 10 for s in early if s.group == "1a")
+
+
+@pytest.mark.parametrize("window", ["10:5", "-1:5", "a:b", "5", "0:inf"])
+def test_a_bad_change_window_is_refused(cli: Cli, tmp_path: Path, window: str) -> None:
+    result = cli("sweep", "table1", "--runs", "1", "--change-window", window, "--out", tmp_path)
+    assert result.exit_code == InputError.exit_code
+    assert "--change-window" in result.stderr and "START:END" in result.stderr
 
 
 def test_table1_shows_the_papers_pattern(cli: Cli, tmp_path: Path) -> None:
@@ -91,6 +106,10 @@ def test_an_earlier_sweep_is_not_overwritten_and_resume_checks_the_settings(
                  "--out", tmp_path, "--resume")
     assert result.exit_code == InputError.exit_code
     assert "from a sweep with other settings (seed)" in result.stderr
+    result = cli("sweep", "table1", "--runs", "4", "--seed", "3", "--scenario", PAPER,
+                 "--out", tmp_path, "--resume", "--no-drop")
+    assert result.exit_code == InputError.exit_code
+    assert "from a sweep with other settings (drop)" in result.stderr
 
 
 def test_resume_completes_only_what_is_missing(cli: Cli, tmp_path: Path) -> None:
@@ -141,6 +160,9 @@ def test_fig5_share_falls_and_is_zero_after_the_replan_from_10(cli: Cli,
         > points[10.0]["human_share_pct"]
     assert points[10.0]["human_share_after_first_replan_pct"] == 0.0
     assert points[12.0]["human_share_after_first_replan_pct"] == 0.0
+    for p in points.values():
+        assert p["success_ci"][0] <= p["success_rate"] <= p["success_ci"][1]
+        assert p["human_share_ci"][0] <= p["human_share_pct"] <= p["human_share_ci"][1]
     assert (tmp_path / "fig5.png").read_bytes().startswith(b"\x89PNG")
     assert (tmp_path / "fig5.csv").read_text().splitlines()[0].startswith("cost,runs,")
 
@@ -180,6 +202,9 @@ def test_grid_runs_every_point(cli: Cli, tmp_path: Path) -> None:
     assert seen["model"] and seen["assigned_pct"]["human"] == 0
     assert not unseen["model"] and unseen["assigned_pct"]["human"] > 0
     assert unseen["failed_pct"] > seen["failed_pct"]
+    for p in points:
+        assert p["success_ci"] == wilson(round(p["success_rate"] * p["runs"] / 100), p["runs"])
+    assert "success_ci_lo,success_ci_hi" in (tmp_path / "out" / "points.csv").read_text()
     runs_csv = (tmp_path / "out" / "runs.csv").read_text().splitlines()
     assert len(runs_csv) == 1 + 8 and "assigned_human" in runs_csv[0]
     assert (tmp_path / "out" / "points.csv").exists()
@@ -267,9 +292,12 @@ def test_fig5_costs_must_be_finite_and_few(costs: str) -> None:
 @pytest.mark.parametrize(("text", "message"), [
     (f"scenarios: [{PAPER}, {PAPER}]\n", r"scenarios\[1\]: .* is listed twice"),
     (f"scenarios: [{PAPER}]\nvary:\n  model: [true, true]\n", "a value is listed twice"),
-    (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "a parameter's name is text"),
+    (f"scenarios: [{PAPER}]\nvary:\n  5: [1]\n", "line 3, column 3: .*the key 5 is not text"),
     (f"scenarios: [{PAPER}]\nruns: 1.5\n", r"runs: expected a whole number, got float 1\.5"),
     (f"scenarios: [{PAPER}]\ntimeout: .inf\n", "timeout: expected a finite number"),
+    (f"scenarios: [{PAPER}]\nvary:\n  base_cost: [-1]\n", r"base_cost: -1 is outside"),
+    (f"scenarios: [{PAPER}]\nvary:\n  time_weight: [.nan]\n", "expected a finite number"),
+    (f"scenarios: [{PAPER}]\nvary:\n  case: [3]\n", r"vary\.case: 3: Table I's case is 1"),
 ])
 def test_more_bad_grid_configs(tmp_path: Path, text: str, message: str) -> None:
     with pytest.raises(InputError, match=message):
@@ -309,6 +337,46 @@ def test_a_damaged_results_file_is_a_clear_error(cli: Cli, tmp_path: Path) -> No
     assert "line 1 is not a result row" in result.stderr
 
 
+def _row(success: bool, replans: int, executed: int, failed: int, human: tuple[int, int],
+         robot: tuple[int, int]) -> dict[str, Any]:
+    return {"success": success, "replans": replans, "executed": executed, "failed": failed,
+            "assigned": {"human": human[0], "robot": robot[0]},
+            "succeeded": {"human": human[1], "robot": robot[1]}}
+
+
+def test_aggregate_against_hand_computed_rows() -> None:
+    rows = [_row(True, 0, 7, 0, (3, 3), (4, 4)), _row(True, 1, 10, 2, (4, 2), (6, 6)),
+            _row(False, 6, 20, 12, (14, 2), (6, 6)), _row(True, 1, 9, 1, (2, 1), (7, 7))]
+    table = aggregate(rows, ["human", "robot"])
+    assert table["runs"] == 4
+    assert table["success_rate"] == 75.0  # 3 of 4
+    # Wilson, z = 1.96: (p + z²/2n) / (1 + z²/n) = 0.6275, half width 0.3269.
+    assert table["success_ci"] == [30.06, 95.44]
+    assert table["replans"] == 2.0  # (0 + 1 + 6 + 1) / 4
+    assert table["failed_pct"] == 32.61  # 15 of 46 executed
+    assert table["assigned_pct"] == {"human": 50.0, "robot": 50.0}  # 23 and 23
+    assert table["succeeded_pct"] == {"human": 25.81, "robot": 74.19}  # 8 and 23
+    # Bootstrap intervals hold the estimate and lie within what resampling can give.
+    lo, hi = table["replans_ci"]
+    assert 0.0 <= lo < 2.0 < hi <= 6.0
+    lo, hi = table["failed_pct_ci"]
+    assert 0.0 <= lo < 32.61 < hi <= 60.0  # 12 of 20 is the worst run
+    lo, hi = table["assigned_pct_ci"]["human"]
+    assert 22.22 <= lo < 50.0 < hi <= 70.0  # from 2 of 9 to 14 of 20: the runs' own shares
+    assert aggregate(rows, ["human", "robot"]) == table  # a fixed seed: the same intervals
+
+
+def test_wilson_intervals_at_the_edges() -> None:
+    assert wilson(0, 10) == [0.0, 27.75]
+    assert wilson(10, 10) == [72.25, 100.0]
+    assert wilson(40, 40) == [91.24, 100.0]  # the paper's 1b
+    assert wilson(0, 0) == [0.0, 100.0]  # no runs: nothing known
+    same = [_row(True, 1, 8, 0, (2, 2), (6, 6))] * 5
+    table = aggregate(same, ["human", "robot"])
+    assert table["replans_ci"] == [1.0, 1.0] and table["failed_pct_ci"] == [0.0, 0.0]
+    assert table["success_ci"] == wilson(5, 5)
+
+
 def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path: Path) -> None:
     scenario, timeline = tmp_path / "scenario.yaml", tmp_path / "timeline.yaml"
     scenario.write_text(PAPER.read_text().replace("../domains/paper",
@@ -329,3 +397,39 @@ def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path
     scenario.write_text(scenario.read_text().replace("human: {knowledge: 1, motivation: 0",
                                                      "human: {knowledge: 10, motivation: 0"))
     assert row()["assigned"]["human"] == 0
+
+
+def test_grid_varies_scenario_weights_and_table1_cases(cli: Cli, tmp_path: Path) -> None:
+    config = _grid(tmp_path, f"""
+scenarios: [{PAPER}]
+runs: 3
+seed: 2
+vary:
+  case: [1, 2]
+  base_cost: [1, 10]
+  time_weight: [0, 0.1]
+""")
+    specs, _ = grid_specs(config)
+    assert len(specs) == 2 * 2 * 2 * 3
+    table1 = {s.key: s for s in table1_specs(PAPER, 3, 2, DEFAULT_PLANNER, 30)}
+    for spec in specs:
+        case, i = dict(spec.params)["case"], int(spec.key[-4:])
+        # Table I's draws for the same seed, the same for every point of the grid
+        assert (spec.events, spec.seed) == (table1[f"{case}b/{i:04d}"].events,
+                                            table1[f"{case}b/{i:04d}"].seed)
+        assert dict(spec.scenario_fields) == {k: v for k, v in spec.params
+                                              if k in ("base_cost", "time_weight")}
+    result = cli("sweep", "grid", config, "--out", tmp_path / "out", "--json")
+    assert result.exit_code == 0, result.output
+    points = json.loads(result.stdout)["points"]
+    assert len(points) == 8 and all(p["runs"] == 3 and "success_ci" in p for p in points)
+    # A higher base cost makes the human's state a smaller part of an action's cost,
+    # so the human is given more: at time_weight 0 and base_cost 1 the robot alone
+    # (8 actions at 1) is cheaper than any split (the human's actions cost 2 or more
+    # each); at base_cost 10 the split (4 x 10 + 3 x (10 + state)) wins up to level 2.
+    share = {(p["case"], p["time_weight"], p["base_cost"]): p["assigned_pct"]["human"]
+             for p in points}
+    assert share[(2, 0, 1)] == 0.0 < share[(2, 0, 10)]
+    for case in (1, 2):
+        for weight in (0, 0.1):
+            assert share[(case, weight, 10)] >= share[(case, weight, 1)]

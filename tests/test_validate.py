@@ -18,14 +18,14 @@ from hrcplan.validate import validate
 from tests.conftest import PAPER
 
 
-def _paper() -> tuple[Path, str, str]:
+def _paper() -> tuple[str, str, str]:
     scenario = load_scenario(PAPER)
     result = solve(scenario, PLANNERS["kairos"], Options())
-    return scenario_domain(scenario).pddl_path, result.problem, result.plan.to_val()
+    return scenario_domain(scenario).text(False), result.problem, result.plan.to_val()
 
 
 def _value_elsewhere(domain: str, problem: str, plan: str) -> tuple[float, str]:
-    return validate(Path(domain), problem, plan).value, str(validate_module._workdir())
+    return validate(domain, problem, plan).value, str(validate_module._workdir())
 
 
 def test_a_rejected_plan_says_why() -> None:
@@ -50,7 +50,7 @@ def test_workers_have_their_own_and_leave_the_parents_alone() -> None:
     value = validate(domain, problem, plan).value
     mine = validate_module._workdir()
     with ProcessPoolExecutor(max_workers=2) as pool:
-        got = list(pool.map(_value_elsewhere, [str(domain)] * 4, [problem] * 4, [plan] * 4))
+        got = list(pool.map(_value_elsewhere, [domain] * 4, [problem] * 4, [plan] * 4))
     assert {v for v, _ in got} == {value}
     theirs = {Path(w) for _, w in got}
     assert mine not in theirs and mine.is_dir()
