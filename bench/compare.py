@@ -7,7 +7,8 @@ the machine falls on both alike. Commands run with Python's bytecode cache on
 (as users have it; each is run once first to fill it) and with their own user
 cache directory (parsed domains), filled by that first run too.
 
-  1. `hrcplan plan problems/paper.yaml --json` / Kairos alone on the same files
+  1. `hrcplan plan problems/paper.yaml --planner kairos --json` / Kairos alone on the
+     same files
   2. `hrcplan --help` / `python -c pass`
   3. in-process solve() / (the planner + one VAL run)
   4. Table I (40 runs a case), 1 worker: warm plan cache / no cache
@@ -44,6 +45,8 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = "problems/paper.yaml"
 BEFORE = "a3ac6ce"
+KAIROS = ("--planner", "kairos")
+"""The planner of every measure: the default before, which the measures compare with."""
 GOALS = {1: "<= 10x", 2: "<= 6x", 3: "<= 1.10x", 4: "<= 0.12", 5: "<= 2x", 6: "fastest"}
 
 
@@ -204,7 +207,7 @@ def main() -> None:
         print(f"before: {args.before}, after: this tree; {args.repeat} interleaved repeats; "
               f"medians (min-max); load average {os.getloadavg()[0]:.2f}")
         for tree in trees.values():  # bytecode and the user cache, as after a first use
-            run.seconds([*hrcplan, "plan", PAPER, "--json"], tree)
+            run.seconds([*hrcplan, "plan", PAPER, *KAIROS, "--json"], tree)
             run.seconds([*hrcplan, "--help"], tree)
         if 1 in rows:
             kairos = kairos_alone(run, scratch / "kairos")
@@ -213,9 +216,9 @@ def main() -> None:
                 "kairos": kairos,
                 "typer": partial(run.seconds, [*python, str(scratch / "typer_alone.py"), "plan",
                                                PAPER, "--json"], ROOT),
-                **{name: partial(run.seconds, [*hrcplan, "plan", PAPER, "--json"], tree)
+                **{name: partial(run.seconds, [*hrcplan, "plan", PAPER, *KAIROS, "--json"], tree)
                    for name, tree in trees.items()}})
-            show(1, "hrcplan plan problems/paper.yaml --json / Kairos alone", "Kairos",
+            show(1, "hrcplan plan problems/paper.yaml -p kairos --json / Kairos alone", "Kairos",
                  {"before": times["kairos"], "after": times["kairos"]}, times)
             print(f"   for reference, a Typer command with plan's options doing nothing: "
                   f"{stats(times['typer'])}, "
