@@ -47,7 +47,8 @@ def floor_s(cache: Path, workers: int) -> float:
     """The least time a Table I that filled the cache ``cache`` could take with ``workers``:
     each distinct problem solved once, the planners' time spread evenly."""
     entries = [json.loads(p.read_text(encoding="utf-8")) for p in cache.rglob("*.json")]
-    return sum(float(e["planner_time_s"]) for e in entries) / workers
+    # A verified entry holds the plan's record in "data"; an older one is that record.
+    return sum(float(e.get("data", e)["planner_time_s"]) for e in entries) / workers
 
 
 def main() -> None:
