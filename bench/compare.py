@@ -46,7 +46,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PAPER = "problems/paper.yaml"
 BEFORE = "a3ac6ce"
 KAIROS = ("--planner", "kairos")
-"""The planner of every measure: the default before, which the measures compare with."""
+"""The planner of every measure: Kairos, the default before, so that both trees plan alike."""
 GOALS = {1: "<= 10x", 2: "<= 6x", 3: "<= 1.10x", 4: "<= 0.12", 5: "<= 2x", 6: "fastest"}
 
 
