@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -80,11 +81,11 @@ def _weighted(tmp_path: Path, time_weight: float) -> Path:
     text = PAPER.read_text().replace("domain: ../domains/paper",
                                      f"domain: {PAPER.parent.parent / 'domains' / 'paper'}")
     path = tmp_path / f"paper-{time_weight:g}.yaml"
-    path.write_text(text.replace("time_weight: 0.1", f"time_weight: {time_weight:g}"))
+    path.write_text(re.sub(r"(?m)^time_weight: [0-9.]+", f"time_weight: {time_weight:g}", text))
     return path
 
 
-@pytest.mark.parametrize("time_weight", [0, 0.1])
+@pytest.mark.parametrize("time_weight", [0, 0.1, 0.125])
 @pytest.mark.parametrize("planner", ["kairos", "lpg", "fast-downward"])
 def test_an_unmotivated_human_gets_nothing_at_any_time_weight(
         cli: Cli, tmp_path: Path, planner: str, time_weight: float) -> None:

@@ -32,4 +32,4 @@
     (at green wp2)
     (at blue wp5)))
   ; total-time breaks ties between plans of equal cost in favour of parallel ones.
-  (:metric minimize (+ (total-cost) (* 0.1 (total-time)))))
+  (:metric minimize (+ (total-cost) (* 0.125 (total-time)))))
