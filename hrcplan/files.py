@@ -1,4 +1,4 @@
-"""Output files are written whole or not at all."""
+"""Output files are written whole or not at all; where hrcplan keeps its caches."""
 
 from __future__ import annotations
 
@@ -6,7 +6,10 @@ import os
 import tempfile
 from pathlib import Path
 
-from hrcplan.errors import OutputError
+from hrcplan.errors import InputError, OutputError
+
+CHART_FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
+"""The file formats a chart can be written in, by file suffix."""
 
 
 def write_whole(path: Path, data: str | bytes) -> None:
@@ -36,6 +39,13 @@ def write_whole(path: Path, data: str | bytes) -> None:
         raise
 
 
+def user_cache_dir() -> Path | None:
+    """hrcplan's directory in the user's cache: ``$XDG_CACHE_HOME/hrcplan``, by default
+    ``~/.cache/hrcplan``; None if that is not an absolute path (the XDG spec: ignore it)."""
+    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(root) / "hrcplan" if os.path.isabs(root) else None
+
+
 def make_dir(path: Path) -> None:
     """Create an output directory (and its parents), or say why it cannot be."""
     try:
@@ -49,3 +59,10 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def check_chart_path(path: Path | None, option: str) -> None:
+    """Refuse a chart file whose format is not known, before any work is done."""
+    if path is not None and path.suffix.lower() not in CHART_FORMATS:
+        raise InputError(f"{option}: {path} does not end in .png, .svg or .pdf; "
+                         "name the chart file with one of these")

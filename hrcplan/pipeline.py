@@ -13,7 +13,7 @@ from hrcplan.plan import Plan
 from hrcplan.planners import Adapter, Options, Portfolio, run_planner
 from hrcplan.render import render_problem
 from hrcplan.scenario import Atom, Scenario, StateModel
-from hrcplan.validate import Validation, validate
+from hrcplan.validate import Validation, check_cost, validate
 
 
 @dataclass(frozen=True)
@@ -63,8 +63,13 @@ def solve(
         return _solve_portfolio(scenario, adapter, options, facts=facts, state=state,
                                 keep=keep, cache=cache)
     domain = scenario_domain(scenario)
-    facts = scenario.initial_facts() if facts is None else frozenset(facts)
+    facts = scenario.initial_facts(domain.roles) if facts is None else frozenset(facts)
     problem = render_problem(scenario, domain, facts=facts, state=state)
+    if set(scenario.goal) <= facts:
+        # Nothing to do (an empty goal, or one that holds): some planners crash on
+        # such a problem, and the empty plan is the answer; its metric value is 0.
+        return PlanResult(adapter.name, Plan(()), Validation(0.0, "the goal holds already"),
+                          0.0, problem)
     planner_problem = problem
     if adapter.classical:
         planner_problem = render_problem(scenario, domain, facts=facts, state=state,
@@ -81,8 +86,10 @@ def solve(
     run = run_planner(adapter, domain, planner_problem, options, keep=keep)
     if adapter.classical:
         sequential = "".join(f"({' '.join((name, *args))})\n" for name, args in run.plan.sequence)
-        validate(domain.classical_path, planner_problem, sequential)
-    verdict = validate(domain.pddl_path, problem, run.plan.to_val())
+        validate(domain.text(True), planner_problem, sequential)
+    verdict = validate(domain.text(False), problem, run.plan.to_val())
+    if not adapter.classical and adapter.reports_metric:
+        check_cost(verdict, run.plan.planner_cost, run.planner)
     if keep is not None:
         write_whole(keep / "plan.txt", run.plan.to_val())
     if cache is not None and key is not None:
@@ -114,7 +121,7 @@ def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
                        keep=where, cache=cache)
         spent += result.planner_time_s
         if best is not None:
-            verdict = validate(scenario_domain(scenario).pddl_path, best.problem,
+            verdict = validate(scenario_domain(scenario).text(False), best.problem,
                                result.plan.to_val())
             result = replace(result, validation=verdict, problem=best.problem)
             if result.cost >= best.cost - portfolio.tolerance:

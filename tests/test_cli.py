@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -12,7 +13,8 @@ from typing import Any
 import pddl
 import pytest
 
-from hrcplan import __version__
+from hrcplan import __version__, planners, simulate
+from hrcplan import cli as cli_module
 from hrcplan.errors import (
     InputError,
     OutputError,
@@ -114,6 +116,40 @@ def test_version_and_help(cli: Cli) -> None:
         assert result.exit_code == 0 and "Usage" in result.stdout
 
 
+def test_help_shows_the_registry_and_the_simulator_defaults() -> None:
+    assert tuple(planners.PLANNERS) == cli_module.PLANNER_NAMES
+    assert cli_module.DEFAULT_PLANNER == planners.DEFAULT_PLANNER
+    assert cli_module.DEFAULT_MAX_REPLANS == simulate.DEFAULT_MAX_REPLANS
+
+
+def _imported(*args: str | Path) -> set[str]:
+    """The modules a whole command (in a new process) imports."""
+    script = ("import json, sys\nfrom hrcplan.cli import app\n"
+              "app(sys.argv[1:], standalone_mode=False)\n"
+              "print(json.dumps(sorted(sys.modules)), file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", script, *map(str, args)],
+                          capture_output=True, text=True, check=True)
+    return {name.split(".")[0] if not name.startswith("hrcplan") else name
+            for name in json.loads(done.stderr.splitlines()[-1])}
+
+
+PLOTS_AND_SWEEPS = {"matplotlib", "dask", "distributed", "hrcplan.sweep", "hrcplan.experiments",
+                    "hrcplan.gantt"}
+PARSERS = {"jinja2", "pddl", "pddlpy", "antlr4", "lark"}
+
+
+def test_help_imports_typer_alone() -> None:
+    assert not _imported("--help") & (PLOTS_AND_SWEEPS | PARSERS | {
+        "rich", "pydantic", "yaml", "hrcplan.planners", "hrcplan.simulate"})
+
+
+def test_plan_imports_neither_sweeps_nor_plots_nor_parsers() -> None:
+    _imported("plan", PAPER, "--json")  # the domain is parsed once, then cached
+    modules = _imported("plan", PAPER, "--json")
+    assert {"hrcplan.pipeline", "jinja2"} <= modules
+    assert not modules & (PLOTS_AND_SWEEPS | PARSERS - {"jinja2"})
+
+
 def _script_error(cli: Cli, *args: Any) -> Any:
     result = cli(*args)
     assert result.stdout == "" or result.stdout.startswith("{"), "no partial output"
@@ -187,6 +223,16 @@ def test_unwritable_output_is_one_clear_error(cli: Cli, tmp_path: Path, args: li
     result = _script_error(cli, *[str(a).format(blocker=blocker) for a in args])
     assert result.exit_code == OutputError.exit_code
     assert "choose another path" in result.stderr
+
+
+@pytest.mark.parametrize(("suffix", "magic"), [(".svg", b"<?xml"), (".pdf", b"%PDF")])
+def test_gantt_in_vector_formats_the_same_bytes_every_time(cli: Cli, tmp_path: Path,
+                                                           suffix: str, magic: bytes) -> None:
+    charts = [tmp_path / f"plan{i}{suffix}" for i in (1, 2)]
+    for chart in charts:
+        assert cli("plan", PAPER, "--gantt", chart).exit_code == 0
+    assert charts[0].read_bytes().startswith(magic)
+    assert charts[0].read_bytes() == charts[1].read_bytes()
 
 
 def test_gantt_must_be_png(cli: Cli, tmp_path: Path) -> None:
