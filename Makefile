@@ -33,7 +33,8 @@ test: lint ## Lint, then run the whole test suite with the real planners
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests: that is a failure here"; exit 1; fi; \
 	exit $$status
 
-bench: $(STAMP) ## Benchmarks (bench/): the speed goals before/after, overheads, sweeps
+bench: $(STAMP) ## Benchmarks (bench/): plan quality, the speed goals before/after, overheads, sweeps
+	$(BIN)/python bench/planner_quality.py
 	$(BIN)/python bench/compare.py
 	$(BIN)/python bench/plan_overhead.py
 	$(BIN)/python bench/simulator_overhead.py

@@ -433,3 +433,9 @@ vary:
     for case in (1, 2):
         for weight in (0, 0.1):
             assert share[(case, weight, 10)] >= share[(case, weight, 1)]
+
+
+def test_the_sensitivity_grid_of_the_readme_is_a_valid_config() -> None:
+    specs, config = grid_specs(ROOT / "problems" / "grids" / "sensitivity.yaml")
+    assert len(specs) == 2 * 4 * 5 * 40 and config["seed"] == 1
+    assert {dict(s.params)["case"] for s in specs} == {1, 2}
