@@ -8,6 +8,7 @@ from pathlib import Path
 
 from hrcplan.cache import PlanCache, plan_from_data, plan_to_data
 from hrcplan.domain import Domain, check_scenario, load_domain
+from hrcplan.errors import InvalidPlan, PlannerCrashed, PlannerTimeout, PlanParseError, Unsolvable
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan
 from hrcplan.planners import Adapter, Options, Portfolio, run_planner
@@ -100,13 +101,20 @@ def solve(
                       run.stopped_at_limit)
 
 
+NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPlan)
+"""What one planner run may end in without a plan."""
+
+
 def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options, *,
                      facts: Iterable[Atom] | None, state: StateModel | None,
                      keep: Path | None, cache: PlanCache | None) -> PlanResult:
     """The portfolio's planner on each variant; the cheapest plan as VAL values it
     against the problem as stated (ties: the earlier variant). Planner time is the
-    variants' total. ``keep`` receives the files of the problem as stated, the
-    plan chosen, and each other variant's files in ``time-xFACTOR/``."""
+    variants' total. A variant that gets no plan (a timeout, a crash, a plan VAL
+    rejects) is passed over: the problem as stated decides whether there is a
+    plan. Each run has the whole ``options.timeout_s``. ``keep`` receives the
+    files of the problem as stated, the plan chosen, and each other variant's
+    files in ``time-xFACTOR/``."""
     facts = None if facts is None else frozenset(facts)
     best: PlanResult | None = None
     spent = 0.0
@@ -117,16 +125,21 @@ def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
             continue  # no time term (time_weight 0): every factor is the problem as stated
         tried.add(variant.time_weight)
         where = keep / f"time-x{factor:g}" if keep and best is not None else keep
-        result = solve(variant, portfolio.planner, options, facts=facts, state=state,
-                       keep=where, cache=cache)
-        spent += result.planner_time_s
-        if best is not None:
+        if best is None:
+            best = solve(variant, portfolio.planner, options, facts=facts, state=state,
+                         keep=where, cache=cache)
+            spent += best.planner_time_s
+            continue
+        try:
+            result = solve(variant, portfolio.planner, options, facts=facts, state=state,
+                           keep=where, cache=cache)
+            spent += result.planner_time_s
             verdict = validate(scenario_domain(scenario).text(False), best.problem,
                                result.plan.to_val())
-            result = replace(result, validation=verdict, problem=best.problem)
-            if result.cost >= best.cost - portfolio.tolerance:
-                continue
-        best = result
+        except NO_PLAN:
+            continue
+        if verdict.value < best.cost - portfolio.tolerance:
+            best = replace(result, validation=verdict, problem=best.problem)
     assert best is not None  # the first factor is 1: the problem as stated
     if keep is not None:
         write_whole(keep / "plan.txt", best.plan.to_val())  # the plan chosen

@@ -17,7 +17,9 @@ from hrcplan.planners import (
     PLANNERS,
     CommandTemplate,
     Finished,
+    Kairos,
     Options,
+    Portfolio,
     run_planner,
 )
 from hrcplan.scenario import AgentState, load_scenario
@@ -158,3 +160,22 @@ def test_a_planner_failure_shows_the_planners_first_error() -> None:
                "(:init) (:goal (and (at r l))))\n")
     with pytest.raises(PlannerRejected, match=r"kairos refused .*unknown type 'place'"):
         run_planner(PLANNERS["kairos"], domain, problem, OPTIONS)
+
+
+class _VariantFails(Kairos):
+    """Kairos, but the portfolio's variant (the time term weighted 10x) crashes."""
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        if "(* 1.25 (total-time))" in problem.read_text():
+            return [sys.executable, "-c", "raise SystemExit(3)"]  # a crash, no plan
+        return super().command(domain, problem, options)
+
+
+def test_a_variant_without_a_plan_leaves_the_plan_as_stated() -> None:
+    scenario = load_scenario(PAPER)
+    alone = solve(scenario, PLANNERS["kairos"], OPTIONS)
+    result = solve(scenario, Portfolio(_VariantFails()), OPTIONS)
+    assert result.plan == alone.plan and result.planner == "portfolio/kairos"
+    # No plan for the problem as stated: its outcome is the portfolio's.
+    with pytest.raises((Unsolvable, PlannerTimeout)):
+        solve(load_scenario(UNSOLVABLE), PLANNERS[DEFAULT_PLANNER], Options(timeout_s=1))
