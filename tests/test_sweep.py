@@ -507,3 +507,9 @@ def test_sweep_interaction_pairs_the_arms_on_the_same_draws(cli: Cli, tmp_path: 
         by_arm["reallocation"]
     assert by_arm["interaction"]["succeeded"]["human"] > \
         by_arm["reallocation"]["succeeded"]["human"]
+
+
+def test_the_sensitivity_grid_of_the_readme_is_a_valid_config() -> None:
+    specs, config = grid_specs(ROOT / "problems" / "grids" / "sensitivity.yaml")
+    assert len(specs) == 2 * 4 * 5 * 40 and config["seed"] == 1
+    assert {dict(s.params)["case"] for s in specs} == {1, 2}
