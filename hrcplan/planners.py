@@ -346,7 +346,6 @@ class Portfolio(Adapter):
         if not time_factors or time_factors[0] != 1.0:
             raise ValueError("a portfolio starts with the problem as stated (factor 1)")
         self.planner, self.time_factors, self.tolerance = planner, time_factors, tolerance
-        self.classical = planner.classical
 
 
 PLANNERS: dict[str, Adapter] = {

@@ -179,3 +179,8 @@ def test_a_variant_without_a_plan_leaves_the_plan_as_stated() -> None:
     # No plan for the problem as stated: its outcome is the portfolio's.
     with pytest.raises((Unsolvable, PlannerTimeout)):
         solve(load_scenario(UNSOLVABLE), PLANNERS[DEFAULT_PLANNER], Options(timeout_s=1))
+
+
+def test_a_portfolio_starts_with_the_problem_as_stated() -> None:
+    with pytest.raises(ValueError, match="as stated"):
+        Portfolio(Kairos(), time_factors=(10.0,))
