@@ -374,6 +374,8 @@ class _Output:
 _RUNNING: set[int] = set()
 """Process groups of the planners running in this process: a termination kills them."""
 _LINUX = sys.platform.startswith("linux")
+_adopting = False
+"""This process is a subreaper (become_subreaper): its new children are leftovers."""
 PR_SET_PDEATHSIG = 1
 PR_SET_CHILD_SUBREAPER = 36
 
@@ -403,15 +405,15 @@ def become_subreaper() -> None:
     """Have processes that planners leave behind in sessions of their own become this
     process's children rather than init's, so that run_process can end them (Linux).
     For processes hrcplan owns (the command, sweep workers), not for a library's host,
-    which would collect their remains."""
+    which would collect their remains, and whose own children (another thread's, a
+    Dask worker's) must be left alone."""
+    global _adopting
     prctl(PR_SET_CHILD_SUBREAPER, 1)
+    _adopting = _prctl() is not None
 
 
 def _die_with_parent() -> None:  # runs in the planner's process before exec
     prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-
-
-_PREEXEC = _die_with_parent if _LINUX else None
 
 
 def _children() -> set[int]:
@@ -441,13 +443,13 @@ def run_process(command: list[str], workdir: Path, timeout_s: float,
     limit), what is left of its process group is killed, its output is read for at
     most DRAIN_S more, and processes it left in other sessions are ended too.
     """
-    before = _children() if _LINUX else set()
+    before = _children() if _adopting else set()
     began = time.perf_counter()
     try:
         process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                    start_new_session=True,
-                                   preexec_fn=_PREEXEC if die_with_parent and _prctl()
+                                   preexec_fn=_die_with_parent if die_with_parent and _prctl()
                                    else None)
     except FileNotFoundError:
         raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
@@ -470,7 +472,7 @@ def run_process(command: list[str], workdir: Path, timeout_s: float,
         _RUNNING.discard(process.pid)
         assert process.stdout is not None
         process.stdout.close()
-        if _LINUX:
+        if _adopting:
             _end_orphans(before | {process.pid})
     return Finished(code, output.text(), workdir, time.perf_counter() - began)
 
