@@ -102,8 +102,8 @@ def render_problem(
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]
-    too_high = [c for c in action_costs if c[3] > MAX_CLASSICAL_COST]
-    if classical and too_high:
+    too_high = [c for c in action_costs if c[3] > MAX_CLASSICAL_COST] if classical else []
+    if too_high:
         function, who, where, cost = too_high[0]
         raise InputError(f"{scenario.path}: base_cost, time_weight and the agent state make "
                          f"({function} {who} {where}) {cost} for the classical twin, above "

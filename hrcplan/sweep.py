@@ -163,7 +163,7 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, A
         finally:
             if not finished:  # stopped early: end the workers and their planners now
                 _terminate_workers(pool)
-            pool.shutdown(wait=finished, cancel_futures=True)
+            pool.shutdown(wait=True, cancel_futures=True)  # the workers are ended
 
 
 def _start_worker(parent: int) -> None:
