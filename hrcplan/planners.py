@@ -45,7 +45,7 @@ from hrcplan.plan import (
     parse_sequential,
     schedule,
 )
-from hrcplan.prctl import LINUX, PR_SET_PDEATHSIG, available, prctl
+from hrcplan.prctl import PR_SET_PDEATHSIG, adopting, available, prctl
 from hrcplan.scenario import cut
 
 LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
@@ -427,9 +427,6 @@ def _die_with_parent() -> None:  # runs in the planner's process before exec
     prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
-_PREEXEC = _die_with_parent if LINUX else None
-
-
 def _children() -> set[int]:
     found: set[int] = set()
     for path in Path("/proc/self/task").glob("*/children"):
@@ -457,13 +454,13 @@ def run_process(command: list[str], workdir: Path, timeout_s: float,
     limit), what is left of its process group is killed, its output is read for at
     most DRAIN_S more, and processes it left in other sessions are ended too.
     """
-    before = _children() if LINUX else set()
+    before = _children() if adopting() else set()
     began = time.perf_counter()
     try:
         process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                    start_new_session=True,
-                                   preexec_fn=_PREEXEC if die_with_parent and available()
+                                   preexec_fn=_die_with_parent if die_with_parent and available()
                                    else None)
     except FileNotFoundError:
         raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
@@ -486,7 +483,7 @@ def run_process(command: list[str], workdir: Path, timeout_s: float,
         _RUNNING.discard(process.pid)
         assert process.stdout is not None
         process.stdout.close()
-        if LINUX:
+        if adopting():
             _end_orphans(before | {process.pid})
     return Finished(code, output.text(), workdir, time.perf_counter() - began)
 

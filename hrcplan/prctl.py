@@ -9,6 +9,8 @@ import sys
 from collections.abc import Callable
 
 LINUX = sys.platform.startswith("linux")
+_adopting = False
+"""This process is a subreaper (become_subreaper): its new children are leftovers."""
 PR_SET_PDEATHSIG = 1
 PR_SET_CHILD_SUBREAPER = 36
 
@@ -39,7 +41,15 @@ def become_subreaper() -> None:
     """Have processes that planners leave behind in sessions of their own become this
     process's children rather than init's, so that run_process can end them (Linux).
     For processes hrcplan owns (the command, sweep workers), not for a library's host,
-    which would collect their remains."""
+    which would collect their remains, and whose own children (another thread's, a
+    Dask worker's) must be left alone."""
+    global _adopting
     prctl(PR_SET_CHILD_SUBREAPER, 1)
+    _adopting = available() is not None
+
+
+def adopting() -> bool:
+    """Whether this process collects what its planners leave behind (a subreaper)."""
+    return _adopting
 
 
