@@ -205,7 +205,7 @@ class Controller:
         self.order = tuple(a.name for a in scenario.agents)
         self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
             {o.name for o in scenario.objects}
-        self.belief: set[Atom] = set(scenario.initial_facts())
+        self.belief: set[Atom] = set(scenario.initial_facts(self.domain.roles))
         self.sensed = scenario.state
         self.max_value = scenario.state.max_cost if max_value is None else max_value
         self.time = 0.0

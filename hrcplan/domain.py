@@ -1,41 +1,59 @@
-"""Domains: a directory with the durative domain, its classical twin and a template.
+"""Domains: a directory with the durative domain, and what hrcplan derives from it.
 
 The action semantics the simulator and the scheduler use are read from the
 domain files themselves (the durative one with pddlpy, the classical twin with
 the ``pddl`` package), so a new domain that follows the agent-state convention
-works without code changes:
+works without code changes. The convention, checked when a domain is loaded:
 
-- types ``robot`` and ``human`` (subtypes of ``agent``) and ``location``;
-- ``(at ?x ?l)`` says where an agent or an object is;
 - functions ``(knowledge ?a)``, ``(motivation ?a)``, ``(capacity ?a ?l)`` and
-  ``(base-cost)`` in the durative domain, ``(cost-ACTION ?a ?l)`` per action in the twin;
-- every action's first parameter is the agent that performs it.
+  ``(base-cost)``; capacity's argument types are the agent and location types;
+- types ``robot`` and ``human``, subtypes of the agent type;
+- every action's first parameter is the agent that performs it, and it adds
+  one cost term of the agent's state to total-cost (see hrcplan.twin);
+- the roles (where agents and objects are, what an agent holds) are
+  predicates of the domain's own choosing (see hrcplan.roles).
+
+Beside ``domain.pddl`` a directory may hold ``classical.pddl`` (a twin written
+by hand, checked against the durative domain; otherwise it is generated),
+``problem.pddl.j2`` (a problem template; otherwise the convention's) and
+``domain.yaml`` (roles that cannot be inferred).
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
-from antlr4.error.ErrorListener import ErrorListener
-from pddl.parser.domain import DomainParser
-from pddlpy.pddl import DomainListener
-from pddlpy.pddlLexer import pddlLexer
-from pddlpy.pddlParser import pddlParser
+from hrcplan import __version__
+from hrcplan.errors import DomainError, HrcplanError, InputError
+from hrcplan.files import user_cache_dir, write_whole
+from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
+from hrcplan.twin import (
+    CostTerm,
+    classical_twin,
+    cost_terms,
+    read_durative,
+    signatures_of,
+    types_of,
+)
 
-from hrcplan.errors import DomainError, InputError
-from hrcplan.scenario import Atom, Scenario
+if TYPE_CHECKING:
+    from hrcplan.scenario import Atom, Scenario
 
 DOMAIN_FILE = "domain.pddl"
 CLASSICAL_FILE = "classical.pddl"
 TEMPLATE_FILE = "problem.pddl.j2"
+DEFAULT_TEMPLATE = "agent-state-problem.pddl.j2"
 STATE_FUNCTIONS = ("knowledge", "motivation", "capacity", "base-cost")
 CONDITION_POINTS = ("start", "over", "end")
 EFFECT_POINTS = ("start", "end")
+CACHE_FORMAT = 1
 
 
 @dataclass(frozen=True)
@@ -102,50 +120,62 @@ class Domain:
     """Every type of the domain and its parent (``object`` for the roots)."""
     predicates: Mapping[str, int]
     actions: Mapping[str, ActionSchema]
-    cost_location: Mapping[str, int]
-    """Per action, the index of the argument whose capacity counts (a move's destination)."""
+    cost_terms: Mapping[str, CostTerm]
+    """Per action, what it adds to total-cost, and which argument's capacity counts."""
+    roles: Roles
+    generated_twin: bool = False
+    """The classical twin was generated from the durative domain (no classical.pddl)."""
+    own_template: bool = True
+    """The directory has its own problem.pddl.j2; otherwise the convention's is used."""
+    signatures: Mapping[str, tuple[frozenset[str], ...]] = field(default_factory=dict)
+    """Per predicate, the types each argument may have (empty: any type)."""
     durative_text: str = field(repr=False, default="")
     classical_text: str = field(repr=False, default="")
+    _grounded: dict[tuple[str, tuple[str, ...]], GroundAction] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
+    """Actions grounded so far: a run grounds the same few actions again and again."""
 
     @property
-    def pddl_path(self) -> Path:
-        return self.directory / DOMAIN_FILE
+    def cost_location(self) -> dict[str, int]:
+        """Per action, the index of the argument whose capacity counts (a move's destination)."""
+        return {name: term.location for name, term in self.cost_terms.items()}
 
     @property
-    def classical_path(self) -> Path:
-        return self.directory / CLASSICAL_FILE
-
-    @property
-    def template_path(self) -> Path:
-        return self.directory / TEMPLATE_FILE
+    def template_name(self) -> str:
+        return TEMPLATE_FILE if self.own_template else DEFAULT_TEMPLATE
 
     def text(self, classical: bool) -> str:
         """The PDDL of the durative domain or of its classical twin, as read at load."""
         return self.classical_text if classical else self.durative_text
 
     def ground(self, name: str, args: tuple[str, ...]) -> GroundAction:
-        return self.actions[name].ground(args)
+        if (known := self._grounded.get((name, args))) is None:
+            known = self._grounded[name, args] = self.actions[name].ground(args)
+        return known
 
 
 
-class _RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
-    def __init__(self, path: Path) -> None:
-        self.path = path
-
-    def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,
-                    msg: str, e: Any) -> None:
-        # ANTLR's message repeats all the input it read; the token is what helps.
-        token = getattr(offending, "text", None)
-        what = f"unexpected {token!r}" if token else msg[:80]
-        raise DomainError(f"{self.path}: line {line}, column {column + 1}: {what}; "
-                          "check the parentheses and keywords there")
-
-
-def _parse_durative(path: Path, text: str) -> tuple[str, DomainListener]:
+def _parse_durative(path: Path, text: str) -> tuple[str, Any]:
     """The domain's name and pddlpy's model of it; a syntax error raises DomainError."""
+    # The parsers take most of a command's start-up: imported only on a cache miss.
+    from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
+    from antlr4.error.ErrorListener import ErrorListener
+    from pddlpy.pddl import DomainListener
+    from pddlpy.pddlLexer import pddlLexer
+    from pddlpy.pddlParser import pddlParser
+
+    class RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
+        def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,
+                        msg: str, e: Any) -> None:
+            # ANTLR's message repeats all the input it read; the token is what helps.
+            token = getattr(offending, "text", None)
+            what = f"unexpected {token!r}" if token else msg[:80]
+            raise DomainError(f"{path}: line {line}, column {column + 1}: {what}; "
+                              "check the parentheses and keywords there")
+
     parser = pddlParser(CommonTokenStream(pddlLexer(InputStream(text))))
     parser.removeErrorListeners()
-    parser.addErrorListener(_RaiseOnSyntaxError(path))
+    parser.addErrorListener(RaiseOnSyntaxError())
     tree = parser.domain()
     listener = DomainListener()
     ParseTreeWalker().walk(listener, tree)
@@ -156,31 +186,100 @@ def _freeze(parts: Mapping[str, Any], points: tuple[str, ...]) -> dict[str, froz
     return {when: frozenset(tuple(a.predicate) for a in parts.get(when, ())) for when in points}
 
 
-@cache
+_LOADED: dict[tuple[Path, str, str, str, bool], Domain] = {}
+
+
 def load_domain(directory: Path) -> Domain:
-    """Read and check the domain in ``directory`` (cached per directory)."""
+    """Read and check the domain in ``directory``.
+
+    Only ``domain.pddl`` is needed: without ``classical.pddl`` the twin is
+    generated, without ``problem.pddl.j2`` the convention's template is used,
+    and ``domain.yaml`` declares the roles that cannot be inferred. The files
+    are read on every call, but parsed once per process for the same
+    contents, and across processes the parsed semantics are kept in the
+    user's cache directory (see ``_cache_path``).
+    """
     directory = directory.resolve()
-    for needed in (DOMAIN_FILE, CLASSICAL_FILE, TEMPLATE_FILE):
-        if not (directory / needed).is_file():
-            raise DomainError(f"{directory}: no {needed}; a domain directory needs "
-                              f"{DOMAIN_FILE}, {CLASSICAL_FILE} and {TEMPLATE_FILE}")
-    durative_text = (directory / DOMAIN_FILE).read_text(encoding="utf-8")
-    classical_text = (directory / CLASSICAL_FILE).read_text(encoding="utf-8")
-    name, durative = _parse_durative(directory / DOMAIN_FILE, durative_text)
+    if not (directory / DOMAIN_FILE).is_file():
+        raise DomainError(f"{directory}: no {DOMAIN_FILE}; a domain directory needs at least "
+                          f"{DOMAIN_FILE} (see the README's Domains section)")
+    durative, classical, roles = (_read(directory / name)
+                                  for name in (DOMAIN_FILE, CLASSICAL_FILE, ROLES_FILE))
+    own_template = (directory / TEMPLATE_FILE).is_file()
+    loaded = (directory, durative, classical, roles, own_template)
+    if (known := _LOADED.get(loaded)) is not None:
+        return known
+    stored = _cache_path(durative, classical, roles)
+    domain = _read_cached(stored, *loaded) if stored else None
+    if domain is None:
+        domain = _parse(*loaded)
+        if stored:
+            _write_cached(stored, domain)
+    _LOADED[loaded] = domain
+    return domain
+
+
+def _read(path: Path) -> str:
+    """A domain file's text; "" for an optional file that is not there."""
+    if not path.is_file():
+        return ""
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{path}: byte {e.start + 1} is not UTF-8 text; save it as UTF-8"
+                          ) from None
+    except OSError as e:
+        raise DomainError(f"{path}: cannot read: {e.strerror}") from None
+
+
+def _parse(directory: Path, durative_text: str, classical_text: str, roles_text: str,
+           own_template: bool) -> Domain:
+    """The domain of these texts, checked against the convention."""
+    from pddl.parser.domain import DomainParser
+
+    path = directory / DOMAIN_FILE
+    name, durative = _parse_durative(path, durative_text)
+    source = read_durative(durative_text, path)
+    functions = signatures_of(source, ":functions")
+    missing = [f for f in STATE_FUNCTIONS if f not in functions]
+    if missing:
+        raise DomainError(f"{path}: the agent-state functions {', '.join(missing)} are not "
+                          "declared in :functions; see the convention in the README")
+    if len(functions["capacity"]) != 2:
+        raise DomainError(f"{path}: declare capacity as (capacity ?a - AGENT ?l - LOCATION)")
+    agent_type, location_type = functions["capacity"]
+    types = types_of(source)
+    for kind, what in ((agent_type, "agent"), (location_type, "location")):
+        if kind not in types:
+            raise DomainError(f"{path}: the {what} type {kind!r} (capacity's argument) is not "
+                              "declared in :types")
+    for kind in ("robot", "human"):
+        if not _is_subtype(types, kind, agent_type):
+            raise DomainError(f"{path}: declare the agent types as robot human - {agent_type} "
+                              "in :types; scenarios name agents of type robot or human")
+    terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
+                       lambda t: _is_subtype(types, t, agent_type))
+    generated = not classical_text
+    if generated:
+        classical_text = classical_twin(source, terms, agent_type, location_type, path)
+    twin_path = directory / (CLASSICAL_FILE if not generated else f"{CLASSICAL_FILE} (generated)")
     try:
         classical = DomainParser()(classical_text)
     except Exception as e:  # the pddl package raises its own errors and lark's
-        raise DomainError(f"{directory / CLASSICAL_FILE}: cannot parse: {e}") from None
-    missing = [f for f in STATE_FUNCTIONS if f not in durative.functions]
-    if missing:
-        raise DomainError(f"{directory / DOMAIN_FILE}: missing the agent-state functions "
-                          f"{', '.join(missing)}; see the convention in the README")
+        raise DomainError(f"{twin_path}: cannot parse: {str(e)[:300]}") from None
+    roles_data = None
+    if roles_text:
+        from hrcplan.scenario import parse_yaml_text
+
+        try:
+            roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
+        except InputError as e:  # a domain's file: a domain error
+            raise DomainError(str(e)) from None
+    roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
+                        location_type, declared_roles(directory, roles_data), path)
     schemas: dict[str, ActionSchema] = {}
     for action, op in {**durative.operators, **durative.durative_operators}.items():
         params = tuple(op.variable_list.items())
-        if not params:
-            raise DomainError(f"{directory / DOMAIN_FILE}: action {action} has no parameters; "
-                              "its first parameter must be the acting agent")
         instantaneous = action in durative.operators
         schemas[action] = ActionSchema(
             name=action, parameters=params, duration=0.0 if instantaneous else float(op.duration),
@@ -194,22 +293,22 @@ def load_domain(directory: Path) -> Domain:
                            EFFECT_POINTS),
         )
     twin_actions = {a.name for a in classical.actions}
-    cost_location = {a.name: _cost_location(a, directory / CLASSICAL_FILE)
-                     for a in classical.actions}
     if twin_actions != set(schemas):
-        raise DomainError(f"{directory}: {CLASSICAL_FILE} has actions {sorted(twin_actions)} "
-                          f"but {DOMAIN_FILE} has {sorted(schemas)}; the twin must match")
-    types = {str(k): str(v) if v is not None else "object" for k, v in classical.types.items()}
+        raise DomainError(f"{twin_path}: has actions {sorted(twin_actions)} but {DOMAIN_FILE} "
+                          f"has {sorted(schemas)}; the twin must match")
     for action in classical.actions:
-        durative = [t for _, t in schemas[action.name].parameters]
+        durative_types = [t for _, t in schemas[action.name].parameters]
         twin = ["/".join(sorted(p.type_tags)) for p in action.parameters]
-        if durative != twin:
-            raise DomainError(f"{directory}: action {action.name} takes ({' '.join(durative)}) "
-                              f"in {DOMAIN_FILE} but ({' '.join(twin)}) in {CLASSICAL_FILE}; "
-                              "the twin's parameters must be the same, in the same order")
-        if not _is_subtype(types, durative[0], "agent"):
-            raise DomainError(f"{directory / DOMAIN_FILE}: action {action.name}'s first "
-                              f"parameter is a {durative[0]}; it must be the acting agent")
+        if durative_types != twin:
+            raise DomainError(f"{twin_path}: action {action.name} takes ({' '.join(twin)}) but "
+                              f"({' '.join(durative_types)}) in {DOMAIN_FILE}; the twin's "
+                              "parameters must be the same, in the same order")
+        where = _cost_location(action, twin_path)
+        if where != terms[action.name].location:
+            names = [v for v, _ in schemas[action.name].parameters]
+            raise DomainError(f"{twin_path}: action {action.name} charges the capacity at "
+                              f"{names[where]} but {DOMAIN_FILE} charges it at "
+                              f"{names[terms[action.name].location]}; make them the same")
     return Domain(
         name=name,
         classical_name=str(classical.name),
@@ -217,10 +316,94 @@ def load_domain(directory: Path) -> Domain:
         types=types,
         predicates={str(p.name): len(p.terms) for p in classical.predicates},
         actions=schemas,
-        cost_location=cost_location,
+        cost_terms=terms,
+        roles=roles,
+        generated_twin=generated,
+        own_template=own_template,
+        signatures={str(p.name): tuple(frozenset(map(str, t.type_tags)) for t in p.terms)
+                    for p in classical.predicates},
         durative_text=durative_text,
         classical_text=classical_text,
     )
+
+
+# -- the parsed semantics across processes ---------------------------------------
+
+
+@cache
+def _code_digest() -> str:
+    # A change to this module's parsing invalidates the cache even within a version.
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+def _cache_path(durative_text: str, classical_text: str, roles_text: str) -> Path | None:
+    """Where the semantics of these texts are kept in the user cache directory, named
+    by a hash of the texts and of hrcplan's version and parsing code, so a change to
+    any of them is a miss."""
+    root = user_cache_dir()
+    if root is None:
+        return None
+    key = hashlib.sha256(json.dumps([CACHE_FORMAT, __version__, _code_digest(),
+                                     durative_text, classical_text, roles_text]
+                                    ).encode("utf-8"))
+    return root / "domains" / f"{key.hexdigest()}.json"
+
+
+def _atoms(parts: Mapping[str, frozenset[Atom]]) -> dict[str, list[list[str]]]:
+    return {when: sorted(list(atom) for atom in atoms) for when, atoms in parts.items()}
+
+
+def _write_cached(path: Path, domain: Domain) -> None:
+    data = {
+        "key": path.stem, "name": domain.name, "classical_name": domain.classical_name,
+        "types": domain.types, "predicates": domain.predicates,
+        "cost_terms": [[t.action, t.expression, t.location] for t in domain.cost_terms.values()],
+        "roles": asdict(domain.roles), "generated_twin": domain.generated_twin,
+        "classical_text": domain.classical_text,
+        "signatures": {p: [sorted(kinds) for kinds in args]
+                       for p, args in domain.signatures.items()},
+        "actions": [{"name": a.name, "parameters": a.parameters, "duration": a.duration,
+                     "cond_pos": _atoms(a.cond_pos), "cond_neg": _atoms(a.cond_neg),
+                     "add": _atoms(a.add), "delete": _atoms(a.delete)}
+                    for a in domain.actions.values()],
+    }
+    with contextlib.suppress(HrcplanError):  # an unwritable cache costs time, never a command
+        write_whole(path, json.dumps(data))
+
+
+def _read_cached(path: Path, directory: Path, durative_text: str, classical_text: str,
+                 roles_text: str, own_template: bool) -> Domain | None:
+    """The domain kept in ``path``, or None if there is none or it is damaged."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data["key"] != path.stem:
+            return None
+
+        def atoms(parts: dict[str, list[list[str]]]) -> dict[str, frozenset[Atom]]:
+            return {str(when): frozenset(tuple(map(str, atom)) for atom in atoms)
+                    for when, atoms in parts.items()}
+
+        actions = {a["name"]: ActionSchema(
+            name=str(a["name"]),
+            parameters=tuple((str(var), str(kind)) for var, kind in a["parameters"]),
+            duration=float(a["duration"]), cond_pos=atoms(a["cond_pos"]),
+            cond_neg=atoms(a["cond_neg"]), add=atoms(a["add"]), delete=atoms(a["delete"]),
+        ) for a in data["actions"]}
+        return Domain(
+            name=str(data["name"]), classical_name=str(data["classical_name"]),
+            directory=directory,
+            types={str(k): str(v) for k, v in data["types"].items()},
+            predicates={str(k): int(v) for k, v in data["predicates"].items()},
+            actions=actions,
+            cost_terms={str(a): CostTerm(str(a), e, int(i)) for a, e, i in data["cost_terms"]},
+            roles=Roles(**data["roles"]), generated_twin=bool(data["generated_twin"]),
+            own_template=own_template, durative_text=durative_text,
+            classical_text=str(data["classical_text"]),
+            signatures={str(p): tuple(frozenset(map(str, kinds)) for kinds in args)
+                        for p, args in data["signatures"].items()},
+        )
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError):
+        return None  # a missing or damaged entry is a miss; it is written anew
 
 
 def _is_subtype(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
@@ -250,6 +433,9 @@ def _cost_location(action: Any, path: Path) -> int:
 def check_scenario(scenario: Scenario, domain: Domain) -> None:
     """Check the scenario's types and facts against the domain's vocabulary."""
     where = scenario.path
+    kinds = {a.name: a.kind.value for a in scenario.agents}
+    kinds |= {loc: domain.roles.location for loc in scenario.locations}
+    kinds |= {o.name: o.type for o in scenario.objects}
     for i, thing in enumerate(scenario.objects):
         if thing.type not in domain.types:
             raise InputError(f"{where}: objects[{i}].type: {thing.type!r} is not a type of "
@@ -264,3 +450,11 @@ def check_scenario(scenario: Scenario, domain: Domain) -> None:
             if arity != len(fact) - 1:
                 raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}) gives "
                                  f"{len(fact) - 1} arguments; {fact[0]} takes {arity}")
+            for n, (arg, allowed) in enumerate(zip(fact[1:], domain.signatures.get(fact[0], ()),
+                                                   strict=False), 1):
+                kind = kinds.get(arg)
+                if allowed and "object" not in allowed and kind is not None and \
+                        not any(_is_subtype(domain.types, kind, t) for t in allowed):
+                    raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}): argument "
+                                     f"{n} of {fact[0]} must be a {' or '.join(sorted(allowed))}"
+                                     f"; {arg} is a {kind}")

@@ -11,33 +11,14 @@ or an interrupt, ends it at once as a failure (the ``end`` is still sent).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterable
 from contextlib import suppress
-from enum import Enum
 
+from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Rejected
 from hrcplan.errors import HrcplanError
 from hrcplan.messages import Advance, Command, Waiting
 from hrcplan.worlds import World
-
-
-class Clock(str, Enum):
-    VIRTUAL = "virtual"
-    WALL = "wall"
-
-
-class WallClock:
-    """Time units since the first reading: seconds times ``scale``."""
-
-    def __init__(self, scale: float = 1.0) -> None:
-        self.scale = scale
-        self.began: float | None = None
-
-    def __call__(self) -> float:
-        if self.began is None:
-            self.began = time.monotonic()
-        return (time.monotonic() - self.began) * self.scale
 
 
 def drive(controller: Controller, world: World, wall: WallClock | None = None) -> None:

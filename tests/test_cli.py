@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -11,7 +12,8 @@ from typing import Any
 import pddl
 import pytest
 
-from hrcplan import __version__
+from hrcplan import __version__, planners, simulate
+from hrcplan import cli as cli_module
 from hrcplan.errors import (
     InputError,
     OutputError,
@@ -75,6 +77,30 @@ def test_plan_with_unmotivated_human(cli: Cli, tmp_path: Path) -> None:
     assert data["assigned"] == {"robot": 8, "human": 0}
 
 
+def _weighted(tmp_path: Path, time_weight: float) -> Path:
+    """The paper scenario with another time_weight (its domain path made absolute)."""
+    text = PAPER.read_text().replace("domain: ../domains/paper",
+                                     f"domain: {PAPER.parent.parent / 'domains' / 'paper'}")
+    path = tmp_path / f"paper-{time_weight:g}.yaml"
+    path.write_text(text.replace("time_weight: 0.1", f"time_weight: {time_weight:g}"))
+    return path
+
+
+@pytest.mark.parametrize("time_weight", [0, 0.1])
+@pytest.mark.parametrize("planner", ["kairos", "lpg", "fast-downward"])
+def test_an_unmotivated_human_gets_nothing_at_any_time_weight(
+        cli: Cli, tmp_path: Path, planner: str, time_weight: float) -> None:
+    # A zero time term once read as "unit costs" by Kairos, which then gave the
+    # human 3 actions: the metric must still be the state's costs.
+    state = tmp_path / "state.yaml"
+    state.write_text("agents:\n  human: {motivation: 10}\n")
+    scenario = _weighted(tmp_path, time_weight)
+    assert ("(* 0 (total-time))" in cli("render", scenario).stdout) is False
+    data = json.loads(cli("plan", scenario, "--state", state, "--json",
+                          "--planner", planner).stdout)
+    assert data["assigned"] == {"robot": 8, "human": 0}
+
+
 def test_plan_out_dir_and_gantt(cli: Cli, tmp_path: Path) -> None:
     assert cli("plan", PAPER, "--out", tmp_path / "run", "--gantt", tmp_path / "plan.png"
                ).exit_code == 0
@@ -87,6 +113,40 @@ def test_version_and_help(cli: Cli) -> None:
     for args in (["-h"], ["plan", "--help"], ["render", "-h"]):
         result = cli(*args)
         assert result.exit_code == 0 and "Usage" in result.stdout
+
+
+def test_help_shows_the_registry_and_the_simulator_defaults() -> None:
+    assert tuple(planners.PLANNERS) == cli_module.PLANNER_NAMES
+    assert cli_module.DEFAULT_PLANNER == planners.DEFAULT_PLANNER
+    assert cli_module.DEFAULT_MAX_REPLANS == simulate.DEFAULT_MAX_REPLANS
+
+
+def _imported(*args: str | Path) -> set[str]:
+    """The modules a whole command (in a new process) imports."""
+    script = ("import json, sys\nfrom hrcplan.cli import app\n"
+              "app(sys.argv[1:], standalone_mode=False)\n"
+              "print(json.dumps(sorted(sys.modules)), file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", script, *map(str, args)],
+                          capture_output=True, text=True, check=True)
+    return {name.split(".")[0] if not name.startswith("hrcplan") else name
+            for name in json.loads(done.stderr.splitlines()[-1])}
+
+
+PLOTS_AND_SWEEPS = {"matplotlib", "dask", "distributed", "hrcplan.sweep", "hrcplan.experiments",
+                    "hrcplan.gantt"}
+PARSERS = {"jinja2", "pddl", "pddlpy", "antlr4", "lark"}
+
+
+def test_help_imports_typer_alone() -> None:
+    assert not _imported("--help") & (PLOTS_AND_SWEEPS | PARSERS | {
+        "rich", "pydantic", "yaml", "hrcplan.planners", "hrcplan.simulate"})
+
+
+def test_plan_imports_neither_sweeps_nor_plots_nor_parsers() -> None:
+    _imported("plan", PAPER, "--json")  # the domain is parsed once, then cached
+    modules = _imported("plan", PAPER, "--json")
+    assert {"hrcplan.pipeline", "jinja2"} <= modules
+    assert not modules & (PLOTS_AND_SWEEPS | PARSERS - {"jinja2"})
 
 
 def _script_error(cli: Cli, *args: Any) -> Any:
@@ -162,6 +222,16 @@ def test_unwritable_output_is_one_clear_error(cli: Cli, tmp_path: Path, args: li
     result = _script_error(cli, *[str(a).format(blocker=blocker) for a in args])
     assert result.exit_code == OutputError.exit_code
     assert "choose another path" in result.stderr
+
+
+@pytest.mark.parametrize(("suffix", "magic"), [(".svg", b"<?xml"), (".pdf", b"%PDF")])
+def test_gantt_in_vector_formats_the_same_bytes_every_time(cli: Cli, tmp_path: Path,
+                                                           suffix: str, magic: bytes) -> None:
+    charts = [tmp_path / f"plan{i}{suffix}" for i in (1, 2)]
+    for chart in charts:
+        assert cli("plan", PAPER, "--gantt", chart).exit_code == 0
+    assert charts[0].read_bytes().startswith(magic)
+    assert charts[0].read_bytes() == charts[1].read_bytes()
 
 
 def test_gantt_must_be_png(cli: Cli, tmp_path: Path) -> None:

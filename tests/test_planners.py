@@ -8,11 +8,19 @@ from pathlib import Path
 
 import pytest
 
-from hrcplan.errors import PlannerTimeout, Unsolvable
+from hrcplan.domain import load_domain
+from hrcplan.errors import PlannerRejected, PlannerTimeout, Unsolvable
 from hrcplan.pipeline import PlanResult, solve
-from hrcplan.planners import PLANNERS, CommandTemplate, Options
+from hrcplan.planners import (
+    DEFAULT_PLANNER,
+    PLANNERS,
+    CommandTemplate,
+    Finished,
+    Options,
+    run_planner,
+)
 from hrcplan.scenario import AgentState, load_scenario
-from tests.conftest import PAPER, SCENARIOS
+from tests.conftest import PAPER, ROOT, SCENARIOS
 
 OPTIONS = Options(timeout_s=60, seed=1)
 
@@ -57,6 +65,42 @@ def test_unmotivated_human_gets_no_action(planner: str) -> None:
     assert len(plan.for_agent("robot")) == 8
 
 
+def _best_paper_cost(component: str, level: int) -> float:
+    """The paper scenario's cheapest plan, by hand: the split plan (the human's 3
+    actions, the robot's 4, makespan 120) or the robot alone (8 actions, 240)."""
+    human = 1 + level + (0 if component == "knowledge" else 1)  # base + state (knowledge 1)
+    return min(4 * 1 + 3 * human + 0.1 * 120, 8 * 1 + 0.1 * 240)
+
+
+@pytest.mark.parametrize("component", ["knowledge", "motivation", "capacity"])
+def test_the_default_planner_finds_the_cheapest_plan_at_every_level(component: str) -> None:
+    scenario = load_scenario(PAPER)
+    alone_worse = 0
+    for level in range(11):
+        human = scenario.state.of("human").with_component(component, float(level), None)
+        state = scenario.state.with_agent("human", human)
+        best = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state)
+        assert best.cost == pytest.approx(_best_paper_cost(component, level), abs=0.01), level
+        assert best.planner.startswith("portfolio/")
+        again = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state)
+        assert again.plan == best.plan  # deterministic for a seed
+        alone = solve(scenario, PLANNERS["kairos"], OPTIONS, state=state)
+        assert best.cost <= alone.cost + 0.01
+        alone_worse += alone.cost > best.cost + 0.01
+    assert alone_worse >= 2  # what the portfolio is for: Kairos alone misses the split plan
+
+
+def test_the_portfolio_keeps_each_variant_and_the_plan_chosen(tmp_path: Path) -> None:
+    scenario = load_scenario(PAPER)
+    state = scenario.state.with_agent("human", AgentState(knowledge=1, motivation=2))
+    result = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state, keep=tmp_path)
+    assert result.cost == pytest.approx(28, abs=0.01)  # from the variant: time weighted 10x
+    assert "(* 0.1 (total-time))" in (tmp_path / "problem.pddl").read_text()
+    assert "(* 1 (total-time))" in (tmp_path / "time-x10" / "problem.pddl").read_text()
+    assert (tmp_path / "plan.txt").read_text() == result.plan.to_val()
+    assert result.problem == (tmp_path / "problem.pddl").read_text()  # the problem as stated
+
+
 def test_own_planner_through_a_command_template() -> None:
     template = CommandTemplate("kairos DOMAIN PROBLEM --format popf --threads 1")
     template_plan = solve(load_scenario(PAPER), template, OPTIONS).plan
@@ -89,3 +133,21 @@ def test_kairos_cannot_prove_it_and_times_out() -> None:
     # Kairos searches the (finite) state space rather than proving the goals mutex.
     with pytest.raises(PlannerTimeout, match="kairos reached its time limit"):
         solve(load_scenario(UNSOLVABLE), PLANNERS["kairos"], Options(timeout_s=1))
+
+
+def test_lpg_plan_read_from_its_output_when_it_writes_no_file(tmp_path: Path) -> None:
+    """LPG's own output on the kitchen, with the plan file gone."""
+    output = (ROOT / "tests" / "fixtures" / "lpg-kitchen-stdout.txt").read_text()
+    domain = load_domain(ROOT / "domains" / "kitchen")
+    plan = PLANNERS["lpg"].outcome(Finished(0, output, tmp_path, 0.1), domain)
+    assert plan is not None and len(plan.actions) == 10
+
+
+def test_a_planner_failure_shows_the_planners_first_error() -> None:
+    """Kairos exits 0 on a problem it rejects; its error line is the message, whatever
+    the length of what follows it."""
+    domain = load_domain(ROOT / "domains" / "paper")
+    problem = ("(define (problem x) (:domain hrc-boxes) (:objects r - robot l - place)\n"
+               "(:init) (:goal (and (at r l))))\n")
+    with pytest.raises(PlannerRejected, match=r"kairos refused .*unknown type 'place'"):
+        run_planner(PLANNERS["kairos"], domain, problem, OPTIONS)

@@ -78,7 +78,7 @@ class SimulatedWorld:
         self.domain = scenario_domain(scenario)
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
-        self.facts: set[Atom] = set(scenario.initial_facts())
+        self.facts: set[Atom] = set(scenario.initial_facts(self.domain.roles))
         self.true = scenario.state
         self.rng = random.Random(seed)
         self.time = 0.0
@@ -196,20 +196,21 @@ class SimulatedWorld:
     def _drop_if_idle(self, agent: str) -> None:
         """An agent that stops contributing puts down what it holds, once its action ends.
 
-        By the convention, ``(holding ?a ?o)`` becomes ``(at ?o ?l)`` at the
-        agent's location ``(at ?a ?l)``, and ``(hand-free ?a)`` holds again
-        if the domain has it.
+        In the domain's roles: what the agent ``holds`` is then where the agent
+        is (``object_at``, at its ``agent_at`` location), and its
+        ``hands_free`` fact holds again if the domain has one.
         """
         if agent not in self.dropping or agent in self.running:
             return
         self.dropping.discard(agent)
-        where = [f[2] for f in self.facts if f[0] == "at" and f[1] == agent]
-        held = sorted(f for f in self.facts if f[0] == "holding" and f[1] == agent)
+        roles = self.domain.roles
+        where = sorted(f[2] for f in self.facts if f[0] == roles.agent_at and f[1] == agent)
+        held = sorted(f for f in self.facts if f[0] == roles.holds and f[1] == agent)
         if not where or not held:
             return
-        added: list[Atom] = [("at", fact[2], where[0]) for fact in held]
-        if "hand-free" in self.domain.predicates:
-            added.append(("hand-free", agent))
+        added: list[Atom] = [(roles.object_at, fact[2], where[0]) for fact in held]
+        if roles.hands_free is not None:
+            added.append((roles.hands_free, agent))
         self.facts -= set(held)
         self.facts |= set(added)
         self.outbox.append(Facts(time=self.time, add=tuple(added), delete=tuple(held),
