@@ -17,6 +17,13 @@ It reacts to events with commands (hrcplan.messages):
 - **Sensing**: ``perfect`` (with the model, the paper's assumption): the
   sensed state is the state the world reports. ``none`` (the baseline): the
   planner keeps the nominal state; reports are recorded, not sensed.
+  ``estimated``: a belief per human from the outcomes of its actions
+  (hrcplan.estimator), and from the world's reports if they are observations
+  (``observed_states``; in ``simulate`` they are the true state, unseen).
+  ``noisy``: the world's reports are a noisy sensor's readings, filtered
+  (hrcplan.sensor). Either way a change of belief beyond its dead band is a
+  sensed change. An action whose domain effects set an agent's state (an
+  interaction) changes the sensed state as the plan expects, when it succeeds.
 - The run succeeds when the goal holds; it fails when it needs more than
   ``max_replans`` replans, or no plan exists.
 - On the wall clock, planning takes the time it takes (a plan starts when it
@@ -29,7 +36,6 @@ from __future__ import annotations
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
 from pathlib import Path
 
 from hrcplan.cache import PlanCache
@@ -41,6 +47,7 @@ from hrcplan.errors import (
     PlanParseError,
     Unsolvable,
 )
+from hrcplan.estimator import Estimator, EstimatorSettings
 from hrcplan.messages import (
     Action,
     Advance,
@@ -61,22 +68,26 @@ from hrcplan.messages import (
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.plan import PlanAction
 from hrcplan.planners import Adapter, Options
-from hrcplan.scenario import Atom, Scenario
+from hrcplan.scenario import AgentKind, Atom, Scenario, StateModel
+from hrcplan.sensing import Sensing, SensorModel
+from hrcplan.sensor import Reading, ReadingFilter, component_value
+from hrcplan.twin import StateEffect, domain_state_effects
 
 DEFAULT_MAX_REPLANS = 5
 NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPlan)
 """Planner outcomes that end a run as a failure rather than stop the program."""
 OVERDUE_FRACTION = 0.5
 OVERDUE_MIN = 5.0
-"""Wall clock: an action is overdue once half its duration, and at least 5 time
-units, have passed after its planned end without its ``done``."""
+"""Wall clock: an action is overdue once half its duration, and at least the
+controller's ``overdue`` margin, have passed after its planned end without its
+``done``. The margin is 5 time units and 2 s of wall time, whichever is longer: a
+loaded computer or a slow bridge must not turn a late message into a failure."""
+OVERDUE_WALL_S = 2.0
 
 
-class Sensing(str, Enum):
-    """How the controller learns the agents' state."""
-
-    PERFECT = "perfect"
-    NONE = "none"
+def overdue_margin(time_scale: float) -> float:
+    """The least overdue margin, in time units, on a wall clock of ``time_scale``."""
+    return max(OVERDUE_MIN, OVERDUE_WALL_S * time_scale)
 
 
 @dataclass(frozen=True)
@@ -119,22 +130,42 @@ class PlanRecord:
     actions: tuple[PlanAction, ...]
     cost: float
     planner_time_s: float
+    belief: str = ""
+    """With estimated or noisy sensing: the humans' state the plan was made with."""
 
 
 @dataclass(frozen=True)
 class Settings:
+    """``sensing`` None becomes perfect with ``model``, none without; a sensing given
+    sets ``model`` (on for all but none). ``sensor`` is the noisy world's sensor, and
+    what the controller's filter assumes of it."""
+
     model: bool = True
     max_replans: int = DEFAULT_MAX_REPLANS
     seed: int = 1
     options: Options = field(default_factory=Options)
+    sensing: Sensing | None = None
+    sensor: SensorModel = field(default_factory=SensorModel)
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
 
     def __post_init__(self) -> None:
         if self.max_replans < 0:
             raise ValueError("max_replans must be 0 or more")
+        if self.sensing is None:
+            object.__setattr__(self, "sensing", Sensing.PERFECT if self.model else Sensing.NONE)
+        else:
+            object.__setattr__(self, "sensing", Sensing(self.sensing))
+            object.__setattr__(self, "model", self.sensing is not Sensing.NONE)
 
     @property
-    def sensing(self) -> Sensing:
-        return Sensing.PERFECT if self.model else Sensing.NONE
+    def mode(self) -> Sensing:
+        """The sensing, never None (``__post_init__`` sets it)."""
+        return self.sensing or (Sensing.PERFECT if self.model else Sensing.NONE)
+
+    @property
+    def estimates(self) -> bool:
+        """The state is estimated or filtered, not taken as reported."""
+        return self.sensing in (Sensing.ESTIMATED, Sensing.NOISY)
 
 
 @dataclass(frozen=True)
@@ -192,15 +223,19 @@ class Controller:
 
     def __init__(self, scenario: Scenario, adapter: Adapter, settings: Settings, *,
                  keep: Path | None = None, cache: PlanCache | None = None,
-                 clock: Callable[[], float] | None = None,
-                 max_value: float | None = None) -> None:
+                 clock: Callable[[], float] | None = None, overdue: float | None = None,
+                 max_value: float | None = None, observed_states: bool = True) -> None:
         """``keep``: a directory for each plan's planner files (``plan-N/``); ``cache``:
-        reuse plans of identical problems; ``clock``: the wall clock, if time is real:
-        planning then takes the time it takes, and actions whose done is late fail;
-        ``max_value``: the highest state value a world may report (default the
-        scenario's max_cost; Figure 5's simulated world goes beyond)."""
+        reuse plans of identical problems; ``clock``: the wall clock, if time is real
+        (planning then takes the time it takes: a plan starts when it is ready);
+        ``overdue``: on a wall clock, the least margin in time units after an action's
+        planned end before it fails for want of its done (see overdue_margin; None:
+        never); ``max_value``: the highest state value a world may report (default the
+        scenario's max_cost; Figure 5's simulated world goes beyond);
+        ``observed_states``: with estimated sensing, the world's state reports are
+        observations (False: they are the true state, which it must not see)."""
         self.scenario, self.adapter, self.settings = scenario, adapter, settings
-        self.keep, self.cache, self.clock = keep, cache, clock
+        self.keep, self.cache, self.clock, self.overdue = keep, cache, clock, overdue
         self.domain = scenario_domain(scenario)
         self.order = tuple(a.name for a in scenario.agents)
         self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
@@ -217,6 +252,16 @@ class Controller:
         self.running: dict[str, _Running] = {}
         self.closed: dict[str, str] = {}  # action id -> why it is not running
         self.end: End | None = None
+        self.observed_states = observed_states
+        self.trace: list[tuple[float, StateModel]] = []
+        """Estimated or noisy sensing: the state to plan with, at each plan and update."""
+        self.effects = domain_state_effects(self.domain)
+        self.humans = tuple(a.name for a in scenario.agents if a.kind is AgentKind.HUMAN)
+        sensing = settings.sensing
+        self.estimator = Estimator(scenario.state, self.humans, scenario.locations,
+                                   settings.estimator) if sensing is Sensing.ESTIMATED else None
+        self.filter = ReadingFilter(scenario.state, self.order, scenario.locations,
+                                    settings.sensor) if sensing is Sensing.NOISY else None
 
     # -- events ---------------------------------------------------------------------
 
@@ -269,8 +314,33 @@ class Controller:
         finish(running.started, self.belief, success)
         self.closed[running.id] = f"it ended at t={self.time:g}"
         self.executed.append(Executed(running.plan, action, outcome, why))
+        if self.estimator and action.agent in self.humans:
+            location = action.args[self.domain.cost_location[action.name]]
+            self.estimator.observe(action.agent, location, success)
+            self.trace.append((self.time, self.estimator.state()))
         if not success:
             self._due(Reason.FAILURE, f"{action.pddl()} failed at t={self.time:g}", out)
+            return
+        for effect in self.effects.get(action.name, ()):
+            self._expect(effect, action)
+        if self.estimator and (belief := self.estimator.trigger()) is not None:
+            self.changes.append(StateChange(self.time, belief, True,
+                                            self._due(Reason.STATE_CHANGE, belief, out)))
+
+    def _expect(self, effect: StateEffect, action: PlanAction) -> None:
+        """An interaction succeeded: its effect on an agent's state, as the plan has it."""
+        agent = action.args[effect.arguments[0]]
+        location = action.args[effect.arguments[1]] if len(effect.arguments) > 1 else None
+        old = self.sensed.of(agent)
+        value = min(max(effect.apply(component_value(old, effect.function, location)), 0.0),
+                    self.scenario.state.max_cost)
+        if self.settings.sensing is Sensing.PERFECT:
+            self.sensed = self.sensed.with_agent(
+                agent, old.with_component(effect.function, value, location))
+        if self.estimator:
+            self.estimator.expect(agent, effect.function, location)
+        if self.filter:
+            self.filter.expect(agent, (effect.function, location), value)
 
     def _state(self, event: State, time: float, out: list[Command]) -> None:
         if event.agent not in self.order:
@@ -294,7 +364,28 @@ class Controller:
         for change in changes:
             new = change.apply(new)
         why = event.why or f"{event.agent}: {', '.join(c.describe() for c in changes)}"
-        sensed = self.settings.sensing is Sensing.PERFECT
+        sensing = self.settings.sensing
+        if sensing is Sensing.NOISY and self.filter:
+            self.filter.add(Reading.of(event.agent, time, changes, self.scenario.locations))
+            self.trace.append((time, self.filter.state()))
+            trigger = self.filter.trigger()
+            replan = trigger is not None and self._due(Reason.STATE_CHANGE, event.why or
+                                                       trigger, out)
+            if event.why or replan:  # a periodic reading that changes no plan goes unsaid
+                self.changes.append(StateChange(time, why if event.why else trigger or why,
+                                                True, replan))
+            return
+        if sensing is Sensing.ESTIMATED and self.estimator:
+            sensed = self.observed_states and event.agent in self.estimator.beliefs
+            if sensed:
+                for change in changes:
+                    self.estimator.observe_value(event.agent, change.component,
+                                                 change.location, change.value)
+            trigger = self.estimator.trigger() if sensed else None
+            replan = trigger is not None and self._due(Reason.STATE_CHANGE, why, out)
+            self.changes.append(StateChange(time, why, sensed, replan))
+            return
+        sensed = sensing is Sensing.PERFECT
         if sensed:
             self.sensed = self.sensed.with_agent(event.agent, new)
         replan = sensed and new != old and self._due(Reason.STATE_CHANGE, why, out)
@@ -341,7 +432,7 @@ class Controller:
 
     def _act(self, out: list[Command]) -> None:
         """Do everything due at ``self.time``, then say until when the controller waits."""
-        if self.clock is not None:
+        if self.overdue is not None:
             self._fail_overdue(out)
         while True:
             if all(g in self.belief for g in self.scenario.goal):
@@ -366,8 +457,9 @@ class Controller:
             return False
         try:
             keep = self.keep / f"plan-{len(self.plans)}" if self.keep else None
+            state = self._planning_state()
             result = solve(self.scenario, self.adapter, self.settings.options,
-                           facts=self.belief, state=self.sensed, keep=keep, cache=self.cache)
+                           facts=self.belief, state=state, keep=keep, cache=self.cache)
         except NO_PLAN as e:
             self._finish(False, f"no plan at t={self.time:g}: {e}", out)
             return False
@@ -376,8 +468,15 @@ class Controller:
         index = len(self.plans)
         actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
                         for a in result.plan.actions)
+        belief = self._belief(state)
         self.plans.append(PlanRecord(index, reason, self.time, why, actions, result.cost,
-                                     result.planner_time_s))
+                                     result.planner_time_s, belief))
+        if self.estimator:
+            self.estimator.plan_made(state)
+        if self.filter:
+            self.filter.plan_made()
+        if belief:
+            self.trace.append((self.time, state))
         self.pending = None
         ids = [f"p{index}-{i}" for i in range(len(actions))]
         for action_id, action in zip(ids, actions, strict=True):
@@ -387,6 +486,29 @@ class Controller:
                                              start=a.start, duration=a.duration)
                                       for i, a in zip(ids, actions, strict=True))))
         return True
+
+    def _planning_state(self) -> StateModel:
+        if self.estimator:
+            return self.estimator.state()
+        if self.filter:
+            return self.filter.state()
+        return self.sensed
+
+    def _belief(self, state: StateModel) -> str:
+        """What a plan's record shows of the humans' state it was made with."""
+        if not self.settings.estimates:
+            return ""
+        parts = []
+        for human in self.humans:
+            s = state.of(human)
+            capacity = ", ".join(f"{loc} {v:g}" for loc, v in s.capacities(
+                self.scenario.locations))
+            text = f"{human}: knowledge {s.knowledge:g}, motivation {s.motivation:g}, " \
+                   f"capacity {capacity}"
+            if self.estimator:
+                text += f" ({self.estimator.describe(human)})"
+            parts.append(text)
+        return "; ".join(parts)
 
     def _dispatch(self, out: list[Command]) -> None:
         """Start each idle agent's next action if it is due, in the scenario's agent order."""
@@ -409,8 +531,8 @@ class Controller:
                 self._due(Reason.FAILURE, f"{action.pddl()} failed at t={self.time:g}", out)
                 continue
             deadline = None
-            if self.clock is not None:
-                deadline = action.end + max(OVERDUE_MIN, OVERDUE_FRACTION * action.duration)
+            if self.overdue is not None:
+                deadline = action.end + max(self.overdue, OVERDUE_FRACTION * action.duration)
             self.running[agent] = _Running(action_id, len(self.plans) - 1, action,
                                            start(ground, self.belief), deadline)
             out.append(Dispatch(id=action_id, agent=agent, name=action.name, args=action.args,

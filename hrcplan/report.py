@@ -16,7 +16,7 @@ from hrcplan.messages import Plan as PlanCommand
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
-from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, StateChange
+from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, Sensing, StateChange
 
 # The sweeps' tables import the experiments and the sweep machinery when they are
 # made, so that showing one plan or run does not.
@@ -93,6 +93,11 @@ def _at(t: float) -> str:
 def print_run(console: Console, run: Run, scenario: Scenario) -> None:
     """The run as a story: each plan, each action's outcome, state changes, replans."""
     mode = "with the agent-state model" if run.settings.model else "without the model"
+    sensing = run.settings.sensing
+    if sensing is Sensing.ESTIMATED:
+        mode += ", the state estimated from action outcomes"
+    elif sensing is Sensing.NOISY:
+        mode += f", the state through a noisy sensor ({run.settings.sensor.describe()})"
     console.print(f"Simulation of {scenario.name} {mode}, planner {run.planner}, "
                   f"seed {run.settings.seed}", soft_wrap=True)
     story: list[tuple[float, int, int, object]] = []
@@ -111,6 +116,8 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
             console.print(plan_table(Plan(tuple(item.actions)), scenario))
             console.print(f"cost {_num(item.cost)}, planner time {item.planner_time_s:.3f} s",
                           soft_wrap=True)
+            if item.belief:
+                console.print(escape(f"planned with {item.belief}"), soft_wrap=True)
         elif isinstance(item, Executed):
             mark = "ok    " if item.outcome is Outcome.SUCCEEDED else "FAILED"
             a = item.action
@@ -122,6 +129,10 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
             elif item.sensed:
                 seen = "sensed before the first plan" if item.time == 0 \
                     else "sensed; a replan is already due, or nothing changed"
+            elif sensing is Sensing.ESTIMATED:
+                seen = "not seen: the controller estimates the state from outcomes"
+            elif sensing is Sensing.NOISY:
+                seen = "not read at once: the sensor's reading is late or lost"
             else:
                 seen = "not modelled: the planner keeps the nominal state"
             console.print(escape(f"  {_at(item.time)}  state   {item.event}; {seen}"),
@@ -156,6 +167,7 @@ def run_json(run: Run) -> dict[str, Any]:
         "scenario": run.scenario,
         "planner": run.planner,
         "model": run.settings.model,
+        **({"sensing": run.settings.mode.value} if run.settings.estimates else {}),
         "seed": run.settings.seed,
         "max_replans": run.settings.max_replans,
         "success": run.success,
@@ -168,7 +180,8 @@ def run_json(run: Run) -> dict[str, Any]:
         "makespan": run.makespan,
         "planner_time_s": round(run.planner_time_s, 6),
         "plans": [{"index": p.index, "reason": p.reason.value, "time": p.time, "why": p.why,
-                   "cost": p.cost, "actions": action_json(Plan(p.actions))} for p in run.plans],
+                   "cost": p.cost, **({"belief": p.belief} if p.belief else {}),
+                   "actions": action_json(Plan(p.actions))} for p in run.plans],
         "actions": [{"plan": e.plan, "start": e.action.start, "end": e.action.end,
                      "name": e.action.name, "args": list(e.action.args), "agent": e.agent,
                      "outcome": e.outcome.value, "why": e.why} for e in run.executed],
@@ -187,12 +200,15 @@ def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> 
 
 def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, Any]:
     """Ours per case, with the paper's row beside (its pairs are human / robot)."""
-    from hrcplan.experiments import PAPER_TABLE1
+    from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
     from hrcplan.sweep import wilson
 
-    out = {}
+    out: dict[str, Any] = {}
     for case, ours in table.items():
-        paper = PAPER_TABLE1[case]
+        paper = PAPER_TABLE1.get(case)
+        if paper is None:  # the extended cases are ours alone
+            out[case] = {**ours, "sensing": SENSING_OF_CASE[case[-1]]}
+            continue
         out[case] = {**ours, "paper": {
             "runs": PAPER_RUNS, "success_rate": paper.success_rate,
             "success_ci": wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS),
@@ -210,7 +226,7 @@ def _ci(value: float, interval: list[float]) -> str:
 
 
 def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
-    from hrcplan.experiments import PAPER_TABLE1
+    from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
     from hrcplan.sweep import wilson
 
     order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
@@ -222,11 +238,15 @@ def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
                    f"successful {who}"):
         result.add_column(column, justify="left" if column in ("case", "") else "right")
     for case, ours in table.items():
-        paper = PAPER_TABLE1[case]
-        result.add_row(case, "ours", _ci(ours["success_rate"], ours["success_ci"]),
+        paper = PAPER_TABLE1.get(case)
+        label = "ours" if paper else SENSING_OF_CASE[case[-1]]
+        result.add_row(case, label, _ci(ours["success_rate"], ours["success_ci"]),
                        _ci(ours["replans"], ours["replans_ci"]),
                        _ci(ours["failed_pct"], ours["failed_pct_ci"]),
-                       _pair(ours["assigned_pct"], order), _pair(ours["succeeded_pct"], order))
+                       _pair(ours["assigned_pct"], order), _pair(ours["succeeded_pct"], order),
+                       end_section=paper is None)
+        if paper is None:
+            continue
         paper_ci = wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS)
         result.add_row("", "paper", _ci(paper.success_rate, paper_ci), f"{paper.replans:.2f}",
                        f"{paper.failed_pct:.2f}", _pair(paper.assigned_pct, order),
@@ -238,6 +258,9 @@ def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
     """Ours and the paper's per case; an interval is two columns, ``_lo`` and ``_hi``."""
     records = []
     for case, row in table1_json(table, agents).items():
+        if "paper" not in row:
+            records.append({"case": case, "source": row.pop("sensing"), **row})
+            continue
         paper = row.pop("paper")
         for source, values in (("ours", row), ("paper", paper)):
             records.append({"case": case, "source": source, **values})
@@ -324,3 +347,19 @@ def command_note(command: Command) -> str | None:
                 f"{command.why} (replans {command.replans}, executed {command.executed}, "
                 f"failed {command.failed})")
     return None
+
+
+def interaction_table(points: list[dict[str, Any]]) -> Table:
+    """Reallocation alone against reallocation plus interaction, on the same draws."""
+    table = Table(title="Interaction against reallocation (Table I's case-2 draws, with the "
+                  "model); [95% interval]", title_justify="left")
+    for column in ("arm", "runs", "success %", "makespan (successes)",
+                   "human's share of successful actions %", "interactions a run"):
+        table.add_column(column, justify="left" if column == "arm" else "right")
+    for p in points:
+        makespan = "-" if p["makespan"] is None else _ci(p["makespan"], p["makespan_ci"])
+        table.add_row(p["arm"], str(p["runs"]), _ci(p["success_rate"], p["success_ci"]),
+                      makespan, _ci(p["human_succeeded_pct"], p["human_succeeded_ci"]),
+                      f"{p['interactions']:.2f}")
+    return table
+

@@ -27,11 +27,13 @@ from hrcplan.live import drive
 from hrcplan.messages import Outcome, Reason
 from hrcplan.planners import Adapter
 from hrcplan.scenario import Scenario
+from hrcplan.sensing import Sensing
 from hrcplan.timeline import Timeline
 from hrcplan.worlds.simulated import Cause, SimulatedWorld, success_probability
 
 __all__ = ["DEFAULT_MAX_REPLANS", "NO_PLAN", "Cause", "Executed", "Outcome", "PlanRecord",
-           "Reason", "Run", "Settings", "StateChange", "simulate", "success_probability"]
+           "Reason", "Run", "Sensing", "Settings", "StateChange", "simulate",
+           "success_probability"]
 
 
 def simulate(scenario: Scenario, timeline: Timeline, adapter: Adapter,
@@ -44,7 +46,10 @@ def simulate(scenario: Scenario, timeline: Timeline, adapter: Adapter,
     """
     # The simulated world's events are checked where they are made (timeline files, the
     # experiments), and Figure 5 raises a cost beyond max_cost on purpose.
+    # The simulated world's state reports are the true state: an estimating controller
+    # must not read them, and a noisy one gets them through the world's sensor.
     controller = Controller(scenario, adapter, settings, keep=keep, cache=cache,
-                            max_value=math.inf)
-    drive(controller, SimulatedWorld(scenario, timeline, settings.seed))
+                            max_value=math.inf, observed_states=False)
+    sensor = settings.sensor if settings.sensing is Sensing.NOISY else None
+    drive(controller, SimulatedWorld(scenario, timeline, settings.seed, sensor))
     return controller.result()
