@@ -314,7 +314,7 @@ def run(
 
     The controller's messages go to stdout (and to the world), diagnostics to stderr.
     """
-    from hrcplan.controller import Controller, overdue_margin
+    from hrcplan.controller import Controller
     from hrcplan.files import write_whole
     from hrcplan.live import drive
     from hrcplan.planners import Options
@@ -330,8 +330,7 @@ def run(
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
                             options=Options(timeout_s=timeout, seed=seed))
         wall = WallClock(time_scale) if clock is Clock.WALL else None
-        controller = Controller(loaded, adapter, settings, keep=out, clock=wall,
-                                overdue=None if wall is None else overdue_margin(time_scale))
+        controller = Controller(loaded, adapter, settings, keep=out, clock=wall)
 
         def note(command: Command) -> None:
             text = command_note(command)

@@ -34,11 +34,11 @@ It reacts to events with commands (hrcplan.messages):
 from __future__ import annotations
 
 from collections import Counter, deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hrcplan.cache import PlanCache
+from hrcplan.clock import WallClock
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.errors import (
     InvalidPlan,
@@ -83,11 +83,6 @@ controller's ``overdue`` margin, have passed after its planned end without its
 ``done``. The margin is 5 time units and 2 s of wall time, whichever is longer: a
 loaded computer or a slow bridge must not turn a late message into a failure."""
 OVERDUE_WALL_S = 2.0
-
-
-def overdue_margin(time_scale: float) -> float:
-    """The least overdue margin, in time units, on a wall clock of ``time_scale``."""
-    return max(OVERDUE_MIN, OVERDUE_WALL_S * time_scale)
 
 
 @dataclass(frozen=True)
@@ -223,19 +218,17 @@ class Controller:
 
     def __init__(self, scenario: Scenario, adapter: Adapter, settings: Settings, *,
                  keep: Path | None = None, cache: PlanCache | None = None,
-                 clock: Callable[[], float] | None = None, overdue: float | None = None,
-                 max_value: float | None = None, observed_states: bool = True) -> None:
+                 clock: WallClock | None = None, max_value: float | None = None,
+                 observed_states: bool = True) -> None:
         """``keep``: a directory for each plan's planner files (``plan-N/``); ``cache``:
-        reuse plans of identical problems; ``clock``: the wall clock, if time is real
-        (planning then takes the time it takes: a plan starts when it is ready);
-        ``overdue``: on a wall clock, the least margin in time units after an action's
-        planned end before it fails for want of its done (see overdue_margin; None:
-        never); ``max_value``: the highest state value a world may report (default the
+        reuse plans of identical problems; ``clock``: the wall clock, if time is real:
+        planning then takes the time it takes, and actions whose done is late fail;
+        ``max_value``: the highest state value a world may report (default the
         scenario's max_cost; Figure 5's simulated world goes beyond);
         ``observed_states``: with estimated sensing, the world's state reports are
         observations (False: they are the true state, which it must not see)."""
         self.scenario, self.adapter, self.settings = scenario, adapter, settings
-        self.keep, self.cache, self.clock, self.overdue = keep, cache, clock, overdue
+        self.keep, self.cache, self.clock = keep, cache, clock
         self.domain = scenario_domain(scenario)
         self.order = tuple(a.name for a in scenario.agents)
         self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
@@ -432,7 +425,7 @@ class Controller:
 
     def _act(self, out: list[Command]) -> None:
         """Do everything due at ``self.time``, then say until when the controller waits."""
-        if self.overdue is not None:
+        if self.clock is not None:
             self._fail_overdue(out)
         while True:
             if all(g in self.belief for g in self.scenario.goal):
@@ -531,8 +524,9 @@ class Controller:
                 self._due(Reason.FAILURE, f"{action.pddl()} failed at t={self.time:g}", out)
                 continue
             deadline = None
-            if self.overdue is not None:
-                deadline = action.end + max(self.overdue, OVERDUE_FRACTION * action.duration)
+            if self.clock is not None:
+                deadline = action.end + max(self.clock.least_margin(OVERDUE_MIN, OVERDUE_WALL_S),
+                                            OVERDUE_FRACTION * action.duration)
             self.running[agent] = _Running(action_id, len(self.plans) - 1, action,
                                            start(ground, self.belief), deadline)
             out.append(Dispatch(id=action_id, agent=agent, name=action.name, args=action.args,

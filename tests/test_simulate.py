@@ -310,6 +310,15 @@ def test_every_planner_shows_the_papers_example(planner: str) -> None:
         assert run.replans == (1 if model else 5)
 
 
+def test_gantt_names_objects_units_and_state_changes(cli: Cli, tmp_path: Path) -> None:
+    chart = tmp_path / "run.svg"
+    assert cli("simulate", PAPER, "--timeline", DISTRACTED, "--gantt", chart).exit_code == 0
+    text = chart.read_text(encoding="utf-8")
+    for label in ("grasp blue", "place blue", "move wp1 wp3", "time (s)", "1 replan<",
+                  "replan 1: state-change", "human: capacity at wp5 = 10", "state change"):
+        assert label in text, label
+
+
 def test_changes_at_one_time_make_one_replan() -> None:
     """The world reports all that happens at one time before the controller acts on it."""
     loaded = load_scenario(PAPER)
@@ -319,12 +328,3 @@ def test_changes_at_one_time_make_one_replan() -> None:
     assert [c.replan for c in run.state_changes] == [True, False]
     assert [p.reason for p in run.plans].count(Reason.STATE_CHANGE) == 1
     assert run.plans[1].time == 50.0  # once the robot's move, under way at t=5, ended
-
-
-def test_gantt_names_objects_units_and_state_changes(cli: Cli, tmp_path: Path) -> None:
-    chart = tmp_path / "run.svg"
-    assert cli("simulate", PAPER, "--timeline", DISTRACTED, "--gantt", chart).exit_code == 0
-    text = chart.read_text(encoding="utf-8")
-    for label in ("grasp blue", "place blue", "move wp1 wp3", "time (s)", "1 replan<",
-                  "replan 1: state-change", "human: capacity at wp5 = 10", "state change"):
-        assert label in text, label
