@@ -26,8 +26,8 @@ if TYPE_CHECKING:
     from hrcplan.sweep import Execution, RunSpec
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
-PLANNER_NAMES = ("kairos", "lpg", "fast-downward")
-DEFAULT_PLANNER = "kairos"
+PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward")
+DEFAULT_PLANNER = "portfolio"
 DEFAULT_MAX_REPLANS = 5
 """The registry's names and the defaults --help shows, here so that it need not import
 the planners and the simulator; a test holds them equal to hrcplan.planners' and
@@ -349,8 +349,9 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
 
     for name, text in files.items():
         write_whole(out / name, text)
+    console = _console()
     if json_output:
-        _console().print_json(dumps(data))
+        console.print_json(dumps(data))
     else:
         _console().print(table)
         _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True,
@@ -378,6 +379,9 @@ def sweep_table1(
     drop: Annotated[bool, typer.Option(
         "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
         "contributing (an addition to the paper).")] = True,
+    change_window: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--change-window", help="Case 1's change times are drawn uniformly from START:END "
+        "(simulated time); default 0 to the nominal plan's makespan.")] = None,
     extended: Annotated[bool, typer.Option(
         "--extended", help="Add cases 1c/2c (the state estimated from action outcomes) and "
         "1d/2d (a noisy sensor), on the same draws.")] = False,
@@ -389,7 +393,7 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.experiments import CASES, EXTENDED, table1_specs
+    from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
     from hrcplan.report import dumps, table1_csv, table1_json, table1_table
     from hrcplan.scenario import load_scenario
     from hrcplan.sweep import aggregate, grouped, rows_csv
@@ -398,10 +402,11 @@ def sweep_table1(
         _adapter(planner, None)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, extended)
+        window = parse_window(change_window) if change_window is not None else None
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended)
         config = {"kind": "table1", "scenario": str(scenario.resolve()), "runs": runs,
-                  "seed": seed,
-                  "planner": planner, "timeout": timeout, "drop": drop,
+                  "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
+                  "change_window": list(window) if window else None,
                   **({"extended": True} if extended else {})}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)

@@ -16,6 +16,7 @@ whole numbers as action costs.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections import defaultdict
 from collections.abc import Iterable
@@ -26,6 +27,7 @@ from typing import TYPE_CHECKING
 
 from hrcplan.domain import Domain
 from hrcplan.errors import DomainError, InputError
+from hrcplan.files import user_cache_dir
 from hrcplan.scenario import Atom, Scenario, StateModel
 
 if TYPE_CHECKING:
@@ -64,6 +66,7 @@ def _environment(directory: Path) -> jinja2.Environment:
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,  # PDDL, not HTML
+        bytecode_cache=_compiled_cache(),
     )
     env.filters["pddl_number"] = pddl_number
     return env
@@ -90,6 +93,35 @@ def _sandbox() -> type[jinja2.Environment]:
             return super().call_binop(context, operator, left, right)
 
     return Sandbox
+
+
+def _compiled_cache() -> jinja2.BytecodeCache | None:
+    """Templates compiled by earlier processes, kept in the user cache directory.
+
+    Jinja checks each entry against its template's source and its own version; a
+    damaged entry is a miss and an unwritable directory only costs the compiling.
+    """
+    import jinja2
+
+    class Compiled(jinja2.FileSystemBytecodeCache):
+        def load_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+            try:
+                super().load_bytecode(bucket)
+            except Exception:  # whatever a damaged file makes pickle or marshal raise
+                bucket.reset()
+
+        def dump_bytecode(self, bucket: jinja2.bccache.Bucket) -> None:
+            with contextlib.suppress(OSError):
+                super().dump_bytecode(bucket)
+
+    root = user_cache_dir()
+    if root is None:
+        return None
+    try:
+        (root / "templates").mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    return Compiled(str(root / "templates"))
 
 
 def render_problem(
@@ -155,7 +187,8 @@ def render_problem(
         where = f"line {line}: " if line else ""
         raise DomainError(f"{template_path}: {where}{str(e)[:200]}") from None
     except UnicodeDecodeError as e:
-        raise DomainError(f"{template_path}: byte {e.start + 1} is not UTF-8 text") from None
+        raise DomainError(f"{template_path} (or a template it extends): byte {e.start + 1} "
+                          "is not UTF-8 text; save it as UTF-8") from None
     except RecursionError:
         raise DomainError(f"{template_path}: the template recurses without end") from None
     except (ArithmeticError, TypeError, ValueError, LookupError, AttributeError) as e:

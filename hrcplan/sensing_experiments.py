@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from hrcplan.experiments import case2_draw, human_of
+from hrcplan.experiments import case_draw, human_of
 from hrcplan.files import write_whole
 from hrcplan.scenario import load_scenario
 from hrcplan.sensing import Sensing, SensorModel
@@ -27,7 +27,7 @@ from hrcplan.sweep import RunSpec, aggregate, grouped, wilson
 SIGMAS = (0.0, 0.5, 1.0, 2.0, 3.0)
 DELAYS = (0.0, 5.0, 10.0, 20.0, 40.0)
 BOOTSTRAP_RESAMPLES = 1000
-INTERACTIONS = ("encourage", "explain")
+NO_WINDOW = (0.0, 0.0)  # case 2 has no change time to draw
 
 
 def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,
@@ -35,7 +35,6 @@ def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     """Case 2's draws under noisy sensing: each sigma at the default delay, each delay at
     the default sigma (the default sensor is in both series, run once)."""
     scenario = load_scenario(scenario_path)
-    human, top = human_of(scenario), scenario.state.max_cost
     default = SensorModel()
     points = [("sigma", s, (("sigma", s),)) for s in SIGMAS]
     points += [("delay", d, (("delay", d),)) for d in DELAYS if d != default.delay]
@@ -43,7 +42,7 @@ def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     for axis, value, sensor in points:
         group = "default" if value == getattr(default, axis) else f"{axis}={value:g}"
         for i in range(runs):
-            event, run_seed = case2_draw(seed, i, human, top)
+            event, run_seed = case_draw(2, scenario, seed, i, NO_WINDOW)
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
@@ -74,7 +73,7 @@ def estimator_error(scenario_path: Path, seed: int, planner: str, timeout_s: flo
     scenario = load_scenario(scenario_path)
     human, top = human_of(scenario), scenario.state.max_cost
     i = 0
-    while (draw := case2_draw(seed, i, human, top))[0].changes[0].value < top / 2:
+    while (draw := case_draw(2, scenario, seed, i, NO_WINDOW))[0].changes[0].value < top / 2:
         i += 1
     event, run_seed = draw
     true = event.apply(scenario.state.of(human))
@@ -140,10 +139,9 @@ def interaction_specs(paper: Path, interact: Path, runs: int, seed: int, planner
     """Case 2's draws with the model: reallocation alone (the paper's domain) and
     reallocation plus interaction (``paper-interact``), run for run the same draws."""
     scenario = load_scenario(paper)
-    human, top = human_of(scenario), scenario.state.max_cost
     specs = []
     for i in range(runs):
-        event, run_seed = case2_draw(seed, i, human, top)
+        event, run_seed = case_draw(2, scenario, seed, i, NO_WINDOW)
         for group, path in (("reallocation", paper), ("interaction", interact)):
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=str(path.resolve()),
