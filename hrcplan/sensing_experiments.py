@@ -27,7 +27,7 @@ from hrcplan.sweep import RunSpec, aggregate, grouped, wilson
 SIGMAS = (0.0, 0.5, 1.0, 2.0, 3.0)
 DELAYS = (0.0, 5.0, 10.0, 20.0, 40.0)
 BOOTSTRAP_RESAMPLES = 1000
-INTERACTIONS = ("encourage", "explain")
+NO_WINDOW = (0.0, 0.0)  # case 2 has no change time to draw
 
 
 def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,

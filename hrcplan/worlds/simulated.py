@@ -91,7 +91,6 @@ class SimulatedWorld:
 
     def __init__(self, scenario: Scenario, timeline: Timeline, seed: int,
                  sensor: SensorModel | None = None) -> None:
-        self.scenario = scenario
         self.domain = scenario_domain(scenario)
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
