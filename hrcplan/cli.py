@@ -234,6 +234,87 @@ def simulate(
             print_run(_console(), run, loaded)
 
 
+@app.command()
+def serve(
+    scenario: ScenarioArg,
+    state: StateOpt = None,
+    host: Annotated[str, typer.Option(
+        "--host", help="The address to listen on. The default lets only this machine in; "
+        "another address opens the console to the network.")] = "127.0.0.1",
+    port: Annotated[int, typer.Option(
+        "--port", min=0, max=65535, help="The port (0: any free one; the URL printed says "
+        "which).")] = 8765,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    planner_cmd: PlannerCmdOpt = None,
+    timeout: TimeoutOpt = 30.0,
+    seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
+                                      help="The planner's random seed.")] = 1,
+    no_model: Annotated[bool, typer.Option(
+        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure."
+    )] = False,
+    max_replans: Annotated[int, typer.Option(
+        "--max-replans", min=0, help="The run fails when it needs more replans than this.")
+    ] = DEFAULT_MAX_REPLANS,
+    robot: Annotated[str, typer.Option(
+        "--robot", help="simulated: each robot action succeeds after its duration; bridge: a "
+        "robot bridge connected to /ws sends the robots' done messages.")] = "simulated",
+    time_scale: Annotated[float, typer.Option(
+        "--time-scale", min=1e-3, max=1e6,
+        help="Time units per second of the wall clock (20 runs a 50-unit move in 2.5 s).")
+    ] = 1.0,
+    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
+    )] = None,
+) -> None:
+    """Serve the operator console: the plan controller live, in the browser.
+
+    The page (at /) shows the plan as it runs; the operator reports the humans' state
+    and whether their actions succeeded (a Wizard-of-Oz session). /ws speaks the
+    protocol of hrcplan run. The run starts when the first page (or bridge) connects;
+    Ctrl-C stops the server.
+    """
+    import signal
+
+    from hrcplan.controller import Controller, Settings
+    from hrcplan.files import write_whole
+    from hrcplan.planners import Options
+    from hrcplan.report import dumps, run_json
+    from hrcplan.scenario import load_scenario
+    from hrcplan.serve import Address, ConsoleWorld, Robots, bind
+    from hrcplan.serve import serve as serve_console
+
+    with _reported():
+        if robot not in {r.value for r in Robots}:
+            raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
+        loaded = load_scenario(scenario, state)
+        adapter = _adapter(planner, planner_cmd)
+        settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
+                            options=Options(timeout_s=timeout, seed=seed))
+        controller = Controller(loaded, adapter, settings, keep=out)
+        world = ConsoleWorld(controller, Robots(robot), time_scale)
+        sock = bind(Address(host, port))
+
+        def started(address: Address) -> None:
+            _console().print(f"hrcplan console for {loaded.name}: {address.url()}  (Ctrl-C "
+                             "stops it)", soft_wrap=True)
+
+        previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+        try:
+            serve_console(world, sock, host, started)
+        except KeyboardInterrupt:
+            end = controller.end
+            _console(stderr=True).print(
+                "stopped" + (f"; the run had ended: {end.why}" if end else "; the run had "
+                             "not ended"), soft_wrap=True, markup=False)
+            raise typer.Exit(130) from None
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+            if out is not None and controller.end is not None:
+                write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
+        if world.failure is not None:
+            raise world.failure
+
+
 sweep_app = typer.Typer(
     help="Many seeded runs: the paper's Table I and Figure 5, and general grids.",
     context_settings={"help_option_names": ["-h", "--help"]},

@@ -1,0 +1,402 @@
+"""``hrcplan serve``: the operator console, a world of the plan controller in the browser.
+
+One page (``static/console.html``) and, on ``/ws``, the JSON protocol of
+``hrcplan run`` (hrcplan.messages), one message per WebSocket text frame. The
+server is the controller's world on the wall clock (hrcplan.live): the page
+reports the humans' outcomes (``done``) and their state (``state``), robot
+actions complete by themselves after their duration (``Robots.SIMULATED``) or
+come from a robot bridge connected to ``/ws`` (``Robots.BRIDGE``).
+
+Every client (each tab, a bridge) receives every message of the run: the
+controller's commands, and the world's messages the controller accepted, each
+once; one that connects later first receives the run so far, so every tab
+shows the same run. A message the controller cannot use is answered, to its
+sender only, with an ``error`` naming its number on that connection. The run
+starts when the first client connects and ends with the controller's ``end``;
+the server then keeps serving the page and ``/run.json`` (the run as
+``hrcplan simulate --json`` writes it) until it is stopped.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import heapq
+import queue
+import socket
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import Enum
+from importlib import resources
+from typing import Any
+
+from hrcplan.controller import Controller
+from hrcplan.errors import HrcplanError, WorldError
+from hrcplan.live import Clock, drive
+from hrcplan.messages import (
+    Command,
+    Dispatch,
+    Done,
+    End,
+    Error,
+    Event,
+    Message,
+    Outcome,
+    Stop,
+    dump,
+    parse_event,
+)
+from hrcplan.report import run_json
+from hrcplan.scenario import AgentKind, Scenario
+
+MAX_MESSAGE = 64 * 1024
+"""The largest WebSocket message read, in bytes (a protocol message is far smaller)."""
+MAX_QUEUED = 1000
+"""World messages waiting for the controller at most; more are answered with an error."""
+LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
+
+
+class Robots(str, Enum):
+    """Where the robots' outcomes come from."""
+
+    SIMULATED = "simulated"  # each robot action succeeds after its duration
+    BRIDGE = "bridge"  # a robot bridge connected to /ws sends their done messages
+
+
+@dataclass(frozen=True)
+class Address:
+    host: str = "127.0.0.1"
+    port: int = 8765
+
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}/"
+
+
+class _Client:
+    """One connection: its outgoing messages, and how many messages it has sent."""
+
+    def __init__(self, send: Callable[[str], Any]) -> None:
+        self.send = send
+        self.outbox: asyncio.Queue[str | None] = asyncio.Queue()
+        self.lines = 0
+
+
+class ConsoleWorld:
+    """The console as the controller's world (hrcplan.worlds.World).
+
+    ``receive``, ``send`` and ``reject`` run in the controller's thread; the
+    rest in the server's event loop. Messages cross over through ``inbox`` (to
+    the controller) and ``loop.call_soon_threadsafe`` (to the clients).
+    """
+
+    def __init__(self, controller: Controller, robots: Robots, scale: float,
+                 monotonic: Callable[[], float] = time.monotonic) -> None:
+        self.controller, self.robots, self.scale = controller, robots, scale
+        self.monotonic = monotonic
+        scenario = controller.scenario
+        self.robot_agents = {a.name for a in scenario.agents if a.kind is AgentKind.ROBOT}
+        self.inbox: queue.Queue[tuple[Event, _Client | None, int]] = queue.Queue(MAX_QUEUED)
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.clients: set[_Client] = set()
+        self.log: list[str] = []  # every message sent to the clients so far, in order
+        self.began: float | None = None  # the monotonic instant the run started
+        self._stamp: float | None = None  # the instant the last event was received
+        self.thread: threading.Thread | None = None
+        self.snapshot: dict[str, Any] = run_json(controller.result())
+        self.failure: HrcplanError | None = None
+        # the controller's thread only:
+        self._last: tuple[Event, _Client | None, int] | None = None
+        self._completions: list[tuple[float, str]] = []  # (monotonic deadline, action id)
+
+    # -- the server's side ------------------------------------------------------------------
+
+    def now(self) -> float:
+        """The run's time: seconds since it started, times the scale (0 before it starts)."""
+        end = self.controller.end
+        return end.time if end is not None else self._time(self.monotonic())
+
+    def _time(self, instant: float) -> float:
+        if self.began is None:
+            return 0.0
+        return max((instant - self.began) * self.scale, self.controller.time)
+
+    def join(self, send: Callable[[str], Any]) -> _Client:
+        """A new client: it first gets the run so far; the first one starts the run."""
+        self.loop = asyncio.get_running_loop()
+        client = _Client(send)
+        for line in self.log:
+            client.outbox.put_nowait(line)
+        self.clients.add(client)
+        if self.thread is None:
+            self.thread = threading.Thread(target=self._run, name="hrcplan-controller",
+                                           daemon=True)
+            self.thread.start()
+        return client
+
+    def leave(self, client: _Client) -> None:
+        self.clients.discard(client)
+
+    def hear(self, client: _Client, text: str) -> None:
+        """One message from a client, for the controller (or an error back to it)."""
+        try:
+            event = parse_event(text)
+        except ValueError as e:
+            self.refuse(client, str(e))
+            return
+        if self.controller.end is not None:
+            self.refuse(client, f"the run has ended ({self.controller.end.why}); nothing "
+                        "more is read")
+            return
+        client.lines += 1
+        try:
+            self.inbox.put_nowait((event, client, client.lines))
+        except queue.Full:
+            self._tell(client, Error(line=client.lines, error=f"more than {MAX_QUEUED} messages "
+                                     "are waiting for the controller; send this one again later"))
+
+    def refuse(self, client: _Client, why: str) -> None:
+        """The client's next message cannot be used: the error names its number."""
+        client.lines += 1
+        self._tell(client, Error(line=client.lines, error=why))
+
+    def stop(self, why: str, wait_s: float) -> None:
+        """End the run (if it runs) and wait up to ``wait_s`` for its end."""
+        if self.thread is None:
+            return
+        with contextlib.suppress(queue.Full):
+            self.inbox.put((Stop(why=why), None, 0), timeout=wait_s)
+        self.thread.join(wait_s)
+
+    def _tell(self, client: _Client, message: Message) -> None:
+        client.outbox.put_nowait(dump(message))
+
+    def _publish(self, line: str) -> None:
+        self.log.append(line)
+        for client in self.clients:
+            client.outbox.put_nowait(line)
+
+    # -- the controller's side (hrcplan.worlds.World) ---------------------------------------------
+
+    def _clock(self) -> float:
+        """The clock the controller's driver reads (and stamps events with).
+
+        Its first reading is the run's start; the first reading after an event was
+        received is the instant it was received, so that the time every client sees
+        with the event is the one the controller gave it.
+        """
+        if self.began is None:
+            self.began = self.monotonic()
+            return self.began
+        stamp, self._stamp = self._stamp, None
+        return self.monotonic() if stamp is None else stamp
+
+    def _run(self) -> None:
+        try:
+            drive(self.controller, self, Clock.WALL, self.scale, self._clock)
+        except HrcplanError as e:  # e.g. the planner vanished: the run ends, the server stays
+            self.failure = e
+            out: list[Command] = []
+            self.controller.stop(f"error: {e}", out)
+            for command in out:
+                self.send(command)
+        finally:
+            self._accepted()
+            self.snapshot = run_json(self.controller.result())
+
+    def receive(self, timeout: float | None) -> Event | None:
+        self._accepted()
+        self.snapshot = run_json(self.controller.result())
+        deadline = None if timeout is None else self.monotonic() + timeout
+        while True:
+            due = self._completions[0][0] if self._completions else None
+            wake = min((t for t in (deadline, due) if t is not None), default=None)
+            if due is not None and due <= self.monotonic():
+                _, action_id = heapq.heappop(self._completions)
+                return self._received(Done(
+                    id=action_id, outcome=Outcome.SUCCEEDED,
+                    why="simulated robot: done after its duration"), None, 0)
+            try:
+                wait = None if wake is None else max(wake - self.monotonic(), 0.0)
+                event, client, line = self.inbox.get(timeout=wait)
+            except queue.Empty:
+                if deadline is not None and self.monotonic() >= deadline:
+                    return None
+                continue
+            if isinstance(event, Done):
+                self._completions = [c for c in self._completions if c[1] != event.id]
+                heapq.heapify(self._completions)
+            return self._received(event, client, line)
+
+    def _received(self, event: Event, client: _Client | None, line: int) -> Event:
+        self._stamp = self.monotonic()
+        if event.type != "stop":
+            event = event.model_copy(update={"time": self._time(self._stamp)})
+        self._last = (event, client, line)
+        return event
+
+    def send(self, command: Command) -> None:
+        self._accepted()
+        self.snapshot = run_json(self.controller.result())
+        if isinstance(command, Dispatch) and self.robots is Robots.SIMULATED and \
+                command.agent in self.robot_agents:
+            # It ends when the controller expects it: its start (when the controller
+            # decided it, before its commands went out) plus its duration.
+            began = self.began if self.began is not None else self.monotonic()
+            heapq.heappush(self._completions,
+                           (began + (command.time + command.duration) / self.scale, command.id))
+        if isinstance(command, End):
+            self._completions.clear()
+        self._call(self._publish, dump(command))
+
+    def reject(self, why: str) -> None:
+        self._stamp = None
+        last, self._last = self._last, None
+        if last is not None and last[1] is not None:
+            client = last[1]
+            self._call(self._tell, client, Error(line=last[2], error=why))
+
+    def _accepted(self) -> None:
+        """The last event was used (not rejected): every client sees it."""
+        if self._last is not None:
+            event = self._last[0]
+            self._last = None
+            self._call(self._publish, dump(event))
+
+    def _call(self, function: Callable[..., None], *args: Any) -> None:
+        if self.loop is not None and not self.loop.is_closed():
+            self.loop.call_soon_threadsafe(function, *args)
+
+    # -- what the page reads -------------------------------------------------------------------
+
+    def info(self) -> dict[str, Any]:
+        """The scenario and settings the page is built from, and the run's time now."""
+        scenario: Scenario = self.controller.scenario
+        locations = list(scenario.locations)
+
+        def state(agent: str) -> dict[str, Any]:
+            s = scenario.state.of(agent)
+            return {"knowledge": s.knowledge, "motivation": s.motivation,
+                    "capacity": dict(s.capacities(locations))}
+
+        return {
+            "scenario": scenario.name,
+            "planner": self.controller.adapter.name,
+            "model": self.controller.settings.model,
+            "robot": self.robots.value,
+            "time_scale": self.scale,
+            "max_cost": scenario.state.max_cost,
+            "locations": locations,
+            "agents": [{"name": a.name, "kind": a.kind.value, "state": state(a.name)}
+                       for a in scenario.agents],
+            "started": self.began is not None,
+            "ended": self.controller.end is not None,
+            "now": self.now(),
+        }
+
+
+def page() -> str:
+    return resources.files("hrcplan").joinpath("static/console.html").read_text("utf-8")
+
+
+def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
+    """The console's ASGI application: ``/``, ``/api/console``, ``/run.json``, ``/ws``."""
+    from starlette.applications import Starlette
+    from starlette.middleware import Middleware
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
+    from starlette.requests import Request
+    from starlette.responses import HTMLResponse, JSONResponse, Response
+    from starlette.routing import Route, WebSocketRoute
+    from starlette.websockets import WebSocket, WebSocketDisconnect
+
+    html = page()
+
+    async def index(request: Request) -> Response:
+        return HTMLResponse(html, headers={"Cache-Control": "no-store"})
+
+    async def console(request: Request) -> Response:
+        return JSONResponse(world.info(), headers={"Cache-Control": "no-store"})
+
+    async def run(request: Request) -> Response:
+        return JSONResponse(world.snapshot, headers={"Cache-Control": "no-store"})
+
+    async def ws(websocket: WebSocket) -> None:
+        origin = websocket.headers.get("origin")
+        host = websocket.headers.get("host", "")
+        # A page of another site open in the operator's browser must not drive the run.
+        if origin is not None and origin.split("://", 1)[-1] != host:
+            await websocket.close(code=1008, reason="another site's page may not connect")
+            return
+        await websocket.accept()
+        client = world.join(websocket.send_text)
+
+        async def forward() -> None:
+            while True:
+                line = await client.outbox.get()
+                if line is None:
+                    return
+                await websocket.send_text(line)
+
+        sender = asyncio.create_task(forward())
+        try:
+            while True:
+                message = await websocket.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                text = message.get("text")
+                if text is None:
+                    data = message.get("bytes") or b""
+                    try:
+                        text = data.decode("utf-8")
+                    except UnicodeDecodeError:
+                        world.refuse(client, "the message is not UTF-8 text")
+                        continue
+                world.hear(client, text)
+        except WebSocketDisconnect:
+            pass
+        finally:
+            world.leave(client)
+            sender.cancel()
+
+    return Starlette(
+        routes=[Route("/", index), Route("/api/console", console), Route("/run.json", run),
+                WebSocketRoute("/ws", ws)],
+        middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=trusted_hosts)],
+    )
+
+
+def bind(address: Address) -> socket.socket:
+    """The listening socket (port 0: any free port); ServeError if it cannot be had."""
+    family = socket.AF_INET6 if ":" in address.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((address.host, address.port))
+        sock.listen(128)
+    except OSError as e:
+        sock.close()
+        raise WorldError(f"--host {address.host} --port {address.port}: cannot listen there "
+                         f"({e.strerror or e}); choose another --port (0: any free one) or "
+                         "stop what uses it") from None
+    sock.set_inheritable(True)
+    return sock
+
+
+def serve(world: ConsoleWorld, sock: socket.socket, host: str,
+          started: Callable[[Address], None]) -> None:
+    """Serve the console on ``sock`` until interrupted; the run is stopped on the way out."""
+    import uvicorn
+
+    port = sock.getsockname()[1]
+    hosts = ["*"] if host not in LOOPBACK else ["127.0.0.1", "localhost", "[::1]", "::1"]
+    config = uvicorn.Config(app(world, hosts), log_level="warning", lifespan="off",
+                            ws="websockets-sansio", ws_max_size=MAX_MESSAGE, access_log=False)
+    server = uvicorn.Server(config)
+    started(Address(host, port))
+    try:
+        server.run(sockets=[sock])
+    finally:
+        world.stop("the console server stopped", wait_s=5.0)
+        sock.close()

@@ -1,0 +1,114 @@
+"""The operator console in a real browser: Debian's chromium, driven by Playwright.
+
+Playwright is pointed at the system's chromium (``make browser`` installs it);
+it never downloads a browser. ``pytest --update-golden`` (or HRCPLAN_SCREENSHOT=1)
+also rewrites docs/console.png, the README's screenshot, from this test.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import urllib.request
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from playwright.sync_api import Browser, Page, expect, sync_playwright
+
+from tests.conftest import ROOT
+from tests.test_serve import served
+
+CHROMIUM = Path(os.environ.get("HRCPLAN_CHROMIUM", "/usr/bin/chromium"))
+SCALE = 40.0  # time units a second: the robot's 50-unit moves take 1.25 s
+SCREENSHOT = ROOT / "docs" / "console.png"
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    if not CHROMIUM.exists():
+        pytest.fail(f"no chromium at {CHROMIUM}: run `make browser` (Debian's package), or set "
+                    "HRCPLAN_CHROMIUM to a Chromium executable")
+    with sync_playwright() as playwright:
+        # --no-sandbox: Chromium's sandbox refuses to run as root, as CI does.
+        launched = playwright.chromium.launch(executable_path=str(CHROMIUM),
+                                              args=["--no-sandbox"])
+        yield launched
+        launched.close()
+
+
+def _open(browser: Browser, url: str) -> Page:
+    page = browser.new_page(viewport={"width": 1280, "height": 720})
+    problems: list[str] = []
+    page.on("pageerror", lambda e: problems.append(str(e)))
+    page.on("console", lambda m: problems.append(m.text) if m.type == "error" else None)
+    page.goto(url)
+    page.problems = problems  # type: ignore[attr-defined]
+    return page
+
+
+def test_slider_and_failed_button_make_replans(browser: Browser,
+                                               request: pytest.FixtureRequest) -> None:
+    with served("--time-scale", str(SCALE)) as server:
+        page = _open(browser, server.url)
+        bars = page.locator("g.bar")
+        # The lanes: one per agent, the paper's optimal plan (4 robot, 3 human actions).
+        expect(page.locator("g.lane")).to_have_count(2)
+        expect(bars).to_have_count(7)
+        assert page.locator("g.bar[data-agent=robot]").count() == 4
+        assert page.locator("g.bar[data-agent=human]").count() == 3
+        grasp = page.locator(".running-action", has_text="(grasp human blue wp4)")
+        expect(grasp).to_be_visible()
+
+        # The human can no longer reach wp5: the operator moves the slider.
+        page.locator("input[data-agent=human][data-location=wp5]").fill("10")
+        expect(page.locator("#log li.state")).to_contain_text(["capacity at wp5 = 10"])
+        grasp.locator("button.succeeded").click()
+        # The controller waits for the robot's running move (50 units), then replans.
+        replan = page.locator("g.replan[data-index='1']")
+        expect(replan).to_have_attribute("data-reason", "state-change",
+                                         timeout=(50 / SCALE + 1.0) * 1000)
+        expect(page.locator("#replans")).to_contain_text("capacity at wp5 = 10")
+        # The new allocation: the human puts the box down where it stands, the robot carries.
+        place = page.locator(".running-action", has_text="(place human blue wp4)")
+        expect(place).to_be_visible(timeout=1000)
+        planned = page.locator("g.bar[data-plan='1']")
+        assert planned.filter(has=page.locator("title", has_text="move robot wp4 wp5")).count()
+        assert not page.locator("g.bar[data-plan='1'][data-agent=human]").filter(
+            has=page.locator("title", has_text="wp5")).count()
+
+        # A second tab sees the same run.
+        other = _open(browser, server.url)
+        expect(other.locator("g.replan")).to_have_count(1)
+        expect(other.locator("input[data-agent=human][data-location=wp5]")).to_have_value("10")
+
+        # The operator marks the human's place failed: the failure, then a replan.
+        place.locator("button.failed").click()
+        expect(page.locator("g.bar.failed[data-agent=human]")).to_have_count(1)
+        expect(page.locator("#log li.failed")).to_contain_text(["failed"])
+        expect(page.locator("g.replan[data-index='2']")).to_have_attribute(
+            "data-reason", "failure", timeout=(60 / SCALE + 1.0) * 1000)
+        expect(other.locator("g.bar.failed[data-agent=human]")).to_have_count(1)
+        again = page.locator(".running-action", has_text="(place human blue wp4)")
+        expect(again).to_be_visible(timeout=1000)
+        expect(page.locator("#metrics-table tr[data-row=failed] td").nth(2)).to_have_text("1")
+        if request.config.getoption("--update-golden") or os.environ.get("HRCPLAN_SCREENSHOT"):
+            page.wait_for_timeout(400)  # the now line a little past the replan
+            page.screenshot(path=str(SCREENSHOT), full_page=True)
+
+        # The rest of the run: the human's place succeeds, the robot does the rest.
+        again.locator("button.succeeded").click()
+        expect(page.locator("#status")).to_have_text("ended: success",
+                                                     timeout=(200 / SCALE + 2.0) * 1000)
+        expect(page.locator("#log li.end")).to_contain_text(["SUCCESS"])
+        with urllib.request.urlopen(server.url + "run.json", timeout=10) as response:
+            run = json.loads(response.read())
+        assert run["success"] is True and run["replans"] == 2 and run["failed"] == 1
+        assert [p["reason"] for p in run["plans"]] == ["initial", "state-change", "failure"]
+        for agent in ("robot", "human"):
+            row = page.locator("#metrics-table tr[data-row=assigned] td").nth(
+                1 + ["robot", "human"].index(agent))
+            expect(row).to_have_text(str(run["assigned"][agent]))
+        href = page.locator("#download").get_attribute("href")
+        assert href == "/run.json"
+        assert page.problems == [] and other.problems == []  # type: ignore[attr-defined]

@@ -1,0 +1,264 @@
+"""hrcplan serve: the console's server over HTTP and /ws, as a real process on a free port."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import selectors
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+from websockets.sync.client import ClientConnection, connect
+from websockets.typing import Origin
+
+from tests.conftest import CONSOLE_ENV, PAPER
+
+START_S = 30.0  # to start the server: imports and reading the domain, on a busy machine
+
+
+@dataclass
+class Server:
+    url: str
+    process: subprocess.Popen[str]
+    stderr: str = ""
+
+    @property
+    def ws(self) -> str:
+        return self.url.replace("http://", "ws://") + "ws"
+
+    def get(self, path: str, **headers: str) -> Any:
+        request = urllib.request.Request(self.url + path.lstrip("/"), headers=headers)
+        with urllib.request.urlopen(request, timeout=10) as response:
+            body = response.read().decode("utf-8")
+        return json.loads(body) if path.endswith("json") or path.startswith("/api") else body
+
+
+@contextmanager
+def served(*args: str | Path, scenario: Path = PAPER) -> Iterator[Server]:
+    """``hrcplan serve SCENARIO --port 0 ARGS``; on the way out Ctrl-C, which must end it
+    with exit code 130 and no traceback."""
+    command = [sys.executable, "-m", "hrcplan", "serve", str(scenario), "--port", "0",
+               *map(str, args)]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env={**os.environ, **CONSOLE_ENV})
+    assert process.stdout is not None
+    selector = selectors.DefaultSelector()
+    selector.register(process.stdout, selectors.EVENT_READ)
+    line = ""
+    if selector.select(START_S):
+        line = process.stdout.readline()
+    selector.close()
+    found = re.search(r"http://127\.0\.0\.1:\d+/", line)
+    if found is None:
+        process.kill()
+        _, err = process.communicate(timeout=10)
+        raise AssertionError(f"hrcplan serve did not start: {line!r} {err}")
+    server = Server(found.group(0), process)
+    try:
+        yield server
+    finally:
+        process.send_signal(signal.SIGINT)
+        _, server.stderr = process.communicate(timeout=20)
+        assert "Traceback" not in server.stderr, server.stderr
+        assert process.returncode == 130, server.stderr
+
+
+def receive(ws: ClientConnection, until: str, timeout: float = 10.0,
+            accept: Any = None) -> list[dict[str, Any]]:
+    """Messages up to and including the first of type ``until`` (that ``accept`` accepts)."""
+    seen: list[dict[str, Any]] = []
+    deadline = time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        assert left > 0, f"no {until!r} within {timeout} s; got {seen}"
+        try:
+            message = json.loads(ws.recv(timeout=left))
+        except TimeoutError:
+            continue
+        seen.append(message)
+        if message["type"] == until and (accept is None or accept(message)):
+            return seen
+
+
+def complete(ws: ClientConnection, agents: set[str], timeout: float = 30.0) -> list[
+        dict[str, Any]]:
+    """Report every dispatched action of ``agents`` as succeeded, until the end."""
+    seen: list[dict[str, Any]] = []
+    deadline = time.monotonic() + timeout
+    while not seen or seen[-1]["type"] != "end":
+        assert time.monotonic() < deadline, f"the run did not end: {seen}"
+        seen.append(json.loads(ws.recv(timeout=timeout)))
+        if seen[-1]["type"] == "dispatch" and seen[-1]["agent"] in agents:
+            ws.send(json.dumps({"type": "done", "id": seen[-1]["id"], "outcome": "succeeded"}))
+    return seen
+
+
+def test_page_console_and_a_plan_on_connect() -> None:
+    with served("--time-scale", "10") as server:
+        page = server.get("/")
+        assert "<title>hrcplan console</title>" in page
+        assert not re.search(r"""(src|href)=["']?(https?:)?//""", page), \
+            "the page loads nothing from elsewhere"
+        info = server.get("/api/console")
+        assert info["started"] is False and info["robot"] == "simulated"
+        assert [(a["name"], a["kind"]) for a in info["agents"]] == [("robot", "robot"),
+                                                                  ("human", "human")]
+        assert info["agents"][1]["state"]["knowledge"] == 1.0
+        with connect(server.ws) as ws:
+            first = json.loads(ws.recv(timeout=10))
+            assert first["type"] == "plan" and first["index"] == 0
+            assert first["reason"] == "initial"
+            lanes = {a["agent"] for a in first["actions"]}
+            assert lanes == {"robot", "human"} and len(first["actions"]) == 7
+            dispatched = receive(ws, "dispatch", accept=lambda m: m["agent"] == "human")
+            assert dispatched[-1]["name"] == "grasp"
+        assert server.get("/api/console")["started"] is True
+        run = server.get("/run.json")
+        assert run["plans"][0]["reason"] == "initial" and run["ended"] == "not ended"
+
+
+def test_bad_messages_are_answered_to_their_sender_only() -> None:
+    bad = [
+        "garbage",
+        json.dumps({"type": "state", "agent": "nobody", "knowledge": 1}),
+        json.dumps({"type": "state", "agent": "human", "knowledge": 11}),
+        json.dumps({"type": "state", "agent": "human", "capacity": {"wp9": 3}}),
+        json.dumps({"type": "state", "agent": "human", "knowledge": "3"}),
+        json.dumps({"type": "done", "id": "p7-1", "outcome": "succeeded"}),
+        json.dumps({"type": "done", "id": "p0-0", "outcome": "maybe"}),
+        json.dumps({"type": "advance", "time": 5}),
+        json.dumps({"type": "facts", "add": [["at", "blue", "mars"]]}),
+        json.dumps([1, 2]),
+    ]
+    with served("--time-scale", "10") as server, connect(server.ws) as a, \
+            connect(server.ws) as b:
+        receive(a, "plan")
+        receive(b, "plan")
+        for line in bad:
+            a.send(line)
+        a.send(b"\xff\xfe")  # not UTF-8
+        errors: list[dict[str, Any]] = []
+        while len(errors) < len(bad) + 1:  # those the controller rejects come a little later
+            errors += [m for m in receive(a, "error") if m["type"] == "error"]
+        assert sorted(e["line"] for e in errors) == list(range(1, len(bad) + 2))
+        text = " | ".join(e["error"] for e in errors)
+        for expected in ("nobody", "outside", "wp9", "valid number", "p7-1", "outcome", "advance",
+                         "mars", "UTF-8"):
+            assert expected in text
+        time.sleep(0.3)
+        others = []
+        while True:
+            try:
+                others.append(json.loads(b.recv(timeout=0.1)))
+            except TimeoutError:
+                break
+        assert not [m for m in others if m["type"] in ("error", "state", "facts")]
+        run = server.get("/run.json")
+        assert run["state_changes"] == [] and run["failed"] == 0
+        # Too large a message closes that connection, and only that one.
+        with pytest.raises(ConnectionClosed):
+            a.send("x" * 100_000)
+            a.recv(timeout=5)
+        b.send(json.dumps({"type": "state", "agent": "human", "motivation": 2}))
+        assert receive(b, "state")[-1]["motivation"] == 2
+
+
+def test_every_tab_sees_the_same_run() -> None:
+    with served("--time-scale", "10") as server, connect(server.ws) as a, \
+            connect(server.ws) as b:
+        seen_a = receive(a, "dispatch", accept=lambda m: m["agent"] == "human")
+        a.send(json.dumps({"type": "state", "agent": "human", "capacity": {"wp5": 10}}))
+        seen_a += receive(a, "cancel")
+        seen_b = receive(b, "cancel")
+        state = [m for m in seen_b if m["type"] == "state"]
+        assert len(state) == 1 and state[0]["capacity"] == {"wp5": 10.0}
+        assert state[0]["time"] == seen_b[-1]["time"], "the state's time is the controller's"
+        assert seen_a == seen_b
+        with connect(server.ws) as late:
+            replay = receive(late, "cancel")
+        assert replay == seen_a, "a tab that connects later gets the run so far"
+
+
+def test_a_robot_bridge_runs_the_paper_example_to_its_end(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with served("--robot", "bridge", "--time-scale", "200", "--out", out) as server, \
+            connect(server.ws) as bridge:
+        seen = complete(bridge, {"robot", "human"})
+        end = seen[-1]
+        assert end["success"] is True and end["replans"] == 0 and end["executed"] == 7
+        assert end["assigned"] == {"robot": 4, "human": 3}
+        dones = [m for m in seen if m["type"] == "done"]
+        assert len(dones) == 7 and all(not (m.get("why") or "").startswith("the simulated")
+                                       for m in dones)
+        run = server.get("/run.json")
+        assert run["success"] is True and run["ended"] == "goal reached"
+    kept = json.loads((out / "run.json").read_text(encoding="utf-8"))
+    assert kept == run
+    assert set(kept) >= {"success", "ended", "replans", "executed", "failed", "assigned",
+                         "succeeded", "makespan", "plans", "actions", "state_changes"}
+
+
+def test_simulated_robots_complete_after_their_duration() -> None:
+    scale = 100.0
+    with served("--time-scale", str(scale)) as server, connect(server.ws) as ws:
+        seen = complete(ws, {"human"})
+        assert seen[-1]["success"] is True
+        robot = [m for m in seen if m["type"] == "done" and m["id"] in
+                 {d["id"] for d in seen if d["type"] == "dispatch" and d["agent"] == "robot"}]
+        assert len(robot) == 4
+        assert all("simulated robot" in m["why"] for m in robot)
+        starts = {m["id"]: m for m in seen if m["type"] == "dispatch"}
+        for done in robot:
+            dispatch = starts[done["id"]]
+            assert done["time"] == pytest.approx(dispatch["time"] + dispatch["duration"],
+                                                 abs=0.02 * scale)
+        assert seen[-1]["time"] >= 120, "the robot's four actions take 120 time units"
+        run = server.get("/run.json")
+        assert run["success"] is True and run["assigned"] == {"robot": 4, "human": 3}
+
+
+def test_only_this_site_and_this_machine() -> None:
+    with served() as server:
+        with pytest.raises(InvalidStatus):
+            connect(server.ws, origin=Origin("http://evil.example"), open_timeout=5)
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            server.get("/", Host="evil.example:8765")
+        assert refused.value.code == 400
+        with connect(server.ws, origin=Origin(server.url.rstrip("/"))) as ws:
+            assert json.loads(ws.recv(timeout=10))["type"] == "plan"
+
+
+def test_a_port_in_use_is_a_clear_error() -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        done = subprocess.run([sys.executable, "-m", "hrcplan", "serve", str(PAPER), "--port",
+                               str(port)], capture_output=True, text=True, timeout=60,
+                              env={**os.environ, **CONSOLE_ENV})
+    assert done.returncode == 12, done.stderr
+    assert f"--port {port}" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_stop_from_the_page_ends_the_run() -> None:
+    with served("--time-scale", "10") as server, connect(server.ws) as ws:
+        receive(ws, "plan")
+        ws.send(json.dumps({"type": "stop", "why": "the operator stopped the run"}))
+        end = receive(ws, "end")[-1]
+        assert end["success"] is False and "operator" in end["why"]
+        ws.send(json.dumps({"type": "state", "agent": "human", "motivation": 2}))
+        assert "has ended" in receive(ws, "error")[-1]["error"]
+        assert server.get("/api/console")["ended"] is True
