@@ -291,7 +291,9 @@ def serve(
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
                             options=Options(timeout_s=timeout, seed=seed))
         controller = Controller(loaded, adapter, settings, keep=out)
-        world = ConsoleWorld(controller, Robots(robot), time_scale)
+        world = ConsoleWorld(controller, Robots(robot), time_scale,
+                             lambda text: _console(stderr=True).print(text, markup=False,
+                                                                       soft_wrap=True))
         sock = bind(Address(host, port))
 
         def started(address: Address) -> None:
@@ -302,17 +304,12 @@ def serve(
         try:
             serve_console(world, sock, host, started)
         except KeyboardInterrupt:
-            end = controller.end
-            _console(stderr=True).print(
-                "stopped" + (f"; the run had ended: {end.why}" if end else "; the run had "
-                             "not ended"), soft_wrap=True, markup=False)
+            _console(stderr=True).print("the console server stopped", soft_wrap=True)
             raise typer.Exit(130) from None
         finally:
             signal.signal(signal.SIGTERM, previous)
             if out is not None and controller.end is not None:
                 write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
-        if world.failure is not None:
-            raise world.failure
 
 
 sweep_app = typer.Typer(

@@ -93,9 +93,11 @@ class ConsoleWorld:
     """
 
     def __init__(self, controller: Controller, robots: Robots, scale: float,
+                 note: Callable[[str], None] = lambda text: None,
                  monotonic: Callable[[], float] = time.monotonic) -> None:
+        """``note`` tells the person who started the server how the run ends (or breaks)."""
         self.controller, self.robots, self.scale = controller, robots, scale
-        self.monotonic = monotonic
+        self.note, self.monotonic = note, monotonic
         scenario = controller.scenario
         self.robot_agents = {a.name for a in scenario.agents if a.kind is AgentKind.ROBOT}
         self.inbox: queue.Queue[tuple[Event, _Client | None, int]] = queue.Queue(MAX_QUEUED)
@@ -106,7 +108,6 @@ class ConsoleWorld:
         self._stamp: float | None = None  # the instant the last event was received
         self.thread: threading.Thread | None = None
         self.snapshot: dict[str, Any] = run_json(controller.result())
-        self.failure: HrcplanError | None = None
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
         self._completions: list[tuple[float, str]] = []  # (monotonic deadline, action id)
@@ -196,15 +197,19 @@ class ConsoleWorld:
     def _run(self) -> None:
         try:
             drive(self.controller, self, Clock.WALL, self.scale, self._clock)
-        except HrcplanError as e:  # e.g. the planner vanished: the run ends, the server stays
-            self.failure = e
+        except Exception as e:  # e.g. the planner vanished: the run ends, the server stays
+            why = str(e) if isinstance(e, HrcplanError) else f"internal error: {e!r}"
             out: list[Command] = []
-            self.controller.stop(f"error: {e}", out)
+            self.controller.stop(f"error: {why}", out)
             for command in out:
                 self.send(command)
         finally:
             self._accepted()
             self.snapshot = run_json(self.controller.result())
+        end = self.controller.end
+        if end is not None:
+            how = "success" if end.success else "failure"
+            self.note(f"the run ended at t={end.time:.1f}: {how}: {end.why}")
 
     def receive(self, timeout: float | None) -> Event | None:
         self._accepted()
