@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import errno
 import heapq
 import queue
 import socket
@@ -382,10 +383,18 @@ def bind(address: Address) -> socket.socket:
         sock.listen(128)
     except OSError as e:
         sock.close()
+        advice = {
+            errno.EADDRINUSE: "something else listens there: choose another --port (0: any "
+                              "free one) or stop it",
+            errno.EADDRNOTAVAIL: "that is not an address of this machine: give one of its "
+                                 "own (127.0.0.1, the default; 0.0.0.0 for all)",
+            errno.EACCES: "ports below 1024 need more rights: choose a --port from 1024 on",
+        }.get(e.errno or 0, "check --host and --port")
+        what = e.strerror or str(e)
+        if isinstance(e, socket.gaierror):
+            advice = "no such host name: give an address of this machine, e.g. 127.0.0.1"
         raise WorldError(f"--host {address.host} --port {address.port}: cannot listen there "
-                         f"({e.strerror or e}); choose another --port (0: any free one) or "
-                         "stop what uses it") from None
-    sock.set_inheritable(True)
+                         f"({what}); {advice}") from None
     return sock
 
 
