@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import signal
+import sys
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Optional
 
@@ -23,8 +25,8 @@ if TYPE_CHECKING:
     from hrcplan.sweep import Execution, RunSpec
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
-PLANNER_NAMES = ("kairos", "lpg", "fast-downward")
-DEFAULT_PLANNER = "kairos"
+PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward")
+DEFAULT_PLANNER = "portfolio"
 DEFAULT_MAX_REPLANS = 5
 """The registry's names and the defaults --help shows, here so that it need not import
 the planners and the simulator; a test holds them equal to hrcplan.planners' and
@@ -45,7 +47,7 @@ def _console(stderr: bool = False) -> Console:
     """Where a command prints (stdout) or reports (stderr)."""
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False)
+    return Console(stderr=stderr, highlight=False, emoji=False)
 
 
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file, e.g. problems/paper.yaml.")]
@@ -67,28 +69,50 @@ def main_options(
     """Plan and simulate human-robot collaboration with agent-state action costs."""
 
 
+_held = ExitStack()
+"""What a command holds until it ends (a results directory's lock)."""
+
+
 @contextmanager
 def _reported(json_output: bool = False, planner: str | None = None) -> Iterator[None]:
     """Turn hrcplan's errors into one clear line (or JSON object) and an exit code."""
     try:
         yield
     except HrcplanError as e:
-        if json_output:
-            from hrcplan.report import dumps, error_json
+        _fail(e, json_output, planner)
+    except KeyboardInterrupt:
+        _console(stderr=True).print("interrupted", markup=False)
+        raise typer.Exit(130) from None
+    except typer.Exit:
+        raise
+    except Exception as e:  # a bug: still one line, and the JSON object if asked for
+        if os.environ.get("HRCPLAN_TRACEBACK"):
+            raise
+        bug = HrcplanError(f"internal error, a bug in hrcplan ({type(e).__name__}: "
+                           f"{str(e)[:200]}); please report it with the command "
+                           "(HRCPLAN_TRACEBACK=1 shows where)")
+        _fail(bug, json_output, planner)
+    finally:
+        _held.close()
 
-            _console().print_json(dumps(error_json(e, planner)))
-        else:
-            from rich.markup import escape
 
-            _console(stderr=True).print(f"[bold red]error:[/] {escape(str(e))}", markup=True,
-                                        soft_wrap=True)
-        raise typer.Exit(e.exit_code) from None
+def _fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
+    if json_output:
+        from hrcplan.report import dumps, error_json
+
+        _console().print_json(dumps(error_json(error, planner)))
+    else:
+        from rich.markup import escape
+
+        _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
+                                    soft_wrap=True)
+    raise typer.Exit(error.exit_code) from None
 
 
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
     from hrcplan.planners import PLANNERS, CommandTemplate
 
-    if planner_cmd:
+    if planner_cmd is not None:
         return CommandTemplate(planner_cmd)
     if planner not in PLANNERS:
         raise InputError(f"--planner: unknown planner {planner!r}; choose one of "
@@ -351,13 +375,14 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
         TimeRemainingColumn,
     )
 
-    from hrcplan.sweep import RUNS_FILE, open_results, run_sweep
+    from hrcplan.sweep import RUNS_FILE, open_results, results_lock, run_sweep
 
     errors = _console(stderr=True)
+    _held.enter_context(results_lock(out))  # until the command ends: its files too
     done = open_results(out, config, resume)
     if resume and not done:
         errors.print(f"note: {out} held no finished runs; running the whole sweep",
-                     soft_wrap=True)
+                     soft_wrap=True, markup=False)
     try:
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
@@ -369,9 +394,10 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
             return run_sweep(specs, out, how, done, report)
     except KeyboardInterrupt:
         runs = out / RUNS_FILE
-        kept = len(runs.read_text(encoding="utf-8").splitlines()) if runs.exists() else 0
+        kept = len(runs.read_bytes().splitlines()) if runs.exists() else 0
         errors.print(f"interrupted: {kept} finished runs are kept in {runs}; run the same "
-                     "command with --resume to complete the sweep", soft_wrap=True)
+                     "command with --resume to complete the sweep", soft_wrap=True,
+                     markup=False)
         raise typer.Exit(130) from None
 
 
@@ -383,11 +409,13 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
 
     for name, text in files.items():
         write_whole(out / name, text)
+    console = _console()
     if json_output:
-        _console().print_json(dumps(data))
+        console.print_json(dumps(data))
     else:
         _console().print(table)
-        _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True)
+        _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True,
+                         markup=False)
 
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
@@ -411,6 +439,9 @@ def sweep_table1(
     drop: Annotated[bool, typer.Option(
         "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
         "contributing (an addition to the paper).")] = True,
+    change_window: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--change-window", help="Case 1's change times are drawn uniformly from START:END "
+        "(simulated time); default 0 to the nominal plan's makespan.")] = None,
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
     resume: ResumeOpt = False,
@@ -419,7 +450,7 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.experiments import CASES, table1_specs
+    from hrcplan.experiments import CASES, parse_window, table1_specs
     from hrcplan.report import dumps, table1_csv, table1_json, table1_table
     from hrcplan.scenario import load_scenario
     from hrcplan.sweep import aggregate, grouped, rows_csv
@@ -428,9 +459,11 @@ def sweep_table1(
         _adapter(planner, None)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop)
-        config = {"kind": "table1", "scenario": str(scenario), "runs": runs, "seed": seed,
-                  "planner": planner, "timeout": timeout, "drop": drop}
+        window = parse_window(change_window) if change_window is not None else None
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window)
+        config = {"kind": "table1", "scenario": str(scenario.resolve()), "runs": runs,
+                  "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
+                  "change_window": list(window) if window else None}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)
@@ -472,8 +505,8 @@ def sweep_fig5(
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout)
-        config = {"kind": "fig5", "scenario": str(scenario), "costs": values, "runs": runs,
-                  "seed": seed, "planner": planner, "timeout": timeout}
+        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "costs": values,
+                  "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         human = human_of(loaded)
@@ -514,7 +547,15 @@ def sweep_grid(
                  json_output)
 
 
+def _terminated(signum: int, frame: object) -> None:
+    planners = sys.modules.get("hrcplan.planners")  # not loaded: no planner is running
+    if planners is not None:
+        planners.end_running_planners()
+    raise SystemExit(128 + signum)  # unwinds: sweep workers are ended on the way out
+
+
 def main() -> None:
     """Entry point of the ``hrcplan`` console script."""
+    signal.signal(signal.SIGTERM, _terminated)
     app()
 

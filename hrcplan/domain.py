@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
-import os
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from functools import cache
@@ -33,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 from hrcplan import __version__
 from hrcplan.errors import DomainError, HrcplanError, InputError
-from hrcplan.files import write_whole
+from hrcplan.files import user_cache_dir, write_whole
 from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
 from hrcplan.twin import (
     CostTerm,
@@ -128,6 +127,8 @@ class Domain:
     """The classical twin was generated from the durative domain (no classical.pddl)."""
     own_template: bool = True
     """The directory has its own problem.pddl.j2; otherwise the convention's is used."""
+    signatures: Mapping[str, tuple[frozenset[str], ...]] = field(default_factory=dict)
+    """Per predicate, the types each argument may have (empty: any type)."""
     durative_text: str = field(repr=False, default="")
     classical_text: str = field(repr=False, default="")
     _grounded: dict[tuple[str, tuple[str, ...]], GroundAction] = field(
@@ -270,7 +271,10 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     if roles_text:
         from hrcplan.scenario import parse_yaml_text
 
-        roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
+        try:
+            roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
+        except InputError as e:  # a domain's file: a domain error
+            raise DomainError(str(e)) from None
     roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
                         location_type, declared_roles(directory, roles_data), path)
     schemas: dict[str, ActionSchema] = {}
@@ -316,6 +320,8 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
         roles=roles,
         generated_twin=generated,
         own_template=own_template,
+        signatures={str(p.name): tuple(frozenset(map(str, t.type_tags)) for t in p.terms)
+                    for p in classical.predicates},
         durative_text=durative_text,
         classical_text=classical_text,
     )
@@ -331,16 +337,16 @@ def _code_digest() -> str:
 
 
 def _cache_path(durative_text: str, classical_text: str, roles_text: str) -> Path | None:
-    """Where the semantics of these texts are kept: under ``$XDG_CACHE_HOME/hrcplan``
-    (default ``~/.cache/hrcplan``), named by a hash of both texts and of hrcplan's
-    version and parsing code, so a change to any of them is a miss."""
-    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    if not os.path.isabs(root):  # the XDG spec: a relative path is to be ignored
+    """Where the semantics of these texts are kept in the user cache directory, named
+    by a hash of the texts and of hrcplan's version and parsing code, so a change to
+    any of them is a miss."""
+    root = user_cache_dir()
+    if root is None:
         return None
     key = hashlib.sha256(json.dumps([CACHE_FORMAT, __version__, _code_digest(),
                                      durative_text, classical_text, roles_text]
                                     ).encode("utf-8"))
-    return Path(root) / "hrcplan" / "domains" / f"{key.hexdigest()}.json"
+    return root / "domains" / f"{key.hexdigest()}.json"
 
 
 def _atoms(parts: Mapping[str, frozenset[Atom]]) -> dict[str, list[list[str]]]:
@@ -354,6 +360,8 @@ def _write_cached(path: Path, domain: Domain) -> None:
         "cost_terms": [[t.action, t.expression, t.location] for t in domain.cost_terms.values()],
         "roles": asdict(domain.roles), "generated_twin": domain.generated_twin,
         "classical_text": domain.classical_text,
+        "signatures": {p: [sorted(kinds) for kinds in args]
+                       for p, args in domain.signatures.items()},
         "actions": [{"name": a.name, "parameters": a.parameters, "duration": a.duration,
                      "cond_pos": _atoms(a.cond_pos), "cond_neg": _atoms(a.cond_neg),
                      "add": _atoms(a.add), "delete": _atoms(a.delete)}
@@ -391,6 +399,8 @@ def _read_cached(path: Path, directory: Path, durative_text: str, classical_text
             roles=Roles(**data["roles"]), generated_twin=bool(data["generated_twin"]),
             own_template=own_template, durative_text=durative_text,
             classical_text=str(data["classical_text"]),
+            signatures={str(p): tuple(frozenset(map(str, kinds)) for kinds in args)
+                        for p, args in data["signatures"].items()},
         )
     except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError):
         return None  # a missing or damaged entry is a miss; it is written anew
@@ -423,6 +433,9 @@ def _cost_location(action: Any, path: Path) -> int:
 def check_scenario(scenario: Scenario, domain: Domain) -> None:
     """Check the scenario's types and facts against the domain's vocabulary."""
     where = scenario.path
+    kinds = {a.name: a.kind.value for a in scenario.agents}
+    kinds |= {loc: domain.roles.location for loc in scenario.locations}
+    kinds |= {o.name: o.type for o in scenario.objects}
     for i, thing in enumerate(scenario.objects):
         if thing.type not in domain.types:
             raise InputError(f"{where}: objects[{i}].type: {thing.type!r} is not a type of "
@@ -437,3 +450,11 @@ def check_scenario(scenario: Scenario, domain: Domain) -> None:
             if arity != len(fact) - 1:
                 raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}) gives "
                                  f"{len(fact) - 1} arguments; {fact[0]} takes {arity}")
+            for n, (arg, allowed) in enumerate(zip(fact[1:], domain.signatures.get(fact[0], ()),
+                                                   strict=False), 1):
+                kind = kinds.get(arg)
+                if allowed and "object" not in allowed and kind is not None and \
+                        not any(_is_subtype(domain.types, kind, t) for t in allowed):
+                    raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}): argument "
+                                     f"{n} of {fact[0]} must be a {' or '.join(sorted(allowed))}"
+                                     f"; {arg} is a {kind}")
