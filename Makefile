@@ -26,7 +26,7 @@ demo: $(STAMP) ## The paper's example (Fig. 4) simulated with the model, then wi
 	$(BIN)/hrcplan simulate problems/paper.yaml --timeline problems/timelines/paper-distracted.yaml --seed 1 --no-model
 
 lint: $(STAMP) ## ruff and mypy (strict)
-	$(BIN)/ruff check hrcplan tests bench
+	$(BIN)/ruff check hrcplan tests bench examples
 	$(BIN)/mypy
 
 browser: ## Debian's chromium for the console's browser test (apt-get, if it is missing)

@@ -11,46 +11,38 @@ or an interrupt, ends it at once as a failure (the ``end`` is still sent).
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Iterable
-from enum import Enum
+from collections.abc import Iterable
+from contextlib import suppress
 
+from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Rejected
-from hrcplan.errors import WorldError
+from hrcplan.errors import HrcplanError
 from hrcplan.messages import Advance, Command, Waiting
 from hrcplan.worlds import World
 
 
-class Clock(str, Enum):
-    VIRTUAL = "virtual"
-    WALL = "wall"
-
-
-def drive(controller: Controller, world: World, clock: Clock = Clock.VIRTUAL,
-          scale: float = 1.0, monotonic: Callable[[], float] = time.monotonic) -> None:
-    """Run until the controller ends; a closed world or an interrupt ends it too, then
-    the WorldError or KeyboardInterrupt goes on."""
+def drive(controller: Controller, world: World, wall: WallClock | None = None) -> None:
+    """Run until the controller ends. A closed world, a planner or input error that
+    stops the program, or an interrupt ends the run too (the world still gets the
+    ``end``), and the error goes on."""
     try:
-        if clock is Clock.VIRTUAL:
+        if wall is None:
             _virtual(controller, world)
         else:
-            _wall(controller, world, scale, monotonic)
-    except (WorldError, KeyboardInterrupt) as e:
+            _wall(controller, world, wall)
+    except (HrcplanError, KeyboardInterrupt) as e:
         out: list[Command] = []
         why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e)
         controller.stop(why, out)
-        _send(world, out)
+        for command in out:
+            with suppress(HrcplanError):  # a world that is gone gets what it can
+                world.send(command)
         raise
 
 
-def _send(world: World, commands: Iterable[Command]) -> float | None:
-    """Pass the commands on; the time of the last ``waiting`` among them, if any."""
-    until = None
+def _send(world: World, commands: Iterable[Command]) -> None:
     for command in commands:
-        if isinstance(command, Waiting):
-            until = command.until
         world.send(command)
-    return until
 
 
 def _virtual(controller: Controller, world: World) -> None:
@@ -66,12 +58,9 @@ def _virtual(controller: Controller, world: World) -> None:
         _send(world, commands)
 
 
-def _wall(controller: Controller, world: World, scale: float,
-          monotonic: Callable[[], float]) -> None:
-    began = monotonic()
-
+def _wall(controller: Controller, world: World, clock: WallClock) -> None:
     def now() -> float:
-        return max((monotonic() - began) * scale, controller.time)
+        return max(clock(), controller.time)
 
     def act() -> float | None:
         commands = controller.handle(Advance(time=now()))
@@ -80,7 +69,7 @@ def _wall(controller: Controller, world: World, scale: float,
 
     until = act()
     while controller.end is None:
-        timeout = None if until is None else max(until - now(), 0.0) / scale
+        timeout = None if until is None else max(until - now(), 0.0) / clock.scale
         event = world.receive(timeout)
         if event is not None:
             if isinstance(event, Advance):

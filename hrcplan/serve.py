@@ -33,9 +33,10 @@ from enum import Enum
 from importlib import resources
 from typing import Any
 
+from hrcplan.clock import WallClock
 from hrcplan.controller import Controller
 from hrcplan.errors import HrcplanError, WorldError
-from hrcplan.live import Clock, drive
+from hrcplan.live import drive
 from hrcplan.messages import (
     Command,
     Dispatch,
@@ -94,36 +95,32 @@ class ConsoleWorld:
     """
 
     def __init__(self, controller: Controller, robots: Robots, scale: float,
-                 note: Callable[[str], None] = lambda text: None,
-                 monotonic: Callable[[], float] = time.monotonic) -> None:
+                 note: Callable[[str], None] = lambda text: None) -> None:
         """``note`` tells the person who started the server how the run ends (or breaks)."""
-        self.controller, self.robots, self.scale = controller, robots, scale
-        self.note, self.monotonic = note, monotonic
+        self.controller, self.robots, self.scale, self.note = controller, robots, scale, note
         scenario = controller.scenario
         self.robot_agents = {a.name for a in scenario.agents if a.kind is AgentKind.ROBOT}
         self.inbox: queue.Queue[tuple[Event, _Client | None, int]] = queue.Queue(MAX_QUEUED)
         self.loop: asyncio.AbstractEventLoop | None = None
         self.clients: set[_Client] = set()
         self.log: list[str] = []  # every message sent to the clients so far, in order
-        self.began: float | None = None  # the monotonic instant the run started
-        self._stamp: float | None = None  # the instant the last event was received
+        self.wall = WallClock(scale)  # the driver's clock, and the robots'
         self.thread: threading.Thread | None = None
-        self.snapshot: dict[str, Any] = run_json(controller.result())
+        self.snapshot: dict[str, Any] = run_json(controller.so_far())
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
-        self._completions: list[tuple[float, str]] = []  # (monotonic deadline, action id)
+        self._completions: list[tuple[float, str]] = []  # (time.monotonic() it ends, action id)
 
     # -- the server's side ------------------------------------------------------------------
 
     def now(self) -> float:
         """The run's time: seconds since it started, times the scale (0 before it starts)."""
         end = self.controller.end
-        return end.time if end is not None else self._time(self.monotonic())
-
-    def _time(self, instant: float) -> float:
-        if self.began is None:
+        if end is not None:
+            return end.time
+        if self.wall.began is None:
             return 0.0
-        return max((instant - self.began) * self.scale, self.controller.time)
+        return max(self.wall(), self.controller.time)
 
     def join(self, send: Callable[[str], Any]) -> _Client:
         """A new client: it first gets the run so far; the first one starts the run."""
@@ -182,22 +179,9 @@ class ConsoleWorld:
 
     # -- the controller's side (hrcplan.worlds.World) ---------------------------------------------
 
-    def _clock(self) -> float:
-        """The clock the controller's driver reads (and stamps events with).
-
-        Its first reading is the run's start; the first reading after an event was
-        received is the instant it was received, so that the time every client sees
-        with the event is the one the controller gave it.
-        """
-        if self.began is None:
-            self.began = self.monotonic()
-            return self.began
-        stamp, self._stamp = self._stamp, None
-        return self.monotonic() if stamp is None else stamp
-
     def _run(self) -> None:
         try:
-            drive(self.controller, self, Clock.WALL, self.scale, self._clock)
+            drive(self.controller, self, self.wall)
         except Exception as e:  # e.g. the planner vanished: the run ends, the server stays
             why = str(e) if isinstance(e, HrcplanError) else f"internal error: {e!r}"
             out: list[Command] = []
@@ -206,7 +190,7 @@ class ConsoleWorld:
                 self.send(command)
         finally:
             self._accepted()
-            self.snapshot = run_json(self.controller.result())
+            self.snapshot = run_json(self.controller.so_far())
         end = self.controller.end
         if end is not None:
             how = "success" if end.success else "failure"
@@ -214,61 +198,59 @@ class ConsoleWorld:
 
     def receive(self, timeout: float | None) -> Event | None:
         self._accepted()
-        self.snapshot = run_json(self.controller.result())
-        deadline = None if timeout is None else self.monotonic() + timeout
+        self.snapshot = run_json(self.controller.so_far())
+        deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             due = self._completions[0][0] if self._completions else None
             wake = min((t for t in (deadline, due) if t is not None), default=None)
-            if due is not None and due <= self.monotonic():
+            if due is not None and due <= time.monotonic():
                 _, action_id = heapq.heappop(self._completions)
-                return self._received(Done(
-                    id=action_id, outcome=Outcome.SUCCEEDED,
-                    why="simulated robot: done after its duration"), None, 0)
+                self._last = (Done(id=action_id, outcome=Outcome.SUCCEEDED,
+                                   why="simulated robot: done after its duration"), None, 0)
+                return self._last[0]
             try:
-                wait = None if wake is None else max(wake - self.monotonic(), 0.0)
+                wait = None if wake is None else max(wake - time.monotonic(), 0.0)
                 event, client, line = self.inbox.get(timeout=wait)
             except queue.Empty:
-                if deadline is not None and self.monotonic() >= deadline:
+                if deadline is not None and time.monotonic() >= deadline:
                     return None
                 continue
             if isinstance(event, Done):
                 self._completions = [c for c in self._completions if c[1] != event.id]
                 heapq.heapify(self._completions)
-            return self._received(event, client, line)
-
-    def _received(self, event: Event, client: _Client | None, line: int) -> Event:
-        self._stamp = self.monotonic()
-        if event.type != "stop":
-            event = event.model_copy(update={"time": self._time(self._stamp)})
-        self._last = (event, client, line)
-        return event
+            self._last = (event, client, line)
+            return event
 
     def send(self, command: Command) -> None:
         self._accepted()
-        self.snapshot = run_json(self.controller.result())
+        self.snapshot = run_json(self.controller.so_far())
         if isinstance(command, Dispatch) and self.robots is Robots.SIMULATED and \
                 command.agent in self.robot_agents:
-            # It ends when the controller expects it: its start (when the controller
-            # decided it, before its commands went out) plus its duration.
-            began = self.began if self.began is not None else self.monotonic()
+            # The robot starts it as it gets it: after the planning that preceded it.
             heapq.heappush(self._completions,
-                           (began + (command.time + command.duration) / self.scale, command.id))
+                           (time.monotonic() + command.duration / self.scale, command.id))
         if isinstance(command, End):
             self._completions.clear()
         self._call(self._publish, dump(command))
 
     def reject(self, why: str) -> None:
-        self._stamp = None
         last, self._last = self._last, None
         if last is not None and last[1] is not None:
             client = last[1]
             self._call(self._tell, client, Error(line=last[2], error=why))
 
     def _accepted(self) -> None:
-        """The last event was used (not rejected): every client sees it."""
+        """The last event was used (not rejected): every client sees it.
+
+        With the time the controller gave it (its driver stamps what the world
+        sends): the controller's time as the event's commands go out, or as it next
+        asks the world for something.
+        """
         if self._last is not None:
             event = self._last[0]
             self._last = None
+            if event.type != "stop":
+                event = event.model_copy(update={"time": self.controller.time})
             self._call(self._publish, dump(event))
 
     def _call(self, function: Callable[..., None], *args: Any) -> None:
@@ -297,7 +279,7 @@ class ConsoleWorld:
             "locations": locations,
             "agents": [{"name": a.name, "kind": a.kind.value, "state": state(a.name)}
                        for a in scenario.agents],
-            "started": self.began is not None,
+            "started": self.wall.began is not None,
             "ended": self.controller.end is not None,
             "now": self.now(),
         }

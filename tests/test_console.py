@@ -103,8 +103,13 @@ def test_slider_and_failed_button_make_replans(browser: Browser,
         expect(page.locator("#log li.end")).to_contain_text(["SUCCESS"])
         with urllib.request.urlopen(server.url + "run.json", timeout=10) as response:
             run = json.loads(response.read())
-        assert run["success"] is True and run["replans"] == 2 and run["failed"] == 1
-        assert [p["reason"] for p in run["plans"]] == ["initial", "state-change", "failure"]
+        assert run["success"] is True
+        assert [p["reason"] for p in run["plans"]][:3] == ["initial", "state-change", "failure"]
+        # More replans only if the click came after the robot's grasp of the box was due:
+        # it then failed at its start (the box still in the human's hands), as it should.
+        late = [a for a in run["actions"] if a["outcome"] == "failed" and a["agent"] == "robot"]
+        assert run["replans"] == 2 + len(late)
+        assert all("did not hold at its start" in a["why"] for a in late)
         for agent in ("robot", "human"):
             row = page.locator("#metrics-table tr[data-row=assigned] td").nth(
                 1 + ["robot", "human"].index(agent))

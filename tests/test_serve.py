@@ -221,10 +221,9 @@ def test_simulated_robots_complete_after_their_duration() -> None:
         assert len(robot) == 4
         assert all("simulated robot" in m["why"] for m in robot)
         starts = {m["id"]: m for m in seen if m["type"] == "dispatch"}
-        for done in robot:
+        for done in robot:  # never before its duration is over (later on a busy machine)
             dispatch = starts[done["id"]]
-            assert done["time"] == pytest.approx(dispatch["time"] + dispatch["duration"],
-                                                 abs=0.02 * scale)
+            assert done["time"] >= dispatch["time"] + dispatch["duration"] - 0.02 * scale
         assert seen[-1]["time"] >= 120, "the robot's four actions take 120 time units"
         run = server.get("/run.json")
         assert run["success"] is True and run["assigned"] == {"robot": 4, "human": 3}

@@ -1,0 +1,27 @@
+"""The clocks the live plan controller can run on (a module of its own, so that the
+command line can offer them without loading the controller)."""
+
+from __future__ import annotations
+
+import time
+from enum import Enum
+
+
+class Clock(str, Enum):
+    VIRTUAL = "virtual"
+    """Time moves only through the world's messages: runs are deterministic and fast."""
+    WALL = "wall"
+    """Seconds since the start, scaled; the controller dispatches on its own timers."""
+
+
+class WallClock:
+    """The wall clock's time: time units since its first reading, seconds times ``scale``."""
+
+    def __init__(self, scale: float = 1.0) -> None:
+        self.scale = scale
+        self.began: float | None = None
+
+    def __call__(self) -> float:
+        if self.began is None:
+            self.began = time.monotonic()
+        return (time.monotonic() - self.began) * self.scale
