@@ -57,7 +57,7 @@ MAX_MESSAGE = 64 * 1024
 """The largest WebSocket message read, in bytes (a protocol message is far smaller)."""
 MAX_QUEUED = 1000
 """World messages waiting for the controller at most; more are answered with an error."""
-LOOPBACK = ("127.0.0.1", "localhost", "::1", "[::1]")
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
 class Robots(str, Enum):
@@ -80,9 +80,8 @@ class Address:
 class _Client:
     """One connection: its outgoing messages, and how many messages it has sent."""
 
-    def __init__(self, send: Callable[[str], Any]) -> None:
-        self.send = send
-        self.outbox: asyncio.Queue[str | None] = asyncio.Queue()
+    def __init__(self) -> None:
+        self.outbox: asyncio.Queue[str] = asyncio.Queue()
         self.lines = 0
 
 
@@ -122,10 +121,10 @@ class ConsoleWorld:
             return 0.0
         return max(self.wall(), self.controller.time)
 
-    def join(self, send: Callable[[str], Any]) -> _Client:
+    def join(self) -> _Client:
         """A new client: it first gets the run so far; the first one starts the run."""
         self.loop = asyncio.get_running_loop()
-        client = _Client(send)
+        client = _Client()
         for line in self.log:
             client.outbox.put_nowait(line)
         self.clients.add(client)
@@ -318,14 +317,14 @@ def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
             await websocket.close(code=1008, reason="another site's page may not connect")
             return
         await websocket.accept()
-        client = world.join(websocket.send_text)
+        client = world.join()
 
         async def forward() -> None:
-            while True:
-                line = await client.outbox.get()
-                if line is None:
-                    return
-                await websocket.send_text(line)
+            try:
+                while True:
+                    await websocket.send_text(await client.outbox.get())
+            except Exception:  # the connection is gone: the receiving loop below ends it
+                return
 
         sender = asyncio.create_task(forward())
         try:
@@ -356,7 +355,7 @@ def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
 
 
 def bind(address: Address) -> socket.socket:
-    """The listening socket (port 0: any free port); ServeError if it cannot be had."""
+    """The listening socket (port 0: any free port); WorldError if it cannot be had."""
     family = socket.AF_INET6 if ":" in address.host else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
     try:
@@ -386,6 +385,7 @@ def serve(world: ConsoleWorld, sock: socket.socket, host: str,
     import uvicorn
 
     port = sock.getsockname()[1]
+    # Only this machine's names: a page cannot reach the console by rebinding its own.
     hosts = ["*"] if host not in LOOPBACK else ["127.0.0.1", "localhost", "[::1]", "::1"]
     config = uvicorn.Config(app(world, hosts), log_level="warning", lifespan="off",
                             ws="websockets-sansio", ws_max_size=MAX_MESSAGE, access_log=False)
