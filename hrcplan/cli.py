@@ -15,6 +15,7 @@ import typer
 from hrcplan import __version__
 from hrcplan.clock import Clock, WallClock
 from hrcplan.errors import HrcplanError, InputError
+from hrcplan.sensing import Sensing, SensorModel
 
 # What a command needs is imported in its body, so that `--help` starts with Typer
 # alone, and the planning commands without the sweep machinery and the plotting.
@@ -215,8 +216,25 @@ def simulate(
         "--timeline", help="Timeline YAML of state-change events, e.g. "
         "problems/timelines/paper-distracted.yaml.")] = None,
     seed: SeedOpt = 1,
-    no_model: NoModelOpt = False,
-    max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
+    no_model: Annotated[bool, typer.Option(
+        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure "
+        "(the same as --sensing none)."
+    )] = False,
+    sensing: Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
+        "--sensing", help="How the controller learns the agents' state: perfect (default), "
+        "none, estimated (from action outcomes) or noisy (a sensor).")] = None,
+    sigma: Annotated[float, typer.Option(
+        "--sensor-sigma", min=0.0, help="Noisy sensing: the noise's standard deviation."
+    )] = SensorModel.sigma,
+    delay: Annotated[float, typer.Option(
+        "--sensor-delay", min=0.0, help="Noisy sensing: how late a reading arrives."
+    )] = SensorModel.delay,
+    drop: Annotated[float, typer.Option(
+        "--sensor-drop", min=0.0, max=0.99, help="Noisy sensing: the share of readings lost."
+    )] = SensorModel.drop,
+    max_replans: Annotated[int, typer.Option(
+        "--max-replans", min=0, help="The run fails when it needs more replans than this.")
+    ] = DEFAULT_MAX_REPLANS,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
@@ -244,8 +262,12 @@ def simulate(
         if timeline is not None:
             events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
         adapter = _adapter(planner, planner_cmd)
+        if no_model and sensing not in (None, Sensing.NONE):
+            raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
+                             f"{sensing.value}: give one of them")
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
-                            options=Options(timeout_s=timeout, seed=seed))
+                            options=Options(timeout_s=timeout, seed=seed), sensing=sensing,
+                            sensor=SensorModel(sigma=sigma, delay=delay, drop=drop))
         run = run_simulation(loaded, events, adapter, settings, keep=out)
         data = run_json(run)
         if out is not None:
@@ -377,12 +399,13 @@ def serve(
     timeout: TimeoutOpt = 30.0,
     seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="The planner's random seed.")] = 1,
-    no_model: Annotated[bool, typer.Option(
-        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure."
-    )] = False,
-    max_replans: Annotated[int, typer.Option(
-        "--max-replans", min=0, help="The run fails when it needs more replans than this.")
-    ] = DEFAULT_MAX_REPLANS,
+    no_model: NoModelOpt = False,
+    sensing: Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
+        "--sensing", help="What the controller makes of the operator's state reports: "
+        "perfect (default: they are the state), none (the baseline: recorded, not sensed), "
+        "estimated (observations for a belief that also learns from outcomes) or noisy "
+        "(readings of a noisy sensor, filtered).")] = None,
+    max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
     robot: Annotated[str, typer.Option(
         "--robot", help="simulated: each robot action succeeds after its duration; bridge: a "
         "robot bridge connected to /ws sends the robots' done messages.")] = "simulated",
@@ -412,10 +435,13 @@ def serve(
     with _reported():
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
+        if no_model and sensing not in (None, Sensing.NONE):
+            raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
+                             f"{sensing.value}: give one of them")
         loaded = load_scenario(scenario, state)
         adapter = _adapter(planner, planner_cmd)
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
-                            options=Options(timeout_s=timeout, seed=seed))
+                            options=Options(timeout_s=timeout, seed=seed), sensing=sensing)
         controller = Controller(loaded, adapter, settings, keep=out)
         world = ConsoleWorld(controller, Robots(robot), time_scale,
                              lambda text: _console(stderr=True).print(text, markup=False,
@@ -542,6 +568,9 @@ def sweep_table1(
     change_window: Annotated[Optional[str], typer.Option(  # noqa: UP045
         "--change-window", help="Case 1's change times are drawn uniformly from START:END "
         "(simulated time); default 0 to the nominal plan's makespan.")] = None,
+    extended: Annotated[bool, typer.Option(
+        "--extended", help="Add cases 1c/2c (the state estimated from action outcomes) and "
+        "1d/2d (a noisy sensor), on the same draws.")] = False,
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
     resume: ResumeOpt = False,
@@ -550,7 +579,7 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.experiments import CASES, parse_window, table1_specs
+    from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
     from hrcplan.report import dumps, table1_csv, table1_json, table1_table
     from hrcplan.scenario import load_scenario
     from hrcplan.sweep import aggregate, grouped, rows_csv
@@ -560,14 +589,16 @@ def sweep_table1(
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window)
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended)
         config = {"kind": "table1", "scenario": str(scenario.resolve()), "runs": runs,
                   "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
-                  "change_window": list(window) if window else None}
+                  "change_window": list(window) if window else None,
+                  **({"extended": True} if extended else {})}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)
-        table = {case: aggregate(groups[case], agents) for case in CASES}
+        table = {case: aggregate(groups[case], agents)
+                 for case in (EXTENDED if extended else CASES)}
         data = table1_json(table, agents)
         _publish(out, {"table1.csv": table1_csv(table, agents), "table1.json": dumps(data) + "\n",
                        "runs.csv": rows_csv(rows, agents)},
@@ -616,6 +647,101 @@ def sweep_fig5(
         _publish(out, {"fig5.csv": points_csv(points), "fig5.json": dumps(data) + "\n",
                        "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points),
                  json_output, drawn=("fig5.png",))
+
+
+@sweep_app.command("sensing")
+def sweep_sensing(
+    runs: RunsOpt = 20,
+    seed: SeedOpt = 1,
+    workers: WorkersOpt = CPUS,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    no_cache: NoCacheOpt = False,
+    cache_dir: CacheDirOpt = None,
+    resume: ResumeOpt = False,
+    json_output: JsonOpt = False,
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/sensing"),
+) -> None:
+    """Noisy sensing on Table I's case-2 draws: success and replans against the sensor's
+    sigma and delay, and the controller's error over time in one case-2 run (sensing.png)."""
+    from hrcplan.report import dumps, points_csv, points_table
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sensing_experiments import (
+        draw_sensing,
+        estimator_error,
+        sensor_points,
+        sensor_specs,
+    )
+    from hrcplan.sweep import rows_csv
+
+    with _reported(json_output, planner):
+        _adapter(planner, None)
+        loaded = load_scenario(scenario)
+        agents = [a.name for a in loaded.agents]
+        specs = sensor_specs(scenario, runs, seed, planner, timeout)
+        config = {"kind": "sensing", "scenario": str(scenario.resolve()), "runs": runs,
+                  "seed": seed, "planner": planner, "timeout": timeout}
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        rows = _run_specs(specs, out, how, config, resume)
+        points = sensor_points(rows, agents)
+        errors = {mode.value: estimator_error(scenario, seed, planner, timeout, mode)
+                  for mode in (Sensing.ESTIMATED, Sensing.NOISY)}
+        draw_sensing(points, errors, out / "sensing.png")
+        data = {"points": points, "error_over_time": errors}
+        _publish(out, {"sensing.csv": points_csv(points), "sensing.json": dumps(data) + "\n",
+                       "runs.csv": rows_csv(rows, agents)}, data, points_table(points),
+                 json_output, drawn=("sensing.png",))
+
+
+@sweep_app.command("interaction")
+def sweep_interaction(
+    runs: RunsOpt = 40,
+    seed: SeedOpt = 1,
+    workers: WorkersOpt = CPUS,
+    executor: ExecutorOpt = "local",
+    scheduler: SchedulerOpt = None,
+    planner: PlannerOpt = "lpg",
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    interact: Annotated[Path, typer.Option(
+        "--interact", help="The same task in a domain with interaction actions.")
+    ] = Path("problems/paper-interact.yaml"),
+    no_cache: NoCacheOpt = False,
+    cache_dir: CacheDirOpt = None,
+    resume: ResumeOpt = False,
+    json_output: JsonOpt = False,
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path(
+        "out/interaction"),
+) -> None:
+    """Reallocation alone against reallocation plus interaction (encourage, explain), on
+    Table I's case-2 draws with the model: success, makespan, the human's share. The
+    default planner is LPG: Kairos' temporal search counts actions, not costs."""
+    from hrcplan.experiments import human_of
+    from hrcplan.report import dumps, interaction_table, points_csv
+    from hrcplan.scenario import load_scenario
+    from hrcplan.sensing_experiments import interaction_points, interaction_specs
+    from hrcplan.sweep import rows_csv
+
+    with _reported(json_output, planner):
+        _adapter(planner, None)
+        loaded = load_scenario(scenario)
+        load_scenario(interact)
+        agents = [a.name for a in loaded.agents]
+        specs = interaction_specs(scenario, interact, runs, seed, planner, timeout)
+        config = {"kind": "interaction", "scenario": str(scenario.resolve()),
+                  "interact": str(interact.resolve()), "runs": runs, "seed": seed,
+                  "planner": planner, "timeout": timeout}
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        rows = _run_specs(specs, out, how, config, resume)
+        points = interaction_points(rows, human_of(loaded))
+        data = {"points": points}
+        _publish(out, {"interaction.csv": points_csv(points),
+                       "interaction.json": dumps(data) + "\n",
+                       "runs.csv": rows_csv(rows, agents)}, data, interaction_table(points),
+                 json_output)
 
 
 @sweep_app.command("grid")

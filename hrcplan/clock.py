@@ -15,7 +15,7 @@ class Clock(str, Enum):
 
 
 class WallClock:
-    """The wall clock's time: time units since its first reading, seconds times ``scale``."""
+    """Time units since the first reading: seconds times ``scale``."""
 
     def __init__(self, scale: float = 1.0) -> None:
         self.scale = scale
@@ -25,3 +25,7 @@ class WallClock:
         if self.began is None:
             self.began = time.monotonic()
         return (time.monotonic() - self.began) * self.scale
+
+    def least_margin(self, units: float, seconds: float) -> float:
+        """``units`` of time, or ``seconds`` of the wall, whichever is longer, in time units."""
+        return max(units, seconds * self.scale)

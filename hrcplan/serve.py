@@ -272,6 +272,7 @@ class ConsoleWorld:
             "scenario": scenario.name,
             "planner": self.controller.adapter.name,
             "model": self.controller.settings.model,
+            "sensing": self.controller.settings.mode.value,
             "robot": self.robots.value,
             "time_scale": self.scale,
             "max_cost": scenario.state.max_cost,

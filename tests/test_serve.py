@@ -261,3 +261,22 @@ def test_stop_from_the_page_ends_the_run() -> None:
         ws.send(json.dumps({"type": "state", "agent": "human", "motivation": 2}))
         assert "has ended" in receive(ws, "error")[-1]["error"]
         assert server.get("/api/console")["ended"] is True
+
+
+@pytest.mark.parametrize("sensing", ["none", "estimated"])
+def test_sensing_decides_what_a_report_does(sensing: str) -> None:
+    with served("--time-scale", "10", "--sensing", sensing) as server, \
+            connect(server.ws) as ws:
+        receive(ws, "plan")
+        ws.send(json.dumps({"type": "state", "agent": "human", "capacity": {"wp5": 10}}))
+        assert receive(ws, "state")[-1]["capacity"] == {"wp5": 10.0}
+        time.sleep(0.5)
+        run = server.get("/run.json")
+        change = run["state_changes"][0]
+        assert change["event"] == "human: capacity at wp5 = 10"
+        # The baseline records the report and senses nothing; the estimator takes it as
+        # an observation of its belief.
+        assert change["sensed"] is (sensing == "estimated")
+        if sensing == "none":
+            assert change["replan"] is False
+        assert server.get("/api/console")["sensing"] == sensing

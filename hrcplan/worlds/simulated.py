@@ -19,9 +19,18 @@ probability exactly L/M. An action whose conditions do not hold fails too. A
 failed action changes nothing in the world. All randomness comes from one
 generator seeded with the run's seed.
 
+An action whose domain effects set an agent's state (an **interaction**:
+encourage, explain) succeeds with probability INTERACTION_SUCCESS, drawn from
+the same generator; only then do its numeric effects (read from the domain)
+change the true state.
+
 The world reports each change of an agent's true state (``state``; what the
 controller makes of it is its sensing) and each change of the world that is
 not an action's effect (``facts``: an agent putting down what it holds).
+With a sensor (noisy sensing), its state reports are the sensor's readings
+instead (hrcplan.sensor): of each change, ``delay`` later, and of every
+agent every ``period``, some dropped; a reading of a change carries the
+change's description.
 """
 
 from __future__ import annotations
@@ -47,12 +56,18 @@ from hrcplan.messages import (
 )
 from hrcplan.pipeline import scenario_domain
 from hrcplan.scenario import AgentKind, AgentState, Atom, Scenario
+from hrcplan.sensing import SensorModel
+from hrcplan.sensor import Reading, Sensor, component_value
+from hrcplan.timeline import Change, Timeline
 from hrcplan.timeline import Event as TimelineEvent
-from hrcplan.timeline import Timeline
+from hrcplan.twin import domain_state_effects
 
 Cause = tuple[str, str | None]
 """A failure cause: a state component, and for capacity its location (None: everywhere)."""
-_END, _TIMED = 0, 1  # at one time, actions end before timeline events fire
+_END, _TIMED, _READING, _SAMPLE = 0, 1, 2, 3  # at one time: ends, events, then the sensor's
+INTERACTION_SUCCESS = 0.8
+"""The probability that an interaction (an action with a numeric effect on an agent's
+state) succeeds; a failed one changes nothing."""
 
 
 def success_probability(state: AgentState, location: str, max_cost: float,
@@ -74,7 +89,9 @@ def success_probability(state: AgentState, location: str, max_cost: float,
 class SimulatedWorld:
     """One run's simulated world; a World (hrcplan.worlds)."""
 
-    def __init__(self, scenario: Scenario, timeline: Timeline, seed: int) -> None:
+    def __init__(self, scenario: Scenario, timeline: Timeline, seed: int,
+                 sensor: SensorModel | None = None) -> None:
+        self.scenario = scenario
         self.domain = scenario_domain(scenario)
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
@@ -94,6 +111,12 @@ class SimulatedWorld:
         self.dropping: set[str] = set()
         self.outbox: deque[Event] = deque()
         self.wake: float | None = 0.0  # the controller makes its first plan at 0
+        self.effects = domain_state_effects(self.domain)
+        self.sensor = Sensor(sensor, scenario.locations, seed, scenario.state.max_cost) \
+            if sensor else None
+        self.readings: list[tuple[Reading, str | None]] = []  # on their way
+        if sensor and sensor.period > 0:
+            heapq.heappush(self.heap, (sensor.period, _SAMPLE, 0))
 
     # -- the World interface --------------------------------------------------------
 
@@ -131,8 +154,12 @@ class SimulatedWorld:
             _, kind, key = heapq.heappop(self.heap)
             if kind == _END:
                 self._end(self.order[key])
-            else:
+            elif kind == _TIMED:
                 self._change(self.timed[key])
+            elif kind == _READING:
+                self.outbox.append(self._reading(*self.readings[key]))
+            else:
+                self._sample()
         self.outbox.append(Advance(time=now))
 
     def _start(self, dispatch: Dispatch) -> None:
@@ -171,12 +198,17 @@ class SimulatedWorld:
             why = f"p(success) {p:.2f}, drew {draw:.2f}"
         else:
             success, why = True, "robot actions succeed"
+        if success and dispatch.name in self.effects:
+            draw = self.rng.random()
+            success = draw < INTERACTION_SUCCESS
+            why = f"an interaction: p(success) {INTERACTION_SUCCESS:.2f}, drew {draw:.2f}"
         finish(started, self.facts, success)
         self.outbox.append(Done(id=dispatch.id, outcome=Outcome.SUCCEEDED if success
                                 else Outcome.FAILED, time=self.time, why=why))
         self._drop_if_idle(agent)
         if not success:
             return
+        self._interaction(dispatch)
         self.successes[(agent, dispatch.name)] += 1
         for event in list(self.after):
             after = event.after
@@ -188,10 +220,62 @@ class SimulatedWorld:
     def _change(self, event: TimelineEvent) -> None:
         self.true = self.true.with_agent(event.agent, event.apply(self.true.of(event.agent)))
         self.causes[event.agent].update((c.component, c.location) for c in event.changes)
-        self.outbox.append(State.of(event.agent, self.time, event.changes, event.describe()))
+        if event.changes:
+            self._report(event.agent, event.changes, event.describe())
         if event.drop:
             self.dropping.add(event.agent)
             self._drop_if_idle(event.agent)
+
+    def _interaction(self, dispatch: Dispatch) -> None:
+        """A succeeded action's numeric effects on agents' true state."""
+        for effect in self.effects.get(dispatch.name, ()):
+            agent = dispatch.args[effect.arguments[0]]
+            location = dispatch.args[effect.arguments[1]] if len(effect.arguments) > 1 \
+                else None
+            old = self.true.of(agent)
+            value = min(max(effect.apply(component_value(old, effect.function, location)),
+                            0.0), self.true.max_cost)
+            change = Change(effect.function, value, location)
+            self.true = self.true.with_agent(agent, change.apply(old))
+            self._report(agent, (change,), f"({' '.join((dispatch.name, *dispatch.args))}): "
+                         f"{agent} {change.describe()}")
+
+    def _report(self, agent: str, changes: tuple[Change, ...], why: str) -> None:
+        """Tell the controller of a change of an agent's true state: as it is, or as the
+        sensor reads it (now, later, or never)."""
+        if self.sensor is None:
+            self.outbox.append(State.of(agent, self.time, changes, why))
+            return
+        reading = self.sensor.read(self.time, agent, self.true.of(agent))
+        if reading is None:
+            return
+        if reading.time <= self.time:
+            self.outbox.append(self._reading(reading, why))
+        else:
+            self.readings.append((reading, why))
+            heapq.heappush(self.heap, (reading.time, _READING, len(self.readings) - 1))
+
+    def _sample(self) -> None:
+        """The sensor's periodic reading of every agent."""
+        assert self.sensor is not None
+        for agent in self.order:
+            reading = self.sensor.read(self.time, agent, self.true.of(agent))
+            if reading is None:
+                continue
+            if reading.time <= self.time:
+                self.outbox.append(self._reading(reading, None))
+            else:
+                self.readings.append((reading, None))
+                heapq.heappush(self.heap, (reading.time, _READING, len(self.readings) - 1))
+        heapq.heappush(self.heap, (self.time + self.sensor.model.period, _SAMPLE, 0))
+
+    def _reading(self, reading: Reading, why: str | None) -> State:
+        values = dict(reading.values)
+        return State(agent=reading.agent, time=self.time, why=why,
+                     knowledge=values[("knowledge", None)],
+                     motivation=values[("motivation", None)],
+                     capacity={loc: v for (c, loc), v in values.items()
+                               if c == "capacity" and loc})
 
     def _drop_if_idle(self, agent: str) -> None:
         """An agent that stops contributing puts down what it holds, once its action ends.
