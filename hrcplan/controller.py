@@ -578,6 +578,10 @@ class Controller:
             raise ValueError("the run has not ended")
         return self._run(self.end.success, self.end.why)
 
+    def so_far(self) -> Run:
+        """The run as it ended, or, before its end, what happened so far (a live view)."""
+        return self.result() if self.end is not None else self._run(False, "not ended")
+
     def _run(self, success: bool, ended: str) -> Run:
         return Run(self.scenario.name, self.adapter.name, self.settings, success, ended,
                    tuple(self.plans), tuple(self.executed), tuple(self.changes), self.time,
