@@ -507,6 +507,8 @@ ResumeOpt = Annotated[bool, typer.Option(
 ScenarioOpt = Annotated[Path, typer.Option(
     "--scenario", help="The scenario of the experiment (the default is relative to the "
     "directory you run in: the project's root).")]
+HumanOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--human", help="The human the experiment is about (default: the scenario's only one).")]
 CPUS = os.cpu_count() or 1
 
 
@@ -583,6 +585,7 @@ def sweep_table1(
     planner: PlannerOpt = DEFAULT_PLANNER,
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    human: HumanOpt = None,
     drop: Annotated[bool, typer.Option(
         "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
         "contributing (an addition to the paper).")] = True,
@@ -600,7 +603,7 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
+    from hrcplan.experiments import CASES, EXTENDED, human_of, parse_window, table1_specs
     from hrcplan.report import dumps, table1_csv, table1_json, table1_table
     from hrcplan.scenario import load_scenario
     from hrcplan.sweep import aggregate, grouped, rows_csv
@@ -610,8 +613,11 @@ def sweep_table1(
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended)
-        config = {"kind": "table1", "scenario": str(scenario.resolve()), "runs": runs,
+        who = human_of(loaded, human)
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
+                             who)
+        config = {"kind": "table1", "scenario": str(scenario.resolve()), "human": who,
+                  "runs": runs,
                   "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
                   "change_window": list(window) if window else None,
                   **({"extended": True} if extended else {})}
@@ -620,10 +626,11 @@ def sweep_table1(
         groups = grouped(rows)
         table = {case: aggregate(groups[case], agents)
                  for case in (EXTENDED if extended else CASES)}
-        data = table1_json(table, agents)
-        _publish(out, {"table1.csv": table1_csv(table, agents), "table1.json": dumps(data) + "\n",
+        data = table1_json(table, agents, who)
+        _publish(out, {"table1.csv": table1_csv(table, agents, who),
+                       "table1.json": dumps(data) + "\n",
                        "runs.csv": rows_csv(rows, agents)},
-                 data, table1_table(table, agents), json_output)
+                 data, table1_table(table, agents, who), json_output)
 
 
 @sweep_app.command("fig5")
@@ -638,6 +645,7 @@ def sweep_fig5(
     planner: PlannerOpt = DEFAULT_PLANNER,
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    human: HumanOpt = None,
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
     resume: ResumeOpt = False,
@@ -656,17 +664,18 @@ def sweep_fig5(
         values = parse_costs(costs)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
-        specs = fig5_specs(scenario, values, runs, seed, planner, timeout)
-        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "costs": values,
+        who = human_of(loaded, human)
+        specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
+        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "human": who,
+                  "costs": values,
                   "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
-        human = human_of(loaded)
-        points = fig5_points(rows, agents, human)
-        draw_fig5(points, out / "fig5.png", human)
+        points = fig5_points(rows, agents, who)
+        draw_fig5(points, out / "fig5.png", who)
         data = {"points": points}
         _publish(out, {"fig5.csv": points_csv(points), "fig5.json": dumps(data) + "\n",
-                       "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points),
+                       "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points, who),
                  json_output, drawn=("fig5.png",))
 
 

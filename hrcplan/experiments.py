@@ -62,10 +62,20 @@ EXTENDED = ("1a", "1b", "1c", "1d", "2a", "2b", "2c", "2d")
 SENSING_OF_CASE = {"a": "none", "b": "perfect", "c": "estimated", "d": "noisy"}
 
 
-def human_of(scenario: Scenario) -> str:
+def human_of(scenario: Scenario, name: str | None = None) -> str:
+    """The human the paper's experiments are about: ``name`` (``--human``), or the
+    scenario's only human."""
     humans = [a.name for a in scenario.agents if a.kind is AgentKind.HUMAN]
+    if name is not None:
+        if name not in humans:
+            raise InputError(f"--human: {name!r} is not a human agent of {scenario.path}; its "
+                             f"humans: {', '.join(humans) or 'none'}")
+        return name
     if not humans:
         raise InputError(f"{scenario.path}: the paper's experiments need a human agent")
+    if len(humans) > 1:
+        raise InputError(f"{scenario.path} has several humans ({', '.join(humans)}); say which "
+                         "one the experiment is about with --human NAME")
     return humans[0]
 
 
@@ -76,8 +86,9 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options) -> floa
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  timeout_s: float, drop: bool = True,
                  change_window: tuple[float, float] | None = None,
-                 extended: bool = False) -> list[RunSpec]:
-    """The paper's four cases; ``a`` without the model, ``b`` with it, on the same draws;
+                 extended: bool = False, human: str | None = None) -> list[RunSpec]:
+    """The paper's four cases for ``human`` (default: the scenario's only human);
+    ``a`` without the model, ``b`` with it, on the same draws;
     ``extended`` adds ``c`` (estimated sensing) and ``d`` (noisy sensing), on them too.
 
     Case 1 (non-contributing human): at a time drawn uniformly over the
@@ -98,7 +109,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     specs = []
     for i in range(runs):
         for case in CASE_DRAWS:
-            event, run_seed = case_draw(case, scenario, seed, i, window, drop)
+            event, run_seed = case_draw(case, scenario, seed, i, window, drop, human)
             for suffix in "abcd" if extended else "ab":
                 sensing = SENSING_OF_CASE[suffix] if suffix in "cd" else None
                 specs.append(RunSpec(
@@ -113,11 +124,12 @@ CASE_DRAWS = (1, 2)
 
 
 def case_draw(case: int, scenario: Scenario, seed: int, i: int,
-              window: tuple[float, float] = (0.0, 0.0), drop: bool = True) -> tuple[Event, int]:
+              window: tuple[float, float] = (0.0, 0.0), drop: bool = True,
+              human: str | None = None) -> tuple[Event, int]:
     """Run ``i``'s draw of Table I's case 1 (its change time from ``window``) or 2
-    (see table1_specs): the human's event, and the seed of the run's outcomes. Every
-    experiment that uses a case uses these draws."""
-    human, top = human_of(scenario), scenario.state.max_cost
+    (see table1_specs): the ``human``'s event, and the seed of the run's outcomes.
+    Every experiment that uses a case uses these draws."""
+    human, top = human_of(scenario, human), scenario.state.max_cost
     draw = random.Random(f"table1/{seed}/case{case}/{i}")
     if case == 1:
         at, component = round(draw.uniform(*window), 3), draw.choice(COMPONENTS)
@@ -166,10 +178,11 @@ def parse_costs(text: str) -> list[float]:
 
 
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
-               planner: str, timeout_s: float, at: float = 1.0) -> list[RunSpec]:
-    """The human's motivation raised at ``at`` (early) to each cost, with the model."""
+               planner: str, timeout_s: float, at: float = 1.0,
+               human: str | None = None) -> list[RunSpec]:
+    """The ``human``'s motivation raised at ``at`` (early) to each cost, with the model."""
     scenario = load_scenario(scenario_path)
-    human = human_of(scenario)
+    human = human_of(scenario, human)
     specs = []
     for cost in costs:
         for i in range(runs):

@@ -198,11 +198,21 @@ def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> 
     return "/".join(f"{v:.2f}" for v in numbers)
 
 
-def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, Any]:
-    """Ours per case, with the paper's row beside (its pairs are human / robot)."""
+def paper_agents(agents: list[str], human: str) -> tuple[str, str]:
+    """Whom the paper's human / robot pairs stand for in this scenario: ``human``, and its
+    only other agent (with several, they are just "robot")."""
+    others = [a for a in agents if a != human]
+    return human, others[0] if len(others) == 1 else "robot"
+
+
+def table1_json(table: dict[str, dict[str, Any]], agents: list[str],
+                human: str) -> dict[str, Any]:
+    """Ours per case, with the paper's row beside (its pairs, human / robot, keyed by
+    this scenario's ``human`` and its robot)."""
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
     from hrcplan.sweep import wilson
 
+    pair = paper_agents(agents, human)
     out: dict[str, Any] = {}
     for case, ours in table.items():
         paper = PAPER_TABLE1.get(case)
@@ -214,8 +224,8 @@ def table1_json(table: dict[str, dict[str, Any]], agents: list[str]) -> dict[str
             "success_ci": wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS),
             "replans": paper.replans,
             "failed_pct": paper.failed_pct,
-            "assigned_pct": dict(zip(("human", "robot"), paper.assigned_pct, strict=True)),
-            "succeeded_pct": dict(zip(("human", "robot"), paper.succeeded_pct, strict=True)),
+            "assigned_pct": dict(zip(pair, paper.assigned_pct, strict=True)),
+            "succeeded_pct": dict(zip(pair, paper.succeeded_pct, strict=True)),
         }}
     return out
 
@@ -225,18 +235,20 @@ def _ci(value: float, interval: list[float]) -> str:
     return f"{value:.2f} [{interval[0]:.1f}-{interval[1]:.1f}]"
 
 
-def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
+def table1_table(table: dict[str, dict[str, Any]], agents: list[str], human: str) -> Table:
+    """Ours beside the paper's; the shares are ``human``'s first (the paper's H/R)."""
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
     from hrcplan.sweep import wilson
 
-    order = sorted(agents, key=lambda a: a != "human")  # human first, as the paper
-    who = "/".join(a[0].upper() for a in order)
+    order = sorted(agents, key=lambda a: a != human)  # the human first, as the paper
+    who = "/".join(order)
     runs = sorted({ours["runs"] for ours in table.values()})
     result = Table(title=f"Table I ({'/'.join(map(str, runs))} runs a case) beside the "
-                   f"paper's ({PAPER_RUNS}); in %, [95% interval]", title_justify="left")
+                   f"paper's ({PAPER_RUNS}, H/R); in %, [95% interval]", title_justify="left")
     for column in ("case", "", "success %", "replans", "failed %", f"assigned {who}",
                    f"successful {who}"):
-        result.add_column(column, justify="left" if column in ("case", "") else "right")
+        result.add_column(column, justify="left" if column in ("case", "") else "right",
+                          overflow="fold")
     for case, ours in table.items():
         paper = PAPER_TABLE1.get(case)
         label = "ours" if paper else SENSING_OF_CASE[case[-1]]
@@ -254,10 +266,10 @@ def table1_table(table: dict[str, dict[str, Any]], agents: list[str]) -> Table:
     return result
 
 
-def table1_csv(table: dict[str, dict[str, Any]], agents: list[str]) -> str:
+def table1_csv(table: dict[str, dict[str, Any]], agents: list[str], human: str) -> str:
     """Ours and the paper's per case; an interval is two columns, ``_lo`` and ``_hi``."""
     records = []
-    for case, row in table1_json(table, agents).items():
+    for case, row in table1_json(table, agents, human).items():
         if "paper" not in row:
             records.append({"case": case, "source": row.pop("sensing"), **row})
             continue
@@ -285,9 +297,9 @@ def _flat(record: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]
             yield f"{prefix}{key}", value
 
 
-def fig5_table(points: list[dict[str, Any]]) -> Table:
-    table = Table(title="Figure 5: actions allocated to the human", title_justify="left")
-    for column in ("motivation cost", "runs", "human share %", "after 1st replan %",
+def fig5_table(points: list[dict[str, Any]], human: str) -> Table:
+    table = Table(title=f"Figure 5: actions allocated to {human}", title_justify="left")
+    for column in ("motivation cost", "runs", f"{human}'s share %", "after 1st replan %",
                    "success % [95%]"):
         table.add_column(column, justify="right")
     for p in points:

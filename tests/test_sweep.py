@@ -513,3 +513,38 @@ def test_the_sensitivity_grid_of_the_readme_is_a_valid_config() -> None:
     specs, config = grid_specs(ROOT / "problems" / "grids" / "sensitivity.yaml")
     assert len(specs) == 2 * 4 * 5 * 40 and config["seed"] == 1
     assert {dict(s.params)["case"] for s in specs} == {1, 2}
+
+
+KITCHEN = ROOT / "problems" / "kitchen.yaml"
+
+
+@pytest.mark.parametrize("planner", ["portfolio", "fast-downward"])
+def test_table1_on_a_domain_of_its_own_names_its_agents(cli: Cli, tmp_path: Path,
+                                                        planner: str) -> None:
+    """The kitchen (roles of its own, a generated twin, the default template): Table I
+    about its cook "chef", columns keyed by the scenario's agents, the paper's too."""
+    result = cli("sweep", "table1", "--runs", "2", "--scenario", KITCHEN, "--human", "chef",
+                 "--planner", planner, "--out", tmp_path, "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    for row in data.values():
+        assert set(row["assigned_pct"]) == {"arm", "chef"}
+        assert row["paper"]["assigned_pct"].keys() == {"chef", "arm"}
+    assert data["1a"]["paper"]["assigned_pct"]["chef"] == 65.60  # the paper's human
+    csv = (tmp_path / "table1.csv").read_text().splitlines()
+    assert "assigned_pct_chef" in csv[0] and sum(",paper," in line for line in csv) == 4
+
+
+def test_human_is_asked_for_and_checked(cli: Cli, tmp_path: Path) -> None:
+    two = tmp_path / "two-humans.yaml"
+    two.write_text(PAPER.read_text().replace(
+        "../domains/paper", str(ROOT / "domains" / "paper")).replace(
+        "  - {name: human, type: human, at: wp4}",
+        "  - {name: human, type: human, at: wp4}\n  - {name: ada, type: human, at: wp1}"))
+    result = cli("sweep", "table1", "--runs", "1", "--scenario", two, "--out", tmp_path / "o")
+    assert result.exit_code == InputError.exit_code
+    assert "several humans (human, ada); say which one" in result.stderr
+    result = cli("sweep", "fig5", "--runs", "1", "--scenario", PAPER, "--human", "robot",
+                 "--out", tmp_path / "f")
+    assert result.exit_code == InputError.exit_code
+    assert "--human: 'robot' is not a human agent" in result.stderr
