@@ -144,12 +144,14 @@ def test_kairos_cannot_prove_it_and_times_out() -> None:
         solve(load_scenario(UNSOLVABLE), PLANNERS["kairos"], Options(timeout_s=1))
 
 
-def test_lpg_plan_read_from_its_output_when_it_writes_no_file(tmp_path: Path) -> None:
-    """LPG's own output on the kitchen, with the plan file gone."""
-    output = (ROOT / "tests" / "fixtures" / "lpg-kitchen-stdout.txt").read_text()
-    domain = load_domain(ROOT / "domains" / "kitchen")
+@pytest.mark.parametrize(("domain_name", "actions"), [("kitchen", 10), ("paper", 7)])
+def test_lpg_plan_read_from_its_output_when_it_writes_no_file(tmp_path: Path, domain_name: str,
+                                                              actions: int) -> None:
+    """LPG's own output on each domain, with the plan file gone."""
+    output = (ROOT / "tests" / "fixtures" / f"lpg-{domain_name}-stdout.txt").read_text()
+    domain = load_domain(ROOT / "domains" / domain_name)
     plan = PLANNERS["lpg"].outcome(Finished(0, output, tmp_path, 0.1), domain)
-    assert plan is not None and len(plan.actions) == 10
+    assert plan is not None and len(plan.actions) == actions
 
 
 def test_a_planner_failure_shows_the_planners_first_error() -> None:
