@@ -243,7 +243,7 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     functions = signatures_of(source, ":functions")
     missing = [f for f in STATE_FUNCTIONS if f not in functions]
     if missing:
-        raise DomainError(f"{path}: the agent-state functions {', '.join(missing)} are not "
+        raise DomainError(f"{path}: the agent-state function(s) {', '.join(missing)} not "
                           "declared in :functions; see the convention in the README")
     if len(functions["capacity"]) != 2:
         raise DomainError(f"{path}: declare capacity as (capacity ?a - AGENT ?l - LOCATION)")

@@ -35,6 +35,7 @@ TypeCheck = Callable[[str], bool]
 STATE_TERMS = {"knowledge": 1, "motivation": 1, "capacity": 2, "base-cost": 0}
 """The functions a cost term may read, and how many arguments each takes."""
 OPERATORS = ("+", "-", "*", "/")
+STATE_NAMES = ("knowledge", "motivation", "capacity")
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
 # Requirements a twin has no use for: what only durative or numeric planning needs.
 _TEMPORAL = {":durative-actions", ":duration-inequalities", ":timed-initial-literals",
@@ -209,9 +210,10 @@ def cost_terms(source: DurativeSource, path: Path, is_location: TypeCheck,
         name = str(action[1]) if len(action) > 1 else "?"
         params = _parameters(action)
         if not params or not is_agent(params[0][1]):
-            first = f"a {params[0][1]}" if params else "missing"
+            first = f"of type {params[0][1]}" if params else "missing"
             raise DomainError(f"{path}: action {name}: its first parameter is {first}; it "
-                              "must be the acting agent (of type agent or a subtype)")
+                              "must be the acting agent (of the agent type, capacity's first "
+                              "argument, or a subtype)")
         effects = [_untimed(e) for e in _conjuncts(_keyword(action, ":effect"))]
         increases = [e for e in effects if _is_total_cost(e)]
         if len(increases) != 1:
@@ -269,12 +271,22 @@ def _check_expression(expr: SExpr, action: str, params: list[tuple[str, str]], p
             walk(part)
 
     walk(expr)
-    missing = [f for f in ("knowledge", "motivation", "capacity") if f not in seen]
+    missing = [f for f in ("base-cost", "knowledge", "motivation", "capacity") if f not in seen]
     if missing:
-        raise fail(f"it does not use {', '.join(missing)}; every action weighs the agent's "
-                   "whole state")
+        raise fail(f"it does not use {', '.join(missing)}; every action weighs the base "
+                   "cost and the agent's whole state")
     if len(found) != 1:
         raise fail("it reads capacity at more than one location")
+    term = CostTerm(action, expr, 0)
+    try:
+        low = term.evaluate(0.0, 0.0, 0.0, 1.0)
+        for component in range(3):
+            k, m, c = (10.0 if i == component else 0.0 for i in range(3))
+            if not term.evaluate(k, m, c, 1.0) > low:
+                raise fail(f"it does not grow with the agent's {STATE_NAMES[component]} (0 "
+                           "is fine, 10 certain failure, so a worse state must cost more)")
+    except ZeroDivisionError:
+        raise fail("it divides by zero for some state") from None
     return next(iter(found.values()))
 
 

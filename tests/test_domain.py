@@ -53,7 +53,7 @@ def _broken(tmp_path: Path, file: str, old: str, new: str) -> Path:
 @pytest.mark.parametrize(("file", "old", "new", "message"), [
     ("domain.pddl", "(:durative-action move", "(:durative-action move (",
      r"domain\.pddl: line \d+, column \d+"),
-    ("domain.pddl", "(base-cost)\n", "\n", "functions base-cost are not declared"),
+    ("domain.pddl", "(base-cost)\n", "\n", r"function\(s\) base-cost not declared"),
     ("classical.pddl", ":parameters (?a - agent ?from ?to - location)",
      ":parameters (?a - agent ?to - location ?from - location ?x - location)",
      r"action move takes \(agent location location location\) but \(agent location "
@@ -78,7 +78,14 @@ def _broken(tmp_path: Path, file: str, old: str, new: str) -> Path:
     ("domain.pddl", "robot human - agent|(:durative-action move\n    :parameters (?a",
      "robot human - agent\n          gripper|(:durative-action move\n    :parameters "
      "(?g - gripper ?a",
-     r"action move: its first parameter is a gripper; it must be the acting agent"),
+     r"action move: its first parameter is of type gripper; it must be the acting agent"),
+    # A cost that falls as the agent's state worsens turns the model upside down.
+    ("domain.pddl", "(+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?to)))",
+     "(- (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?to)))",
+     r"action move's cost term .*: it does not grow with the agent's knowledge"),
+    ("domain.pddl", "(+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?to)))",
+     "(+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?to))",
+     r"action move's cost term .*: it does not use base-cost"),
     ("domain.pddl", "location)\n  (:predicates", "place)\n  (:predicates",
      r"the location type 'location' \(capacity's argument\) is not declared in :types"),
     ("classical.pddl", "(increase (total-cost) (cost-move ?a ?to))",
@@ -199,7 +206,7 @@ def test_an_unwritable_cache_costs_nothing_but_time(tmp_path: Path, fresh: Path,
 def test_a_broken_domain_is_never_cached(tmp_path: Path, fresh: Path) -> None:
     directory = _broken(tmp_path, "domain.pddl", "(base-cost)\n", "\n")
     for _ in range(2):
-        with pytest.raises(DomainError, match="functions base-cost are not declared"):
+        with pytest.raises(DomainError, match=r"function\(s\) base-cost not declared"):
             load_domain(directory)
     assert not fresh.exists()
 

@@ -106,7 +106,8 @@ class RemoteWorld:
             try:
                 raw = self.reader.readline(remaining)
             except EOFError:
-                raise WorldError(f"the world closed its end after {self.line} lines, before "
+                raise WorldError(f"the world closed its end after {self.line} "
+                                 f"line{'' if self.line == 1 else 's'}, before "
                                  "the run ended") from None
             except ValueError as e:
                 self.line += 1
