@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from hrcplan import __version__
+from hrcplan.clock import Clock, WallClock
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.sensing import Sensing, SensorModel
 
@@ -22,6 +23,7 @@ if TYPE_CHECKING:
     from rich.console import Console
     from rich.table import Table
 
+    from hrcplan.messages import Command
     from hrcplan.planners import Adapter
     from hrcplan.sweep import Execution, RunSpec
 
@@ -281,9 +283,6 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-CLOCKS = ("virtual", "wall")
-
-
 @app.command()
 def run(
     scenario: ScenarioArg,
@@ -300,9 +299,9 @@ def run(
         help="Noisy sensing: the standard deviation the filter assumes of the readings.")
     ] = SensorModel.sigma,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
-    clock: Annotated[str, typer.Option(
+    clock: Annotated[Clock, typer.Option(
         "--clock", help="virtual: time moves with the world's advance messages; wall: "
-        "seconds since the start, times --time-scale.")] = "virtual",
+        "seconds since the start, times --time-scale.")] = Clock.VIRTUAL,
     time_scale: Annotated[float, typer.Option(
         "--time-scale", min=1e-3, max=1e6,
         help="Wall clock: time units per second (20 runs a 50-unit move in 2.5 s).")] = 1.0,
@@ -321,8 +320,7 @@ def run(
     """
     from hrcplan.controller import Controller
     from hrcplan.files import write_whole
-    from hrcplan.live import WallClock, drive
-    from hrcplan.messages import Command
+    from hrcplan.live import drive
     from hrcplan.planners import Options
     from hrcplan.report import command_note, dumps, run_json
     from hrcplan.scenario import load_scenario
@@ -331,8 +329,6 @@ def run(
 
     errors = _console(stderr=True)
     with _reported():
-        if clock not in CLOCKS:
-            raise InputError(f"--clock: {clock!r}; choose virtual or wall")
         if no_model and sensing not in (None, Sensing.NONE):
             raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
                              f"{sensing.value}: give one of them")
@@ -341,7 +337,7 @@ def run(
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
                             options=Options(timeout_s=timeout, seed=seed), sensing=sensing,
                             sensor=SensorModel(sigma=sigma))
-        wall = WallClock(time_scale) if clock == "wall" else None
+        wall = WallClock(time_scale) if clock is Clock.WALL else None
         controller = Controller(loaded, adapter, settings, keep=out, clock=wall)
 
         def note(command: Command) -> None:

@@ -34,11 +34,11 @@ It reacts to events with commands (hrcplan.messages):
 from __future__ import annotations
 
 from collections import Counter, deque
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from hrcplan.cache import PlanCache
+from hrcplan.clock import WallClock
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.errors import (
     InvalidPlan,
@@ -78,8 +78,11 @@ NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPl
 """Planner outcomes that end a run as a failure rather than stop the program."""
 OVERDUE_FRACTION = 0.5
 OVERDUE_MIN = 5.0
-"""Wall clock: an action is overdue once half its duration, and at least 5 time
-units, have passed after its planned end without its ``done``."""
+"""Wall clock: an action is overdue once half its duration, and at least the
+controller's ``overdue`` margin, have passed after its planned end without its
+``done``. The margin is 5 time units and 2 s of wall time, whichever is longer: a
+loaded computer or a slow bridge must not turn a late message into a failure."""
+OVERDUE_WALL_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -215,8 +218,8 @@ class Controller:
 
     def __init__(self, scenario: Scenario, adapter: Adapter, settings: Settings, *,
                  keep: Path | None = None, cache: PlanCache | None = None,
-                 clock: Callable[[], float] | None = None,
-                 max_value: float | None = None, observed_states: bool = True) -> None:
+                 clock: WallClock | None = None, max_value: float | None = None,
+                 observed_states: bool = True) -> None:
         """``keep``: a directory for each plan's planner files (``plan-N/``); ``cache``:
         reuse plans of identical problems; ``clock``: the wall clock, if time is real:
         planning then takes the time it takes, and actions whose done is late fail;
@@ -522,7 +525,8 @@ class Controller:
                 continue
             deadline = None
             if self.clock is not None:
-                deadline = action.end + max(OVERDUE_MIN, OVERDUE_FRACTION * action.duration)
+                deadline = action.end + max(self.clock.least_margin(OVERDUE_MIN, OVERDUE_WALL_S),
+                                            OVERDUE_FRACTION * action.duration)
             self.running[agent] = _Running(action_id, len(self.plans) - 1, action,
                                            start(ground, self.belief), deadline)
             out.append(Dispatch(id=action_id, agent=agent, name=action.name, args=action.args,

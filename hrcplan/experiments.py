@@ -110,10 +110,11 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
 CASE_DRAWS = (1, 2)
 
 
-def case_draw(case: int, scenario: Scenario, seed: int, i: int, window: tuple[float, float],
-              drop: bool = True) -> tuple[Event, int]:
-    """Run ``i``'s draw of Table I's case 1 or 2 (see table1_specs): the human's
-    event, and the seed of the run's outcomes."""
+def case_draw(case: int, scenario: Scenario, seed: int, i: int,
+              window: tuple[float, float] = (0.0, 0.0), drop: bool = True) -> tuple[Event, int]:
+    """Run ``i``'s draw of Table I's case 1 (its change time from ``window``) or 2
+    (see table1_specs): the human's event, and the seed of the run's outcomes. Every
+    experiment that uses a case uses these draws."""
     human, top = human_of(scenario), scenario.state.max_cost
     draw = random.Random(f"table1/{seed}/case{case}/{i}")
     if case == 1:

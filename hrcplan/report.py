@@ -331,21 +331,6 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def interaction_table(points: list[dict[str, Any]]) -> Table:
-    """Reallocation alone against reallocation plus interaction, on the same draws."""
-    table = Table(title="Interaction against reallocation (Table I's case-2 draws, with the "
-                  "model); [95% interval]", title_justify="left")
-    for column in ("arm", "runs", "success %", "makespan (successes)",
-                   "human's share of successful actions %", "interactions a run"):
-        table.add_column(column, justify="left" if column == "arm" else "right")
-    for p in points:
-        makespan = "-" if p["makespan"] is None else _ci(p["makespan"], p["makespan_ci"])
-        table.add_row(p["arm"], str(p["runs"]), _ci(p["success_rate"], p["success_ci"]),
-                      makespan, _ci(p["human_succeeded_pct"], p["human_succeeded_ci"]),
-                      f"{p['interactions']:.2f}")
-    return table
-
-
 # -- hrcplan run -----------------------------------------------------------------
 
 
@@ -362,3 +347,19 @@ def command_note(command: Command) -> str | None:
                 f"{command.why} (replans {command.replans}, executed {command.executed}, "
                 f"failed {command.failed})")
     return None
+
+
+def interaction_table(points: list[dict[str, Any]]) -> Table:
+    """Reallocation alone against reallocation plus interaction, on the same draws."""
+    table = Table(title="Interaction against reallocation (Table I's case-2 draws, with the "
+                  "model); [95% interval]", title_justify="left")
+    for column in ("arm", "runs", "success %", "makespan (successes)",
+                   "human's share of successful actions %", "interactions a run"):
+        table.add_column(column, justify="left" if column == "arm" else "right")
+    for p in points:
+        makespan = "-" if p["makespan"] is None else _ci(p["makespan"], p["makespan_ci"])
+        table.add_row(p["arm"], str(p["runs"]), _ci(p["success_rate"], p["success_ci"]),
+                      makespan, _ci(p["human_succeeded_pct"], p["human_succeeded_ci"]),
+                      f"{p['interactions']:.2f}")
+    return table
+

@@ -27,7 +27,7 @@ from hrcplan.sweep import RunSpec, aggregate, grouped, wilson
 SIGMAS = (0.0, 0.5, 1.0, 2.0, 3.0)
 DELAYS = (0.0, 5.0, 10.0, 20.0, 40.0)
 BOOTSTRAP_RESAMPLES = 1000
-NO_WINDOW = (0.0, 0.0)  # case 2 has no change time to draw
+INTERACTIONS = ("encourage", "explain")
 
 
 def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,
@@ -42,7 +42,7 @@ def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     for axis, value, sensor in points:
         group = "default" if value == getattr(default, axis) else f"{axis}={value:g}"
         for i in range(runs):
-            event, run_seed = case_draw(2, scenario, seed, i, NO_WINDOW)
+            event, run_seed = case_draw(2, scenario, seed, i)
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
@@ -73,7 +73,7 @@ def estimator_error(scenario_path: Path, seed: int, planner: str, timeout_s: flo
     scenario = load_scenario(scenario_path)
     human, top = human_of(scenario), scenario.state.max_cost
     i = 0
-    while (draw := case_draw(2, scenario, seed, i, NO_WINDOW))[0].changes[0].value < top / 2:
+    while (draw := case_draw(2, scenario, seed, i))[0].changes[0].value < top / 2:
         i += 1
     event, run_seed = draw
     true = event.apply(scenario.state.of(human))
@@ -141,7 +141,7 @@ def interaction_specs(paper: Path, interact: Path, runs: int, seed: int, planner
     scenario = load_scenario(paper)
     specs = []
     for i in range(runs):
-        event, run_seed = case_draw(2, scenario, seed, i, NO_WINDOW)
+        event, run_seed = case_draw(2, scenario, seed, i)
         for group, path in (("reallocation", paper), ("interaction", interact)):
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=str(path.resolve()),
