@@ -302,8 +302,9 @@ class Estimator:
             keep = [h.component == component and h.location == exact and h.level == nearest
                     for h in belief.space]
         probs = [p if k else 0.0 for p, k in zip(belief.probs, keep, strict=True)]
-        if sum(probs) <= 0.0:  # the prior gave it no mass: believe the report alone
-            probs = [1.0 if k else 0.0 for k in keep]
+        if sum(probs) <= 0.0:  # the report refutes the whole belief: the prior, as it allows
+            prior = Belief.prior(self.locations, belief.max_cost, self.settings)
+            probs = [p if k else 0.0 for p, k in zip(prior.probs, keep, strict=True)]
         self.beliefs[agent] = Belief(belief.space, _normalised(probs), belief.max_cost)
 
     def state(self) -> StateModel:

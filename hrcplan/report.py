@@ -131,8 +131,6 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
                     else "sensed; a replan is already due, or nothing changed"
             elif sensing is Sensing.ESTIMATED:
                 seen = "not seen: the controller estimates the state from outcomes"
-            elif sensing is Sensing.NOISY:
-                seen = "not read at once: the sensor's reading is late or lost"
             else:
                 seen = "not modelled: the planner keeps the nominal state"
             console.print(escape(f"  {_at(item.time)}  state   {item.event}; {seen}"),

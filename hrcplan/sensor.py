@@ -66,11 +66,6 @@ class Reading:
     agent: str
     values: tuple[tuple[Key, float], ...]
 
-    def describe(self) -> str:
-        shown = ", ".join(f"{c}{f' at {loc}' if loc else ''} {v:g}"
-                          for (c, loc), v in self.values)
-        return f"sensor: {self.agent} {shown}"
-
     @classmethod
     def of(cls, agent: str, time: float, changes: Iterable[Change],
            locations: Sequence[str]) -> Reading:

@@ -290,3 +290,18 @@ def test_an_interaction_resets_the_belief_and_the_filter() -> None:
     flt.add(Reading(0.0, "h", ((("motivation", None), 9.0),)))
     flt.expect("h", ("motivation", None), 0.0)
     assert flt.state().of("h").motivation == 0.0 and flt.trigger() is None
+
+
+def test_a_reported_value_is_an_observation_under_single_causes() -> None:
+    nominal = StateModel(agents=(("h", AgentState(knowledge=1.0)),))
+    estimator = Estimator(nominal, ["h"], ["a", "b"])
+    estimator.observe_value("h", "capacity", "a", 7.0)
+    (top, p), = estimator.beliefs["h"].top(1)
+    assert top.describe() == "capacity at a = 7" and p == pytest.approx(1.0)
+    assert estimator.state().of("h") == AgentState(knowledge=1.0, capacity=(("a", 7.0),))
+    # The nominal value refutes the whole belief: back to the prior, less capacity causes.
+    estimator.observe_value("h", "capacity", "a", 0.0)
+    belief = estimator.beliefs["h"]
+    assert belief.probs[0] == pytest.approx(0.7 / (0.7 + 0.3 * (2 / 3 + 1 / 12)))
+    assert not any(p for h, p in zip(belief.space, belief.probs, strict=True)
+                   if h.component == "capacity" and h.location in (None, "a"))
