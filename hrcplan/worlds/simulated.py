@@ -244,8 +244,20 @@ class SimulatedWorld:
         sensor reads it (now, later, or never)."""
         if self.sensor is None:
             self.outbox.append(State.of(agent, self.time, changes, why))
-            return
-        reading = self.sensor.read(self.time, agent, self.true.of(agent))
+        else:
+            self._read(self.sensor, agent, why)
+
+    def _sample(self) -> None:
+        """The sensor's periodic reading of every agent."""
+        assert self.sensor is not None
+        for agent in self.order:
+            self._read(self.sensor, agent, None)
+        heapq.heappush(self.heap, (self.time + self.sensor.model.period, _SAMPLE, 0))
+
+    def _read(self, sensor: Sensor, agent: str, why: str | None) -> None:
+        """The sensor reads ``agent``'s true state: the reading is reported now, later (on
+        the heap), or, dropped, never."""
+        reading = sensor.read(self.time, agent, self.true.of(agent))
         if reading is None:
             return
         if reading.time <= self.time:
@@ -253,20 +265,6 @@ class SimulatedWorld:
         else:
             self.readings.append((reading, why))
             heapq.heappush(self.heap, (reading.time, _READING, len(self.readings) - 1))
-
-    def _sample(self) -> None:
-        """The sensor's periodic reading of every agent."""
-        assert self.sensor is not None
-        for agent in self.order:
-            reading = self.sensor.read(self.time, agent, self.true.of(agent))
-            if reading is None:
-                continue
-            if reading.time <= self.time:
-                self.outbox.append(self._reading(reading, None))
-            else:
-                self.readings.append((reading, None))
-                heapq.heappush(self.heap, (reading.time, _READING, len(self.readings) - 1))
-        heapq.heappush(self.heap, (self.time + self.sensor.model.period, _SAMPLE, 0))
 
     def _reading(self, reading: Reading, why: str | None) -> State:
         values = dict(reading.values)
