@@ -429,7 +429,7 @@ def serve(
     from hrcplan.planners import Options
     from hrcplan.report import dumps, run_json
     from hrcplan.scenario import load_scenario
-    from hrcplan.serve import Address, ConsoleWorld, Robots, bind
+    from hrcplan.serve import Address, ConsoleWorld, OperatorClock, Robots, bind
     from hrcplan.serve import serve as serve_console
 
     with _reported():
@@ -442,8 +442,9 @@ def serve(
         adapter = _adapter(planner, planner_cmd)
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
                             options=Options(timeout_s=timeout, seed=seed), sensing=sensing)
-        controller = Controller(loaded, adapter, settings, keep=out)
-        world = ConsoleWorld(controller, Robots(robot), time_scale,
+        controller = Controller(loaded, adapter, settings, keep=out,
+                                clock=OperatorClock(time_scale))
+        world = ConsoleWorld(controller, Robots(robot),
                              lambda text: _console(stderr=True).print(text, markup=False,
                                                                        soft_wrap=True))
         sock = bind(Address(host, port))
@@ -455,9 +456,9 @@ def serve(
         try:
             serve_console(world, sock, host, started)
         except KeyboardInterrupt:
-            _console(stderr=True).print("the console server stopped", soft_wrap=True)
             raise typer.Exit(130) from None
         finally:
+            _console(stderr=True).print("the console server stopped", soft_wrap=True)
             if out is not None and controller.end is not None:
                 write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
 

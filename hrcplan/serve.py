@@ -23,6 +23,7 @@ import asyncio
 import contextlib
 import errno
 import heapq
+import math
 import queue
 import socket
 import threading
@@ -77,6 +78,17 @@ class Address:
         return f"http://{host}:{self.port}/"
 
 
+class OperatorClock(WallClock):
+    """The console's wall clock: planning takes its time, and no action is ever overdue.
+
+    The operator reports the humans' outcomes, however late; a robot bridge that
+    goes away leaves its action running until it is back or the run is stopped.
+    """
+
+    def least_margin(self, units: float, seconds: float) -> float:
+        return math.inf
+
+
 class _Client:
     """One connection: its outgoing messages, and how many messages it has sent."""
 
@@ -93,17 +105,21 @@ class ConsoleWorld:
     the controller) and ``loop.call_soon_threadsafe`` (to the clients).
     """
 
-    def __init__(self, controller: Controller, robots: Robots, scale: float,
+    def __init__(self, controller: Controller, robots: Robots,
                  note: Callable[[str], None] = lambda text: None) -> None:
-        """``note`` tells the person who started the server how the run ends (or breaks)."""
-        self.controller, self.robots, self.scale, self.note = controller, robots, scale, note
+        """``controller`` runs on the wall clock (an OperatorClock); ``note`` tells the
+        person who started the server how the run ends (or breaks)."""
+        if controller.clock is None:
+            raise ValueError("the console's controller runs on the wall clock")
+        self.controller, self.robots, self.note = controller, robots, note
+        self.wall: WallClock = controller.clock  # the driver's, and the robots'
+        self.scale = self.wall.scale
         scenario = controller.scenario
         self.robot_agents = {a.name for a in scenario.agents if a.kind is AgentKind.ROBOT}
         self.inbox: queue.Queue[tuple[Event, _Client | None, int]] = queue.Queue(MAX_QUEUED)
         self.loop: asyncio.AbstractEventLoop | None = None
         self.clients: set[_Client] = set()
         self.log: list[str] = []  # every message sent to the clients so far, in order
-        self.wall = WallClock(scale)  # the driver's clock, and the robots'
         self.thread: threading.Thread | None = None
         self.snapshot: dict[str, Any] = run_json(controller.so_far())
         # the controller's thread only:
@@ -198,6 +214,8 @@ class ConsoleWorld:
     def receive(self, timeout: float | None) -> Event | None:
         self._accepted()
         self.snapshot = run_json(self.controller.so_far())
+        if timeout is not None and not math.isfinite(timeout):
+            timeout = None  # waiting for an action that is never overdue
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             due = self._completions[0][0] if self._completions else None

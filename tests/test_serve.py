@@ -280,3 +280,14 @@ def test_sensing_decides_what_a_report_does(sensing: str) -> None:
         if sensing == "none":
             assert change["replan"] is False
         assert server.get("/api/console")["sensing"] == sensing
+
+
+def test_a_human_action_waits_for_the_operator_however_late() -> None:
+    """The wall clock's overdue rule (2 s past the planned end) is not the console's."""
+    with served("--time-scale", "100") as server, connect(server.ws) as ws:
+        grasp = receive(ws, "dispatch", accept=lambda m: m["agent"] == "human")[-1]
+        time.sleep(3.0)  # 300 time units after a 10-unit grasp was due to end
+        assert not [a for a in server.get("/run.json")["actions"] if a["outcome"] == "failed"]
+        ws.send(json.dumps({"type": "done", "id": grasp["id"], "outcome": "succeeded"}))
+        done = receive(ws, "done", accept=lambda m: m["id"] == grasp["id"])[-1]
+        assert done["time"] >= 300
