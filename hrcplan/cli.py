@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional
 import typer
 
 from hrcplan import __version__
-from hrcplan.clock import Clock, WallClock
+from hrcplan.clock import WallClock
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.sensing import Sensing, SensorModel
 
@@ -139,7 +139,17 @@ SeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="Random seed (planner and simulation).")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")]
 NoModelOpt = Annotated[bool, typer.Option(
-    "--no-model", help="Baseline: plan with the nominal state, replan only after a failure.")]
+    "--no-model", help="Baseline: plan with the nominal state, replan only after a failure "
+    "(the same as --sensing none).")]
+SensingOpt = Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
+    "--sensing", help="How the controller learns the agents' state: perfect (default), "
+    "none, estimated (from action outcomes) or noisy (a sensor).")]
+SigmaOpt = Annotated[float, typer.Option(
+    "--sensor-sigma", min=0.0, max=1e6, help="Noisy sensing: the noise's standard deviation.")]
+DelayOpt = Annotated[float, typer.Option(
+    "--sensor-delay", min=0.0, max=1e6, help="Noisy sensing: how late a reading arrives.")]
+DropOpt = Annotated[float, typer.Option(
+    "--sensor-drop", min=0.0, max=0.99, help="Noisy sensing: the share of readings lost.")]
 MaxReplansOpt = Annotated[int, typer.Option(
     "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
 
@@ -216,25 +226,12 @@ def simulate(
         "--timeline", help="Timeline YAML of state-change events, e.g. "
         "problems/timelines/paper-distracted.yaml.")] = None,
     seed: SeedOpt = 1,
-    no_model: Annotated[bool, typer.Option(
-        "--no-model", help="Baseline: plan with the nominal state, replan only after a failure "
-        "(the same as --sensing none)."
-    )] = False,
-    sensing: Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
-        "--sensing", help="How the controller learns the agents' state: perfect (default), "
-        "none, estimated (from action outcomes) or noisy (a sensor).")] = None,
-    sigma: Annotated[float, typer.Option(
-        "--sensor-sigma", min=0.0, help="Noisy sensing: the noise's standard deviation."
-    )] = SensorModel.sigma,
-    delay: Annotated[float, typer.Option(
-        "--sensor-delay", min=0.0, help="Noisy sensing: how late a reading arrives."
-    )] = SensorModel.delay,
-    drop: Annotated[float, typer.Option(
-        "--sensor-drop", min=0.0, max=0.99, help="Noisy sensing: the share of readings lost."
-    )] = SensorModel.drop,
-    max_replans: Annotated[int, typer.Option(
-        "--max-replans", min=0, help="The run fails when it needs more replans than this.")
-    ] = DEFAULT_MAX_REPLANS,
+    no_model: NoModelOpt = False,
+    sensing: SensingOpt = None,
+    sigma: SigmaOpt = SensorModel.sigma,
+    delay: DelayOpt = SensorModel.delay,
+    drop: DropOpt = SensorModel.drop,
+    max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
@@ -286,6 +283,9 @@ def _interrupt(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
+CLOCKS = ("virtual", "wall")
+
+
 @app.command()
 def run(
     scenario: ScenarioArg,
@@ -296,10 +296,15 @@ def run(
     seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="The planner's random seed.")] = 1,
     no_model: NoModelOpt = False,
+    sensing: SensingOpt = None,
+    sigma: Annotated[float, typer.Option(
+        "--sensor-sigma", min=0.0, max=1e6,
+        help="Noisy sensing: the standard deviation the filter assumes of the readings.")
+    ] = SensorModel.sigma,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
-    clock: Annotated[Clock, typer.Option(
+    clock: Annotated[str, typer.Option(
         "--clock", help="virtual: time moves with the world's advance messages; wall: "
-        "seconds since the start, times --time-scale.")] = Clock.VIRTUAL,
+        "seconds since the start, times --time-scale.")] = "virtual",
     time_scale: Annotated[float, typer.Option(
         "--time-scale", min=1e-3, max=1e6,
         help="Wall clock: time units per second (20 runs a 50-unit move in 2.5 s).")] = 1.0,
@@ -313,6 +318,8 @@ def run(
     """Run the plan controller live: JSON lines with a world on stdin/stdout (or --world).
 
     The controller's messages go to stdout (and to the world), diagnostics to stderr.
+    With --sensing estimated the world's state messages are observations beside the
+    outcomes; with noisy they are a sensor's readings, filtered.
     """
     from hrcplan.controller import Controller
     from hrcplan.files import write_whole
@@ -325,11 +332,17 @@ def run(
 
     errors = _console(stderr=True)
     with _reported():
+        if clock not in CLOCKS:
+            raise InputError(f"--clock: {clock!r}; choose virtual or wall")
+        if no_model and sensing not in (None, Sensing.NONE):
+            raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
+                             f"{sensing.value}: give one of them")
         loaded = load_scenario(scenario, state)
         adapter = _adapter(planner, planner_cmd)
         settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
-                            options=Options(timeout_s=timeout, seed=seed))
-        wall = WallClock(time_scale) if clock is Clock.WALL else None
+                            options=Options(timeout_s=timeout, seed=seed), sensing=sensing,
+                            sensor=SensorModel(sigma=sigma))
+        wall = WallClock(time_scale) if clock == "wall" else None
         controller = Controller(loaded, adapter, settings, keep=out, clock=wall)
 
         def note(command: Command) -> None:
@@ -358,6 +371,12 @@ def world_command(
         "--timeline", help="Timeline YAML of state-change events.")] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="Seed of the outcome draws.")] = 1,
+    sensor: Annotated[bool, typer.Option(
+        "--sensor", help="Report the state through the noisy sensor (--sensing noisy in "
+        "simulate), not as it is.")] = False,
+    sigma: SigmaOpt = SensorModel.sigma,
+    delay: DelayOpt = SensorModel.delay,
+    drop: DropOpt = SensorModel.drop,
 ) -> None:
     """Be the simulated world of hrcplan run: the protocol on stdin/stdout, virtual clock.
 
@@ -376,8 +395,10 @@ def world_command(
         events = Timeline()
         if timeline is not None:
             events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
+        model = SensorModel(sigma=sigma, delay=delay, drop=drop) if sensor else None
         try:
-            serve(SimulatedWorld(loaded, events, seed), sys.stdin.fileno(), sys.stdout.fileno(),
+            serve(SimulatedWorld(loaded, events, seed, model), sys.stdin.fileno(),
+                  sys.stdout.fileno(),
                   lambda text: errors.print(f"hrcplan world: {text}", markup=False,
                                              soft_wrap=True))
         except KeyboardInterrupt:
@@ -487,6 +508,8 @@ ResumeOpt = Annotated[bool, typer.Option(
 ScenarioOpt = Annotated[Path, typer.Option(
     "--scenario", help="The scenario of the experiment (the default is relative to the "
     "directory you run in: the project's root).")]
+HumanOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--human", help="The human the experiment is about (default: the scenario's only one).")]
 CPUS = os.cpu_count() or 1
 
 
@@ -563,6 +586,7 @@ def sweep_table1(
     planner: PlannerOpt = DEFAULT_PLANNER,
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    human: HumanOpt = None,
     drop: Annotated[bool, typer.Option(
         "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
         "contributing (an addition to the paper).")] = True,
@@ -580,7 +604,7 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
+    from hrcplan.experiments import CASES, EXTENDED, human_of, parse_window, table1_specs
     from hrcplan.report import dumps, table1_csv, table1_json, table1_table
     from hrcplan.scenario import load_scenario
     from hrcplan.sweep import aggregate, grouped, rows_csv
@@ -590,8 +614,11 @@ def sweep_table1(
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended)
-        config = {"kind": "table1", "scenario": str(scenario.resolve()), "runs": runs,
+        who = human_of(loaded, human)
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
+                             who)
+        config = {"kind": "table1", "scenario": str(scenario.resolve()), "human": who,
+                  "runs": runs,
                   "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
                   "change_window": list(window) if window else None,
                   **({"extended": True} if extended else {})}
@@ -600,10 +627,11 @@ def sweep_table1(
         groups = grouped(rows)
         table = {case: aggregate(groups[case], agents)
                  for case in (EXTENDED if extended else CASES)}
-        data = table1_json(table, agents)
-        _publish(out, {"table1.csv": table1_csv(table, agents), "table1.json": dumps(data) + "\n",
+        data = table1_json(table, agents, who)
+        _publish(out, {"table1.csv": table1_csv(table, agents, who),
+                       "table1.json": dumps(data) + "\n",
                        "runs.csv": rows_csv(rows, agents)},
-                 data, table1_table(table, agents), json_output)
+                 data, table1_table(table, agents, who), json_output)
 
 
 @sweep_app.command("fig5")
@@ -618,6 +646,7 @@ def sweep_fig5(
     planner: PlannerOpt = DEFAULT_PLANNER,
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = Path("problems/paper.yaml"),
+    human: HumanOpt = None,
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
     resume: ResumeOpt = False,
@@ -636,17 +665,18 @@ def sweep_fig5(
         values = parse_costs(costs)
         loaded = load_scenario(scenario)
         agents = [a.name for a in loaded.agents]
-        specs = fig5_specs(scenario, values, runs, seed, planner, timeout)
-        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "costs": values,
+        who = human_of(loaded, human)
+        specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
+        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "human": who,
+                  "costs": values,
                   "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
-        human = human_of(loaded)
-        points = fig5_points(rows, agents, human)
-        draw_fig5(points, out / "fig5.png", human)
+        points = fig5_points(rows, agents, who)
+        draw_fig5(points, out / "fig5.png", who)
         data = {"points": points}
         _publish(out, {"fig5.csv": points_csv(points), "fig5.json": dumps(data) + "\n",
-                       "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points),
+                       "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points, who),
                  json_output, drawn=("fig5.png",))
 
 
@@ -783,6 +813,11 @@ def _terminated(signum: int, frame: object) -> None:
 
 def main() -> None:
     """Entry point of the ``hrcplan`` console script."""
-    signal.signal(signal.SIGTERM, _terminated)
+    for name in ("SIGTERM", "SIGHUP"):  # SIGHUP: the terminal closed
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), _terminated)
+    from hrcplan.prctl import become_subreaper
+
+    become_subreaper()
     app()
 

@@ -98,4 +98,4 @@ class ExecutorError(HrcplanError):
 class WorldError(HrcplanError):
     """The world of ``hrcplan run`` cannot be started, or closed before the run ended."""
 
-    exit_code = 12
+    exit_code = 13

@@ -25,6 +25,8 @@ from hrcplan.scenario import (
     AgentKind,
     Fields,
     Scenario,
+    cut,
+    listing,
     load_scenario,
     read_yaml,
 )
@@ -60,10 +62,20 @@ EXTENDED = ("1a", "1b", "1c", "1d", "2a", "2b", "2c", "2d")
 SENSING_OF_CASE = {"a": "none", "b": "perfect", "c": "estimated", "d": "noisy"}
 
 
-def human_of(scenario: Scenario) -> str:
+def human_of(scenario: Scenario, name: str | None = None) -> str:
+    """The human the paper's experiments are about: ``name`` (``--human``), or the
+    scenario's only human."""
     humans = [a.name for a in scenario.agents if a.kind is AgentKind.HUMAN]
+    if name is not None:
+        if name not in humans:
+            raise InputError(f"--human: {name!r} is not a human agent of {scenario.path}; its "
+                             f"humans: {', '.join(humans) or 'none'}")
+        return name
     if not humans:
         raise InputError(f"{scenario.path}: the paper's experiments need a human agent")
+    if len(humans) > 1:
+        raise InputError(f"{scenario.path} has several humans ({', '.join(humans)}); say which "
+                         "one the experiment is about with --human NAME")
     return humans[0]
 
 
@@ -74,8 +86,9 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options) -> floa
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  timeout_s: float, drop: bool = True,
                  change_window: tuple[float, float] | None = None,
-                 extended: bool = False) -> list[RunSpec]:
-    """The paper's four cases; ``a`` without the model, ``b`` with it, on the same draws;
+                 extended: bool = False, human: str | None = None) -> list[RunSpec]:
+    """The paper's four cases for ``human`` (default: the scenario's only human);
+    ``a`` without the model, ``b`` with it, on the same draws;
     ``extended`` adds ``c`` (estimated sensing) and ``d`` (noisy sensing), on them too.
 
     Case 1 (non-contributing human): at a time drawn uniformly over the
@@ -96,7 +109,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     specs = []
     for i in range(runs):
         for case in CASE_DRAWS:
-            event, run_seed = case_draw(case, scenario, seed, i, window, drop)
+            event, run_seed = case_draw(case, scenario, seed, i, window, drop, human)
             for suffix in "abcd" if extended else "ab":
                 sensing = SENSING_OF_CASE[suffix] if suffix in "cd" else None
                 specs.append(RunSpec(
@@ -111,11 +124,12 @@ CASE_DRAWS = (1, 2)
 
 
 def case_draw(case: int, scenario: Scenario, seed: int, i: int,
-              window: tuple[float, float] = (0.0, 0.0), drop: bool = True) -> tuple[Event, int]:
+              window: tuple[float, float] = (0.0, 0.0), drop: bool = True,
+              human: str | None = None) -> tuple[Event, int]:
     """Run ``i``'s draw of Table I's case 1 (its change time from ``window``) or 2
-    (see table1_specs): the human's event, and the seed of the run's outcomes. Every
-    experiment that uses a case uses these draws."""
-    human, top = human_of(scenario), scenario.state.max_cost
+    (see table1_specs): the ``human``'s event, and the seed of the run's outcomes.
+    Every experiment that uses a case uses these draws."""
+    human, top = human_of(scenario, human), scenario.state.max_cost
     draw = random.Random(f"table1/{seed}/case{case}/{i}")
     if case == 1:
         at, component = round(draw.uniform(*window), 3), draw.choice(COMPONENTS)
@@ -153,21 +167,22 @@ def parse_costs(text: str) -> list[float]:
                     or 0 < v < MIN_MAGNITUDE for v in values):
             raise ValueError
     except ValueError:
-        raise InputError(f"--costs: {text!r}; give START:STOP[:STEP] (e.g. 0:12) or a list "
+        raise InputError(f"--costs: {cut(text)}; give START:STOP[:STEP] (e.g. 0:12) or a list "
                          f"(e.g. 0,5,10): at most {MAX_COSTS} numbers from 0 to "
                          f"{MAX_COST_VALUE:g}") from None
     twice = sorted({v for v in values if values.count(v) > 1})
     if twice:
-        raise InputError(f"--costs: {text!r} gives {', '.join(f'{v:g}' for v in twice)} more "
+        raise InputError(f"--costs: {cut(text)} gives {listing([f'{v:g}' for v in twice])} more "
                          "than once; each cost is one point of the figure")
     return values
 
 
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
-               planner: str, timeout_s: float, at: float = 1.0) -> list[RunSpec]:
-    """The human's motivation raised at ``at`` (early) to each cost, with the model."""
+               planner: str, timeout_s: float, at: float = 1.0,
+               human: str | None = None) -> list[RunSpec]:
+    """The ``human``'s motivation raised at ``at`` (early) to each cost, with the model."""
     scenario = load_scenario(scenario_path)
-    human = human_of(scenario)
+    human = human_of(scenario, human)
     specs = []
     for cost in costs:
         for i in range(runs):
@@ -278,8 +293,8 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         if not values:
             raise f.fail(f"vary.{name}", "give at least one value")
         _check_parameter(f, name, values, loaded)
-        if len({repr(v) for v in values}) < len(values):
-            raise f.fail(f"vary.{name}", f"a value is listed twice in {values}")
+        if len({(type(v) is bool, v) for v in values}) < len(values):  # 1 and 1.0 are one
+            raise f.fail(f"vary.{name}", f"a value is listed twice in {cut(values)}")
         axes.append((name, values))
     specs = []
     for name, scenario in zip(names, loaded, strict=True):

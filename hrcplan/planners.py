@@ -8,7 +8,6 @@ parsing. ``PLANNERS`` feeds the ``--planner`` choices.
 from __future__ import annotations
 
 import contextlib
-import functools
 import importlib.util
 import math
 import os
@@ -46,6 +45,8 @@ from hrcplan.plan import (
     parse_sequential,
     schedule,
 )
+from hrcplan.prctl import PR_SET_PDEATHSIG, adopting, available, prctl
+from hrcplan.scenario import cut
 
 LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
                             r"reached", re.IGNORECASE)
@@ -72,6 +73,11 @@ class Options:
     patience_s: float = 1.0
 
 
+def _printable(line: str, width: int) -> str:
+    line = "".join(c if c.isprintable() or c == "\t" else "?" for c in line[:width * 4])
+    return line if len(line) <= width else line[:width - 3] + "..."
+
+
 @dataclass(frozen=True)
 class Finished:
     """What a planner process left behind."""
@@ -81,10 +87,11 @@ class Finished:
     workdir: Path
     wall_time_s: float
 
-    def excerpt(self, lines: int = 8) -> str:
+    def excerpt(self, lines: int = 8, width: int = 160) -> str:
         """What a person needs of the output: its first error or warning lines (the
-        cause, which a long output would push out of its tail), then its last lines."""
-        every = self.output.strip().splitlines()
+        cause, which a long output would push out of its tail), then its last lines;
+        each cut to ``width`` characters, characters a terminal would act on shown as '?'."""
+        every = [_printable(line, width) for line in self.output.strip().splitlines()]
         flagged = [ln for ln in every if ERROR_LINE.search(ln)][:4]
         return "\n".join(flagged + [ln for ln in every[-lines:] if ln not in flagged]) \
             or "(no output)"
@@ -110,7 +117,7 @@ class Adapter:
 
     name: str
     classical = False  # plans on the domain's classical twin
-    grace_s = 0.0  # GRACE_S for planners that stop at their own time limit
+    grace_s = 0.0  # GRACE_S for planners that stop at their own time limit (0: none)
     attempts = 1  # runs to try when a run flakes (PlannerFlaked)
     reports_metric = False  # the cost it prints is the problem's metric, as VAL computes it
 
@@ -209,7 +216,8 @@ class Lpg(Adapter):
 
     Now and then (about 1 run in 10 here, whatever the seed) LPG reports a
     plan of N actions but writes a plan without them; that run is repeated.
-    Otherwise the same seed gives the same plan.
+    The same seed does not always give the same plan with ``-quality`` (see
+    the README), so LPG runs are not reproducible byte for byte.
     """
 
     name = "lpg"
@@ -295,9 +303,9 @@ class CommandTemplate(Adapter):
         try:
             words = shlex.split(template)
         except ValueError as e:
-            raise InputError(f"--planner-cmd: {template!r}: {e}; check its quotes") from None
+            raise InputError(f"--planner-cmd: {cut(template)}: {e}; check its quotes") from None
         if not words or "DOMAIN" not in words or "PROBLEM" not in words:
-            raise InputError(f"--planner-cmd: {template!r} must name a program and "
+            raise InputError(f"--planner-cmd: {cut(template)} must name a program and "
                                   "contain the words DOMAIN and PROBLEM, e.g. "
                                   "'optic-clp DOMAIN PROBLEM'")
         self.words = words
@@ -346,7 +354,6 @@ class Portfolio(Adapter):
         if not time_factors or time_factors[0] != 1.0:
             raise ValueError("a portfolio starts with the problem as stated (factor 1)")
         self.planner, self.time_factors, self.tolerance = planner, time_factors, tolerance
-        self.classical = planner.classical
 
 
 PLANNERS: dict[str, Adapter] = {
@@ -416,28 +423,6 @@ class _Output:
 
 _RUNNING: set[int] = set()
 """Process groups of the planners running in this process: a termination kills them."""
-_LINUX = sys.platform.startswith("linux")
-PR_SET_PDEATHSIG = 1
-PR_SET_CHILD_SUBREAPER = 36
-
-
-def prctl(option: int, value: int) -> None:
-    """Linux's prctl(2), where it exists; elsewhere nothing."""
-    if not _LINUX:
-        return
-    import ctypes
-
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(option, value, 0, 0, 0)
-
-
-@functools.cache
-def _become_subreaper() -> None:
-    # Processes a planner leaves behind in sessions of their own become our children
-    # rather than init's, so that hrcplan can end them (Linux).
-    prctl(PR_SET_CHILD_SUBREAPER, 1)
-
-
 def _die_with_parent() -> None:  # runs in the planner's process before exec
     prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
@@ -457,21 +442,26 @@ def end_running_planners() -> None:
             os.killpg(group, signal.SIGKILL)
 
 
-def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished:
+def run_process(command: list[str], workdir: Path, timeout_s: float,
+                die_with_parent: bool = False) -> Finished:
     """Run a command in ``workdir``; on timeout kill its process group, keep its output.
+
+    ``die_with_parent``: on Linux the process is killed if this one dies, even by
+    kill -9; for programs without a time limit of their own (it costs a few ms a
+    start: Python can no longer use vfork).
 
     Every wait is bounded: once the process has exited (or been killed at the time
     limit), what is left of its process group is killed, its output is read for at
     most DRAIN_S more, and processes it left in other sessions are ended too.
     """
-    _become_subreaper()
-    before = _children() if _LINUX else set()
+    before = _children() if adopting() else set()
     began = time.perf_counter()
     try:
         process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                    start_new_session=True,
-                                   preexec_fn=_die_with_parent if _LINUX else None)
+                                   preexec_fn=_die_with_parent if die_with_parent and available()
+                                   else None)
     except FileNotFoundError:
         raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
     except PermissionError:
@@ -493,7 +483,7 @@ def run_process(command: list[str], workdir: Path, timeout_s: float) -> Finished
         _RUNNING.discard(process.pid)
         assert process.stdout is not None
         process.stdout.close()
-        if _LINUX:
+        if adopting():
             _end_orphans(before | {process.pid})
     return Finished(code, output.text(), workdir, time.perf_counter() - began)
 
@@ -589,7 +579,8 @@ def _attempt(adapter: Adapter, domain: Domain, domain_text: str, problem_text: s
         (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
         (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
         command = adapter.command(workdir / "domain.pddl", workdir / "problem.pddl", options)
-        finished = run_process(command, workdir, options.timeout_s + adapter.grace_s)
+        finished = run_process(command, workdir, options.timeout_s + adapter.grace_s,
+                               die_with_parent=not adapter.grace_s)
         if keep is not None:
             write_whole(keep / "domain.pddl", domain_text)
             write_whole(keep / "problem.pddl", problem_text)

@@ -327,7 +327,7 @@ def test_a_world_that_closes_mid_run_ends_it_as_a_failure(session: Start) -> Non
     assert cancel["type"] == "cancel" and set(cancel["ids"]) >= {"p0-0", "p0-1"}
     assert end["success"] is False and "the world closed its end" in end["why"]
     code, err = run.finish()
-    assert code == 12 and "error: the world closed its end" in err
+    assert code == WorldError.exit_code and "error: the world closed its end" in err
     assert time.monotonic() - began < 5
 
 
@@ -393,7 +393,7 @@ def test_a_world_command_that_fails(world: str, expected: str) -> None:
     ran = subprocess.run([*HRCPLAN, "run", str(PAPER), "--world", world], capture_output=True,
                          timeout=LIMIT_S, cwd=ROOT)
     err = ran.stderr.decode()
-    assert ran.returncode == 12 and expected in err and "Traceback" not in err
+    assert ran.returncode == WorldError.exit_code and expected in err and "Traceback" not in err
     assert time.monotonic() - began < 10
 
 
@@ -408,7 +408,8 @@ def test_the_simulated_world_without_its_controller_exits_cleanly() -> None:
     assert json.loads(out.splitlines()[0]) == {"type": "advance", "time": 0.0}
     closed = subprocess.run([*HRCPLAN, "world", str(PAPER)], input=b"", capture_output=True,
                             timeout=LIMIT_S, cwd=ROOT)
-    assert closed.returncode == 12 and b"the controller closed its end" in closed.stderr
+    assert closed.returncode == WorldError.exit_code
+    assert b"the controller closed its end" in closed.stderr
     assert b"Traceback" not in closed.stderr
 
 
@@ -487,3 +488,46 @@ def test_on_the_wall_clock_a_plan_starts_when_it_is_ready(session: Start) -> Non
     run.send({"type": "stop"})
     assert run.read_until("end")[-1]["why"] == "stopped by the world"
     assert run.finish()[0] == 0
+
+
+# -- sensing over the protocol ---------------------------------------------------------
+
+
+def test_run_noisy_with_the_sensing_world_is_simulate_noisy(tmp_path: Path) -> None:
+    """The world's sensor reads the state; the controller filters what it reports."""
+    world = (f"{sys.executable} -m hrcplan world {PAPER} --timeline {DISTRACTED} --seed 3 "
+             "--sensor --sensor-sigma 1 --sensor-delay 5 --sensor-drop 0.1")
+    ran = subprocess.run([*HRCPLAN, "run", str(PAPER), "--sensing", "noisy", "--seed", "3",
+                          "--world", world, "--out", str(tmp_path / "run")],
+                         capture_output=True, timeout=120, cwd=ROOT)
+    assert ran.returncode == 0, ran.stderr.decode()
+    simulated = subprocess.run([*HRCPLAN, "simulate", str(PAPER), "--timeline", str(DISTRACTED),
+                                "--seed", "3", "--sensing", "noisy", "--out",
+                                str(tmp_path / "sim")], capture_output=True, timeout=120, cwd=ROOT)
+    assert simulated.returncode == 0, simulated.stderr.decode()
+    live = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert _masked(live) == _masked(json.loads((tmp_path / "sim" / "run.json").read_text()))
+    assert live["sensing"] == "noisy" and live["success"]
+    assert live["plans"][1]["belief"].startswith("human: knowledge")
+
+
+def test_run_estimated_takes_reported_states_as_observations(session: Start) -> None:
+    """In run a state message is an observation: the estimator believes capacity 10 at wp5."""
+    run = session(PAPER, "--sensing", "estimated")
+    world = PerfectWorld(run)
+    got = world.advance(0.0)
+    while True:
+        now, done = world.step(got[-1]["until"])
+        if any(a["agent"] == "human" and a["name"] == "grasp" for a in done):
+            break
+        got = world.advance(now)
+    run.send({"type": "state", "agent": "human", "time": now, "capacity": {"wp5": 10}})
+    dispatched_before = len(world.dispatched)
+    end = _run_to_end(world, world.advance(now))
+    plans = [m for m in run.seen if m["type"] == "plan"]
+    assert [p["reason"] for p in plans] == ["initial", "state-change"]
+    after = world.dispatched[dispatched_before:]
+    assert not [a for a in after if a["agent"] == "human" and "wp5" in a["args"]]
+    assert end["success"] is True and end["failed"] == 0
+    code, err = run.finish()
+    assert code == 0, err

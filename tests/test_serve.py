@@ -24,6 +24,7 @@ from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import ClientConnection, connect
 from websockets.typing import Origin
 
+from hrcplan.errors import WorldError
 from tests.conftest import CONSOLE_ENV, PAPER
 
 START_S = 30.0  # to start the server: imports and reading the domain, on a busy machine
@@ -248,7 +249,7 @@ def test_a_port_in_use_is_a_clear_error() -> None:
         done = subprocess.run([sys.executable, "-m", "hrcplan", "serve", str(PAPER), "--port",
                                str(port)], capture_output=True, text=True, timeout=60,
                               env={**os.environ, **CONSOLE_ENV})
-    assert done.returncode == 12, done.stderr
+    assert done.returncode == WorldError.exit_code, done.stderr
     assert f"--port {port}" in done.stderr and "Traceback" not in done.stderr
 
 

@@ -441,6 +441,38 @@ def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path
     assert row()["assigned"]["human"] == 0
 
 
+def test_sweep_sensing_draws_success_and_replans_against_the_sensor(
+        cli: Cli, tmp_path: Path) -> None:
+    result = cli("sweep", "sensing", "--runs", "2", "--out", tmp_path, "--json")
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    sensors = sorted((p["sigma"], p["delay"]) for p in data["points"])
+    assert sensors == sorted({(s, 5.0) for s in (0.0, 0.5, 1.0, 2.0, 3.0)}
+                             | {(1.0, d) for d in (0.0, 10.0, 20.0, 40.0)})
+    for mode in ("estimated", "noisy"):
+        trace = data["error_over_time"][mode]
+        assert trace[0][0] == 0.0 and trace[-1][1] < trace[0][1]  # it learns
+    assert (tmp_path / "sensing.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sweep_interaction_pairs_the_arms_on_the_same_draws(cli: Cli, tmp_path: Path) -> None:
+    one = cli("sweep", "interaction", "--runs", "3", "--workers", "1", "--out",
+              tmp_path / "one", "--json")
+    two = cli("sweep", "interaction", "--runs", "3", "--workers", "2", "--out",
+              tmp_path / "two", "--json")
+    assert one.exit_code == 0, one.output
+    assert json.loads(one.stdout) == json.loads(two.stdout)
+    arms = {p["arm"]: p for p in json.loads(one.stdout)["points"]}
+    assert set(arms) == {"reallocation", "interaction"}
+    rows = _rows(tmp_path / "one")
+    by_arm = {r["key"].split("/")[0]: r for r in rows if r["key"].endswith("/0002")}
+    # Draw 2 has the human's motivation at 9: the robot encourages instead of taking over.
+    assert by_arm["interaction"]["interactions"] == 1 and "interactions" not in \
+        by_arm["reallocation"]
+    assert by_arm["interaction"]["succeeded"]["human"] > \
+        by_arm["reallocation"]["succeeded"]["human"]
+
+
 def test_grid_varies_scenario_weights_and_table1_cases(cli: Cli, tmp_path: Path) -> None:
     config = _grid(tmp_path, f"""
 scenarios: [{PAPER}]
@@ -477,33 +509,42 @@ vary:
             assert share[(case, weight, 10)] >= share[(case, weight, 1)]
 
 
-def test_sweep_sensing_draws_success_and_replans_against_the_sensor(
-        cli: Cli, tmp_path: Path) -> None:
-    result = cli("sweep", "sensing", "--runs", "2", "--out", tmp_path, "--json")
+def test_the_sensitivity_grid_of_the_readme_is_a_valid_config() -> None:
+    specs, config = grid_specs(ROOT / "problems" / "grids" / "sensitivity.yaml")
+    assert len(specs) == 2 * 4 * 5 * 40 and config["seed"] == 1
+    assert {dict(s.params)["case"] for s in specs} == {1, 2}
+
+
+KITCHEN = ROOT / "problems" / "kitchen.yaml"
+
+
+@pytest.mark.parametrize("planner", ["portfolio", "fast-downward"])
+def test_table1_on_a_domain_of_its_own_names_its_agents(cli: Cli, tmp_path: Path,
+                                                        planner: str) -> None:
+    """The kitchen (roles of its own, a generated twin, the default template): Table I
+    about its cook "chef", columns keyed by the scenario's agents, the paper's too."""
+    result = cli("sweep", "table1", "--runs", "2", "--scenario", KITCHEN, "--human", "chef",
+                 "--planner", planner, "--out", tmp_path, "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.stdout)
-    sensors = sorted((p["sigma"], p["delay"]) for p in data["points"])
-    assert sensors == sorted({(s, 5.0) for s in (0.0, 0.5, 1.0, 2.0, 3.0)}
-                             | {(1.0, d) for d in (0.0, 10.0, 20.0, 40.0)})
-    for mode in ("estimated", "noisy"):
-        trace = data["error_over_time"][mode]
-        assert trace[0][0] == 0.0 and trace[-1][1] < trace[0][1]  # it learns
-    assert (tmp_path / "sensing.png").read_bytes()[:4] == b"\x89PNG"
+    for row in data.values():
+        assert set(row["assigned_pct"]) == {"arm", "chef"}
+        assert row["paper"]["assigned_pct"].keys() == {"chef", "arm"}
+    assert data["1a"]["paper"]["assigned_pct"]["chef"] == 65.60  # the paper's human
+    csv = (tmp_path / "table1.csv").read_text().splitlines()
+    assert "assigned_pct_chef" in csv[0] and sum(",paper," in line for line in csv) == 4
 
 
-def test_sweep_interaction_pairs_the_arms_on_the_same_draws(cli: Cli, tmp_path: Path) -> None:
-    one = cli("sweep", "interaction", "--runs", "3", "--workers", "1", "--out",
-              tmp_path / "one", "--json")
-    two = cli("sweep", "interaction", "--runs", "3", "--workers", "2", "--out",
-              tmp_path / "two", "--json")
-    assert one.exit_code == 0, one.output
-    assert json.loads(one.stdout) == json.loads(two.stdout)
-    arms = {p["arm"]: p for p in json.loads(one.stdout)["points"]}
-    assert set(arms) == {"reallocation", "interaction"}
-    rows = _rows(tmp_path / "one")
-    by_arm = {r["key"].split("/")[0]: r for r in rows if r["key"].endswith("/0002")}
-    # Draw 2 has the human's motivation at 9: the robot encourages instead of taking over.
-    assert by_arm["interaction"]["interactions"] == 1 and "interactions" not in \
-        by_arm["reallocation"]
-    assert by_arm["interaction"]["succeeded"]["human"] > \
-        by_arm["reallocation"]["succeeded"]["human"]
+def test_human_is_asked_for_and_checked(cli: Cli, tmp_path: Path) -> None:
+    two = tmp_path / "two-humans.yaml"
+    two.write_text(PAPER.read_text().replace(
+        "../domains/paper", str(ROOT / "domains" / "paper")).replace(
+        "  - {name: human, type: human, at: wp4}",
+        "  - {name: human, type: human, at: wp4}\n  - {name: ada, type: human, at: wp1}"))
+    result = cli("sweep", "table1", "--runs", "1", "--scenario", two, "--out", tmp_path / "o")
+    assert result.exit_code == InputError.exit_code
+    assert "several humans (human, ada); say which one" in result.stderr
+    result = cli("sweep", "fig5", "--runs", "1", "--scenario", PAPER, "--human", "robot",
+                 "--out", tmp_path / "f")
+    assert result.exit_code == InputError.exit_code
+    assert "--human: 'robot' is not a human agent" in result.stderr
