@@ -117,3 +117,23 @@ def test_slider_and_failed_button_make_replans(browser: Browser,
         href = page.locator("#download").get_attribute("href")
         assert href == "/run.json"
         assert page.problems == [] and other.problems == []  # type: ignore[attr-defined]
+
+
+def test_a_reloaded_page_shows_the_same_run_and_stop_ends_it(browser: Browser) -> None:
+    with served("--time-scale", str(SCALE)) as server:
+        page = _open(browser, server.url)
+        page.locator("input[data-agent=human][data-component=motivation]").fill("4")
+        expect(page.locator("#log li.state")).to_contain_text(["motivation = 4"])
+        # The queued actions are cancelled; the running ones stay until they end.
+        expect(page.locator("#log li.cancel")).to_have_count(1)
+        before = page.locator("g.bar").count()
+        assert before == 2
+        page.reload()
+        expect(page.locator("g.bar")).to_have_count(before)
+        expect(page.locator("input[data-agent=human][data-component=motivation]")
+               ).to_have_value("4")
+        page.once("dialog", lambda dialog: dialog.accept())
+        page.locator("#stop").click()
+        expect(page.locator("#status")).to_have_text("ended: failure")
+        expect(page.locator("#log li.end").last).to_contain_text("the operator stopped the run")
+        assert page.problems == []  # type: ignore[attr-defined]
