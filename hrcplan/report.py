@@ -4,19 +4,20 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
 from hrcplan.errors import HrcplanError
-from hrcplan.messages import Command, End, Error
-from hrcplan.messages import Plan as PlanCommand
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
-from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Run, Sensing, StateChange
+
+if TYPE_CHECKING:
+    from hrcplan.messages import Command
+    from hrcplan.simulate import Run
 
 # The sweeps' tables import the experiments and the sweep machinery when they are
 # made, so that showing one plan or run does not.
@@ -92,6 +93,8 @@ def _at(t: float) -> str:
 
 def print_run(console: Console, run: Run, scenario: Scenario) -> None:
     """The run as a story: each plan, each action's outcome, state changes, replans."""
+    from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Sensing, StateChange
+
     mode = "with the agent-state model" if run.settings.model else "without the model"
     sensing = run.settings.sensing
     if sensing is Sensing.ESTIMATED:
@@ -361,6 +364,9 @@ def interaction_table(points: list[dict[str, Any]]) -> Table:
 
 def command_note(command: Command) -> str | None:
     """A line for people about one of the controller's commands (None: not worth one)."""
+    from hrcplan.messages import End, Error, Reason
+    from hrcplan.messages import Plan as PlanCommand
+
     if isinstance(command, PlanCommand):
         title = "plan 0" if command.reason is Reason.INITIAL else \
             f"replan {command.index} at t={command.time:g} ({command.reason.value}: {command.why})"

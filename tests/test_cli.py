@@ -148,6 +148,7 @@ def test_plan_imports_neither_sweeps_nor_plots_nor_parsers() -> None:
     modules = _imported("plan", PAPER, "--json")
     assert {"hrcplan.pipeline", "jinja2"} <= modules
     assert not modules & (PLOTS_AND_SWEEPS | PARSERS - {"jinja2"})
+    assert not modules & {"hrcplan.controller", "hrcplan.messages", "hrcplan.simulate"}
 
 
 def _script_error(cli: Cli, *args: Any) -> Any:
