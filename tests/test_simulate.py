@@ -328,3 +328,20 @@ def test_changes_at_one_time_make_one_replan() -> None:
     assert [c.replan for c in run.state_changes] == [True, False]
     assert [p.reason for p in run.plans].count(Reason.STATE_CHANGE) == 1
     assert run.plans[1].time == 50.0  # once the robot's move, under way at t=5, ended
+
+
+def test_a_domain_of_its_own_names_simulates_and_puts_down() -> None:
+    """The kitchen's roles drive the world: the cook stops after its first take and puts
+    the carrot down where it stands (item-at, hands-empty), and the robot does the rest.
+    (Fast Downward's nominal kitchen plan gives the cook nothing to take: the sweep test
+    runs it.)"""
+    loaded = load_scenario(PROBLEMS / "kitchen.yaml")
+    stop = Timeline((Event("chef", (Change("motivation", 10),), after=After("chef", "take"),
+                           drop=True),))
+    run = simulate(loaded, stop, PLANNERS["portfolio"], Settings())
+    assert run.success
+    put_down = next(c for c in run.state_changes if "puts down" in c.event
+                    and "carrot" in c.event)
+    assert put_down.event == "chef puts down carrot at pantry"
+    after = [e for e in run.executed if e.plan > 0]
+    assert after and {e.agent for e in after} == {"arm"}
