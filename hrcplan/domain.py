@@ -332,8 +332,13 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
 
 @cache
 def _code_digest() -> str:
-    # A change to this module's parsing invalidates the cache even within a version.
-    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    # A change to the parsing code (this module, the cost terms and twin, the roles)
+    # invalidates the cache even within a version.
+    here = Path(__file__).parent
+    digest = hashlib.sha256()
+    for name in ("domain.py", "twin.py", "roles.py"):
+        digest.update((here / name).read_bytes())
+    return digest.hexdigest()
 
 
 def _cache_path(durative_text: str, classical_text: str, roles_text: str) -> Path | None:

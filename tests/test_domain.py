@@ -218,3 +218,23 @@ def test_a_domain_file_that_is_not_utf8(tmp_path: Path, file: str) -> None:
         f.write(b"; caf\xe9\n")
     with pytest.raises(DomainError, match=rf"{file}: byte \d+ is not UTF-8 text"):
         load_domain(directory)
+
+
+def test_the_cache_key_changes_with_the_parsing_code(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A cached domain is one that today's code parsed: editing the cost terms' or the
+    roles' module (not only domain.py) is a miss."""
+    texts = ("(define (domain d))", "", "")
+    first = domain_module._cache_path(*texts)
+    real = Path.read_bytes
+
+    def edited(path: Path) -> bytes:
+        data = real(path)
+        return data + b"\n# edited\n" if path.name == "twin.py" else data
+
+    domain_module._code_digest.cache_clear()
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    try:
+        assert domain_module._cache_path(*texts) != first
+    finally:
+        monkeypatch.undo()
+        domain_module._code_digest.cache_clear()
