@@ -40,13 +40,6 @@ from pathlib import Path
 from hrcplan.cache import PlanCache
 from hrcplan.clock import WallClock
 from hrcplan.effects import Started, finish, start, unmet
-from hrcplan.errors import (
-    InvalidPlan,
-    PlannerCrashed,
-    PlannerTimeout,
-    PlanParseError,
-    Unsolvable,
-)
 from hrcplan.estimator import Estimator, EstimatorSettings
 from hrcplan.messages import (
     Action,
@@ -65,7 +58,7 @@ from hrcplan.messages import (
     Stop,
     Waiting,
 )
-from hrcplan.pipeline import scenario_domain, solve
+from hrcplan.pipeline import NO_PLAN, scenario_domain, solve
 from hrcplan.plan import PlanAction
 from hrcplan.planners import Adapter, Options
 from hrcplan.scenario import AgentKind, Atom, Scenario, StateModel
@@ -74,8 +67,6 @@ from hrcplan.sensor import Reading, ReadingFilter, component_value
 from hrcplan.twin import StateEffect, domain_state_effects
 
 DEFAULT_MAX_REPLANS = 5
-NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPlan)
-"""Planner outcomes that end a run as a failure rather than stop the program."""
 OVERDUE_FRACTION = 0.5
 OVERDUE_MIN = 5.0
 """Wall clock: an action is overdue once half its duration, and at least the

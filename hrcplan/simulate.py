@@ -15,7 +15,6 @@ from pathlib import Path
 from hrcplan.cache import PlanCache
 from hrcplan.controller import (
     DEFAULT_MAX_REPLANS,
-    NO_PLAN,
     Controller,
     Executed,
     PlanRecord,
@@ -31,7 +30,7 @@ from hrcplan.sensing import Sensing
 from hrcplan.timeline import Timeline
 from hrcplan.worlds.simulated import Cause, SimulatedWorld, success_probability
 
-__all__ = ["DEFAULT_MAX_REPLANS", "NO_PLAN", "Cause", "Executed", "Outcome", "PlanRecord",
+__all__ = ["DEFAULT_MAX_REPLANS", "Cause", "Executed", "Outcome", "PlanRecord",
            "Reason", "Run", "Sensing", "Settings", "StateChange", "simulate",
            "success_probability"]
 

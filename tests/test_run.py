@@ -131,6 +131,15 @@ def _run_to_end(world: PerfectWorld, got: list[Message]) -> Message:
     return got[-1]
 
 
+def _until_the_humans_grasp(world: PerfectWorld, got: list[Message]) -> float:
+    """Run until the human's grasp is done (not yet advanced past); the time it ends."""
+    while True:
+        now, done = world.step(got[-1]["until"])
+        if any(a["agent"] == "human" and a["name"] == "grasp" for a in done):
+            return now
+        got = world.advance(now)
+
+
 Start = Callable[..., Session]
 
 
@@ -159,11 +168,7 @@ def test_a_reported_state_change_replans_and_the_human_keeps_away_from_wp5(
     world = PerfectWorld(run)
     got = world.advance(0.0)
     assert got[0]["type"] == "plan" and got[0]["reason"] == "initial"
-    while True:
-        now, done = world.step(got[-1]["until"])
-        if any(a["agent"] == "human" and a["name"] == "grasp" for a in done):
-            break
-        got = world.advance(now)
+    now = _until_the_humans_grasp(world, got)
     run.send({"type": "state", "agent": "human", "time": now, "capacity": {"wp5": 10}})
     run.send("this is not json")
     cancel, error = run.read_until("error")
@@ -516,11 +521,7 @@ def test_run_estimated_takes_reported_states_as_observations(session: Start) -> 
     run = session(PAPER, "--sensing", "estimated")
     world = PerfectWorld(run)
     got = world.advance(0.0)
-    while True:
-        now, done = world.step(got[-1]["until"])
-        if any(a["agent"] == "human" and a["name"] == "grasp" for a in done):
-            break
-        got = world.advance(now)
+    now = _until_the_humans_grasp(world, got)
     run.send({"type": "state", "agent": "human", "time": now, "capacity": {"wp5": 10}})
     dispatched_before = len(world.dispatched)
     end = _run_to_end(world, world.advance(now))
