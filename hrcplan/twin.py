@@ -267,6 +267,9 @@ def _check_expression(expr: SExpr, action: str, params: list[tuple[str, str]], p
             return
         if head not in OPERATORS or len(e) < 2 or (head == "/" and len(e) != 3):
             raise fail(f"{_show(e)} is not + - * / of numbers and state functions")
+        if head == "/" and any(name in _show(e[2]) for name in STATE_TERMS):
+            # A state value could make the divisor 0 on some problem.
+            raise fail(f"{_show(e)} divides by a state function; divide by numbers only")
         for part in e[1:]:
             walk(part)
 
