@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import json
 import os
 import signal
 import sys
@@ -58,6 +60,11 @@ StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads O
     "--state", help="Agent-state YAML file; replaces the scenario's own state section.")]
 
 
+def _print_json(data: dict[str, Any]) -> None:
+    """A JSON answer on stdout, as rich's print_json writes it to a file, without rich."""
+    sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
+
+
 def _version(value: bool) -> None:
     if value:
         _console().print(f"hrcplan {__version__}")
@@ -101,9 +108,9 @@ def _reported(json_output: bool = False, planner: str | None = None) -> Iterator
 
 def _fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
     if json_output:
-        from hrcplan.report import dumps, error_json
+        from hrcplan.report import error_json
 
-        _console().print_json(dumps(error_json(error, planner)))
+        _print_json(error_json(error, planner))
     else:
         from rich.markup import escape
 
@@ -198,7 +205,7 @@ def plan(
     from hrcplan.files import check_chart_path
     from hrcplan.pipeline import solve
     from hrcplan.planners import Options
-    from hrcplan.report import dumps, plan_json, print_plan
+    from hrcplan.report import plan_json, print_plan
     from hrcplan.scenario import load_scenario
 
     with _reported(json_output, planner_cmd or planner):
@@ -213,7 +220,7 @@ def plan(
                       f"{loaded.name}: plan from {result.planner}, cost {round(result.cost, 2):g}",
                       gantt)
         if json_output:
-            _console().print_json(dumps(plan_json(result, loaded)))
+            _print_json(plan_json(result, loaded))
         else:
             print_plan(_console(), result, loaded)
 
@@ -274,7 +281,7 @@ def simulate(
 
             draw_run(run, gantt)
         if json_output:
-            _console().print_json(dumps(data))
+            _print_json(data)
         else:
             print_run(_console(), run, loaded)
 
@@ -550,13 +557,11 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
              json_output: bool, drawn: tuple[str, ...] = ()) -> None:
     """Write a sweep's result files (each whole), then show its table or JSON."""
     from hrcplan.files import write_whole
-    from hrcplan.report import dumps
 
     for name, text in files.items():
         write_whole(out / name, text)
-    console = _console()
     if json_output:
-        console.print_json(dumps(data))
+        _print_json(data)
     else:
         _console().print(table)
         _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True,
@@ -814,5 +819,24 @@ def main() -> None:
     from hrcplan.prctl import become_subreaper
 
     become_subreaper()
-    app()
+    only(app, sys.argv[1:])()
+
+
+def only(whole: typer.Typer, args: list[str]) -> typer.Typer:
+    """``whole`` with only the command ``args`` name, or all of it if they name none.
+
+    Typer builds every command's options before it runs one; a command line names one,
+    and building the others would take about a tenth of `hrcplan plan`'s own time.
+    """
+    name = args[0] if args else ""
+    one = copy.copy(whole)
+    one.registered_commands = [c for c in whole.registered_commands
+                               if _command_name(c) == name]
+    one.registered_groups = [g for g in whole.registered_groups if g.name == name]
+    return one if one.registered_commands or one.registered_groups else whole
+
+
+def _command_name(command: typer.models.CommandInfo) -> str:
+    assert command.callback is not None
+    return command.name or command.callback.__name__.lower().replace("_", "-")
 

@@ -6,21 +6,20 @@ import json
 from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
-
 from hrcplan.errors import HrcplanError
 from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 
 if TYPE_CHECKING:
+    from rich.console import Console
+    from rich.table import Table
+
     from hrcplan.messages import Command
     from hrcplan.simulate import Run
 
-# The sweeps' tables import the experiments and the sweep machinery when they are
-# made, so that showing one plan or run does not.
+# rich (and for the sweeps' tables the experiments and the sweep machinery) is
+# imported when a table is made, so that a JSON answer loads none of it.
 
 PAPER_RUNS = 40
 
@@ -31,6 +30,9 @@ def _num(value: float) -> str:
 
 def plan_table(plan: Plan, scenario: Scenario, title: str | None = None) -> Table:
     """One lane per agent: its actions in order, each with its start and duration."""
+    from rich.markup import escape
+    from rich.table import Table
+
     table = Table(title=title, title_justify="left", show_lines=True)
     table.add_column("agent", style="bold")
     table.add_column(escape("actions (start: action [duration])"))
@@ -93,6 +95,8 @@ def _at(t: float) -> str:
 
 def print_run(console: Console, run: Run, scenario: Scenario) -> None:
     """The run as a story: each plan, each action's outcome, state changes, replans."""
+    from rich.markup import escape
+
     from hrcplan.simulate import Executed, Outcome, PlanRecord, Reason, Sensing, StateChange
 
     mode = "with the agent-state model" if run.settings.model else "without the model"
@@ -148,6 +152,8 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
 
 def run_summary(run: Run) -> Table:
     """Actions assigned to, succeeded and failed by each agent."""
+    from rich.table import Table
+
     table = Table()
     table.add_column("")
     for agent in run.agents:
@@ -238,6 +244,8 @@ def _ci(value: float, interval: list[float]) -> str:
 
 def table1_table(table: dict[str, dict[str, Any]], agents: list[str], human: str) -> Table:
     """Ours beside the paper's; the shares are ``human``'s first (the paper's H/R)."""
+    from rich.table import Table
+
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
     from hrcplan.sweep import wilson
 
@@ -299,6 +307,8 @@ def _flat(record: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]
 
 
 def fig5_table(points: list[dict[str, Any]], human: str) -> Table:
+    from rich.table import Table
+
     table = Table(title=f"Figure 5: actions allocated to {human}", title_justify="left")
     for column in ("motivation cost", "runs", f"{human}'s share %", "after 1st replan %",
                    "success % [95%]"):
@@ -314,6 +324,9 @@ def fig5_table(points: list[dict[str, Any]], human: str) -> Table:
 
 def points_table(points: list[dict[str, Any]]) -> Table:
     """Per point, what it sets (a line each) and its Table I columns (all in points.csv)."""
+    from rich.markup import escape
+    from rich.table import Table
+
     runs = sorted({p["runs"] for p in points})
     table = Table(title=f"Sweep: {'/'.join(map(str, runs))} runs a point; in %, "
                   "[95% interval]",
@@ -346,6 +359,8 @@ def _cell(value: Any) -> str:
 
 def interaction_table(points: list[dict[str, Any]]) -> Table:
     """Reallocation alone against reallocation plus interaction, on the same draws."""
+    from rich.table import Table
+
     table = Table(title="Interaction against reallocation (Table I's case-2 draws, with the "
                   "model); [95% interval]", title_justify="left")
     for column in ("arm", "runs", "success %", "makespan (successes)",

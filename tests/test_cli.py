@@ -6,12 +6,14 @@ import json
 import re
 import subprocess
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import pddl
 import pytest
+import typer
+from typer.testing import CliRunner
 
 from hrcplan import __version__, planners, simulate
 from hrcplan import cli as cli_module
@@ -149,6 +151,29 @@ def test_plan_imports_neither_sweeps_nor_plots_nor_parsers() -> None:
     assert {"hrcplan.pipeline", "jinja2"} <= modules
     assert not modules & (PLOTS_AND_SWEEPS | PARSERS - {"jinja2"})
     assert not modules & {"hrcplan.controller", "hrcplan.messages", "hrcplan.simulate"}
+    assert "rich" not in modules, "a JSON answer is written without rich"
+
+
+def _commands(group: typer.Typer, prefix: tuple[str, ...] = ()) -> Iterator[tuple[str, ...]]:
+    for command in group.registered_commands:
+        yield (*prefix, cli_module._command_name(command))
+    for sub in group.registered_groups:
+        assert sub.name is not None and sub.typer_instance is not None
+        yield from _commands(sub.typer_instance, (*prefix, sub.name))
+
+
+def test_the_command_alone_answers_as_the_whole_app() -> None:
+    """main() builds only the command named; its help and usage errors are the whole app's."""
+    runner = CliRunner()
+    names = list(_commands(cli_module.app))
+    assert len(names) > 10 and ("sweep", "table1") in names
+    for name in names:
+        for args in ([*name, "--help"], [*name, "--no-such-option"]):
+            alone = runner.invoke(cli_module.only(cli_module.app, args), args)
+            whole = runner.invoke(cli_module.app, args)
+            assert (alone.exit_code, alone.output) == (whole.exit_code, whole.output), args
+    for args in (["--help"], ["no-such-command"], []):
+        assert cli_module.only(cli_module.app, args) is cli_module.app
 
 
 def _script_error(cli: Cli, *args: Any) -> Any:
