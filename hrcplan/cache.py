@@ -13,18 +13,26 @@ An entry carries its own key and a hash of its content; on reading, an entry
 whose key is not the one asked for (a file copied or swapped), whose hash does
 not match (edited, damaged) or that does not read as a plan is a miss, never a
 result.
+
+A process about to solve a problem holds that key's lock (one of 256 lock
+files, an advisory lock the system releases when the process ends, however it
+ends), so a second process that meets the same problem at the same time waits
+and reads the first one's entry rather than run the planner again.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import hashlib
 import json
+import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from hrcplan.errors import OutputError
-from hrcplan.files import write_whole
+from hrcplan.files import make_dir, write_whole
 from hrcplan.plan import Plan, PlanAction
 
 FORMAT = 2
@@ -56,6 +64,25 @@ class PlanCache:
         if not isinstance(data, dict):
             return None
         return data
+
+    @contextlib.contextmanager
+    def solving(self, key: str) -> Iterator[None]:
+        """Held while the problem of ``key`` is solved and its entry written. A cache
+        where locks cannot be taken (unwritable, or a file system without them) is
+        used unlocked: two processes may then both solve a problem, as before."""
+        try:
+            make_dir(self.directory / "locks")
+            fd = os.open(self.directory / "locks" / f"{key[:2]}.lock", os.O_RDWR | os.O_CREAT,
+                         0o666)
+        except (OSError, OutputError):
+            yield
+            return
+        try:
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_EX)
+            yield
+        finally:
+            os.close(fd)  # releases the lock
 
     def put(self, key: str, data: dict[str, Any]) -> None:
         """Store an entry; if it cannot be written (a damaged or full cache), the plan

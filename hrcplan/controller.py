@@ -443,7 +443,8 @@ class Controller:
             keep = self.keep / f"plan-{len(self.plans)}" if self.keep else None
             state = self._planning_state()
             result = solve(self.scenario, self.adapter, self.settings.options,
-                           facts=self.belief, state=state, keep=keep, cache=self.cache)
+                           facts=self.belief, state=state, keep=keep, cache=self.cache,
+                           domain=self.domain)
         except NO_PLAN as e:
             self._finish(False, f"no plan at t={self.time:g}: {e}", out)
             return False

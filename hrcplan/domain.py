@@ -134,6 +134,10 @@ class Domain:
     _grounded: dict[tuple[str, tuple[str, ...]], GroundAction] = field(
         default_factory=dict, init=False, repr=False, compare=False)
     """Actions grounded so far: a run grounds the same few actions again and again."""
+    _rendered: dict[tuple[object, ...], str] = field(
+        default_factory=dict, init=False, repr=False, compare=False)
+    """Problems rendered lately (see render.render_problem): a sweep's runs plan the same
+    few problems again and again."""
 
     @property
     def cost_location(self) -> dict[str, int]:

@@ -53,17 +53,19 @@ def solve(
     state: StateModel | None = None,
     keep: Path | None = None,
     cache: PlanCache | None = None,
+    domain: Domain | None = None,
 ) -> PlanResult:
     """Plan from ``facts`` (default: the initial world) with ``state`` costs, and validate.
 
-    ``keep``, if given, is a directory that receives the domain, the problem,
+    ``domain`` is the scenario's domain as a run read it at its start (default:
+    read now); ``keep``, if given, is a directory that receives the domain, the problem,
     the planner's raw output and the plan (and the cache is not used);
     ``cache`` returns a validated plan of an identical problem solved before.
     """
     if isinstance(adapter, Portfolio):
         return _solve_portfolio(scenario, adapter, options, facts=facts, state=state,
-                                keep=keep, cache=cache)
-    domain = scenario_domain(scenario)
+                                keep=keep, cache=cache, domain=domain)
+    domain = scenario_domain(scenario) if domain is None else domain
     facts = scenario.initial_facts(domain.roles) if facts is None else frozenset(facts)
     problem = render_problem(scenario, domain, facts=facts, state=state)
     if set(scenario.goal) <= facts:
@@ -75,15 +77,27 @@ def solve(
     if adapter.classical:
         planner_problem = render_problem(scenario, domain, facts=facts, state=state,
                                          classical=True)
-    key = None
-    if cache is not None and keep is None:
-        placeholder = adapter.command(Path("DOMAIN"), Path("PROBLEM"), options)
-        key = cache.key(placeholder, domain.text(adapter.classical), domain.text(False),
-                        planner_problem, problem)
-        if (hit := cache.get(key)) is not None:
-            return PlanResult(hit["planner"], plan_from_data(hit["plan"]),
-                              Validation(hit["value"], "(from the plan cache)"),
-                              hit["planner_time_s"], problem, hit["stopped_at_limit"])
+    if cache is None or keep is not None:
+        return _planned(adapter, domain, planner_problem, problem, options, keep)
+    placeholder = adapter.command(Path("DOMAIN"), Path("PROBLEM"), options)
+    key = cache.key(placeholder, domain.text(adapter.classical), domain.text(False),
+                    planner_problem, problem)
+    if (hit := cache.get(key)) is None:
+        with cache.solving(key):
+            if (hit := cache.get(key)) is None:  # nor by a process that held the lock
+                result = _planned(adapter, domain, planner_problem, problem, options, None)
+                cache.put(key, {"planner": result.planner, "plan": plan_to_data(result.plan),
+                                "value": result.cost, "planner_time_s": result.planner_time_s,
+                                "stopped_at_limit": result.stopped_at_limit})
+                return result
+    return PlanResult(hit["planner"], plan_from_data(hit["plan"]),
+                      Validation(hit["value"], "(from the plan cache)"),
+                      hit["planner_time_s"], problem, hit["stopped_at_limit"])
+
+
+def _planned(adapter: Adapter, domain: Domain, planner_problem: str, problem: str,
+             options: Options, keep: Path | None) -> PlanResult:
+    """The planner's plan for ``planner_problem``, validated by VAL against ``problem``."""
     run = run_planner(adapter, domain, planner_problem, options, keep=keep)
     if adapter.classical:
         sequential = "".join(f"({' '.join((name, *args))})\n" for name, args in run.plan.sequence)
@@ -93,10 +107,6 @@ def solve(
         check_cost(verdict, run.plan.planner_cost, run.planner)
     if keep is not None:
         write_whole(keep / "plan.txt", run.plan.to_val())
-    if cache is not None and key is not None:
-        cache.put(key, {"planner": run.planner, "plan": plan_to_data(run.plan),
-                        "value": verdict.value, "planner_time_s": run.wall_time_s,
-                        "stopped_at_limit": run.stopped_at_limit})
     return PlanResult(run.planner, run.plan, verdict, run.wall_time_s, problem,
                       run.stopped_at_limit)
 
@@ -107,7 +117,8 @@ NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPl
 
 def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options, *,
                      facts: Iterable[Atom] | None, state: StateModel | None,
-                     keep: Path | None, cache: PlanCache | None) -> PlanResult:
+                     keep: Path | None, cache: PlanCache | None,
+                     domain: Domain | None) -> PlanResult:
     """The portfolio's planner on each variant; the cheapest plan as VAL values it
     against the problem as stated (ties: the earlier variant). Planner time is the
     variants' total. A variant that gets no plan (a timeout, a crash, a plan VAL
@@ -116,6 +127,7 @@ def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
     files of the problem as stated, the plan chosen, and each other variant's
     files in ``time-xFACTOR/``."""
     facts = None if facts is None else frozenset(facts)
+    domain = scenario_domain(scenario) if domain is None else domain
     best: PlanResult | None = None
     spent = 0.0
     tried = set()
@@ -127,14 +139,14 @@ def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
         where = keep / f"time-x{factor:g}" if keep and best is not None else keep
         if best is None:
             best = solve(variant, portfolio.planner, options, facts=facts, state=state,
-                         keep=where, cache=cache)
+                         keep=where, cache=cache, domain=domain)
             spent += best.planner_time_s
             continue
         try:
             result = solve(variant, portfolio.planner, options, facts=facts, state=state,
-                           keep=where, cache=cache)
+                           keep=where, cache=cache, domain=domain)
             spent += result.planner_time_s
-            verdict = validate(scenario_domain(scenario).text(False), best.problem,
+            verdict = validate(domain.text(False), best.problem,
                                result.plan.to_val())
         except NO_PLAN:
             continue

@@ -12,6 +12,7 @@ import importlib.util
 import math
 import os
 import re
+import select
 import selectors
 import shlex
 import shutil
@@ -517,11 +518,29 @@ def _collect(process: subprocess.Popen[bytes], output: _Output, deadline: float)
             if not data:  # the end of the output
                 if drain_until is not None:
                     return code
-                with contextlib.suppress(subprocess.TimeoutExpired):
-                    return process.wait(timeout=max(0.0, deadline - time.perf_counter()))
-                _kill_group(process)
-                return None
+                if (code := _exit_code(process, deadline - time.perf_counter())) is None:
+                    _kill_group(process)
+                return code
             output.add(data)
+
+
+def _exit_code(process: subprocess.Popen[bytes], timeout_s: float) -> int | None:
+    """The process's exit code once it exits, or None if it is still running after
+    ``timeout_s``. Where Linux gives a pidfd, its exit is waited for as an event:
+    ``Popen.wait(timeout)`` sleeps in growing steps, a millisecond or so per run."""
+    try:
+        pidfd = os.pidfd_open(process.pid)
+    except (AttributeError, OSError):  # not Linux 5.3 or later, or reaped already
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            return process.wait(timeout=max(0.0, timeout_s))
+        return None
+    try:
+        waiting = select.poll()
+        waiting.register(pidfd, select.POLLIN)  # readable once it has exited
+        waiting.poll(max(0.0, timeout_s) * 1000)
+    finally:
+        os.close(pidfd)
+    return process.poll()
 
 
 def _end_orphans(known: set[int]) -> None:

@@ -19,11 +19,11 @@ from __future__ import annotations
 import contextlib
 import math
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from decimal import Decimal
 from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from hrcplan.domain import Domain
 from hrcplan.errors import DomainError, InputError
@@ -38,6 +38,7 @@ MAX_CLASSICAL_COST = 10**7
 """Largest whole action cost for Fast Downward, which sums costs in 32-bit integers."""
 MAX_PROBLEM_CHARS = 64 * 1024 * 1024
 """A template whose output grows past this is stopped."""
+RENDERED_KEPT = 256
 
 
 def pddl_number(value: float) -> str:
@@ -132,9 +133,38 @@ def render_problem(
     state: StateModel | None = None,
     classical: bool = False,
 ) -> str:
-    """The problem text; ``facts`` and ``state`` default to the scenario's initial ones."""
-    facts = scenario.initial_facts(domain.roles) if facts is None else facts
+    """The problem text; ``facts`` and ``state`` default to the scenario's initial ones.
+
+    The last RENDERED_KEPT problems are kept with the domain, keyed by the template
+    (Jinja gives a new one when its file changes) and all that goes into it.
+    """
+    facts = frozenset(scenario.initial_facts(domain.roles) if facts is None else facts)
     state = scenario.state if state is None else state
+    template_path = domain.directory / domain.template_name
+    with _template_errors(template_path):
+        template = _environment(domain.directory).get_template(domain.template_name)
+    key = (template, scenario, facts, state, classical)
+    if (text := domain._rendered.get(key)) is None:
+        variables = _variables(scenario, domain, facts, state, classical)
+        pieces: list[str] = []
+        size = 0
+        with _template_errors(template_path):
+            for piece in template.generate(**variables):
+                size += len(piece)
+                if size > MAX_PROBLEM_CHARS:
+                    raise DomainError(f"{template_path}: renders more than "
+                                      f"{MAX_PROBLEM_CHARS // 2**20} MiB; check its loops")
+                pieces.append(piece)
+        text = "".join(pieces)
+        if len(domain._rendered) >= RENDERED_KEPT:
+            del domain._rendered[next(iter(domain._rendered))]  # the oldest
+        domain._rendered[key] = text
+    return text
+
+
+def _variables(scenario: Scenario, domain: Domain, facts: frozenset[Atom], state: StateModel,
+               classical: bool) -> dict[str, Any]:
+    """What the template receives (see the module's docstring)."""
     grouped: dict[str, list[str]] = defaultdict(list)
     for agent in scenario.agents:
         grouped[agent.kind.value].append(agent.name)
@@ -156,32 +186,22 @@ def render_problem(
         raise InputError(f"{scenario.path}: base_cost, time_weight and the agent state make "
                          f"({function} {who} {where}) {cost} for the classical twin, above "
                          f"Fast Downward's limit of {MAX_CLASSICAL_COST}; use smaller values")
+    return {"name": scenario.name,
+            "domain": domain.classical_name if classical else domain.name,
+            "objects": sorted((t, sorted(names)) for t, names in grouped.items()),
+            "facts": sorted(facts), "goal": list(scenario.goal),
+            "locations": list(scenario.locations), "state": agents,
+            "base_cost": scenario.base_cost, "time_weight": scenario.time_weight,
+            "classical": classical, "action_costs": action_costs}
+
+
+@contextlib.contextmanager
+def _template_errors(template_path: Path) -> Iterator[None]:
+    """A template's failures as one DomainError that names it."""
     import jinja2
 
-    template_path = domain.directory / domain.template_name
     try:
-        template = _environment(domain.directory).get_template(domain.template_name)
-        pieces: list[str] = []
-        size = 0
-        for piece in template.generate(
-            name=scenario.name,
-            domain=domain.classical_name if classical else domain.name,
-            objects=sorted((t, sorted(names)) for t, names in grouped.items()),
-            facts=sorted(facts),
-            goal=list(scenario.goal),
-            locations=list(scenario.locations),
-            state=agents,
-            base_cost=scenario.base_cost,
-            time_weight=scenario.time_weight,
-            classical=classical,
-            action_costs=action_costs,
-        ):
-            size += len(piece)
-            if size > MAX_PROBLEM_CHARS:
-                raise DomainError(f"{template_path}: renders more than "
-                                  f"{MAX_PROBLEM_CHARS // 2**20} MiB; check its loops")
-            pieces.append(piece)
-        return "".join(pieces)
+        yield
     except jinja2.TemplateError as e:
         line = getattr(e, "lineno", None)
         where = f"line {line}: " if line else ""

@@ -39,13 +39,13 @@ def validate(domain_text: str, problem_text: str, plan_text: str) -> Validation:
     validate_bin = _validator()
     workdir = _workdir()
     try:
-        (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
+        _write_over(workdir / "domain.pddl", domain_text)
     except FileNotFoundError:  # removed under us (say, by a cleaner of /tmp): another one
         del _WORKDIRS[os.getpid(), threading.get_ident()]
         workdir = _workdir()
-        (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
-    (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
-    (workdir / "plan.txt").write_text(plan_text, encoding="utf-8")
+        _write_over(workdir / "domain.pddl", domain_text)
+    _write_over(workdir / "problem.pddl", problem_text)
+    _write_over(workdir / "plan.txt", plan_text)
     finished = run_process([str(validate_bin), "-t", TOLERANCE, "domain.pddl", "problem.pddl",
                             "plan.txt"], workdir, VALIDATE_TIMEOUT_S)
     value = FINAL_VALUE.search(finished.output)
@@ -71,6 +71,20 @@ def _workdir() -> Path:
         else:
             atexit.register(_remove, path, key[0])
     return _WORKDIRS[key]
+
+
+def _write_over(path: Path, text: str) -> None:
+    """Write ``text`` over the file's old text, then cut what is left of it: emptying a
+    file first (as ``open(path, "w")`` does) gives its blocks back, which took 0.18 ms a
+    file on this project's machine, against 0.01 ms for writing over them."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT, 0o666)
+    try:
+        data = memoryview(text.encode("utf-8"))
+        while written := os.write(fd, data):
+            data = data[written:]
+        os.ftruncate(fd, os.lseek(fd, 0, os.SEEK_CUR))
+    finally:
+        os.close(fd)
 
 
 def _remove(path: Path, pid: int) -> None:

@@ -21,7 +21,14 @@ from hrcplan.errors import (
     Unsolvable,
 )
 from hrcplan.pipeline import solve
-from hrcplan.planners import CommandTemplate, Finished, Lpg, Options, PlannerFlaked
+from hrcplan.planners import (
+    CommandTemplate,
+    Finished,
+    Lpg,
+    Options,
+    PlannerFlaked,
+    run_process,
+)
 from hrcplan.scenario import load_scenario
 from tests.conftest import PAPER
 from tests.test_planners import fake
@@ -77,6 +84,15 @@ def test_hang_is_killed_with_its_whole_process_group(tmp_path: Path) -> None:
         time.sleep(0.1)
     else:
         pytest.fail(f"the planner's child process {child} survived the timeout")
+
+
+def test_a_planner_that_closes_its_output_and_hangs_is_killed_at_the_limit() -> None:
+    script = Path(__file__).parent / "fakes" / "planner.py"
+    began = time.monotonic()
+    finished = run_process([sys.executable, str(script), "mute", "D", "P"], Path("."), 1.0)
+    assert finished.returncode is None, "killed at the time limit, not waited for"
+    assert 1.0 <= time.monotonic() - began < 10
+    assert "; Cost: 22.000" in finished.output
 
 
 def test_lpg_run_that_reports_a_plan_but_writes_none_is_repeated(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ import shlex
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -37,7 +38,7 @@ from hrcplan.planners import PLANNERS, FastDownward, Finished, Kairos, Options, 
 from hrcplan.render import pddl_number, render_problem
 from hrcplan.scenario import MAX_ALIASES, MAX_INPUT_BYTES, load_scenario
 from hrcplan.sweep import _append, results_lock
-from hrcplan.validate import FINAL_VALUE, Validation, check_cost
+from hrcplan.validate import FINAL_VALUE, Validation, _write_over, check_cost
 from tests.conftest import PAPER, ROOT
 from tests.test_faults import _solve
 from tests.test_planners import fake
@@ -218,6 +219,32 @@ def test_a_badly_typed_fact_is_exit_2_on_the_command_line(cli: Cli, tmp_path: Pa
     result = cli("plan", _scenario(tmp_path, goal=["at wp1 wp2"]))
     assert result.exit_code == InputError.exit_code
     assert "goal[0]" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_problem_being_solved_elsewhere_is_waited_for_not_solved_again(
+        tmp_path: Path) -> None:
+    scenario, kairos, options = load_scenario(PAPER), PLANNERS["kairos"], Options(timeout_s=30)
+    solve(scenario, kairos, options, cache=PlanCache(tmp_path / "first"))
+    [entry] = (tmp_path / "first").rglob("*.json")
+    key, data = entry.stem, json.loads(entry.read_text())["data"]
+    cache = PlanCache(tmp_path / "shared")
+    results: list[Any] = []
+    with cache.solving(key):  # another process is solving this very problem
+        waiting = threading.Thread(target=lambda: results.append(
+            solve(scenario, kairos, options, cache=cache)))
+        waiting.start()
+        waiting.join(0.5)
+        assert waiting.is_alive(), "it waits for the lock rather than run the planner"
+        cache.put(key, {**data, "planner_time_s": 123.0})  # the other process's plan
+    waiting.join(30)
+    assert results[0].planner_time_s == 123.0, "the entry is read, not solved again"
+
+
+def test_validation_files_written_over_keep_no_old_tail(tmp_path: Path) -> None:
+    path = tmp_path / "plan.txt"
+    for text in ("(move robot wp1 wp3)\n" * 50, "(move robot wp1 wp3)\n", ""):
+        _write_over(path, text)
+        assert path.read_text() == text
 
 
 # -- 2. hangs and leaks -------------------------------------------------------------

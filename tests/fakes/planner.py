@@ -12,8 +12,10 @@ Usage: planner.py MODE DOMAIN PROBLEM [PIDFILE]
   endless  print chatter, the paper's plan, then chatter without end
   noop     a plan block with an action without arguments
   badcost  a plan block whose cost is not a number
+  mute     print the paper's plan, close its output, and sleep forever
 """
 
+import os
 import subprocess
 import sys
 import time
@@ -50,6 +52,10 @@ elif mode in ("hang", "session"):
     child(own_session=mode == "session")
     print(";;;; Solution Found", flush=True)
     print("0.000: (move robot wp1 wp3)  [50.000]", flush=True)
+    time.sleep(600)
+elif mode == "mute":
+    print(PLAN, flush=True)
+    os.close(1)
     time.sleep(600)
 elif mode == "leave":
     print(PLAN, flush=True)
