@@ -15,6 +15,7 @@ In one script run, on this machine:
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import shutil
 import tempfile
@@ -23,11 +24,12 @@ from pathlib import Path
 
 from family import write_scenario
 
+from hrcplan.cache import PlanCache
 from hrcplan.experiments import table1_specs
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import Settings, simulate
-from hrcplan.sweep import Execution, open_results, run_sweep
+from hrcplan.sweep import Execution, RunSpec, open_results, run_sweep
 from hrcplan.timeline import Timeline
 
 PAPER = Path("problems/paper.yaml")
@@ -37,10 +39,19 @@ def table1_wall(runs: int, workers: int, cache: Path | None) -> tuple[float, flo
     """Seconds for the whole Table I, and the planner's seconds summed over its runs."""
     with tempfile.TemporaryDirectory() as out:
         began = time.perf_counter()
-        specs = table1_specs(PAPER, runs, 1, "kairos", 30)
+        specs = _table1_specs(runs, cache)
         done = open_results(Path(out), {"kind": "bench"}, resume=False)
         rows = run_sweep(specs, Path(out), Execution(workers, cache_dir=cache), done)
         return time.perf_counter() - began, sum(r["planner_time_s"] for r in rows)
+
+
+def _table1_specs(runs: int, cache: Path | None) -> list[RunSpec]:
+    """Table I's runs, the nominal plan they are drawn from solved through the sweep's cache
+    as `hrcplan sweep table1` does (where the hrcplan measured can: bench/compare.py runs
+    this script on an older tree too)."""
+    if cache is not None and "cache" in inspect.signature(table1_specs).parameters:
+        return table1_specs(PAPER, runs, 1, "kairos", 30, cache=PlanCache(cache))
+    return table1_specs(PAPER, runs, 1, "kairos", 30)
 
 
 def floor_s(cache: Path, workers: int) -> float:

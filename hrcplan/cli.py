@@ -25,6 +25,7 @@ if TYPE_CHECKING:
     from rich.console import Console
     from rich.table import Table
 
+    from hrcplan.cache import PlanCache
     from hrcplan.messages import Command
     from hrcplan.planners import Adapter
     from hrcplan.sweep import Execution, RunSpec
@@ -576,6 +577,13 @@ def _execution(workers: int, executor: str, scheduler: str | None, no_cache: boo
     return Execution(workers, executor, scheduler, cache)
 
 
+def _plan_cache(how: Execution) -> PlanCache | None:
+    """The sweep's plan cache, for the plans its specs are drawn from."""
+    from hrcplan.cache import PlanCache
+
+    return PlanCache(how.cache_dir) if how.cache_dir else None
+
+
 @sweep_app.command("table1")
 def sweep_table1(
     runs: RunsOpt = 40,
@@ -615,14 +623,14 @@ def sweep_table1(
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
         who = human_of(loaded, human)
+        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
-                             who)
+                             who, _plan_cache(how))
         config = {"kind": "table1", "scenario": str(scenario.resolve()), "human": who,
                   "runs": runs,
                   "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
                   "change_window": list(window) if window else None,
                   **({"extended": True} if extended else {})}
-        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
         rows = _run_specs(specs, out, how, config, resume)
         groups = grouped(rows)
         table = {case: aggregate(groups[case], agents)
@@ -793,8 +801,8 @@ def sweep_grid(
     from hrcplan.sweep import rows_csv
 
     with _reported(json_output):
-        specs, config = grid_specs(config_file)
         how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
+        specs, config = grid_specs(config_file, _plan_cache(how))
         rows = _run_specs(specs, out, how, config, resume)
         agents = sorted({a for r in rows for a in r["assigned"]})
         points = grid_points(specs, rows, agents)

@@ -39,6 +39,7 @@ from pathlib import Path
 
 from hrcplan.cache import PlanCache
 from hrcplan.clock import WallClock
+from hrcplan.domain import Domain
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.estimator import Estimator, EstimatorSettings
 from hrcplan.messages import (
@@ -210,17 +211,19 @@ class Controller:
     def __init__(self, scenario: Scenario, adapter: Adapter, settings: Settings, *,
                  keep: Path | None = None, cache: PlanCache | None = None,
                  clock: WallClock | None = None, max_value: float | None = None,
-                 observed_states: bool = True) -> None:
+                 observed_states: bool = True, domain: Domain | None = None) -> None:
         """``keep``: a directory for each plan's planner files (``plan-N/``); ``cache``:
         reuse plans of identical problems; ``clock``: the wall clock, if time is real:
         planning then takes the time it takes, and actions whose done is late fail;
         ``max_value``: the highest state value a world may report (default the
         scenario's max_cost; Figure 5's simulated world goes beyond);
         ``observed_states``: with estimated sensing, the world's state reports are
-        observations (False: they are the true state, which it must not see)."""
+        observations (False: they are the true state, which it must not see);
+        ``domain``: the scenario's, read and checked (default: read now), which the
+        run then plans in throughout."""
         self.scenario, self.adapter, self.settings = scenario, adapter, settings
         self.keep, self.cache, self.clock = keep, cache, clock
-        self.domain = scenario_domain(scenario)
+        self.domain = scenario_domain(scenario) if domain is None else domain
         self.order = tuple(a.name for a in scenario.agents)
         self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
             {o.name for o in scenario.objects}

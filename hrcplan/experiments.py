@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hrcplan.cache import PlanCache
 from hrcplan.errors import InputError
 from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
@@ -79,14 +80,18 @@ def human_of(scenario: Scenario, name: str | None = None) -> str:
     return humans[0]
 
 
-def nominal_makespan(scenario: Scenario, planner: str, options: Options) -> float:
-    return solve(scenario, PLANNERS[planner], options).plan.makespan
+def nominal_makespan(scenario: Scenario, planner: str, options: Options,
+                     cache: PlanCache | None = None) -> float:
+    """The makespan of the scenario's plan as stated; ``cache``: the sweep's plan cache,
+    whose runs start with this very problem."""
+    return solve(scenario, PLANNERS[planner], options, cache=cache).plan.makespan
 
 
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  timeout_s: float, drop: bool = True,
                  change_window: tuple[float, float] | None = None,
-                 extended: bool = False, human: str | None = None) -> list[RunSpec]:
+                 extended: bool = False, human: str | None = None,
+                 cache: PlanCache | None = None) -> list[RunSpec]:
     """The paper's four cases for ``human`` (default: the scenario's only human);
     ``a`` without the model, ``b`` with it, on the same draws;
     ``extended`` adds ``c`` (estimated sensing) and ``d`` (noisy sensing), on them too.
@@ -105,7 +110,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     """
     scenario = load_scenario(scenario_path)
     window = change_window or \
-        (0.0, nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed)))
+        (0.0, nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed), cache))
     specs = []
     for i in range(runs):
         for case in CASE_DRAWS:
@@ -255,8 +260,10 @@ SCENARIO_PARAMETERS = ("base_cost", "time_weight")
 MAX_WEIGHT = 1e6
 
 
-def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
-    """The runs of a grid config: every combination of the ``vary`` values, ``runs`` each."""
+def grid_specs(config_path: Path, cache: PlanCache | None = None
+               ) -> tuple[list[RunSpec], dict[str, Any]]:
+    """The runs of a grid config: every combination of the ``vary`` values, ``runs`` each
+    (``cache``: the sweep's plan cache, for the nominal plans of case 1's window)."""
     f = Fields(config_path)
     data = f.mapping(read_yaml(config_path), "top level")
     f.only(data, GRID_FIELDS, "")
@@ -302,7 +309,7 @@ def grid_specs(config_path: Path) -> tuple[list[RunSpec], dict[str, Any]]:
         window = None
         if "case" in vary:  # case 1's change times: over the nominal plan of the file's scenario
             window = (0.0, nominal_makespan(scenario, DEFAULT_PLANNER,
-                                            Options(timeout_s=timeout, seed=seed)))
+                                            Options(timeout_s=timeout, seed=seed), cache))
         for combo in itertools.product(*(values for _, values in axes)):
             params = tuple(zip((n for n, _ in axes), combo, strict=True))
             settings = {k: v for k, v in params if k in (*RUN_PARAMETERS, "case")}

@@ -15,6 +15,7 @@ import errno
 import fcntl
 import hashlib
 import io
+import itertools
 import json
 import os
 import random
@@ -92,9 +93,11 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
                         sensing=Sensing(spec.sensing) if spec.sensing else None,
                         sensor=SensorModel(**dict(spec.sensor)))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
-    run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache)
+    domain = scenario_domain(scenario)
+    run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache,
+                   domain=domain)
     # Interactions are the actions with effects on an agent's state, in a domain with any.
-    effects = domain_state_effects(scenario_domain(scenario))
+    effects = domain_state_effects(domain)
     interactions = {"interactions": sum(e.action.name in effects for e in run.executed
                                         if e.outcome is Outcome.SUCCEEDED)} if effects else {}
     return {"key": spec.key, "group": spec.group, **dict(spec.params), "model": spec.model,
@@ -195,7 +198,7 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, A
     else:
         pool = ProcessPoolExecutor(max_workers=how.workers, initializer=_start_worker,
                                    initargs=(os.getpid(),))
-        futures = [pool.submit(execute, spec, cache) for spec in specs]
+        futures = [pool.submit(execute, spec, cache) for spec in _in_turn(specs)]
         finished = False
         try:
             for future in as_completed(futures):
@@ -209,6 +212,17 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, A
             if not finished:  # stopped early: end the workers and their planners now
                 _terminate_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)  # the workers are ended
+
+
+def _in_turn(specs: Sequence[RunSpec]) -> list[RunSpec]:
+    """The specs a group at a time in turn (1a, 1b, 2a, 2b, 1a, ...): workers running at
+    once then mostly plan for different cases, rather than one waiting for the other's
+    plan of the problem that both a case's runs start with."""
+    groups: dict[str, list[RunSpec]] = {}
+    for spec in specs:
+        groups.setdefault(spec.group, []).append(spec)
+    return [spec for turn in itertools.zip_longest(*groups.values()) for spec in turn
+            if spec is not None]
 
 
 def _start_worker(parent: int) -> None:

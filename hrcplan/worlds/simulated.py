@@ -40,6 +40,7 @@ import random
 from collections import Counter, deque
 from collections.abc import Iterable
 
+from hrcplan.domain import Domain
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.messages import (
     Advance,
@@ -90,8 +91,8 @@ class SimulatedWorld:
     """One run's simulated world; a World (hrcplan.worlds)."""
 
     def __init__(self, scenario: Scenario, timeline: Timeline, seed: int,
-                 sensor: SensorModel | None = None) -> None:
-        self.domain = scenario_domain(scenario)
+                 sensor: SensorModel | None = None, domain: Domain | None = None) -> None:
+        self.domain = scenario_domain(scenario) if domain is None else domain
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
         self.facts: set[Atom] = set(scenario.initial_facts(self.domain.roles))
@@ -170,7 +171,7 @@ class SimulatedWorld:
         elif agent in self.running:
             why = f"{agent} is busy with action {self.running[agent][0].id}"
         else:
-            ground = schema.ground(dispatch.args)
+            ground = self.domain.ground(dispatch.name, dispatch.args)
             missing = unmet(ground, self.facts, ("start", "over"))
             why = f"conditions did not hold at its start: {missing}" if missing else ""
         if why:
