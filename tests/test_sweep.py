@@ -14,10 +14,11 @@ from typing import Any
 
 import pytest
 
+from hrcplan.cache import PlanCache
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.planners import DEFAULT_PLANNER
-from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
+from hrcplan.sweep import Execution, RunSpec, _in_turn, aggregate, execute, wilson
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -74,6 +75,19 @@ def test_table1_draws_are_paired_and_fixed_by_the_seed() -> None:
     assert all(not e.drop for s in kept for e in s.events)
     early = table1_specs(PAPER, 20, 1, "kairos", 30, change_window=(5.0, 10.0))
     assert all(5 <= (s.events[0].at or 0) <= 10 for s in early if s.group == "1a")
+
+
+def test_the_nominal_plan_goes_through_the_sweeps_cache(tmp_path: Path) -> None:
+    specs = table1_specs(PAPER, 3, 1, "kairos", 30, cache=PlanCache(tmp_path))
+    assert specs == table1_specs(PAPER, 3, 1, "kairos", 30)
+    assert len(list(tmp_path.rglob("*.json"))) == 1
+
+
+def test_runs_are_handed_out_a_case_at_a_time_in_turn() -> None:
+    specs = table1_specs(PAPER, 3, 1, "kairos", 30)
+    order = _in_turn(specs)
+    assert sorted(order, key=lambda s: s.key) == specs
+    assert [s.group for s in order[:8]] == ["1a", "1b", "2a", "2b"] * 2
 
 
 @pytest.mark.parametrize("window", ["10:5", "-1:5", "a:b", "5", "0:inf"])
