@@ -27,6 +27,7 @@ import fcntl
 import hashlib
 import json
 import os
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -66,23 +67,25 @@ class PlanCache:
         return data
 
     @contextlib.contextmanager
-    def solving(self, key: str) -> Iterator[None]:
-        """Held while the problem of ``key`` is solved and its entry written. A cache
-        where locks cannot be taken (unwritable, or a file system without them) is
-        used unlocked: two processes may then both solve a problem, as before."""
+    def solving(self, key: str, wait_s: float) -> Iterator[None]:
+        """Held while the problem of ``key`` is solved and its entry written; another
+        process's hold is waited for at most ``wait_s`` (the solve's own time limit:
+        a holder that fails, or is stopped, leaves no entry to wait for). A cache where
+        locks cannot be taken (unwritable, or a file system without them) is used
+        unlocked: two processes may then both solve a problem, as before."""
         try:
             make_dir(self.directory / "locks")
             fd = os.open(self.directory / "locks" / f"{key[:2]}.lock", os.O_RDWR | os.O_CREAT,
                          0o666)
         except (OSError, OutputError):
-            yield
-            return
+            fd = None
         try:
-            with contextlib.suppress(OSError):
-                fcntl.flock(fd, fcntl.LOCK_EX)
+            if fd is not None:
+                _lock(fd, time.monotonic() + wait_s)
             yield
         finally:
-            os.close(fd)  # releases the lock
+            if fd is not None:
+                os.close(fd)  # releases the lock
 
     def put(self, key: str, data: dict[str, Any]) -> None:
         """Store an entry; if it cannot be written (a damaged or full cache), the plan
@@ -90,6 +93,22 @@ class PlanCache:
         entry = {"key": key, "hash": _digest(data), "data": data}
         with contextlib.suppress(OutputError):
             write_whole(self._path(key), json.dumps(entry, sort_keys=True))
+
+
+def _lock(fd: int, until: float) -> None:
+    """Take the lock on ``fd``, or give up at ``until`` (or if it cannot be had at all)."""
+    delay = 0.0005
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return
+        except BlockingIOError:
+            if time.monotonic() >= until:
+                return
+        except OSError:
+            return
+        time.sleep(delay)
+        delay = min(2 * delay, 0.002)
 
 
 def _digest(data: Any) -> str:

@@ -62,8 +62,14 @@ StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads O
 
 
 def _print_json(data: dict[str, Any]) -> None:
-    """A JSON answer on stdout, as rich's print_json writes it to a file, without rich."""
-    sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
+    """A JSON answer on stdout, as rich's print_json writes it to a file, without rich;
+    nothing if there is no stdout (it was closed), as rich does."""
+    if sys.stdout is None:
+        return
+    try:
+        sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
+    except UnicodeEncodeError:  # a stdout that cannot take all of Unicode: escaped, as JSON can
+        sys.stdout.write(json.dumps(data, indent=2) + "\n")
 
 
 def _version(value: bool) -> None:

@@ -109,6 +109,9 @@ class ActionSchema:
                             sub(self.cond_neg), sub(self.add), sub(self.delete))
 
 
+GROUNDED_KEPT = 4096
+
+
 @dataclass(frozen=True)
 class Domain:
     """A domain directory, checked against the agent-state convention."""
@@ -154,7 +157,9 @@ class Domain:
 
     def ground(self, name: str, args: tuple[str, ...]) -> GroundAction:
         if (known := self._grounded.get((name, args))) is None:
-            known = self._grounded[name, args] = self.actions[name].ground(args)
+            known = self.actions[name].ground(args)
+            if len(self._grounded) < GROUNDED_KEPT:  # a world's peer may send any arguments
+                self._grounded[name, args] = known
         return known
 
 

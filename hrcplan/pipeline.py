@@ -83,7 +83,7 @@ def solve(
     key = cache.key(placeholder, domain.text(adapter.classical), domain.text(False),
                     planner_problem, problem)
     if (hit := cache.get(key)) is None:
-        with cache.solving(key):
+        with cache.solving(key, options.timeout_s):
             if (hit := cache.get(key)) is None:  # nor by a process that held the lock
                 result = _planned(adapter, domain, planner_problem, problem, options, None)
                 cache.put(key, {"planner": result.planner, "plan": plan_to_data(result.plan),

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import threading
 from collections import defaultdict
 from collections.abc import Iterable, Iterator
 from decimal import Decimal
@@ -39,6 +40,8 @@ MAX_CLASSICAL_COST = 10**7
 MAX_PROBLEM_CHARS = 64 * 1024 * 1024
 """A template whose output grows past this is stopped."""
 RENDERED_KEPT = 256
+_KEEPING = threading.Lock()
+"""Held while a domain's rendered problems change: Dask's threads share a domain."""
 
 
 def pddl_number(value: float) -> str:
@@ -136,13 +139,19 @@ def render_problem(
     """The problem text; ``facts`` and ``state`` default to the scenario's initial ones.
 
     The last RENDERED_KEPT problems are kept with the domain, keyed by the template
-    (Jinja gives a new one when its file changes) and all that goes into it.
+    and all that goes into it, and forgotten when a template file that Jinja has read
+    (the template, one it extends or includes) changes.
     """
     facts = frozenset(scenario.initial_facts(domain.roles) if facts is None else facts)
     state = scenario.state if state is None else state
     template_path = domain.directory / domain.template_name
+    environment = _environment(domain.directory)
     with _template_errors(template_path):
-        template = _environment(domain.directory).get_template(domain.template_name)
+        template = environment.get_template(domain.template_name)
+    assert environment.cache is not None  # Jinja keeps the templates it has read
+    if not all(t.is_up_to_date for t in environment.cache.values()):
+        with _KEEPING:
+            domain._rendered.clear()
     key = (template, scenario, facts, state, classical)
     if (text := domain._rendered.get(key)) is None:
         variables = _variables(scenario, domain, facts, state, classical)
@@ -156,9 +165,10 @@ def render_problem(
                                       f"{MAX_PROBLEM_CHARS // 2**20} MiB; check its loops")
                 pieces.append(piece)
         text = "".join(pieces)
-        if len(domain._rendered) >= RENDERED_KEPT:
-            del domain._rendered[next(iter(domain._rendered))]  # the oldest
-        domain._rendered[key] = text
+        with _KEEPING:
+            if len(domain._rendered) >= RENDERED_KEPT:
+                del domain._rendered[next(iter(domain._rendered))]  # the oldest
+            domain._rendered[key] = text
     return text
 
 

@@ -229,7 +229,7 @@ def test_a_problem_being_solved_elsewhere_is_waited_for_not_solved_again(
     key, data = entry.stem, json.loads(entry.read_text())["data"]
     cache = PlanCache(tmp_path / "shared")
     results: list[Any] = []
-    with cache.solving(key):  # another process is solving this very problem
+    with cache.solving(key, 30):  # another process is solving this very problem
         waiting = threading.Thread(target=lambda: results.append(
             solve(scenario, kairos, options, cache=cache)))
         waiting.start()
@@ -238,6 +238,18 @@ def test_a_problem_being_solved_elsewhere_is_waited_for_not_solved_again(
         cache.put(key, {**data, "planner_time_s": 123.0})  # the other process's plan
     waiting.join(30)
     assert results[0].planner_time_s == 123.0, "the entry is read, not solved again"
+
+
+def test_a_hold_is_waited_for_no_longer_than_the_time_limit(tmp_path: Path) -> None:
+    scenario, kairos, options = load_scenario(PAPER), PLANNERS["kairos"], Options(timeout_s=1)
+    solve(scenario, kairos, options, cache=PlanCache(tmp_path / "first"))
+    [entry] = (tmp_path / "first").rglob("*.json")
+    cache = PlanCache(tmp_path / "shared")
+    with cache.solving(entry.stem, 30):  # held by a process that is stopped, or failing
+        began = time.monotonic()
+        result = solve(scenario, kairos, options, cache=cache)
+        assert 1 <= time.monotonic() - began < 10
+    assert result.validation.report != "(from the plan cache)", "solved after the wait"
 
 
 def test_validation_files_written_over_keep_no_old_tail(tmp_path: Path) -> None:
@@ -583,3 +595,21 @@ def test_an_output_onto_a_device_writes_into_it_and_never_replaces_it(cli: Cli) 
     assert result.exit_code == OutputError.exit_code
     assert "No space left on device" in result.stderr
     assert Path("/dev/full").is_char_device()
+
+
+@pytest.mark.parametrize(("scenario", "code"), [(PAPER, 0), ("missing.yaml", 2)])
+def test_a_json_answer_to_a_closed_stdout_is_dropped_as_rich_did(scenario: Path | str,
+                                                                  code: int) -> None:
+    command = [sys.executable, "-m", "hrcplan", "plan", str(scenario), "--json"]
+    done = subprocess.run(["sh", "-c", 'exec "$@" >&-', "sh", *command], capture_output=True,
+                          text=True, timeout=120)
+    assert (done.returncode, "Traceback" in done.stderr) == (code, False), done.stderr
+
+
+def test_a_json_answer_is_escaped_for_a_stdout_that_cannot_take_unicode(tmp_path: Path) -> None:
+    missing = tmp_path / "ünï.yaml"
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "plan", str(missing), "--json"],
+                          capture_output=True, timeout=120,
+                          env={**os.environ, "PYTHONIOENCODING": "ascii"})
+    assert done.returncode == 2, done.stderr
+    assert "ünï.yaml" in json.loads(done.stdout)["error"]

@@ -43,6 +43,20 @@ def test_an_edited_template_is_rendered_anew(tmp_path: Path) -> None:
     assert second == first.replace(f"{last})", f"{last} (edited))")
 
 
+def test_an_edited_included_template_is_rendered_anew(tmp_path: Path) -> None:
+    """The problems kept with a domain are forgotten when a template they read changes."""
+    template = _paper_in(tmp_path)
+    extra = template.parent / "extra.j2"
+    template.write_text('{% extends "agent-state-problem.pddl.j2" %}'
+                        '{% block init_extra %}{% include "extra.j2" %}{% endblock %}')
+    extra.write_text("\n    ; version one\n")
+    assert "; version one" in _render(tmp_path)
+    extra.write_text("\n    ; version two\n")
+    later = os.stat(extra).st_mtime + 5  # a new mtime, however coarse the file system's
+    os.utime(extra, (later, later))
+    assert "; version two" in _render(tmp_path)
+
+
 def test_a_broken_template_names_its_file_and_line(tmp_path: Path) -> None:
     template = _paper_in(tmp_path)
     broken = "\n{% block init_extra %}{{ nothing( }}{% endblock %}"
