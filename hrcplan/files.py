@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import atexit
 import os
+import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from hrcplan.errors import InputError, OutputError
@@ -76,3 +79,15 @@ def check_chart_path(path: Path | None, option: str) -> None:
     if path is not None and path.suffix.lower() not in CHART_FORMATS:
         raise InputError(f"{option}: {path} does not end in .png, .svg or .pdf; "
                          "name the chart file with one of these")
+
+
+def at_exit(function: Callable[[], None]) -> None:
+    """Call ``function`` when this process ends normally, a multiprocessing worker too
+    (which ends by os._exit, past atexit). A process forked from this one calls it as
+    well: ``function`` must leave alone what is not its own process's."""
+    if "multiprocessing" in sys.modules:
+        from multiprocessing.util import Finalize
+
+        Finalize(None, function, exitpriority=0)
+    else:
+        atexit.register(function)

@@ -22,6 +22,8 @@ import sys
 import sysconfig
 import tempfile
 import time
+from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
@@ -36,7 +38,7 @@ from hrcplan.errors import (
     PlanParseError,
     Unsolvable,
 )
-from hrcplan.files import write_whole
+from hrcplan.files import at_exit, write_whole
 from hrcplan.plan import (
     POPF_HEADER,
     Plan,
@@ -444,8 +446,11 @@ def end_running_planners() -> None:
 
 
 def run_process(command: list[str], workdir: Path, timeout_s: float,
-                die_with_parent: bool = False) -> Finished:
+                die_with_parent: bool = False,
+                meanwhile: Callable[[], None] | None = None) -> Finished:
     """Run a command in ``workdir``; on timeout kill its process group, keep its output.
+
+    ``meanwhile`` is called once the process has started, while it runs.
 
     ``die_with_parent``: on Linux the process is killed if this one dies, even by
     kill -9; for programs without a time limit of their own (it costs a few ms a
@@ -473,6 +478,8 @@ def run_process(command: list[str], workdir: Path, timeout_s: float,
     _RUNNING.add(process.pid)
     output = _Output()
     try:
+        if meanwhile is not None:
+            meanwhile()
         code = _collect(process, output, began + timeout_s)
     except BaseException:  # Ctrl-C: the planner's own session does not get the signal
         _kill_group(process)
@@ -593,15 +600,43 @@ def run_planner(adapter: Adapter, domain: Domain, problem_text: str,
 
 def _attempt(adapter: Adapter, domain: Domain, domain_text: str, problem_text: str,
              options: Options, keep: Path | None) -> tuple[Finished, Plan | None]:
-    with tempfile.TemporaryDirectory(prefix="hrcplan-") as tmp:
-        workdir = Path(tmp)
+    workdir = Path(tempfile.mkdtemp(prefix="hrcplan-"))
+    try:
         (workdir / "domain.pddl").write_text(domain_text, encoding="utf-8")
         (workdir / "problem.pddl").write_text(problem_text, encoding="utf-8")
         command = adapter.command(workdir / "domain.pddl", workdir / "problem.pddl", options)
         finished = run_process(command, workdir, options.timeout_s + adapter.grace_s,
-                               die_with_parent=not adapter.grace_s)
+                               die_with_parent=not adapter.grace_s, meanwhile=remove_ended)
         if keep is not None:
             write_whole(keep / "domain.pddl", domain_text)
             write_whole(keep / "problem.pddl", problem_text)
             write_whole(keep / "planner-output.txt", finished.output)
         return finished, adapter.outcome(finished, domain)
+    finally:
+        _ended(workdir)
+
+
+_ENDED: deque[tuple[int, Path]] = deque()
+"""The working directories of planner runs that have ended, each with the process that
+made it. They are removed while that process's next planner runs, or when it ends:
+removing a directory took half a millisecond on this project's machine, as long as all
+of hrcplan's other work around a plan."""
+_REMOVING: set[int] = set()
+
+
+def _ended(workdir: Path) -> None:
+    _ENDED.append((os.getpid(), workdir))
+    if os.getpid() not in _REMOVING:
+        _REMOVING.add(os.getpid())
+        at_exit(remove_ended)
+
+
+def remove_ended() -> None:
+    """Remove this process's ended planner runs' directories (not a forked parent's)."""
+    for _ in range(len(_ENDED)):
+        try:
+            owner, workdir = _ENDED.popleft()
+        except IndexError:  # another thread took the last
+            return
+        if owner == os.getpid():
+            shutil.rmtree(workdir, ignore_errors=True)

@@ -32,7 +32,7 @@ from hrcplan.cache import PlanCache
 from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.files import make_dir, write_whole
 from hrcplan.pipeline import scenario_domain
-from hrcplan.planners import PLANNERS, Options, end_running_planners
+from hrcplan.planners import PLANNERS, Options, end_running_planners, remove_ended
 from hrcplan.prctl import PR_SET_PDEATHSIG, become_subreaper, prctl
 from hrcplan.scenario import Scenario, load_scenario
 from hrcplan.sensing import SensorModel
@@ -238,6 +238,7 @@ def _start_worker(parent: int) -> None:
 
 def _worker_terminated(signum: int, frame: object) -> None:
     end_running_planners()
+    remove_ended()
     os._exit(128 + signum)
 
 

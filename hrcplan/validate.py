@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import atexit
+import functools
 import os
 import re
 import shutil
-import sys
 import tempfile
 import threading
 from dataclasses import dataclass
@@ -14,6 +13,7 @@ from functools import cache
 from pathlib import Path
 
 from hrcplan.errors import InvalidPlan
+from hrcplan.files import at_exit
 from hrcplan.planners import package_file, run_process
 
 TOLERANCE = "0.001"
@@ -64,12 +64,7 @@ def _workdir() -> Path:
     key = (os.getpid(), threading.get_ident())
     if key not in _WORKDIRS:
         path = _WORKDIRS[key] = Path(tempfile.mkdtemp(prefix="hrcplan-val-"))
-        if "multiprocessing" in sys.modules:  # its workers end by os._exit, past atexit
-            from multiprocessing.util import Finalize
-
-            Finalize(None, _remove, args=(path, key[0]), exitpriority=0)
-        else:
-            atexit.register(_remove, path, key[0])
+        at_exit(functools.partial(_remove, path, key[0]))
     return _WORKDIRS[key]
 
 

@@ -613,3 +613,18 @@ def test_a_json_answer_is_escaped_for_a_stdout_that_cannot_take_unicode(tmp_path
                           env={**os.environ, "PYTHONIOENCODING": "ascii"})
     assert done.returncode == 2, done.stderr
     assert "ünï.yaml" in json.loads(done.stdout)["error"]
+
+
+def test_no_planner_or_validator_directory_is_left_behind(tmp_path: Path) -> None:
+    """An ended planner run's directory is removed while the next planner runs, and the
+    last one when the process ends, sweep workers' too."""
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env = {**os.environ, "TMPDIR": str(temp)}
+    for args in (["plan", PAPER, "--json"],
+                 ["sweep", "table1", "--runs", "2", "--workers", "2", "--planner", "kairos",
+                  "--out", tmp_path / "out", "--json"]):
+        done = subprocess.run([sys.executable, "-m", "hrcplan", *map(str, args)],
+                              capture_output=True, text=True, timeout=300, env=env)
+        assert done.returncode == 0, done.stderr
+        assert list(temp.iterdir()) == [], args
