@@ -36,7 +36,7 @@ from hrcplan.errors import OutputError
 from hrcplan.files import make_dir, write_whole
 from hrcplan.plan import Plan, PlanAction
 
-FORMAT = 2
+FORMAT = 3
 
 
 class PlanCache:
@@ -45,8 +45,14 @@ class PlanCache:
 
     @staticmethod
     def key(*parts: object) -> str:
-        text = json.dumps([FORMAT, *[str(p) for p in parts]])
-        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+        """The hash of ``parts``, each one's length before it, so that no two lists of
+        parts hash alike but by a collision."""
+        digest = hashlib.sha256(f"hrcplan plan cache {FORMAT}".encode())
+        for part in parts:
+            data = str(part).encode("utf-8")
+            digest.update(len(data).to_bytes(8, "big"))
+            digest.update(data)
+        return digest.hexdigest()
 
     def _path(self, key: str) -> Path:
         return self.directory / key[:2] / f"{key}.json"

@@ -166,6 +166,7 @@ def find_program(name: str) -> str | None:
     return shutil.which(name)
 
 
+@cache
 def _script(name: str) -> str:
     found = find_program(name)
     if found is None:
