@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from hrcplan.cache import PlanCache, plan_from_data, plan_to_data
 from hrcplan.domain import Domain, check_scenario, load_domain
@@ -62,11 +63,10 @@ def solve(
     the planner's raw output and the plan (and the cache is not used);
     ``cache`` returns a validated plan of an identical problem solved before.
     """
-    if isinstance(adapter, Portfolio):
-        return _solve_portfolio(scenario, adapter, options, facts=facts, state=state,
-                                keep=keep, cache=cache, domain=domain)
     domain = scenario_domain(scenario) if domain is None else domain
     facts = scenario.initial_facts(domain.roles) if facts is None else frozenset(facts)
+    if isinstance(adapter, Portfolio):
+        return _solve_portfolio(scenario, adapter, options, facts, state, keep, cache, domain)
     problem = render_problem(scenario, domain, facts=facts, state=state)
     if set(scenario.goal) <= facts:
         # Nothing to do (an empty goal, or one that holds): some planners crash on
@@ -86,10 +86,20 @@ def solve(
         with cache.solving(key, options.timeout_s):
             if (hit := cache.get(key)) is None:  # nor by a process that held the lock
                 result = _planned(adapter, domain, planner_problem, problem, options, None)
-                cache.put(key, {"planner": result.planner, "plan": plan_to_data(result.plan),
-                                "value": result.cost, "planner_time_s": result.planner_time_s,
-                                "stopped_at_limit": result.stopped_at_limit})
+                cache.put(key, _entry(result))
                 return result
+    return _kept(hit, problem)
+
+
+def _entry(result: PlanResult) -> dict[str, Any]:
+    """A plan cache entry's record of ``result``."""
+    return {"planner": result.planner, "plan": plan_to_data(result.plan),
+            "value": result.cost, "planner_time_s": result.planner_time_s,
+            "stopped_at_limit": result.stopped_at_limit}
+
+
+def _kept(hit: dict[str, Any], problem: str) -> PlanResult:
+    """The result a plan cache entry records, for ``problem``."""
     return PlanResult(hit["planner"], plan_from_data(hit["plan"]),
                       Validation(hit["value"], "(from the plan cache)"),
                       hit["planner_time_s"], problem, hit["stopped_at_limit"])
@@ -115,10 +125,26 @@ NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPl
 """What one planner run may end in without a plan."""
 
 
-def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options, *,
-                     facts: Iterable[Atom] | None, state: StateModel | None,
-                     keep: Path | None, cache: PlanCache | None,
-                     domain: Domain | None) -> PlanResult:
+def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
+                     facts: frozenset[Atom], state: StateModel | None, keep: Path | None,
+                     cache: PlanCache | None, domain: Domain) -> PlanResult:
+    """``_choose``'s plan, kept whole in the cache (its choice then needs no VAL run)."""
+    if cache is None or keep is not None:
+        return _choose(scenario, portfolio, options, facts, state, keep, cache, domain)
+    problem = render_problem(scenario, domain, facts=facts, state=state)
+    placeholder = portfolio.planner.command(Path("DOMAIN"), Path("PROBLEM"), options)
+    key = cache.key(portfolio.name, portfolio.time_factors, portfolio.tolerance, placeholder,
+                    domain.text(False), problem)
+    if (hit := cache.get(key)) is not None:
+        return _kept(hit, problem)
+    result = _choose(scenario, portfolio, options, facts, state, None, cache, domain)
+    cache.put(key, _entry(result))
+    return result
+
+
+def _choose(scenario: Scenario, portfolio: Portfolio, options: Options,
+            facts: frozenset[Atom], state: StateModel | None, keep: Path | None,
+            cache: PlanCache | None, domain: Domain) -> PlanResult:
     """The portfolio's planner on each variant; the cheapest plan as VAL values it
     against the problem as stated (ties: the earlier variant). Planner time is the
     variants' total. A variant that gets no plan (a timeout, a crash, a plan VAL
@@ -126,8 +152,6 @@ def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
     plan. Each run has the whole ``options.timeout_s``. ``keep`` receives the
     files of the problem as stated, the plan chosen, and each other variant's
     files in ``time-xFACTOR/``."""
-    facts = None if facts is None else frozenset(facts)
-    domain = scenario_domain(scenario) if domain is None else domain
     best: PlanResult | None = None
     spent = 0.0
     tried = set()

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from hrcplan import pipeline
+from hrcplan.cache import PlanCache
 from hrcplan.domain import load_domain
 from hrcplan.errors import PlannerRejected, PlannerTimeout, Unsolvable
 from hrcplan.pipeline import PlanResult, solve
@@ -108,6 +110,21 @@ def test_the_portfolio_keeps_each_variant_and_the_plan_chosen(tmp_path: Path) ->
     assert "(* 1 (total-time))" in (tmp_path / "time-x10" / "problem.pddl").read_text()
     assert (tmp_path / "plan.txt").read_text() == result.plan.to_val()
     assert result.problem == (tmp_path / "problem.pddl").read_text()  # the problem as stated
+
+
+def test_the_portfolios_choice_is_kept_whole_in_the_cache(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    scenario = replace(load_scenario(PAPER), base_cost=1.0, time_weight=0.1)
+    state = scenario.state.with_agent("human", AgentState(knowledge=1, motivation=2))
+    portfolio, cache = PLANNERS[DEFAULT_PLANNER], PlanCache(tmp_path)
+    fresh = solve(scenario, portfolio, OPTIONS, state=state)
+    cold = solve(scenario, portfolio, OPTIONS, state=state, cache=cache)
+    monkeypatch.setattr(pipeline, "validate", None)  # a warm choice runs no VAL
+    warm = solve(scenario, portfolio, OPTIONS, state=state, cache=cache)
+    for result in (cold, warm):
+        assert (result.plan, result.cost, result.planner, result.problem) == \
+            (fresh.plan, fresh.cost, fresh.planner, fresh.problem)
+    assert warm.planner_time_s == cold.planner_time_s
 
 
 def test_own_planner_through_a_command_template() -> None:
