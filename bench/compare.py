@@ -23,6 +23,7 @@ always load the installed tree). Rows 3-5 run in a child process per repeat and
 tree, the tree first on its path.
 
     python bench/compare.py [--repeat 10] [--before a3ac6ce] [--rows 1,2,3,4,5,6]
+                            [--planner kairos]
 """
 
 from __future__ import annotations
@@ -97,11 +98,11 @@ def child(kind: str, args: list[str]) -> dict[str, Any]:
     if kind == "solve":
         return _child_solve(int(args[0]))
     if kind == "table1":
-        workers, cache = int(args[0]), args[1]
+        workers, cache, planner = int(args[0]), args[1], args[2]
         from sweep_bench import floor_s, table1_wall
 
         cache_dir = None if cache == "none" else Path(cache)
-        wall, _ = table1_wall(40, workers, cache_dir)
+        wall, _ = table1_wall(40, workers, cache_dir, planner)
         return {"wall": wall, "floor": floor_s(cache_dir, workers) if cache_dir else None}
     if kind == "domain":
         began = time.perf_counter()
@@ -208,6 +209,8 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=10)
     parser.add_argument("--before", default=BEFORE)
     parser.add_argument("--rows", default="1,2,3,4,5,6")
+    parser.add_argument("--planner", default="kairos",
+                        help="rows 4 and 5's planner (portfolio: for a --before that has it)")
     args = parser.parse_args()
     rows = {int(r) for r in args.rows.split(",")}
     with tempfile.TemporaryDirectory(prefix="hrcplan-bench-") as tmp:
@@ -258,10 +261,11 @@ def main() -> None:
                  {n: [x for r in got[n] for x in r["solve"]] for n in trees})
         if 4 in rows:
             for name, tree in trees.items():  # the warm caches
-                run.child(tree, "table1", 1, scratch / f"warm-{name}")
+                run.child(tree, "table1", 1, scratch / f"warm-{name}", args.planner)
             got = interleaved(args.repeat, {
                 f"{name}-{cache}": partial(run.child, tree, "table1", 1,
-                                           scratch / f"warm-{name}" if cache == "warm" else cache)
+                                           scratch / f"warm-{name}" if cache == "warm" else cache,
+                                           args.planner)
                 for name, tree in trees.items() for cache in ("none", "warm")})
             show(4, "Table I, 1 worker: warm cache / no cache", "no cache",
                  {n: [r["wall"] for r in got[f"{n}-none"]] for n in trees},
@@ -270,7 +274,7 @@ def main() -> None:
             fresh = (scratch / f"cold-{i}" for i in itertools.count())
 
             def cold(tree: Path) -> dict[str, Any]:
-                return run.child(tree, "table1", 2, next(fresh))
+                return run.child(tree, "table1", 2, next(fresh), args.planner)
 
             got = interleaved(args.repeat, {name: partial(cold, tree)
                                             for name, tree in trees.items()})

@@ -35,23 +35,24 @@ from hrcplan.timeline import Timeline
 PAPER = Path("problems/paper.yaml")
 
 
-def table1_wall(runs: int, workers: int, cache: Path | None) -> tuple[float, float]:
+def table1_wall(runs: int, workers: int, cache: Path | None,
+                planner: str = "kairos") -> tuple[float, float]:
     """Seconds for the whole Table I, and the planner's seconds summed over its runs."""
     with tempfile.TemporaryDirectory() as out:
         began = time.perf_counter()
-        specs = _table1_specs(runs, cache)
+        specs = _table1_specs(runs, cache, planner)
         done = open_results(Path(out), {"kind": "bench"}, resume=False)
         rows = run_sweep(specs, Path(out), Execution(workers, cache_dir=cache), done)
         return time.perf_counter() - began, sum(r["planner_time_s"] for r in rows)
 
 
-def _table1_specs(runs: int, cache: Path | None) -> list[RunSpec]:
+def _table1_specs(runs: int, cache: Path | None, planner: str = "kairos") -> list[RunSpec]:
     """Table I's runs, the nominal plan they are drawn from solved through the sweep's cache
     as `hrcplan sweep table1` does (where the hrcplan measured can: bench/compare.py runs
     this script on an older tree too)."""
     if cache is not None and "cache" in inspect.signature(table1_specs).parameters:
-        return table1_specs(PAPER, runs, 1, "kairos", 30, cache=PlanCache(cache))
-    return table1_specs(PAPER, runs, 1, "kairos", 30)
+        return table1_specs(PAPER, runs, 1, planner, 30, cache=PlanCache(cache))
+    return table1_specs(PAPER, runs, 1, planner, 30)
 
 
 def floor_s(cache: Path, workers: int) -> float:

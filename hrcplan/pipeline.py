@@ -128,33 +128,36 @@ NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPl
 def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
                      facts: frozenset[Atom], state: StateModel | None, keep: Path | None,
                      cache: PlanCache | None, domain: Domain) -> PlanResult:
-    """``_choose``'s plan, kept whole in the cache (its choice then needs no VAL run)."""
+    """``_choose``'s plan, kept whole in the cache (its choice then needs no VAL run)
+    when every variant got a plan: one passed over (a timeout, say) is tried again."""
     if cache is None or keep is not None:
-        return _choose(scenario, portfolio, options, facts, state, keep, cache, domain)
+        return _choose(scenario, portfolio, options, facts, state, keep, cache, domain)[0]
     problem = render_problem(scenario, domain, facts=facts, state=state)
     placeholder = portfolio.planner.command(Path("DOMAIN"), Path("PROBLEM"), options)
     key = cache.key(portfolio.name, portfolio.time_factors, portfolio.tolerance, placeholder,
                     domain.text(False), problem)
     if (hit := cache.get(key)) is not None:
         return _kept(hit, problem)
-    result = _choose(scenario, portfolio, options, facts, state, None, cache, domain)
-    cache.put(key, _entry(result))
+    result, every = _choose(scenario, portfolio, options, facts, state, None, cache, domain)
+    if every:
+        cache.put(key, _entry(result))
     return result
 
 
 def _choose(scenario: Scenario, portfolio: Portfolio, options: Options,
             facts: frozenset[Atom], state: StateModel | None, keep: Path | None,
-            cache: PlanCache | None, domain: Domain) -> PlanResult:
+            cache: PlanCache | None, domain: Domain) -> tuple[PlanResult, bool]:
     """The portfolio's planner on each variant; the cheapest plan as VAL values it
     against the problem as stated (ties: the earlier variant). Planner time is the
     variants' total. A variant that gets no plan (a timeout, a crash, a plan VAL
     rejects) is passed over: the problem as stated decides whether there is a
     plan. Each run has the whole ``options.timeout_s``. ``keep`` receives the
     files of the problem as stated, the plan chosen, and each other variant's
-    files in ``time-xFACTOR/``."""
+    files in ``time-xFACTOR/``. Also whether every variant got a plan."""
     best: PlanResult | None = None
     spent = 0.0
     tried = set()
+    every = True
     for factor in portfolio.time_factors:
         variant = replace(scenario, time_weight=scenario.time_weight * factor)
         if variant.time_weight in tried:
@@ -173,10 +176,11 @@ def _choose(scenario: Scenario, portfolio: Portfolio, options: Options,
             verdict = validate(domain.text(False), best.problem,
                                result.plan.to_val())
         except NO_PLAN:
+            every = False
             continue
         if verdict.value < best.cost - portfolio.tolerance:
             best = replace(result, validation=verdict, problem=best.problem)
     assert best is not None  # the first factor is 1: the problem as stated
     if keep is not None:
         write_whole(keep / "plan.txt", best.plan.to_val())  # the plan chosen
-    return replace(best, planner=f"{portfolio.name}/{best.planner}", planner_time_s=spent)
+    return replace(best, planner=f"{portfolio.name}/{best.planner}", planner_time_s=spent), every

@@ -185,7 +185,7 @@ class _VariantFails(Kairos):
     """Kairos, but the portfolio's variant (the time term weighted 10x) crashes."""
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
-        if "(* 1.25 (total-time))" in problem.read_text():
+        if problem.is_file() and "(* 1.25 (total-time))" in problem.read_text():
             return [sys.executable, "-c", "raise SystemExit(3)"]  # a crash, no plan
         return super().command(domain, problem, options)
 
@@ -198,6 +198,14 @@ def test_a_variant_without_a_plan_leaves_the_plan_as_stated() -> None:
     # No plan for the problem as stated: its outcome is the portfolio's.
     with pytest.raises((Unsolvable, PlannerTimeout)):
         solve(load_scenario(UNSOLVABLE), PLANNERS[DEFAULT_PLANNER], Options(timeout_s=1))
+
+
+def test_a_choice_with_a_variant_passed_over_is_not_kept(tmp_path: Path) -> None:
+    """A variant without a plan (a timeout, say) is tried again next time."""
+    result = solve(load_scenario(PAPER), Portfolio(_VariantFails()), OPTIONS,
+                   cache=PlanCache(tmp_path))
+    assert result.planner == "portfolio/kairos"
+    assert len(list(tmp_path.rglob("*.json"))) == 1  # the problem as stated's plan alone
 
 
 def test_a_portfolio_starts_with_the_problem_as_stated() -> None:
