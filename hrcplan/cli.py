@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import os
@@ -10,13 +11,13 @@ import sys
 from collections.abc import Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Any, Optional, TextIO
 
 import typer
 
 from hrcplan import __version__
 from hrcplan.clock import Clock, WallClock
-from hrcplan.errors import HrcplanError, InputError
+from hrcplan.errors import HrcplanError, InputError, OutputError
 from hrcplan.sensing import Sensing, SensorModel
 
 # What a command needs is imported in its body, so that `--help` starts with Typer
@@ -72,6 +73,46 @@ def _print_json(data: dict[str, Any]) -> None:
         sys.stdout.write(json.dumps(data, indent=2) + "\n")
 
 
+class StdoutLost(OutputError):
+    """Standard output cannot take the answer (a full disk, a reader that left)."""
+
+    def __init__(self, cause: OSError) -> None:
+        super().__init__(f"standard output: cannot write the answer ({cause.strerror}); "
+                         "write it to a file with room, or to a reader that reads it all")
+
+
+class _Answers:
+    """The command's standard output, whose failure to take a write (or a flush) is a
+    StdoutLost: an error on stderr, not a traceback or "Exception ignored" at exit."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except OSError as e:
+            raise StdoutLost(e) from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except OSError as e:
+            raise StdoutLost(e) from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _drop_stdout() -> None:
+    """Point standard output at /dev/null once its loss is reported, so that what it
+    still holds does not fail again at exit."""
+    with contextlib.suppress(OSError, ValueError, AttributeError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+
+
 def _version(value: bool) -> None:
     if value:
         _console().print(f"hrcplan {__version__}")
@@ -114,16 +155,27 @@ def _reported(json_output: bool = False, planner: str | None = None) -> Iterator
 
 
 def _fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
-    if json_output:
+    if json_output and not isinstance(error, StdoutLost):
         from hrcplan.report import error_json
 
-        _print_json(error_json(error, planner))
-    else:
-        from rich.markup import escape
-
-        _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
-                                    soft_wrap=True)
+        try:
+            _print_json(error_json(error, planner))
+            if sys.stdout is not None:
+                sys.stdout.flush()
+            raise typer.Exit(error.exit_code)
+        except StdoutLost:
+            _drop_stdout()  # stdout cannot take the error either: it goes to stderr
+    _say_error(error)
     raise typer.Exit(error.exit_code) from None
+
+
+def _say_error(error: HrcplanError) -> None:
+    from rich.markup import escape
+
+    if isinstance(error, StdoutLost):
+        _drop_stdout()
+    _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
+                                soft_wrap=True)
 
 
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
@@ -833,7 +885,17 @@ def main() -> None:
     from hrcplan.prctl import become_subreaper
 
     become_subreaper()
-    only(app, sys.argv[1:])()
+    if sys.stdout is not None:
+        sys.stdout = _Answers(sys.stdout)
+    try:
+        try:
+            only(app, sys.argv[1:])()
+        finally:
+            if sys.stdout is not None:
+                sys.stdout.flush()  # here, where a failure can be reported, not at exit
+    except StdoutLost as e:  # a command's answer, or its --help, that stdout cannot take
+        _say_error(e)
+        raise SystemExit(e.exit_code) from None
 
 
 def only(whole: typer.Typer, args: list[str]) -> typer.Typer:

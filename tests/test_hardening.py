@@ -606,6 +606,36 @@ def test_a_json_answer_to_a_closed_stdout_is_dropped_as_rich_did(scenario: Path 
     assert (done.returncode, "Traceback" in done.stderr) == (code, False), done.stderr
 
 
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+@pytest.mark.parametrize(("args", "code"), [
+    (["plan", PAPER, "-p", "kairos", "--json"], OutputError.exit_code),
+    (["plan", PAPER, "-p", "kairos"], OutputError.exit_code),
+    (["render", PAPER], OutputError.exit_code),
+    (["plan", "--help"], OutputError.exit_code),
+    (["plan", "missing.yaml", "--json"], 2),  # the error itself, on stderr
+])
+def test_an_answer_stdout_cannot_take_is_an_error_on_stderr(args: list[str], code: int) -> None:
+    command = [sys.executable, "-m", "hrcplan", *args]
+    with open("/dev/full", "w") as full:
+        done = subprocess.run(command, stdout=full, stderr=subprocess.PIPE, text=True,
+                              timeout=120)
+    assert done.returncode == code, done.stderr
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr
+    assert ("No space left on device" if code == OutputError.exit_code
+            else "missing.yaml") in done.stderr
+
+
+def test_an_answer_whose_reader_left_is_an_error_on_stderr() -> None:
+    process = subprocess.Popen([sys.executable, "-m", "hrcplan", "render", PAPER],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert process.stdout is not None and process.stderr is not None
+    process.stdout.close()  # the reader leaves before the answer
+    error = process.stderr.read()
+    assert process.wait(timeout=120) == OutputError.exit_code, error
+    assert "standard output: cannot write the answer (Broken pipe)" in error
+    assert "Traceback" not in error and "Exception ignored" not in error
+
+
 def test_a_json_answer_is_escaped_for_a_stdout_that_cannot_take_unicode(tmp_path: Path) -> None:
     missing = tmp_path / "ünï.yaml"
     done = subprocess.run([sys.executable, "-m", "hrcplan", "plan", str(missing), "--json"],
