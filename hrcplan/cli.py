@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import errno
 import json
 import os
 import signal
@@ -74,11 +75,16 @@ def _print_json(data: dict[str, Any]) -> None:
 
 
 class StdoutLost(OutputError):
-    """Standard output cannot take the answer (a full disk, a reader that left)."""
+    """Standard output cannot take the answer (a full disk, say). A reader that left
+    (a broken pipe: `| head`) is no one's error: nothing is said, and the exit code is a
+    shell's for a program that SIGPIPE ended."""
 
     def __init__(self, cause: OSError) -> None:
         super().__init__(f"standard output: cannot write the answer ({cause.strerror}); "
                          "write it to a file with room, or to a reader that reads it all")
+        self.reader_left = cause.errno == errno.EPIPE
+        if self.reader_left:
+            self.exit_code = 128 + signal.SIGPIPE
 
 
 class _Answers:
@@ -174,6 +180,8 @@ def _say_error(error: HrcplanError) -> None:
 
     if isinstance(error, StdoutLost):
         _drop_stdout()
+        if error.reader_left:
+            return
     _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
                                 soft_wrap=True)
 

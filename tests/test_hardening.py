@@ -625,15 +625,14 @@ def test_an_answer_stdout_cannot_take_is_an_error_on_stderr(args: list[str], cod
             else "missing.yaml") in done.stderr
 
 
-def test_an_answer_whose_reader_left_is_an_error_on_stderr() -> None:
-    process = subprocess.Popen([sys.executable, "-m", "hrcplan", "render", PAPER],
+@pytest.mark.parametrize("args", [["render", PAPER], ["plan", PAPER, "-p", "kairos"]])
+def test_an_answer_whose_reader_left_ends_quietly_as_sigpipe_would(args: list[str]) -> None:
+    process = subprocess.Popen([sys.executable, "-m", "hrcplan", *args],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert process.stdout is not None and process.stderr is not None
-    process.stdout.close()  # the reader leaves before the answer
+    process.stdout.close()  # the reader leaves before the answer (as `| head` does)
     error = process.stderr.read()
-    assert process.wait(timeout=120) == OutputError.exit_code, error
-    assert "standard output: cannot write the answer (Broken pipe)" in error
-    assert "Traceback" not in error and "Exception ignored" not in error
+    assert (process.wait(timeout=120), error) == (128 + signal.SIGPIPE, "")
 
 
 def test_a_json_answer_is_escaped_for_a_stdout_that_cannot_take_unicode(tmp_path: Path) -> None:
