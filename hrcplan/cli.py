@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import errno
 import json
+import math
 import os
 import signal
 import sys
@@ -18,7 +18,7 @@ import typer
 
 from hrcplan import __version__
 from hrcplan.clock import Clock, WallClock
-from hrcplan.errors import HrcplanError, InputError, OutputError
+from hrcplan.errors import CLOSED, HrcplanError, InputError, StdoutLost
 from hrcplan.sensing import Sensing, SensorModel
 
 # What a command needs is imported in its body, so that `--help` starts with Typer
@@ -58,55 +58,61 @@ def _console(stderr: bool = False) -> Console:
     return Console(stderr=stderr, highlight=False, emoji=False)
 
 
+def _number(value: float) -> float:
+    """A float option's value: Typer's range check lets NaN through (every comparison
+    with it is false)."""
+    if math.isnan(value):
+        raise typer.BadParameter("nan is not a number; give one in the range shown")
+    return value
+
+
 ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file, e.g. problems/paper.yaml.")]
 StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads Optional)
     "--state", help="Agent-state YAML file; replaces the scenario's own state section.")]
 
 
 def _print_json(data: dict[str, Any]) -> None:
-    """A JSON answer on stdout, as rich's print_json writes it to a file, without rich;
-    nothing if there is no stdout (it was closed), as rich does."""
-    if sys.stdout is None:
-        return
+    """A JSON answer on stdout, as rich's print_json writes it to a file, without rich."""
     try:
         sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
     except UnicodeEncodeError:  # a stdout that cannot take all of Unicode: escaped, as JSON can
         sys.stdout.write(json.dumps(data, indent=2) + "\n")
 
 
-class StdoutLost(OutputError):
-    """Standard output cannot take the answer (a full disk, say). A reader that left
-    (a broken pipe: `| head`) is no one's error: nothing is said, and the exit code is a
-    shell's for a program that SIGPIPE ended."""
-
-    def __init__(self, cause: OSError) -> None:
-        super().__init__(f"standard output: cannot write the answer ({cause.strerror}); "
-                         "write it to a file with room, or to a reader that reads it all")
-        self.reader_left = cause.errno == errno.EPIPE
-        if self.reader_left:
-            self.exit_code = 128 + signal.SIGPIPE
-
-
 class _Answers:
-    """The command's standard output, whose failure to take a write (or a flush) is a
-    StdoutLost: an error on stderr, not a traceback or "Exception ignored" at exit."""
+    """The command's standard output (None: it was closed), whose failure to take a
+    write or a flush is a StdoutLost: an error on stderr, not a traceback or "Exception
+    ignored" at exit. Text goes straight to the byte layer, whose count is checked: on
+    a pipe whose reader leaves mid-write, Python's text layer drops the rest unsaid."""
 
-    def __init__(self, stream: TextIO) -> None:
+    def __init__(self, stream: TextIO | None) -> None:
         self._stream = stream
 
     def write(self, text: str) -> int:
+        if not isinstance(text, str):
+            raise TypeError(f"write() argument must be str, not {type(text).__name__}")
+        if not text:
+            return 0
         try:
-            return self._stream.write(text)
+            if self._stream is None:
+                raise CLOSED
+            data = memoryview(text.encode(self._stream.encoding, self._stream.errors or "strict"))
+            while data:
+                data = data[self._stream.buffer.write(data):]
         except OSError as e:
             raise StdoutLost(e) from None
+        return len(text)
 
     def flush(self) -> None:
         try:
-            self._stream.flush()
+            if self._stream is not None:
+                self._stream.flush()
         except OSError as e:
             raise StdoutLost(e) from None
 
     def __getattr__(self, name: str) -> Any:
+        if self._stream is None:
+            raise AttributeError(name)
         return getattr(self._stream, name)
 
 
@@ -166,8 +172,7 @@ def _fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
 
         try:
             _print_json(error_json(error, planner))
-            if sys.stdout is not None:
-                sys.stdout.flush()
+            sys.stdout.flush()
             raise typer.Exit(error.exit_code)
         except StdoutLost:
             _drop_stdout()  # stdout cannot take the error either: it goes to stderr
@@ -182,8 +187,9 @@ def _say_error(error: HrcplanError) -> None:
         _drop_stdout()
         if error.reader_left:
             return
-    _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
-                                soft_wrap=True)
+    with contextlib.suppress(OSError):  # a stderr that cannot take it: the exit code says it
+        _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
+                                    soft_wrap=True)
 
 
 def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
@@ -208,6 +214,7 @@ PlannerCmdOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
     "--planner-cmd", help="Your own POPF/OPTIC-compatible planner, as a command with the words "
     "DOMAIN and PROBLEM, e.g. 'optic-clp DOMAIN PROBLEM'. Overrides --planner.")]
 TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.1, max=MAX_TIMEOUT_S,
+                                           callback=_number,
                                            help="Planner time limit in seconds.")]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="Random seed (planner and simulation).")]
@@ -219,11 +226,14 @@ SensingOpt = Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
     "--sensing", help="How the controller learns the agents' state: perfect (default), "
     "none, estimated (from action outcomes) or noisy (a sensor).")]
 SigmaOpt = Annotated[float, typer.Option(
-    "--sensor-sigma", min=0.0, max=1e6, help="Noisy sensing: the noise's standard deviation.")]
+    "--sensor-sigma", min=0.0, max=1e6, callback=_number,
+    help="Noisy sensing: the noise's standard deviation.")]
 DelayOpt = Annotated[float, typer.Option(
-    "--sensor-delay", min=0.0, max=1e6, help="Noisy sensing: how late a reading arrives.")]
+    "--sensor-delay", min=0.0, max=1e6, callback=_number,
+    help="Noisy sensing: how late a reading arrives.")]
 DropOpt = Annotated[float, typer.Option(
-    "--sensor-drop", min=0.0, max=0.99, help="Noisy sensing: the share of readings lost.")]
+    "--sensor-drop", min=0.0, max=0.99, callback=_number,
+    help="Noisy sensing: the share of readings lost.")]
 MaxReplansOpt = Annotated[int, typer.Option(
     "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
 
@@ -369,7 +379,7 @@ def run(
     no_model: NoModelOpt = False,
     sensing: SensingOpt = None,
     sigma: Annotated[float, typer.Option(
-        "--sensor-sigma", min=0.0, max=1e6,
+        "--sensor-sigma", min=0.0, max=1e6, callback=_number,
         help="Noisy sensing: the standard deviation the filter assumes of the readings.")
     ] = SensorModel.sigma,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
@@ -377,7 +387,7 @@ def run(
         "--clock", help="virtual: time moves with the world's advance messages; wall: "
         "seconds since the start, times --time-scale.")] = Clock.VIRTUAL,
     time_scale: Annotated[float, typer.Option(
-        "--time-scale", min=1e-3, max=1e6,
+        "--time-scale", min=1e-3, max=1e6, callback=_number,
         help="Wall clock: time units per second (20 runs a 50-unit move in 2.5 s).")] = 1.0,
     world: Annotated[Optional[str], typer.Option(  # noqa: UP045
         "--world", help="Start this command as the world and talk to it over its "
@@ -500,7 +510,7 @@ def serve(
         "--robot", help="simulated: each robot action succeeds after its duration; bridge: a "
         "robot bridge connected to /ws sends the robots' done messages.")] = "simulated",
     time_scale: Annotated[float, typer.Option(
-        "--time-scale", min=1e-3, max=1e6,
+        "--time-scale", min=1e-3, max=1e6, callback=_number,
         help="Time units per second of the wall clock (20 runs a 50-unit move in 2.5 s).")
     ] = 1.0,
     out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
@@ -879,9 +889,11 @@ def sweep_grid(
 
 
 def _terminated(signum: int, frame: object) -> None:
-    planners = sys.modules.get("hrcplan.planners")  # not loaded: no planner is running
-    if planners is not None:
-        planners.end_running_planners()
+    # Not loaded, or still loading (a signal as the command starts): no planner is running.
+    end_running_planners = getattr(sys.modules.get("hrcplan.planners"), "end_running_planners",
+                                   None)
+    if end_running_planners is not None:
+        end_running_planners()
     raise SystemExit(128 + signum)  # unwinds: sweep workers are ended on the way out
 
 
@@ -893,14 +905,12 @@ def main() -> None:
     from hrcplan.prctl import become_subreaper
 
     become_subreaper()
-    if sys.stdout is not None:
-        sys.stdout = _Answers(sys.stdout)
+    sys.stdout = _Answers(sys.stdout)
     try:
         try:
             only(app, sys.argv[1:])()
         finally:
-            if sys.stdout is not None:
-                sys.stdout.flush()  # here, where a failure can be reported, not at exit
+            sys.stdout.flush()  # here, where a failure can be reported, not at exit
     except StdoutLost as e:  # a command's answer, or its --help, that stdout cannot take
         _say_error(e)
         raise SystemExit(e.exit_code) from None

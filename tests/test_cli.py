@@ -162,6 +162,25 @@ def _commands(group: typer.Typer, prefix: tuple[str, ...] = ()) -> Iterator[tupl
         yield from _commands(sub.typer_instance, (*prefix, sub.name))
 
 
+def test_no_float_option_takes_nan() -> None:
+    """Typer's range checks let NaN through: every float option of every command says no."""
+    runner = CliRunner()
+    checked = []
+    for name in _commands(cli_module.app):
+        command: Any = typer.main.get_command(cli_module.app)
+        for part in name:
+            command = command.commands[part]
+        arguments = [str(PAPER) for p in command.params if p.param_type_name == "argument"]
+        for option in command.params:
+            if option.param_type_name == "option" and type(option.type).__name__ == "FloatRange":
+                result = runner.invoke(cli_module.app, [*name, *arguments, option.opts[0], "nan"])
+                assert result.exit_code == 2, (name, option.opts, result.output)
+                assert "nan is not a number" in result.output, (name, option.opts)
+                checked.append(option.opts[0])
+    assert {"--timeout", "--sensor-sigma", "--time-scale"} <= set(checked), checked
+    assert len(checked) > 10, checked
+
+
 def test_the_command_alone_answers_as_the_whole_app() -> None:
     """main() builds only the command named; its help and usage errors are the whole app's."""
     runner = CliRunner()

@@ -597,13 +597,68 @@ def test_an_output_onto_a_device_writes_into_it_and_never_replaces_it(cli: Cli) 
     assert Path("/dev/full").is_char_device()
 
 
-@pytest.mark.parametrize(("scenario", "code"), [(PAPER, 0), ("missing.yaml", 2)])
-def test_a_json_answer_to_a_closed_stdout_is_dropped_as_rich_did(scenario: Path | str,
-                                                                  code: int) -> None:
-    command = [sys.executable, "-m", "hrcplan", "plan", str(scenario), "--json"]
+@pytest.mark.parametrize(("args", "code", "said"), [
+    (["plan", PAPER, "-p", "kairos", "--json"], OutputError.exit_code, "(it is closed)"),
+    (["render", PAPER], OutputError.exit_code, "(it is closed)"),
+    (["--help"], OutputError.exit_code, "(it is closed)"),
+    (["plan", "missing.yaml", "--json"], 2, "missing.yaml"),  # the error itself, on stderr
+])
+def test_an_answer_to_a_closed_stdout_is_an_error_on_stderr(args: list[str], code: int,
+                                                            said: str) -> None:
+    command = [sys.executable, "-m", "hrcplan", *map(str, args)]
     done = subprocess.run(["sh", "-c", 'exec "$@" >&-', "sh", *command], capture_output=True,
                           text=True, timeout=120)
     assert (done.returncode, "Traceback" in done.stderr) == (code, False), done.stderr
+    assert said in done.stderr
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+@pytest.mark.parametrize(("world", "redirect", "code", "said"), [
+    (True, ">/dev/full", OutputError.exit_code, "No space left on device"),
+    (True, ">&-", OutputError.exit_code, "(it is closed)"),
+    (False, ">/dev/full", 13, "cannot write to the world: No space left on device"),
+    (False, ">&-", 13, "standard output is closed"),
+])
+def test_a_live_run_whose_stdout_fails_says_why(world: bool, redirect: str, code: int,
+                                               said: str) -> None:
+    hrcplan = shlex.join([sys.executable, "-m", "hrcplan"])
+    run = f"{hrcplan} run {shlex.quote(str(PAPER))} -p kairos"
+    if world:
+        run += " --world " + shlex.quote(f"{hrcplan} world {shlex.quote(str(PAPER))}")
+    else:
+        run = "(echo '{\"type\": \"advance\", \"time\": 0}'; sleep 1) | " + run
+    done = subprocess.run(["sh", "-c", f"{run} {redirect}"], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == code, done.stderr
+    assert said in done.stderr and "internal error" not in done.stderr, done.stderr
+
+
+def test_ctrl_c_while_hrcplan_loads_is_an_interrupt_not_a_traceback() -> None:
+    interrupt_at_load = """
+import sys
+class Interrupt:  # Ctrl-C as the command line's libraries load
+    def find_spec(self, name, path, target=None):
+        if name == "typer":
+            raise KeyboardInterrupt
+sys.meta_path.insert(0, Interrupt())
+from hrcplan.__main__ import main
+main()
+"""
+    done = subprocess.run([sys.executable, "-c", interrupt_at_load, "plan", PAPER],
+                          capture_output=True, text=True, timeout=60)
+    assert (done.returncode, done.stderr) == (130, "interrupted\n")
+
+
+def test_a_termination_while_the_planners_module_loads_is_still_143(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import types
+
+    from hrcplan.cli import _terminated
+
+    monkeypatch.setitem(sys.modules, "hrcplan.planners", types.ModuleType("hrcplan.planners"))
+    with pytest.raises(SystemExit) as ended:
+        _terminated(signal.SIGTERM, None)  # the module has no end_running_planners yet
+    assert ended.value.code == 128 + signal.SIGTERM
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
@@ -625,12 +680,23 @@ def test_an_answer_stdout_cannot_take_is_an_error_on_stderr(args: list[str], cod
             else "missing.yaml") in done.stderr
 
 
-@pytest.mark.parametrize("args", [["render", PAPER], ["plan", PAPER, "-p", "kairos"]])
-def test_an_answer_whose_reader_left_ends_quietly_as_sigpipe_would(args: list[str]) -> None:
-    process = subprocess.Popen([sys.executable, "-m", "hrcplan", *args],
+@pytest.mark.parametrize("what", ["render", "plan", "render a problem larger than a pipe"])
+def test_an_answer_whose_reader_left_ends_quietly_as_sigpipe_would(what: str,
+                                                                   tmp_path: Path) -> None:
+    args = {"render": ["render", PAPER], "plan": ["plan", PAPER, "-p", "kairos"]}.get(what)
+    if args is None:  # Python's text layer drops the rest of a write a pipe cut short
+        text = Path(PAPER).read_text().replace("../domains/paper", str(ROOT / "domains/paper"))
+        many = ", ".join(f"l{i}" for i in range(3000))
+        big = tmp_path / "big.yaml"
+        big.write_text(text.replace("locations: [wp1, wp2, wp3, wp4, wp5]",
+                                    f"locations: [wp1, wp2, wp3, wp4, wp5, {many}]"))
+        args = ["render", big]
+    process = subprocess.Popen([sys.executable, "-m", "hrcplan", *map(str, args)],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert process.stdout is not None and process.stderr is not None
-    process.stdout.close()  # the reader leaves before the answer (as `| head` does)
+    if what.startswith("render a problem"):
+        process.stdout.read(5)  # then leaves, as `| head -c 5` does
+    process.stdout.close()  # the reader leaves before the end
     error = process.stderr.read()
     assert (process.wait(timeout=120), error) == (128 + signal.SIGPIPE, "")
 

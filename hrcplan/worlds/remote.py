@@ -10,6 +10,7 @@ simulated one: ``hrcplan world``) speak the protocol on stdin/stdout.
 
 from __future__ import annotations
 
+import errno
 import os
 import select
 import shlex
@@ -20,7 +21,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from typing import IO
 
-from hrcplan.errors import WorldError
+from hrcplan.errors import CLOSED, StdoutLost, WorldError
 from hrcplan.messages import (
     Advance,
     Command,
@@ -133,8 +134,11 @@ class RemoteWorld:
         if self.note is not None:
             self.note(command)
         if self.echo is not None:
-            self.echo.write(data)
-            self.echo.flush()
+            try:
+                self.echo.write(data)
+                self.echo.flush()
+            except OSError as e:  # the run's record cannot be kept: it stops
+                raise StdoutLost(e) from None
         if self.closed:
             return
         try:
@@ -143,9 +147,11 @@ class RemoteWorld:
             self.closed = True
             raise WorldError(f"the world left its input unread for {self.write_wait_s:g} s; "
                              "it counts as gone") from None
-        except OSError:  # a broken pipe: the world is gone
+        except OSError as e:
             self.closed = True
-            raise WorldError("the world closed its input before the run ended") from None
+            if e.errno == errno.EPIPE:
+                raise WorldError("the world closed its input before the run ended") from None
+            raise WorldError(f"cannot write to the world: {e.strerror}") from None
 
 
 def _write(fd: int, data: bytes, wait_s: float) -> None:
@@ -168,7 +174,8 @@ def connect(command: str | None,
     is closed, and it has CLOSE_WAIT_S seconds to exit before it is stopped.
     """
     if command is None:
-        yield RemoteWorld(sys.stdin.fileno(), sys.stdout.fileno(), note=note)
+        yield RemoteWorld(_channel(sys.stdin, "input"), _channel(sys.stdout, "output"),
+                          note=note)
         return
     try:
         args = shlex.split(command)
@@ -185,9 +192,28 @@ def connect(command: str | None,
     assert process.stdin is not None and process.stdout is not None
     try:
         yield RemoteWorld(process.stdout.fileno(), process.stdin.fileno(),
-                          echo=sys.stdout.buffer, note=note)
+                          echo=_stdout_bytes(), note=note)
     finally:
         _close(process)
+
+
+def _channel(stream: IO[str] | None, name: str) -> int:
+    """The file descriptor of the world's end: standard input or output."""
+    try:
+        assert stream is not None
+        return stream.fileno()
+    except (AssertionError, AttributeError, ValueError, OSError):
+        raise WorldError(f"standard {name} is closed, and without --world the world talks "
+                         "to hrcplan run over standard input and output") from None
+
+
+def _stdout_bytes() -> IO[bytes]:
+    """Standard output's bytes, where the run's lines are echoed."""
+    try:
+        assert sys.stdout is not None
+        return sys.stdout.buffer
+    except (AssertionError, AttributeError):
+        raise StdoutLost(CLOSED) from None
 
 
 def _close(process: subprocess.Popen[bytes]) -> None:
