@@ -320,6 +320,23 @@ class _Loader(yaml.SafeLoader):
             first[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep)
 
+    def construct_yaml_int(self, node: Any) -> Any:
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError:  # more digits than Python turns into an int
+            raise yaml.constructor.ConstructorError(
+                None, None, f"a number of {len(node.value)} digits, beyond any field's range",
+                node.start_mark) from None
+
+
+# YAML 1.1, which PyYAML reads, has no float without a dot or with an unsigned exponent
+# ("1e2", "1.0e2" are text there); YAML 1.2 and people write them, so they are numbers here.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+
 
 def read_text(path: Path, what: str = "file") -> str:
     """A UTF-8 input file of at most MAX_INPUT_BYTES, or an InputError saying why not."""

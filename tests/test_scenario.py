@@ -155,6 +155,26 @@ def test_malformed_yaml_names_the_line(tmp_path: Path) -> None:
         load_scenario(path)
 
 
+@pytest.mark.parametrize(("written", "value"), [
+    ("1e2", 100.0), ("125e-3", 0.125), ("1.0e2", 100.0), ("1.25e-1", 0.125), (".5E1", 5.0)])
+def test_numbers_in_exponent_form_are_numbers(tmp_path: Path, written: str,
+                                              value: float) -> None:
+    """YAML 1.1, which PyYAML reads, takes "1e2" for text; YAML 1.2 and people do not."""
+    path = tmp_path / "exponent.yaml"
+    path.write_text(_paper_with(tmp_path).read_text().replace("base_cost: 1\n",
+                                                              f"base_cost: {written}\n"))
+    assert load_scenario(path).base_cost == value
+
+
+def test_a_number_of_thousands_of_digits_names_its_line(tmp_path: Path) -> None:
+    path = tmp_path / "digits.yaml"
+    path.write_text(_paper_with(tmp_path).read_text().replace("base_cost: 1\n",
+                                                              f"base_cost: {'1' * 5000}\n"))
+    with pytest.raises(InputError, match=r"digits\.yaml: line \d+, column \d+: not valid "
+                                         r"YAML: a number of 5000 digits, beyond any field"):
+        load_scenario(path)
+
+
 def test_bad_state_file_names_that_file(tmp_path: Path) -> None:
     state = _state_file(tmp_path, "max_cost: 5\nagents:\n  human: {knowledge: 6}\n")
     with pytest.raises(InputError, match=r"state\.yaml: agents\.human\.knowledge: 6 is outside"):
