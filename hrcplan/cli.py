@@ -647,8 +647,15 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
                cache_dir: Path | None, out: Path) -> Execution:
+    from hrcplan.errors import OutputError
+    from hrcplan.files import make_dir
     from hrcplan.sweep import Execution
 
+    if cache_dir is not None and not no_cache:  # named: it must serve, not be passed over
+        make_dir(cache_dir)
+        if not os.access(cache_dir, os.W_OK | os.X_OK):
+            raise OutputError(f"--cache-dir {cache_dir}: cannot write in this directory; "
+                              "give one you can write in, or --no-cache")
     cache = None if no_cache else (cache_dir or out / "cache")
     return Execution(workers, executor, scheduler, cache)
 

@@ -633,6 +633,16 @@ def test_a_live_run_whose_stdout_fails_says_why(world: bool, redirect: str, code
     assert said in done.stderr and "internal error" not in done.stderr, done.stderr
 
 
+def test_a_cache_dir_that_cannot_serve_is_refused_not_passed_over(cli: Cli,
+                                                                    tmp_path: Path) -> None:
+    (tmp_path / "a-file").write_text("")
+    result = cli("sweep", "table1", "--runs", "2", "--planner", "kairos", "--cache-dir",
+                 tmp_path / "a-file", "--out", tmp_path / "out")
+    assert result.exit_code == OutputError.exit_code, result.output
+    assert "a-file: cannot create this directory" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_ctrl_c_while_hrcplan_loads_is_an_interrupt_not_a_traceback() -> None:
     interrupt_at_load = """
 import sys
