@@ -52,10 +52,18 @@ app = typer.Typer(
 
 
 def _console(stderr: bool = False) -> Console:
-    """Where a command prints (stdout) or reports (stderr)."""
+    """Where a command prints (stdout) or reports (stderr). Into a file or a pipe, and
+    with no COLUMNS set, lines are not cut at rich's 80 columns, which split a table's
+    numbers over lines."""
     from rich.console import Console
 
-    return Console(stderr=stderr, highlight=False, emoji=False)
+    console = Console(stderr=stderr, highlight=False, emoji=False)
+    if not console.is_terminal and "COLUMNS" not in os.environ:
+        console.width = UNCUT_WIDTH
+    return console
+
+
+UNCUT_WIDTH = 1000
 
 
 def _number(value: float) -> float:

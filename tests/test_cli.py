@@ -162,6 +162,13 @@ def _commands(group: typer.Typer, prefix: tuple[str, ...] = ()) -> Iterator[tupl
         yield from _commands(sub.typer_instance, (*prefix, sub.name))
 
 
+def test_tables_into_a_file_are_not_cut_at_80_columns(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("COLUMNS", raising=False)
+    assert cli_module._console().width == cli_module.UNCUT_WIDTH  # pytest's stdout: no tty
+    monkeypatch.setenv("COLUMNS", "100")
+    assert cli_module._console().width == 100
+
+
 def test_no_float_option_takes_nan() -> None:
     """Typer's range checks let NaN through: every float option of every command says no."""
     runner = CliRunner()
