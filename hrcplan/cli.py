@@ -629,12 +629,15 @@ def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str
                 progress.update(task, completed=done, total=total)
 
             return run_sweep(specs, out, how, done, report)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated) as e:
         runs = out / RUNS_FILE
         kept = len(runs.read_bytes().splitlines()) if runs.exists() else 0
-        errors.print(f"interrupted: {kept} finished runs are kept in {runs}; run the same "
+        how_stopped = "interrupted" if isinstance(e, KeyboardInterrupt) else "terminated"
+        errors.print(f"{how_stopped}: {kept} finished runs are kept in {runs}; run the same "
                      "command with --resume to complete the sweep", soft_wrap=True,
                      markup=False)
+        if isinstance(e, Terminated):
+            raise
         raise typer.Exit(130) from None
 
 
@@ -903,13 +906,17 @@ def sweep_grid(
                  json_output)
 
 
+class Terminated(SystemExit):
+    """SIGTERM or SIGHUP: the command unwinds, and exits 128 + the signal's number."""
+
+
 def _terminated(signum: int, frame: object) -> None:
     # Not loaded, or still loading (a signal as the command starts): no planner is running.
     end_running_planners = getattr(sys.modules.get("hrcplan.planners"), "end_running_planners",
                                    None)
     if end_running_planners is not None:
         end_running_planners()
-    raise SystemExit(128 + signum)  # unwinds: sweep workers are ended on the way out
+    raise Terminated(128 + signum)  # unwinds: sweep workers are ended on the way out
 
 
 def main() -> None:

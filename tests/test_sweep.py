@@ -141,7 +141,8 @@ def test_resume_completes_only_what_is_missing(cli: Cli, tmp_path: Path) -> None
     assert _rows(part) == _rows(tmp_path / "full")
 
 
-def test_ctrl_c_keeps_what_finished(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("stop", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_keeps_what_finished(tmp_path: Path, stop: signal.Signals, code: int) -> None:
     command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "40",
                "--workers", "1", "--no-cache", "--scenario", str(PAPER), "--out", str(tmp_path)]
     env = {**os.environ, "COLUMNS": "100"}
@@ -152,10 +153,10 @@ def test_ctrl_c_keeps_what_finished(tmp_path: Path) -> None:
     while time.monotonic() < deadline and (not runs.exists() or
                                            len(runs.read_text().splitlines()) < 3):
         time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
+    process.send_signal(stop)
     _, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130, stderr
-    assert "run the same command with --resume" in stderr
+    assert process.returncode == code, stderr
+    assert "finished runs are kept" in stderr and "run the same command with --resume" in stderr
     kept = len(runs.read_text().splitlines())
     assert 3 <= kept < 160
     done = subprocess.run([*command, "--resume"], cwd=ROOT, env=env, capture_output=True,
