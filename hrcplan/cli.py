@@ -39,6 +39,8 @@ DEFAULT_MAX_REPLANS = 5
 """The registry's names and the defaults --help shows, here so that it need not import
 the planners and the simulator; a test holds them equal to hrcplan.planners' and
 hrcplan.simulate's."""
+MAX_RUNS = 100_000
+"""The most --runs a sweep takes: beyond, building its runs alone would take minutes."""
 
 app = typer.Typer(
     help="Human-robot collaborative task planning that anticipates failures.",
@@ -579,7 +581,7 @@ sweep_app = typer.Typer(
 )
 app.add_typer(sweep_app, name="sweep")
 
-RunsOpt = Annotated[int, typer.Option("--runs", min=1, help="Runs per case / point.")]
+RunsOpt = Annotated[int, typer.Option("--runs", min=1, max=MAX_RUNS, help="Runs per case / point.")]
 WorkersOpt = Annotated[int, typer.Option(
     "--workers", min=1, help="Runs at once (processes); default: all cores.")]
 ExecutorOpt = Annotated[str, typer.Option(

@@ -37,6 +37,8 @@ from hrcplan.sweep import RunSpec, aggregate, grouped, pct
 from hrcplan.timeline import Change, Event, load_timeline
 
 MAX_COSTS = 1000
+MAX_SWEEP_RUNS = 10**6
+"""The most runs a grid makes (beyond, building its runs alone would take minutes)."""
 MAX_COST_VALUE = 1e6
 
 @dataclass(frozen=True)
@@ -303,6 +305,10 @@ def grid_specs(config_path: Path, cache: PlanCache | None = None
         if len({(type(v) is bool, v) for v in values}) < len(values):  # 1 and 1.0 are one
             raise f.fail(f"vary.{name}", f"a value is listed twice in {cut(values)}")
         axes.append((name, values))
+    total = len(names) * math.prod(len(values) for _, values in axes) * runs
+    if total > MAX_SWEEP_RUNS:
+        raise f.fail("vary", f"{total} runs (scenarios x combinations x runs), more than "
+                     f"{MAX_SWEEP_RUNS}; vary fewer values, or lower runs")
     specs = []
     for name, scenario in zip(names, loaded, strict=True):
         path = str(scenario.path.resolve())

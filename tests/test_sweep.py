@@ -259,6 +259,9 @@ def test_grid_checks_the_timeline_against_every_scenario_first(tmp_path: Path) -
     (f"scenarios: [{PAPER}]\nvary:\n  model: []\n", "give at least one value"),
     ("scenarios: [5]\n", r"scenarios\[0\]: expected a file path, got 5"),
     (f"scenarios: [{PAPER}]\nvary:\n  planner: [[1]]\n", r"unknown planner \[1\]"),
+    (f"scenarios: [{PAPER}]\nruns: 1000\nvary:\n" + "".join(
+        f"  {a}.{f}: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10]\n" for a in ("human", "robot")
+        for f in ("knowledge", "motivation")), r"vary: 14641000 runs .*, more than 1000000"),
 ])
 def test_bad_grid_config(tmp_path: Path, text: str, message: str) -> None:
     with pytest.raises(InputError, match=message):
