@@ -318,6 +318,10 @@ class CommandTemplate(Adapter):
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         program = find_program(self.words[0])
         if program is None:
+            given = Path(self.words[0])
+            if "/" in self.words[0] and given.is_file():
+                raise PlannerNotFound(f"{given} (from --planner-cmd) is not an executable "
+                                      "program; name the planner's (a script needs chmod +x)")
             raise PlannerNotFound(f"{self.words[0]} (from --planner-cmd) is not on PATH; "
                                   "install it or give its full path")
         values = {"DOMAIN": str(domain), "PROBLEM": str(problem)}

@@ -63,6 +63,13 @@ def test_missing_program() -> None:
         _solve(CommandTemplate("no-such-planner DOMAIN PROBLEM"))
 
 
+def test_a_program_path_that_is_not_executable(tmp_path: Path) -> None:
+    (tmp_path / "planner.sh").write_text("echo no\n")  # no chmod +x
+    with pytest.raises(PlannerNotFound, match=r"planner\.sh \(from --planner-cmd\) is not an "
+                                              "executable program"):
+        _solve(CommandTemplate(f"{tmp_path / 'planner.sh'} DOMAIN PROBLEM"))
+
+
 def test_template_must_name_domain_and_problem() -> None:
     with pytest.raises(InputError, match=r"must .* contain the words DOMAIN and PROBLEM"):
         CommandTemplate("optic-clp")
