@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from hrcplan.cache import PlanCache
     from hrcplan.messages import Command
     from hrcplan.planners import Adapter
+    from hrcplan.scenario import Scenario
     from hrcplan.sweep import Execution, RunSpec
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
@@ -658,6 +659,16 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
                          markup=False)
 
 
+def _experiment_scenario(path: Path, option: str) -> Scenario:
+    """An experiment's scenario; its default path is relative to where the command runs."""
+    from hrcplan.scenario import load_scenario
+
+    if not path.is_absolute() and not path.exists():
+        raise InputError(f"{path}: no such file in {Path.cwd()}; {option} is relative to "
+                         f"where you run: run from the project's root, or give {option} PATH")
+    return load_scenario(path)
+
+
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
                cache_dir: Path | None, out: Path) -> Execution:
     from hrcplan.errors import OutputError
@@ -710,12 +721,11 @@ def sweep_table1(
     contribution), without (a) and with (b) the agent-state model."""
     from hrcplan.experiments import CASES, EXTENDED, human_of, parse_window, table1_specs
     from hrcplan.report import dumps, table1_csv, table1_json, table1_table
-    from hrcplan.scenario import load_scenario
     from hrcplan.sweep import aggregate, grouped, rows_csv
 
     with _reported(json_output, planner):
         _adapter(planner, None)
-        loaded = load_scenario(scenario)
+        loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
         who = human_of(loaded, human)
@@ -761,13 +771,12 @@ def sweep_fig5(
     value; the share of actions allocated to the human, as data and a PNG plot."""
     from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
     from hrcplan.report import dumps, fig5_table, points_csv
-    from hrcplan.scenario import load_scenario
     from hrcplan.sweep import rows_csv
 
     with _reported(json_output, planner):
         _adapter(planner, None)
         values = parse_costs(costs)
-        loaded = load_scenario(scenario)
+        loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         who = human_of(loaded, human)
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
@@ -803,7 +812,6 @@ def sweep_sensing(
     """Noisy sensing on Table I's case-2 draws: success and replans against the sensor's
     sigma and delay, and the controller's error over time in one case-2 run (sensing.png)."""
     from hrcplan.report import dumps, points_csv, points_table
-    from hrcplan.scenario import load_scenario
     from hrcplan.sensing_experiments import (
         draw_sensing,
         estimator_error,
@@ -814,7 +822,7 @@ def sweep_sensing(
 
     with _reported(json_output, planner):
         _adapter(planner, None)
-        loaded = load_scenario(scenario)
+        loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         specs = sensor_specs(scenario, runs, seed, planner, timeout)
         config = {"kind": "sensing", "scenario": str(scenario.resolve()), "runs": runs,
@@ -856,14 +864,13 @@ def sweep_interaction(
     default planner is LPG: Kairos' temporal search counts actions, not costs."""
     from hrcplan.experiments import human_of
     from hrcplan.report import dumps, interaction_table, points_csv
-    from hrcplan.scenario import load_scenario
     from hrcplan.sensing_experiments import interaction_points, interaction_specs
     from hrcplan.sweep import rows_csv
 
     with _reported(json_output, planner):
         _adapter(planner, None)
-        loaded = load_scenario(scenario)
-        load_scenario(interact)
+        loaded = _experiment_scenario(scenario, "--scenario")
+        _experiment_scenario(interact, "--interact")
         agents = [a.name for a in loaded.agents]
         specs = interaction_specs(scenario, interact, runs, seed, planner, timeout)
         config = {"kind": "interaction", "scenario": str(scenario.resolve()),

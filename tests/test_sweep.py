@@ -566,3 +566,12 @@ def test_human_is_asked_for_and_checked(cli: Cli, tmp_path: Path) -> None:
                  "--out", tmp_path / "f")
     assert result.exit_code == InputError.exit_code
     assert "--human: 'robot' is not a human agent" in result.stderr
+
+
+def test_a_sweep_run_away_from_the_project_root_says_where_its_scenario_is(
+        tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "2"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == InputError.exit_code, done.stderr
+    assert "--scenario is relative to where you run: run from the project's root" in " ".join(
+        done.stderr.split())
