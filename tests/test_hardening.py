@@ -390,7 +390,8 @@ def test_the_duplicate_name_check_names_a_few(tmp_path: Path) -> None:
     (b"name: paper\n1: x\n", "line 2, column 1: not valid YAML: the key 1 is not text"),
     (b"name: paper\nname: other\n", "line 2, column 1: .*the key 'name' is given twice "
                                     r"\(first on line 1\)"),
-    (b"base_cost: " + b"9" * 5000 + b"\n", "not usable YAML"),
+    (b"base_cost: " + b"9" * 5000 + b"\n", "line 1, column 12: not valid YAML: a number of "
+                                           "5000 digits"),
     (b"x: " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply|not valid YAML"),
 ])
 def test_bad_yaml_is_a_one_line_error(tmp_path: Path, text: bytes, message: str) -> None:
