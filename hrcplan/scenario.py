@@ -320,13 +320,16 @@ class _Loader(yaml.SafeLoader):
             first[key] = key_node.start_mark.line
         return super().construct_mapping(node, deep)
 
-    def construct_yaml_int(self, node: Any) -> Any:
+    def construct_object(self, node: Any, deep: bool = False) -> Any:
         try:
-            return super().construct_yaml_int(node)
-        except ValueError:  # more digits than Python turns into an int
-            raise yaml.constructor.ConstructorError(
-                None, None, f"a number of {len(node.value)} digits, beyond any field's range",
-                node.start_mark) from None
+            return super().construct_object(node, deep)
+        except ValueError as e:  # a value PyYAML cannot convert: its line is named
+            digits = isinstance(node.value, str) and node.value.isdigit()
+            problem = (f"a number of {len(node.value)} digits, beyond any field's range"
+                       if digits and len(node.value) > 100 else
+                       f"{cut(node.value)} cannot be read ({e})")
+            raise yaml.constructor.ConstructorError(None, None, problem,
+                                                    node.start_mark) from None
 
 
 # YAML 1.1, which PyYAML reads, has no float without a dot or with an unsigned exponent
@@ -335,7 +338,6 @@ _Loader.add_implicit_resolver(
     "tag:yaml.org,2002:float",
     re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$"),
     list("-+0123456789."))
-_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
 
 
 def read_text(path: Path, what: str = "file") -> str:
@@ -371,7 +373,7 @@ def parse_yaml_text(text: str, path: Path) -> Any:
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
         problem = getattr(e, "problem", None) or "cannot parse"
         raise InputError(f"{path}: {where}: not valid YAML: {problem}") from None
-    except ValueError as e:  # an integer of thousands of digits
+    except ValueError as e:  # a value PyYAML cannot convert (a date out of range, say)
         raise InputError(f"{path}: not usable YAML: {cut(str(e))}") from None
     except RecursionError:
         raise InputError(f"{path}: nested too deeply to read") from None
