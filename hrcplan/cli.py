@@ -18,7 +18,7 @@ import typer
 
 from hrcplan import __version__
 from hrcplan.clock import Clock, WallClock
-from hrcplan.errors import CLOSED, HrcplanError, InputError, StdoutLost
+from hrcplan.errors import CLOSED, HrcplanError, InputError, OutputError, StdoutLost
 from hrcplan.sensing import Sensing, SensorModel
 
 # What a command needs is imported in its body, so that `--help` starts with Typer
@@ -42,6 +42,8 @@ the planners and the simulator; a test holds them equal to hrcplan.planners' and
 hrcplan.simulate's."""
 MAX_RUNS = 100_000
 """The most --runs a sweep takes: beyond, building its runs alone would take minutes."""
+UNCUT_WIDTH = 1000
+"""The width of what is printed into a file or a pipe: rich's 80 columns would wrap."""
 
 app = typer.Typer(
     help="Human-robot collaborative task planning that anticipates failures.",
@@ -64,9 +66,6 @@ def _console(stderr: bool = False) -> Console:
     if not console.is_terminal and "COLUMNS" not in os.environ:
         console.width = UNCUT_WIDTH
     return console
-
-
-UNCUT_WIDTH = 1000
 
 
 def _number(value: float) -> float:
@@ -671,7 +670,6 @@ def _experiment_scenario(path: Path, option: str) -> Scenario:
 
 def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
                cache_dir: Path | None, out: Path) -> Execution:
-    from hrcplan.errors import OutputError
     from hrcplan.files import make_dir
     from hrcplan.sweep import Execution
 

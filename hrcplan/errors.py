@@ -84,21 +84,22 @@ class OutputError(HrcplanError):
     exit_code = 10
 
 
+CLOSED = OSError(errno.EBADF, "it is closed")
+"""The cause of a StdoutLost when the process started without a standard output."""
+
+
 class StdoutLost(OutputError):
     """Standard output cannot take the answer (closed, or a full disk). A reader that
     left (a broken pipe: `| head`) is no one's error: nothing is said, and the exit code
     is a shell's for a program that SIGPIPE ended."""
 
     def __init__(self, cause: OSError) -> None:
-        super().__init__(f"standard output: cannot write the answer ({cause.strerror}); "
-                         "write it to a file with room, or to a reader that reads it all")
+        do = ("run the command with one" if cause is CLOSED else
+              "write it to a file with room, or to a reader that reads it all")
+        super().__init__(f"standard output: cannot write the answer ({cause.strerror}); {do}")
         self.reader_left = cause.errno == errno.EPIPE
         if self.reader_left:
             self.exit_code = 128 + signal.SIGPIPE
-
-
-CLOSED = OSError(errno.EBADF, "it is closed")
-"""The cause of a StdoutLost when the process started without a standard output."""
 
 
 class PlannerRejected(HrcplanError):

@@ -368,6 +368,12 @@ def parse_yaml_text(text: str, path: Path) -> Any:
     """Parse YAML read from ``path``, turning every failure into an InputError."""
     try:
         return yaml.load(text, Loader=_Loader)
+    except yaml.reader.ReaderError as e:  # a character YAML does not allow, such as NUL
+        line = text.count("\n", 0, e.position) + 1
+        column = e.position - (text.rfind("\n", 0, e.position) + 1) + 1
+        raise InputError(f"{path}: line {line}, column {column}: not valid YAML: the "
+                         f"character #x{e.character:04x} cannot be in YAML; remove it"
+                         ) from None
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"

@@ -392,6 +392,8 @@ def test_the_duplicate_name_check_names_a_few(tmp_path: Path) -> None:
                                     r"\(first on line 1\)"),
     (b"base_cost: " + b"9" * 5000 + b"\n", "line 1, column 12: not valid YAML: a number of "
                                            "5000 digits"),
+    (b"name: paper\nx: a\x00b\n", r"line 2, column 5: not valid YAML: the character #x0000 "
+                                 "cannot be in YAML"),
     (b"name: paper\ndate: 2024-02-30\n", "line 2, column 7: not valid YAML: '2024-02-30' "
                                         r"cannot be read \(day is out of range"),
     (b"x: " + b"[" * 5000 + b"]" * 5000 + b"\n", "nested too deeply|not valid YAML"),
