@@ -943,6 +943,10 @@ def main() -> None:
     except StdoutLost as e:  # a command's answer, or its --help, that stdout cannot take
         _say_error(e)
         raise SystemExit(e.exit_code) from None
+    except KeyboardInterrupt:  # while Typer builds the command: a command reports its own
+        with contextlib.suppress(OSError):
+            sys.stderr.write("interrupted\n")
+        raise SystemExit(130) from None
 
 
 def only(whole: typer.Typer, args: list[str]) -> typer.Typer:

@@ -84,7 +84,7 @@ class OutputError(HrcplanError):
     exit_code = 10
 
 
-CLOSED = OSError(errno.EBADF, "it is closed")
+CLOSED = OSError(errno.EBADF, "closed")
 """The cause of a StdoutLost when the process started without a standard output."""
 
 
@@ -94,9 +94,11 @@ class StdoutLost(OutputError):
     is a shell's for a program that SIGPIPE ended."""
 
     def __init__(self, cause: OSError) -> None:
-        do = ("run the command with one" if cause is CLOSED else
-              "write it to a file with room, or to a reader that reads it all")
-        super().__init__(f"standard output: cannot write the answer ({cause.strerror}); {do}")
+        super().__init__(
+            "standard output was closed when the command started, so the answer cannot be "
+            "written; run the command with one" if cause is CLOSED else
+            f"standard output: cannot write the answer ({cause.strerror}); write it to a "
+            "file with room, or to a reader that reads it all")
         self.reader_left = cause.errno == errno.EPIPE
         if self.reader_left:
             self.exit_code = 128 + signal.SIGPIPE

@@ -18,11 +18,12 @@ import io
 import itertools
 import json
 import os
+import queue
 import random
 import signal
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -198,11 +199,17 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[dict[str, A
     else:
         pool = ProcessPoolExecutor(max_workers=how.workers, initializer=_start_worker,
                                    initargs=(os.getpid(),))
-        futures = [pool.submit(execute, spec, cache) for spec in _in_turn(specs)]
+        # Finished runs come through a queue their futures put themselves in: waiting on
+        # the futures themselves (as_completed) takes each one's lock in turn, and a
+        # signal that ends the command mid-way left locks held that the shutdown below
+        # then waited for, for good.
+        ended: queue.SimpleQueue[Future[dict[str, Any]]] = queue.SimpleQueue()
         finished = False
         try:
-            for future in as_completed(futures):
-                yield future.result()
+            for spec in _in_turn(specs):
+                pool.submit(execute, spec, cache).add_done_callback(ended.put)
+            for _ in specs:
+                yield ended.get().result()
             finished = True
         except BrokenProcessPool:
             raise ExecutorError("a sweep worker process died (killed, or out of memory); the "

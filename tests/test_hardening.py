@@ -602,10 +602,13 @@ def test_an_output_onto_a_device_writes_into_it_and_never_replaces_it(cli: Cli) 
     assert Path("/dev/full").is_char_device()
 
 
+CLOSED_SAID = "standard output was closed when the command started"
+
+
 @pytest.mark.parametrize(("args", "code", "said"), [
-    (["plan", PAPER, "-p", "kairos", "--json"], OutputError.exit_code, "(it is closed)"),
-    (["render", PAPER], OutputError.exit_code, "(it is closed)"),
-    (["--help"], OutputError.exit_code, "(it is closed)"),
+    (["plan", PAPER, "-p", "kairos", "--json"], OutputError.exit_code, CLOSED_SAID),
+    (["render", PAPER], OutputError.exit_code, CLOSED_SAID),
+    (["--help"], OutputError.exit_code, CLOSED_SAID),
     (["plan", "missing.yaml", "--json"], 2, "missing.yaml"),  # the error itself, on stderr
 ])
 def test_an_answer_to_a_closed_stdout_is_an_error_on_stderr(args: list[str], code: int,
@@ -620,7 +623,7 @@ def test_an_answer_to_a_closed_stdout_is_an_error_on_stderr(args: list[str], cod
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
 @pytest.mark.parametrize(("world", "redirect", "code", "said"), [
     (True, ">/dev/full", OutputError.exit_code, "No space left on device"),
-    (True, ">&-", OutputError.exit_code, "(it is closed)"),
+    (True, ">&-", OutputError.exit_code, CLOSED_SAID),
     (False, ">/dev/full", 13, "cannot write to the world: No space left on device"),
     (False, ">&-", 13, "standard output is closed"),
 ])
@@ -659,9 +662,18 @@ sys.meta_path.insert(0, Interrupt())
 from hrcplan.__main__ import main
 main()
 """
-    done = subprocess.run([sys.executable, "-c", interrupt_at_load, "plan", PAPER],
-                          capture_output=True, text=True, timeout=60)
-    assert (done.returncode, done.stderr) == (130, "interrupted\n")
+    interrupt_as_typer_builds = """
+import sys
+from hrcplan import cli
+def interrupted(*args):
+    raise KeyboardInterrupt  # Ctrl-C as Typer builds the command, before it runs
+cli.only = interrupted
+cli.main()
+"""
+    for script in (interrupt_at_load, interrupt_as_typer_builds):
+        done = subprocess.run([sys.executable, "-c", script, "plan", PAPER],
+                              capture_output=True, text=True, timeout=60)
+        assert (done.returncode, done.stderr) == (130, "interrupted\n")
 
 
 def test_a_termination_while_the_planners_module_loads_is_still_143(
