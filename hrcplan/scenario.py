@@ -379,7 +379,7 @@ def parse_yaml_text(text: str, path: Path) -> Any:
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
         problem = getattr(e, "problem", None) or "cannot parse"
         raise InputError(f"{path}: {where}: not valid YAML: {problem}") from None
-    except ValueError as e:  # a value PyYAML cannot convert (a date out of range, say)
+    except ValueError as e:  # one that construct_object does not see: none is known
         raise InputError(f"{path}: not usable YAML: {cut(str(e))}") from None
     except RecursionError:
         raise InputError(f"{path}: nested too deeply to read") from None

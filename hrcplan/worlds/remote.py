@@ -199,21 +199,19 @@ def connect(command: str | None,
 
 def _channel(stream: IO[str] | None, name: str) -> int:
     """The file descriptor of the world's end: standard input or output."""
-    try:
-        assert stream is not None
-        return stream.fileno()
-    except (AssertionError, AttributeError, ValueError, OSError):
-        raise WorldError(f"standard {name} is closed, and without --world the world talks "
-                         "to hrcplan run over standard input and output") from None
+    if stream is not None:
+        with suppress(AttributeError, ValueError, OSError):  # closed when hrcplan started
+            return stream.fileno()
+    raise WorldError(f"standard {name} is closed, and without --world the world talks "
+                     "to hrcplan run over standard input and output")
 
 
 def _stdout_bytes() -> IO[bytes]:
     """Standard output's bytes, where the run's lines are echoed."""
-    try:
-        assert sys.stdout is not None
-        return sys.stdout.buffer
-    except (AssertionError, AttributeError):
-        raise StdoutLost(CLOSED) from None
+    buffer: IO[bytes] | None = getattr(sys.stdout, "buffer", None)  # None: it was closed
+    if buffer is None:
+        raise StdoutLost(CLOSED)
+    return buffer
 
 
 def _close(process: subprocess.Popen[bytes]) -> None:
