@@ -28,10 +28,12 @@ if TYPE_CHECKING:
     from rich.table import Table
 
     from hrcplan.cache import PlanCache
+    from hrcplan.controller import Run, Settings
     from hrcplan.messages import Command
-    from hrcplan.planners import Adapter
+    from hrcplan.pipeline import Planner
     from hrcplan.scenario import Scenario
     from hrcplan.sweep import Execution, RunSpec
+    from hrcplan.timeline import Timeline
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
 PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward")
@@ -202,15 +204,46 @@ def _say_error(error: HrcplanError) -> None:
                                     soft_wrap=True)
 
 
-def _adapter(planner: str, planner_cmd: str | None) -> Adapter:
-    from hrcplan.planners import PLANNERS, CommandTemplate
+def _planner(planner: str, planner_cmd: str | None, timeout: float, seed: int,
+             keep: Path | None = None, numbered: bool = True) -> Planner:
+    """The planner the options name; ``keep``: a directory for its files (a run's
+    plans each in ``plan-N/`` when ``numbered``)."""
+    from hrcplan.pipeline import planner_named
+    from hrcplan.planners import CommandTemplate, Options
 
-    if planner_cmd is not None:
-        return CommandTemplate(planner_cmd)
-    if planner not in PLANNERS:
+    if planner_cmd is None:
+        _check_planner(planner)
+    return planner_named(planner if planner_cmd is None else CommandTemplate(planner_cmd),
+                         Options(timeout_s=timeout, seed=seed), keep=keep, numbered=numbered)
+
+
+def _check_planner(planner: str) -> None:
+    if planner not in PLANNER_NAMES:
         raise InputError(f"--planner: unknown planner {planner!r}; choose one of "
-                         f"{', '.join(PLANNERS)}, or give --planner-cmd")
-    return PLANNERS[planner]
+                         f"{', '.join(PLANNER_NAMES)}, or give --planner-cmd")
+
+
+def _settings(no_model: bool, sensing: Sensing | None, max_replans: int, seed: int,
+              sensor: SensorModel | None = None) -> Settings:
+    """A run's settings from its options; ``--no-model`` is ``--sensing none``."""
+    from hrcplan.controller import Settings
+
+    if no_model and sensing not in (None, Sensing.NONE):
+        raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
+                         f"{sensing.value}: give one of them")
+    return Settings(sensing=Sensing.NONE if no_model else sensing or Sensing.PERFECT,
+                    max_replans=max_replans, seed=seed, sensor=sensor or SensorModel())
+
+
+def _save_run(out: Path | None, run: Run | None) -> dict[str, Any]:
+    """The run as JSON, kept in ``out``/run.json if both are given."""
+    from hrcplan.files import write_whole
+    from hrcplan.report import dumps, run_json
+
+    data = {} if run is None else run_json(run)
+    if out is not None and run is not None:
+        write_whole(out / "run.json", dumps(data) + "\n")
+    return data
 
 
 def _complete_planner(incomplete: str) -> list[str]:
@@ -258,8 +291,8 @@ def render(
         "--output", "-o", help="Write the problem to this file instead of printing it.")] = None,
 ) -> None:
     """Print (or write) the PDDL problem of a scenario and agent state."""
+    from hrcplan.domain import scenario_domain
     from hrcplan.files import write_whole
-    from hrcplan.pipeline import scenario_domain
     from hrcplan.render import render_problem
     from hrcplan.scenario import load_scenario
 
@@ -291,15 +324,14 @@ def plan(
     """Plan a scenario with a real planner, validate the plan with VAL and show it."""
     from hrcplan.files import check_chart_path
     from hrcplan.pipeline import solve
-    from hrcplan.planners import Options
     from hrcplan.report import plan_json, print_plan
     from hrcplan.scenario import load_scenario
 
     with _reported(json_output, planner_cmd or planner):
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
-        adapter = _adapter(planner, planner_cmd)
-        result = solve(loaded, adapter, Options(timeout_s=timeout, seed=seed), keep=out)
+        result = solve(loaded, _planner(planner, planner_cmd, timeout, seed, out, False))
+        result.solved()  # no plan: why, as the command's error
         if gantt is not None:
             from hrcplan.gantt import draw_plan
 
@@ -337,32 +369,20 @@ def simulate(
     )] = None,
 ) -> None:
     """Simulate executing a scenario while agents' states change, replanning as needed."""
-    from hrcplan.files import check_chart_path, write_whole
-    from hrcplan.pipeline import scenario_domain
-    from hrcplan.planners import Options
-    from hrcplan.report import dumps, print_run, run_json
+    from hrcplan.files import check_chart_path
+    from hrcplan.report import print_run
     from hrcplan.scenario import load_scenario
-    from hrcplan.simulate import Settings
     from hrcplan.simulate import simulate as run_simulation
-    from hrcplan.timeline import Timeline, load_timeline
 
     with _reported(json_output, planner_cmd or planner):
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
-        events = Timeline()
-        if timeline is not None:
-            events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
-        adapter = _adapter(planner, planner_cmd)
-        if no_model and sensing not in (None, Sensing.NONE):
-            raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
-                             f"{sensing.value}: give one of them")
-        settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
-                            options=Options(timeout_s=timeout, seed=seed), sensing=sensing,
-                            sensor=SensorModel(sigma=sigma, delay=delay, drop=drop))
-        run = run_simulation(loaded, events, adapter, settings, keep=out)
-        data = run_json(run)
-        if out is not None:
-            write_whole(out / "run.json", dumps(data) + "\n")
+        events = _timeline(timeline, loaded)
+        chosen = _planner(planner, planner_cmd, timeout, seed, out)
+        settings = _settings(no_model, sensing, max_replans, seed,
+                             SensorModel(sigma=sigma, delay=delay, drop=drop))
+        run = run_simulation(loaded, events, chosen, settings)
+        data = _save_run(out, run)
         if gantt is not None:
             from hrcplan.gantt import draw_run
 
@@ -371,6 +391,15 @@ def simulate(
             _print_json(data)
         else:
             print_run(_console(), run, loaded)
+
+
+def _timeline(path: Path | None, scenario: Scenario) -> Timeline:
+    """The timeline file's events (none without one)."""
+    from hrcplan.domain import scenario_domain
+    from hrcplan.timeline import Timeline, load_timeline
+
+    return Timeline() if path is None else \
+        load_timeline(path, scenario, scenario_domain(scenario).actions)
 
 
 def _interrupt(signum: int, frame: object) -> None:
@@ -413,26 +442,18 @@ def run(
     outcomes; with noisy they are a sensor's readings, filtered.
     """
     from hrcplan.controller import Controller
-    from hrcplan.files import write_whole
     from hrcplan.live import drive
-    from hrcplan.planners import Options
-    from hrcplan.report import command_note, dumps, run_json
+    from hrcplan.report import command_note
     from hrcplan.scenario import load_scenario
-    from hrcplan.simulate import Settings
     from hrcplan.worlds.remote import connect
 
     errors = _console(stderr=True)
     with _reported():
-        if no_model and sensing not in (None, Sensing.NONE):
-            raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
-                             f"{sensing.value}: give one of them")
+        settings = _settings(no_model, sensing, max_replans, seed, SensorModel(sigma=sigma))
         loaded = load_scenario(scenario, state)
-        adapter = _adapter(planner, planner_cmd)
-        settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
-                            options=Options(timeout_s=timeout, seed=seed), sensing=sensing,
-                            sensor=SensorModel(sigma=sigma))
         wall = WallClock(time_scale) if clock is Clock.WALL else None
-        controller = Controller(loaded, adapter, settings, keep=out, clock=wall)
+        controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
+                                settings, clock=wall)
 
         def note(command: Command) -> None:
             text = command_note(command)
@@ -448,8 +469,7 @@ def run(
             raise typer.Exit(130) from None
         finally:
             signal.signal(signal.SIGTERM, previous)
-            if out is not None and controller.end is not None:
-                write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
+            _save_run(out, controller.result() if controller.end is not None else None)
 
 
 @app.command("world")
@@ -472,18 +492,14 @@ def world_command(
     hrcplan run SCENARIO --seed N --world 'hrcplan world SCENARIO --seed N' makes the
     same run as hrcplan simulate SCENARIO --seed N.
     """
-    from hrcplan.pipeline import scenario_domain
     from hrcplan.scenario import load_scenario
-    from hrcplan.timeline import Timeline, load_timeline
     from hrcplan.worlds.remote import serve
     from hrcplan.worlds.simulated import SimulatedWorld
 
     errors = _console(stderr=True)
     with _reported():
         loaded = load_scenario(scenario, state)
-        events = Timeline()
-        if timeline is not None:
-            events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
+        events = _timeline(timeline, loaded)
         model = SensorModel(sigma=sigma, delay=delay, drop=drop) if sensor else None
         try:
             serve(SimulatedWorld(loaded, events, seed, model), sys.stdin.fileno(),
@@ -534,10 +550,7 @@ def serve(
     protocol of hrcplan run. The run starts when the first page (or bridge) connects;
     Ctrl-C stops the server.
     """
-    from hrcplan.controller import Controller, Settings
-    from hrcplan.files import write_whole
-    from hrcplan.planners import Options
-    from hrcplan.report import dumps, run_json
+    from hrcplan.controller import Controller
     from hrcplan.scenario import load_scenario
     from hrcplan.serve import Address, ConsoleWorld, OperatorClock, Robots, bind
     from hrcplan.serve import serve as serve_console
@@ -545,15 +558,10 @@ def serve(
     with _reported():
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
-        if no_model and sensing not in (None, Sensing.NONE):
-            raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
-                             f"{sensing.value}: give one of them")
+        settings = _settings(no_model, sensing, max_replans, seed)
         loaded = load_scenario(scenario, state)
-        adapter = _adapter(planner, planner_cmd)
-        settings = Settings(model=not no_model, max_replans=max_replans, seed=seed,
-                            options=Options(timeout_s=timeout, seed=seed), sensing=sensing)
-        controller = Controller(loaded, adapter, settings, keep=out,
-                                clock=OperatorClock(time_scale))
+        controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
+                                settings, clock=OperatorClock(time_scale))
         world = ConsoleWorld(controller, Robots(robot),
                              lambda text: _console(stderr=True).print(text, markup=False,
                                                                        soft_wrap=True))
@@ -569,8 +577,7 @@ def serve(
             raise typer.Exit(130) from None
         finally:
             _console(stderr=True).print("the console server stopped", soft_wrap=True)
-            if out is not None and controller.end is not None:
-                write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
+            _save_run(out, controller.result() if controller.end is not None else None)
 
 
 sweep_app = typer.Typer(
@@ -722,7 +729,7 @@ def sweep_table1(
     from hrcplan.sweep import aggregate, grouped, rows_csv
 
     with _reported(json_output, planner):
-        _adapter(planner, None)
+        _check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
@@ -772,7 +779,7 @@ def sweep_fig5(
     from hrcplan.sweep import rows_csv
 
     with _reported(json_output, planner):
-        _adapter(planner, None)
+        _check_planner(planner)
         values = parse_costs(costs)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
@@ -819,7 +826,7 @@ def sweep_sensing(
     from hrcplan.sweep import rows_csv
 
     with _reported(json_output, planner):
-        _adapter(planner, None)
+        _check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         specs = sensor_specs(scenario, runs, seed, planner, timeout)
@@ -866,7 +873,7 @@ def sweep_interaction(
     from hrcplan.sweep import rows_csv
 
     with _reported(json_output, planner):
-        _adapter(planner, None)
+        _check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         _experiment_scenario(interact, "--interact")
         agents = [a.name for a in loaded.agents]
@@ -919,7 +926,7 @@ class Terminated(SystemExit):
 
 def _terminated(signum: int, frame: object) -> None:
     # Not loaded, or still loading (a signal as the command starts): no planner is running.
-    end_running_planners = getattr(sys.modules.get("hrcplan.planners"), "end_running_planners",
+    end_running_planners = getattr(sys.modules.get("hrcplan.process"), "end_running_planners",
                                    None)
     if end_running_planners is not None:
         end_running_planners()

@@ -14,16 +14,10 @@ It reacts to events with commands (hrcplan.messages):
   an observed change of the world, or a plan that ended without the goal. Then
   nothing more is dispatched, and the controller replans, from the world as
   believed with the state as sensed, as soon as no action is running.
-- **Sensing**: ``perfect`` (with the model, the paper's assumption): the
-  sensed state is the state the world reports. ``none`` (the baseline): the
-  planner keeps the nominal state; reports are recorded, not sensed.
-  ``estimated``: a belief per human from the outcomes of its actions
-  (hrcplan.estimator), and from the world's reports if they are observations
-  (``observed_states``; in ``simulate`` they are the true state, unseen).
-  ``noisy``: the world's reports are a noisy sensor's readings, filtered
-  (hrcplan.sensor). Either way a change of belief beyond its dead band is a
-  sensed change. An action whose domain effects set an agent's state (an
-  interaction) changes the sensed state as the plan expects, when it succeeds.
+- **Sensing** (hrcplan.belief: perfect, none, estimated, noisy) says what the
+  controller makes of the world's state reports and of its actions' outcomes.
+  An action whose domain effects set an agent's state (an interaction)
+  changes the sensed state as the plan expects, when it succeeds.
 - The run succeeds when the goal holds; it fails when it needs more than
   ``max_replans`` replans, or no plan exists.
 - On the wall clock, planning takes the time it takes (a plan starts when it
@@ -35,13 +29,12 @@ from __future__ import annotations
 
 from collections import Counter, deque
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from hrcplan.cache import PlanCache
+from hrcplan.belief import Belief, belief_for
 from hrcplan.clock import WallClock
-from hrcplan.domain import Domain
+from hrcplan.domain import Domain, scenario_domain
 from hrcplan.effects import Started, finish, start, unmet
-from hrcplan.estimator import Estimator, EstimatorSettings
+from hrcplan.estimator import EstimatorSettings
 from hrcplan.messages import (
     Action,
     Advance,
@@ -59,12 +52,11 @@ from hrcplan.messages import (
     Stop,
     Waiting,
 )
-from hrcplan.pipeline import NO_PLAN, scenario_domain, solve
+from hrcplan.pipeline import Planner, PlanRequest, PlanStatus
 from hrcplan.plan import PlanAction
-from hrcplan.planners import Adapter, Options
 from hrcplan.scenario import AgentKind, Atom, Scenario, StateModel
 from hrcplan.sensing import Sensing, SensorModel
-from hrcplan.sensor import Reading, ReadingFilter, component_value
+from hrcplan.sensor import component_value
 from hrcplan.twin import StateEffect, domain_state_effects
 
 DEFAULT_MAX_REPLANS = 5
@@ -123,31 +115,25 @@ class PlanRecord:
 
 @dataclass(frozen=True)
 class Settings:
-    """``sensing`` None becomes perfect with ``model``, none without; a sensing given
-    sets ``model`` (on for all but none). ``sensor`` is the noisy world's sensor, and
-    what the controller's filter assumes of it."""
+    """How a run is controlled. ``sensing`` is how the controller learns the agents'
+    state (hrcplan.belief); ``sensor`` is the noisy world's sensor, and what the
+    controller's filter assumes of it."""
 
-    model: bool = True
+    sensing: Sensing = Sensing.PERFECT
     max_replans: int = DEFAULT_MAX_REPLANS
     seed: int = 1
-    options: Options = field(default_factory=Options)
-    sensing: Sensing | None = None
     sensor: SensorModel = field(default_factory=SensorModel)
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
 
     def __post_init__(self) -> None:
         if self.max_replans < 0:
             raise ValueError("max_replans must be 0 or more")
-        if self.sensing is None:
-            object.__setattr__(self, "sensing", Sensing.PERFECT if self.model else Sensing.NONE)
-        else:
-            object.__setattr__(self, "sensing", Sensing(self.sensing))
-            object.__setattr__(self, "model", self.sensing is not Sensing.NONE)
+        object.__setattr__(self, "sensing", Sensing(self.sensing))
 
     @property
-    def mode(self) -> Sensing:
-        """The sensing, never None (``__post_init__`` sets it)."""
-        return self.sensing or (Sensing.PERFECT if self.model else Sensing.NONE)
+    def model(self) -> bool:
+        """The agent-state model is on: the planner sees a state other than the nominal."""
+        return self.sensing is not Sensing.NONE
 
     @property
     def estimates(self) -> bool:
@@ -208,12 +194,10 @@ class _Running:
 class Controller:
     """One run's controller: feed it events with ``handle``, carry out its commands."""
 
-    def __init__(self, scenario: Scenario, adapter: Adapter, settings: Settings, *,
-                 keep: Path | None = None, cache: PlanCache | None = None,
+    def __init__(self, scenario: Scenario, planner: Planner, settings: Settings, *,
                  clock: WallClock | None = None, max_value: float | None = None,
                  observed_states: bool = True, domain: Domain | None = None) -> None:
-        """``keep``: a directory for each plan's planner files (``plan-N/``); ``cache``:
-        reuse plans of identical problems; ``clock``: the wall clock, if time is real:
+        """``planner`` answers the run's plan requests; ``clock``: the wall clock, if time is real:
         planning then takes the time it takes, and actions whose done is late fail;
         ``max_value``: the highest state value a world may report (default the
         scenario's max_cost; Figure 5's simulated world goes beyond);
@@ -221,14 +205,12 @@ class Controller:
         observations (False: they are the true state, which it must not see);
         ``domain``: the scenario's, read and checked (default: read now), which the
         run then plans in throughout."""
-        self.scenario, self.adapter, self.settings = scenario, adapter, settings
-        self.keep, self.cache, self.clock = keep, cache, clock
+        self.scenario, self.planner, self.settings, self.clock = scenario, planner, settings, clock
         self.domain = scenario_domain(scenario) if domain is None else domain
         self.order = tuple(a.name for a in scenario.agents)
         self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
             {o.name for o in scenario.objects}
         self.belief: set[Atom] = set(scenario.initial_facts(self.domain.roles))
-        self.sensed = scenario.state
         self.max_value = scenario.state.max_cost if max_value is None else max_value
         self.time = 0.0
         self.plans: list[PlanRecord] = []
@@ -239,16 +221,15 @@ class Controller:
         self.running: dict[str, _Running] = {}
         self.closed: dict[str, str] = {}  # action id -> why it is not running
         self.end: End | None = None
-        self.observed_states = observed_states
-        self.trace: list[tuple[float, StateModel]] = []
-        """Estimated or noisy sensing: the state to plan with, at each plan and update."""
         self.effects = domain_state_effects(self.domain)
         self.humans = tuple(a.name for a in scenario.agents if a.kind is AgentKind.HUMAN)
-        sensing = settings.sensing
-        self.estimator = Estimator(scenario.state, self.humans, scenario.locations,
-                                   settings.estimator) if sensing is Sensing.ESTIMATED else None
-        self.filter = ReadingFilter(scenario.state, self.order, scenario.locations,
-                                    settings.sensor) if sensing is Sensing.NOISY else None
+        self.state_belief: Belief = belief_for(settings.sensing, scenario, settings.estimator,
+                                               settings.sensor, observed_states)
+
+    @property
+    def trace(self) -> list[tuple[float, StateModel]]:
+        """Estimated or noisy sensing: the state to plan with, at each plan and update."""
+        return self.state_belief.trace
 
     # -- events ---------------------------------------------------------------------
 
@@ -301,16 +282,14 @@ class Controller:
         finish(running.started, self.belief, success)
         self.closed[running.id] = f"it ended at t={self.time:g}"
         self.executed.append(Executed(running.plan, action, outcome, why))
-        if self.estimator and action.agent in self.humans:
-            location = action.args[self.domain.cost_location[action.name]]
-            self.estimator.observe(action.agent, location, success)
-            self.trace.append((self.time, self.estimator.state()))
+        location = action.args[self.domain.cost_location[action.name]]
+        self.state_belief.outcome(action.agent, location, success, self.time)
         if not success:
             self._due(Reason.FAILURE, f"{action.pddl()} failed at t={self.time:g}", out)
             return
         for effect in self.effects.get(action.name, ()):
             self._expect(effect, action)
-        if self.estimator and (belief := self.estimator.trigger()) is not None:
+        if (belief := self.state_belief.settled()) is not None:
             self.changes.append(StateChange(self.time, belief, True,
                                             self._due(Reason.STATE_CHANGE, belief, out)))
 
@@ -318,16 +297,10 @@ class Controller:
         """An interaction succeeded: its effect on an agent's state, as the plan has it."""
         agent = action.args[effect.arguments[0]]
         location = action.args[effect.arguments[1]] if len(effect.arguments) > 1 else None
-        old = self.sensed.of(agent)
+        old = self.state_belief.sensed.of(agent)
         value = min(max(effect.apply(component_value(old, effect.function, location)), 0.0),
                     self.scenario.state.max_cost)
-        if self.settings.sensing is Sensing.PERFECT:
-            self.sensed = self.sensed.with_agent(
-                agent, old.with_component(effect.function, value, location))
-        if self.estimator:
-            self.estimator.expect(agent, effect.function, location)
-        if self.filter:
-            self.filter.expect(agent, (effect.function, location), value)
+        self.state_belief.expect(agent, effect.function, location, value)
 
     def _state(self, event: State, time: float, out: list[Command]) -> None:
         if event.agent not in self.order:
@@ -346,37 +319,14 @@ class Controller:
                 raise Rejected(f"state.{change.component}{where}: {change.value:g} is outside "
                                f"[0, {top:g}]")
         self.time = time
-        old = self.sensed.of(event.agent)
-        new = old
+        new = self.state_belief.sensed.of(event.agent)
         for change in changes:
             new = change.apply(new)
         why = event.why or f"{event.agent}: {', '.join(c.describe() for c in changes)}"
-        sensing = self.settings.sensing
-        if sensing is Sensing.NOISY and self.filter:
-            self.filter.add(Reading.of(event.agent, time, changes, self.scenario.locations))
-            self.trace.append((time, self.filter.state()))
-            trigger = self.filter.trigger()
-            replan = trigger is not None and self._due(Reason.STATE_CHANGE, event.why or
-                                                       trigger, out)
-            if event.why or replan:  # a periodic reading that changes no plan goes unsaid
-                self.changes.append(StateChange(time, why if event.why else trigger or why,
-                                                True, replan))
-            return
-        if sensing is Sensing.ESTIMATED and self.estimator:
-            sensed = self.observed_states and event.agent in self.estimator.beliefs
-            if sensed:
-                for change in changes:
-                    self.estimator.observe_value(event.agent, change.component,
-                                                 change.location, change.value)
-            trigger = self.estimator.trigger() if sensed else None
-            replan = trigger is not None and self._due(Reason.STATE_CHANGE, why, out)
-            self.changes.append(StateChange(time, why, sensed, replan))
-            return
-        sensed = sensing is Sensing.PERFECT
-        if sensed:
-            self.sensed = self.sensed.with_agent(event.agent, new)
-        replan = sensed and new != old and self._due(Reason.STATE_CHANGE, why, out)
-        self.changes.append(StateChange(time, why, sensed, replan))
+        seen = self.state_belief.report(event, changes, new, time, why)
+        replan = seen.trigger is not None and self._due(Reason.STATE_CHANGE, seen.trigger, out)
+        if replan or not seen.quiet:  # a periodic reading that changes no plan goes unsaid
+            self.changes.append(StateChange(time, seen.why, seen.sensed, replan))
 
     def _facts(self, event: Facts, time: float, out: list[Command]) -> None:
         for side, facts in (("add", event.add), ("delete", event.delete)):
@@ -442,14 +392,13 @@ class Controller:
             self._finish(False, f"replan limit reached ({self.settings.max_replans} replans) "
                                 f"and another was needed: {why}", out)
             return False
-        try:
-            keep = self.keep / f"plan-{len(self.plans)}" if self.keep else None
-            state = self._planning_state()
-            result = solve(self.scenario, self.adapter, self.settings.options,
-                           facts=self.belief, state=state, keep=keep, cache=self.cache,
-                           domain=self.domain)
-        except NO_PLAN as e:
-            self._finish(False, f"no plan at t={self.time:g}: {e}", out)
+        state = self.state_belief.state()
+        result = self.planner.solve(PlanRequest(self.scenario, self.domain,
+                                                frozenset(self.belief), state))
+        if result.status is PlanStatus.REFUSED and result.error is not None:
+            raise result.error  # a configuration error: it stops the command, not the run
+        if result.found is None:
+            self._finish(False, f"no plan at t={self.time:g}: {result.error}", out)
             return False
         if self.clock is not None:  # the plan starts when it is ready
             self.time = max(self.time, self.clock())
@@ -459,12 +408,7 @@ class Controller:
         belief = self._belief(state)
         self.plans.append(PlanRecord(index, reason, self.time, why, actions, result.cost,
                                      result.planner_time_s, belief))
-        if self.estimator:
-            self.estimator.plan_made(state)
-        if self.filter:
-            self.filter.plan_made()
-        if belief:
-            self.trace.append((self.time, state))
+        self.state_belief.plan_made(state, self.time)
         self.pending = None
         ids = [f"p{index}-{i}" for i in range(len(actions))]
         for action_id, action in zip(ids, actions, strict=True):
@@ -474,13 +418,6 @@ class Controller:
                                              start=a.start, duration=a.duration)
                                       for i, a in zip(ids, actions, strict=True))))
         return True
-
-    def _planning_state(self) -> StateModel:
-        if self.estimator:
-            return self.estimator.state()
-        if self.filter:
-            return self.filter.state()
-        return self.sensed
 
     def _belief(self, state: StateModel) -> str:
         """What a plan's record shows of the humans' state it was made with."""
@@ -493,9 +430,7 @@ class Controller:
                 self.scenario.locations))
             text = f"{human}: knowledge {s.knowledge:g}, motivation {s.motivation:g}, " \
                    f"capacity {capacity}"
-            if self.estimator:
-                text += f" ({self.estimator.describe(human)})"
-            parts.append(text)
+            parts.append(text + self.state_belief.describe(human))
         return "; ".join(parts)
 
     def _dispatch(self, out: list[Command]) -> None:
@@ -578,6 +513,6 @@ class Controller:
         return self.result() if self.end is not None else self._run(False, "not ended")
 
     def _run(self, success: bool, ended: str) -> Run:
-        return Run(self.scenario.name, self.adapter.name, self.settings, success, ended,
+        return Run(self.scenario.name, self.planner.name, self.settings, success, ended,
                    tuple(self.plans), tuple(self.executed), tuple(self.changes), self.time,
                    self.order)

@@ -474,3 +474,10 @@ def check_scenario(scenario: Scenario, domain: Domain) -> None:
                     raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}): argument "
                                      f"{n} of {fact[0]} must be a {' or '.join(sorted(allowed))}"
                                      f"; {arg} is a {kind}")
+
+
+def scenario_domain(scenario: Scenario) -> Domain:
+    """The scenario's domain, read and checked against the scenario."""
+    domain = load_domain(scenario.domain_dir)
+    check_scenario(scenario, domain)
+    return domain

@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from hrcplan.cache import PlanCache
+from hrcplan.domain import scenario_domain
 from hrcplan.errors import InputError
 from hrcplan.files import write_whole
-from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Options
+from hrcplan.pipeline import DEFAULT_PLANNER, PLANNER_NAMES, planner_named, solve
+from hrcplan.planners import Options
 from hrcplan.scenario import (
     COMPONENTS,
     MIN_MAGNITUDE,
@@ -86,7 +87,7 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options,
                      cache: PlanCache | None = None) -> float:
     """The makespan of the scenario's plan as stated; ``cache``: the sweep's plan cache,
     whose runs start with this very problem."""
-    return solve(scenario, PLANNERS[planner], options, cache=cache).plan.makespan
+    return solve(scenario, planner_named(planner, options, cache=cache)).plan.makespan
 
 
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
@@ -387,8 +388,9 @@ def _check_parameter(f: Fields, name: str, values: list[Any],
         return
     if name == "planner":
         for v in values:
-            if not isinstance(v, str) or v not in PLANNERS:
-                raise f.fail(where, f"unknown planner {v!r}; choose from {', '.join(PLANNERS)}")
+            if not isinstance(v, str) or v not in PLANNER_NAMES:
+                raise f.fail(where, f"unknown planner {v!r}; choose from "
+                                    f"{', '.join(PLANNER_NAMES)}")
         return
     if name == "max_replans":
         for v in values:

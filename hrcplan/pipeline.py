@@ -1,186 +1,416 @@
-"""The planning pipeline in one place: scenario -> PDDL -> planner -> validated plan."""
+"""The planning stage: a request in, a result with a status out.
+
+A ``Planner`` turns a ``PlanRequest`` (the scenario, its domain, the world's
+facts and the agents' state) into a ``PlanResult``. The stages compose:
+``Solver`` renders the problem, runs one planner (hrcplan.planners) and has
+VAL validate its plan; ``Portfolio`` asks a planner on variants of the
+request and keeps the cheapest plan as VAL values it; ``Cached`` reuses
+results of identical requests; ``Keeping`` writes each request's files into
+a directory. ``planner_named`` builds the stack the command line asks for.
+
+No plan is a result (unsolvable, timeout, crashed, unreadable, invalid,
+refused), which a controller and a sweep reason about; a planner that is not
+installed is an exception that stops the command.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import dataclass, replace
+import itertools
+import logging
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field, replace
+from enum import Enum
 from pathlib import Path
-from typing import Any
+from typing import Protocol
 
 from hrcplan.cache import PlanCache, plan_from_data, plan_to_data
-from hrcplan.domain import Domain, check_scenario, load_domain
-from hrcplan.errors import InvalidPlan, PlannerCrashed, PlannerTimeout, PlanParseError, Unsolvable
+from hrcplan.domain import Domain, scenario_domain
+from hrcplan.errors import (
+    HrcplanError,
+    InvalidPlan,
+    PlannerCrashed,
+    PlannerRejected,
+    PlannerTimeout,
+    PlanParseError,
+    Unsolvable,
+)
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan
-from hrcplan.planners import Adapter, Options, Portfolio, run_planner
+from hrcplan.planners import ADAPTERS, Adapter, Kairos, Options, PlannerRun, run_planner
 from hrcplan.render import render_problem
 from hrcplan.scenario import Atom, Scenario, StateModel
 from hrcplan.validate import Validation, check_cost, validate
 
+log = logging.getLogger(__name__)
+
+
+class PlanStatus(str, Enum):
+    """How asking for a plan ended."""
+
+    SOLVED = "solved"
+    UNSOLVABLE = "unsolvable"
+    TIMEOUT = "timeout"
+    CRASHED = "crashed"
+    UNREADABLE = "unreadable"
+    """The planner printed something that is not a plan in its format."""
+    INVALID = "invalid"
+    """VAL rejected the plan (or its value differs from the planner's claim)."""
+    REFUSED = "refused"
+    """The planner refused its input or options: a configuration error, which stops
+    a command rather than end one run."""
+
+    @classmethod
+    def of(cls, error: HrcplanError) -> PlanStatus:
+        for kind, status in _STATUS:
+            if isinstance(error, kind):
+                return status
+        raise TypeError(f"{type(error).__name__} is not an outcome of planning") from error
+
+
+_STATUS: tuple[tuple[type[HrcplanError], PlanStatus], ...] = (
+    (Unsolvable, PlanStatus.UNSOLVABLE), (PlannerTimeout, PlanStatus.TIMEOUT),
+    (PlannerCrashed, PlanStatus.CRASHED), (PlanParseError, PlanStatus.UNREADABLE),
+    (InvalidPlan, PlanStatus.INVALID), (PlannerRejected, PlanStatus.REFUSED))
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """What to plan: ``scenario``'s goal from ``facts`` with ``state``'s costs, in ``domain``."""
+
+    scenario: Scenario
+    domain: Domain
+    facts: frozenset[Atom]
+    state: StateModel
+
+    @classmethod
+    def of(cls, scenario: Scenario, *, domain: Domain | None = None,
+           facts: Iterable[Atom] | None = None, state: StateModel | None = None) -> PlanRequest:
+        """A request; the domain is read (and checked) if not given, the facts and state
+        default to the scenario's initial ones."""
+        domain = scenario_domain(scenario) if domain is None else domain
+        return cls(scenario, domain,
+                   scenario.initial_facts(domain.roles) if facts is None else frozenset(facts),
+                   scenario.state if state is None else state)
+
+    def problem(self, classical: bool = False) -> str:
+        return render_problem(self.scenario, self.domain, facts=self.facts, state=self.state,
+                              classical=classical)
+
+    @property
+    def goal_holds(self) -> bool:
+        return set(self.scenario.goal) <= self.facts
+
+
+@dataclass(frozen=True)
+class Found:
+    """A plan that VAL accepted, with VAL's verdict on it as scheduled, against the
+    durative domain (so costs compare across planners)."""
+
+    plan: Plan
+    validation: Validation
+
 
 @dataclass(frozen=True)
 class PlanResult:
-    """A plan that VAL accepted, with where it came from.
+    """How a request ended: a plan VAL accepted (``found``), or why there is none.
 
-    ``validation`` is VAL's verdict on the plan as scheduled, against the
-    durative domain, so costs compare across planners; for a classical planner
-    its sequential plan was validated against the classical twin as well.
+    ``problem`` is the problem as stated (durative); ``runs`` are the planner runs
+    made for it, each with the subdirectory its files are kept in ("" for the
+    request's own); ``complete`` is False when a portfolio passed over a variant
+    that got no plan (its choice is then not kept in a cache).
     """
 
+    status: PlanStatus
     planner: str
-    plan: Plan
-    validation: Validation
-    planner_time_s: float
     problem: str
+    planner_time_s: float = 0.0
+    found: Found | None = None
+    error: HrcplanError | None = None
     stopped_at_limit: bool = False
+    runs: tuple[tuple[str, PlannerRun], ...] = ()
+    complete: bool = True
+
+    def __post_init__(self) -> None:
+        if (self.status is PlanStatus.SOLVED) != (self.found is not None) or \
+                (self.found is None) == (self.error is None):
+            raise ValueError(f"a {self.status.value} result has a plan exactly when solved, "
+                             "and an error exactly when not")
+
+    def solved(self) -> Found:
+        """The plan and VAL's verdict; raises why there is none."""
+        if self.found is None:
+            assert self.error is not None  # __post_init__
+            raise self.error
+        return self.found
+
+    @property
+    def plan(self) -> Plan:
+        return self.solved().plan
+
+    @property
+    def validation(self) -> Validation:
+        return self.solved().validation
 
     @property
     def cost(self) -> float:
-        return self.validation.value
+        return self.solved().validation.value
 
 
-def scenario_domain(scenario: Scenario) -> Domain:
-    domain = load_domain(scenario.domain_dir)
-    check_scenario(scenario, domain)
-    return domain
+class Planner(Protocol):
+    """A way to answer plan requests."""
+
+    @property
+    def name(self) -> str: ...
+
+    def solve(self, request: PlanRequest) -> PlanResult: ...
+
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        """All that the answer to ``request`` depends on (a plan cache's key)."""
+        ...
 
 
-def solve(
-    scenario: Scenario,
-    adapter: Adapter,
-    options: Options,
-    *,
-    facts: Iterable[Atom] | None = None,
-    state: StateModel | None = None,
-    keep: Path | None = None,
-    cache: PlanCache | None = None,
-    domain: Domain | None = None,
-) -> PlanResult:
-    """Plan from ``facts`` (default: the initial world) with ``state`` costs, and validate.
+@dataclass(frozen=True)
+class Solver:
+    """One planner on the request; its plan validated by VAL against the problem as
+    stated (for a classical planner, its sequential plan against the classical twin
+    as well)."""
 
-    ``domain`` is the scenario's domain as a run read it at its start (default:
-    read now); ``keep``, if given, is a directory that receives the domain, the problem,
-    the planner's raw output and the plan (and the cache is not used);
-    ``cache`` returns a validated plan of an identical problem solved before.
-    """
-    domain = scenario_domain(scenario) if domain is None else domain
-    facts = scenario.initial_facts(domain.roles) if facts is None else frozenset(facts)
-    if isinstance(adapter, Portfolio):
-        return _solve_portfolio(scenario, adapter, options, facts, state, keep, cache, domain)
-    problem = render_problem(scenario, domain, facts=facts, state=state)
-    if set(scenario.goal) <= facts:
-        # Nothing to do (an empty goal, or one that holds): some planners crash on
-        # such a problem, and the empty plan is the answer; its metric value is 0.
-        return PlanResult(adapter.name, Plan(()), Validation(0.0, "the goal holds already"),
-                          0.0, problem)
-    planner_problem = problem
-    if adapter.classical:
-        planner_problem = render_problem(scenario, domain, facts=facts, state=state,
-                                         classical=True)
-    if cache is None or keep is not None:
-        return _planned(adapter, domain, planner_problem, problem, options, keep)
-    placeholder = adapter.command(Path("DOMAIN"), Path("PROBLEM"), options)
-    key = cache.key(placeholder, domain.text(adapter.classical), domain.text(False),
-                    planner_problem, problem)
-    if (hit := cache.get(key)) is None:
-        with cache.solving(key, options.timeout_s):
-            if (hit := cache.get(key)) is None:  # nor by a process that held the lock
-                result = _planned(adapter, domain, planner_problem, problem, options, None)
-                cache.put(key, _entry(result))
-                return result
-    return _kept(hit, problem)
+    adapter: Adapter
+    options: Options = field(default_factory=Options)
 
+    @property
+    def name(self) -> str:
+        return self.adapter.name
 
-def _entry(result: PlanResult) -> dict[str, Any]:
-    """A plan cache entry's record of ``result``."""
-    return {"planner": result.planner, "plan": plan_to_data(result.plan),
-            "value": result.cost, "planner_time_s": result.planner_time_s,
-            "stopped_at_limit": result.stopped_at_limit}
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        classical = self.adapter.classical
+        placeholder = self.adapter.command(Path("DOMAIN"), Path("PROBLEM"), self.options)
+        return (placeholder, request.domain.text(classical), request.domain.text(False),
+                request.problem(classical), request.problem())
 
+    def solve(self, request: PlanRequest) -> PlanResult:
+        problem = request.problem()
+        if request.goal_holds:
+            # Nothing to do (an empty goal, or one that holds): some planners crash on
+            # such a problem, and the empty plan is the answer; its metric value is 0.
+            return PlanResult(PlanStatus.SOLVED, self.name, problem, found=Found(
+                Plan(()), Validation(0.0, "the goal holds already")))
+        given = request.problem(True) if self.adapter.classical else problem
+        run = run_planner(self.adapter, request.domain, given, self.options)
+        log.info("%s: %s after %.3f s", self.name,
+                 "a plan" if run.error is None else run.error, run.wall_time_s)
+        found = run.error if run.plan is None else self._validated(request, run.plan, given)
+        if isinstance(found, HrcplanError):
+            return PlanResult(PlanStatus.of(found), run.planner, problem, run.wall_time_s,
+                              error=found, stopped_at_limit=run.stopped_at_limit,
+                              runs=(("", run),))
+        return PlanResult(PlanStatus.SOLVED, run.planner, problem, run.wall_time_s, found,
+                          stopped_at_limit=run.stopped_at_limit, runs=(("", run),))
 
-def _kept(hit: dict[str, Any], problem: str) -> PlanResult:
-    """The result a plan cache entry records, for ``problem``."""
-    return PlanResult(hit["planner"], plan_from_data(hit["plan"]),
-                      Validation(hit["value"], "(from the plan cache)"),
-                      hit["planner_time_s"], problem, hit["stopped_at_limit"])
-
-
-def _planned(adapter: Adapter, domain: Domain, planner_problem: str, problem: str,
-             options: Options, keep: Path | None) -> PlanResult:
-    """The planner's plan for ``planner_problem``, validated by VAL against ``problem``."""
-    run = run_planner(adapter, domain, planner_problem, options, keep=keep)
-    if adapter.classical:
-        sequential = "".join(f"({' '.join((name, *args))})\n" for name, args in run.plan.sequence)
-        validate(domain.text(True), planner_problem, sequential)
-    verdict = validate(domain.text(False), problem, run.plan.to_val())
-    if not adapter.classical and adapter.reports_metric:
-        check_cost(verdict, run.plan.planner_cost, run.planner)
-    if keep is not None:
-        write_whole(keep / "plan.txt", run.plan.to_val())
-    return PlanResult(run.planner, run.plan, verdict, run.wall_time_s, problem,
-                      run.stopped_at_limit)
-
-
-NO_PLAN = (Unsolvable, PlannerTimeout, PlannerCrashed, PlanParseError, InvalidPlan)
-"""What one planner run may end in without a plan."""
-
-
-def _solve_portfolio(scenario: Scenario, portfolio: Portfolio, options: Options,
-                     facts: frozenset[Atom], state: StateModel | None, keep: Path | None,
-                     cache: PlanCache | None, domain: Domain) -> PlanResult:
-    """``_choose``'s plan, kept whole in the cache (its choice then needs no VAL run)
-    when every variant got a plan: one passed over (a timeout, say) is tried again."""
-    if cache is None or keep is not None:
-        return _choose(scenario, portfolio, options, facts, state, keep, cache, domain)[0]
-    problem = render_problem(scenario, domain, facts=facts, state=state)
-    placeholder = portfolio.planner.command(Path("DOMAIN"), Path("PROBLEM"), options)
-    key = cache.key(portfolio.name, portfolio.time_factors, portfolio.tolerance, placeholder,
-                    domain.text(False), problem)
-    if (hit := cache.get(key)) is not None:
-        return _kept(hit, problem)
-    result, every = _choose(scenario, portfolio, options, facts, state, None, cache, domain)
-    if every:
-        cache.put(key, _entry(result))
-    return result
-
-
-def _choose(scenario: Scenario, portfolio: Portfolio, options: Options,
-            facts: frozenset[Atom], state: StateModel | None, keep: Path | None,
-            cache: PlanCache | None, domain: Domain) -> tuple[PlanResult, bool]:
-    """The portfolio's planner on each variant; the cheapest plan as VAL values it
-    against the problem as stated (ties: the earlier variant). Planner time is the
-    variants' total. A variant that gets no plan (a timeout, a crash, a plan VAL
-    rejects) is passed over: the problem as stated decides whether there is a
-    plan. Each run has the whole ``options.timeout_s``. ``keep`` receives the
-    files of the problem as stated, the plan chosen, and each other variant's
-    files in ``time-xFACTOR/``. Also whether every variant got a plan."""
-    best: PlanResult | None = None
-    spent = 0.0
-    tried = set()
-    every = True
-    for factor in portfolio.time_factors:
-        variant = replace(scenario, time_weight=scenario.time_weight * factor)
-        if variant.time_weight in tried:
-            continue  # no time term (time_weight 0): every factor is the problem as stated
-        tried.add(variant.time_weight)
-        where = keep / f"time-x{factor:g}" if keep and best is not None else keep
-        if best is None:
-            best = solve(variant, portfolio.planner, options, facts=facts, state=state,
-                         keep=where, cache=cache, domain=domain)
-            spent += best.planner_time_s
-            continue
+    def _validated(self, request: PlanRequest, plan: Plan, given: str) -> Found | InvalidPlan:
         try:
-            result = solve(variant, portfolio.planner, options, facts=facts, state=state,
-                           keep=where, cache=cache, domain=domain)
+            if self.adapter.classical:
+                validate(request.domain.text(True), given, "".join(
+                    f"({' '.join((name, *args))})\n" for name, args in plan.sequence))
+            verdict = validate(request.domain.text(False), request.problem(), plan.to_val())
+            if not self.adapter.classical and self.adapter.reports_metric:
+                check_cost(verdict, plan.planner_cost, self.name)
+        except InvalidPlan as rejected:
+            return rejected
+        return Found(plan, verdict)
+
+
+@dataclass(frozen=True)
+class Portfolio:
+    """One planner on the request as stated and on variants of it; the plan VAL values
+    cheapest *under the problem as stated* wins.
+
+    A variant multiplies the metric's time term by a factor. Kairos's searches
+    charge the time term action by action, as if the actions ran one after
+    another, so they undervalue plans in which the agents work in parallel: on
+    the paper scenario, from a human cost of 2 on, Kairos alone hands
+    everything to the robot (cost 32) although the split plan costs 28. With
+    the time term weighted 10 times, Kairos returns the split plan, and VAL
+    says which of the two is cheaper. The variant as stated comes first, and a
+    later one replaces the plan in hand only if it is cheaper by more than
+    ``tolerance`` (the planners' small time separations show in VAL's value),
+    so the portfolio is never worse than the planner alone, ties keep its plan,
+    and the choice is as deterministic as the planner is for a seed.
+
+    A variant that gets no plan (a timeout, a crash, a plan VAL rejects) is
+    passed over: the problem as stated decides whether there is a plan. Each
+    run has the planner's whole time limit; the planner time is the variants'
+    total.
+    """
+
+    planner: Planner
+    time_factors: tuple[float, ...] = (1.0, 10.0)
+    tolerance: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not self.time_factors or self.time_factors[0] != 1.0:
+            raise ValueError("a portfolio starts with the problem as stated (factor 1)")
+
+    @property
+    def name(self) -> str:
+        return "portfolio"
+
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        return (self.name, self.time_factors, self.tolerance, *self.planner.key(request))
+
+    def _variants(self, request: PlanRequest) -> Iterable[tuple[float, PlanRequest]]:
+        tried = set()
+        for factor in self.time_factors:
+            scenario = replace(request.scenario,
+                               time_weight=request.scenario.time_weight * factor)
+            if scenario.time_weight not in tried:  # time_weight 0: every factor is the same
+                tried.add(scenario.time_weight)
+                yield factor, replace(request, scenario=scenario)
+
+    def solve(self, request: PlanRequest) -> PlanResult:
+        variants = iter(self._variants(request))
+        best = self.planner.solve(next(variants)[1])
+        if best.found is None:
+            return replace(best, planner=f"{self.name}/{best.planner}")
+        spent, runs, complete = best.planner_time_s, list(best.runs), True
+        for factor, variant in variants:
+            result = self.planner.solve(variant)
+            runs += [(f"time-x{factor:g}/{where}".rstrip("/"), run) for where, run in result.runs]
+            if result.status is PlanStatus.REFUSED:
+                return replace(result, planner=f"{self.name}/{result.planner}")
+            if result.found is None:
+                complete = False
+                continue
             spent += result.planner_time_s
-            verdict = validate(domain.text(False), best.problem,
-                               result.plan.to_val())
-        except NO_PLAN:
-            every = False
-            continue
-        if verdict.value < best.cost - portfolio.tolerance:
-            best = replace(result, validation=verdict, problem=best.problem)
-    assert best is not None  # the first factor is 1: the problem as stated
-    if keep is not None:
-        write_whole(keep / "plan.txt", best.plan.to_val())  # the plan chosen
-    return replace(best, planner=f"{portfolio.name}/{best.planner}", planner_time_s=spent), every
+            try:
+                verdict = validate(request.domain.text(False), best.problem,
+                                   result.plan.to_val())
+            except InvalidPlan:
+                complete = False
+                continue
+            if verdict.value < best.cost - self.tolerance:
+                best = replace(result, found=Found(result.plan, verdict), problem=best.problem)
+        return replace(best, planner=f"{self.name}/{best.planner}", planner_time_s=spent,
+                       runs=tuple(runs), complete=complete)
+
+
+@dataclass(frozen=True)
+class Cached:
+    """A planner whose solved results are kept in a plan cache and reused for identical
+    requests (a portfolio's only when it passed over no variant). A process about to
+    solve holds the key's lock, so another one meeting the same request waits for the
+    entry rather than solve it again."""
+
+    planner: Planner
+    cache: PlanCache
+    wait_s: float | None = 30.0
+    """At most how long to wait for another process solving the same request; None:
+    take no lock (a portfolio: its members hold their own, and locks are shared by key
+    prefix, so one held around them could wait on itself)."""
+
+    @property
+    def name(self) -> str:
+        return self.planner.name
+
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        return self.planner.key(request)
+
+    def solve(self, request: PlanRequest) -> PlanResult:
+        if request.goal_holds:  # the empty plan costs no planner run: nothing to keep
+            return self.planner.solve(request)
+        key = self.cache.key(*self.planner.key(request))
+        if (hit := self._hit(key, request)) is not None:
+            return hit
+        if self.wait_s is None:
+            return self._solved(key, request)
+        with self.cache.solving(key, self.wait_s):
+            if (hit := self._hit(key, request)) is not None:  # solved by the lock's holder
+                return hit
+            return self._solved(key, request)
+
+    def _solved(self, key: str, request: PlanRequest) -> PlanResult:
+        result = self.planner.solve(request)
+        if result.found is not None and result.complete:
+            self.cache.put(key, {
+                "planner": result.planner, "plan": plan_to_data(result.plan),
+                "value": result.cost, "planner_time_s": result.planner_time_s,
+                "stopped_at_limit": result.stopped_at_limit})
+        return result
+
+    def _hit(self, key: str, request: PlanRequest) -> PlanResult | None:
+        if (hit := self.cache.get(key)) is None:
+            return None
+        log.info("%s: a plan from the cache (%s)", self.name, key[:12])
+        return PlanResult(PlanStatus.SOLVED, hit["planner"], request.problem(),
+                          hit["planner_time_s"], Found(plan_from_data(hit["plan"]), Validation(
+                              hit["value"], "(from the plan cache)")),
+                          stopped_at_limit=hit["stopped_at_limit"])
+
+
+@dataclass
+class Keeping:
+    """A planner that writes each request's files into ``directory``: the domain and
+    problem each planner run was given, what it printed, and the plan chosen (a
+    portfolio's other variants in ``time-xFACTOR/``). ``numbered``: each request in a
+    ``plan-N/`` of its own, N counting from 0 (a controller's plans)."""
+
+    planner: Planner
+    directory: Path
+    numbered: bool = False
+    _count: Iterator[int] = field(default_factory=itertools.count, repr=False)
+
+    @property
+    def name(self) -> str:
+        return self.planner.name
+
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        return self.planner.key(request)
+
+    def solve(self, request: PlanRequest) -> PlanResult:
+        where = self.directory / f"plan-{next(self._count)}" if self.numbered \
+            else self.directory
+        result = self.planner.solve(request)
+        for sub, run in result.runs:
+            here = where / sub if sub else where
+            write_whole(here / "domain.pddl", run.domain)
+            write_whole(here / "problem.pddl", run.problem)
+            write_whole(here / "planner-output.txt", run.output)
+            if sub and run.plan is not None:
+                write_whole(here / "plan.txt", run.plan.to_val())
+        if result.found is not None:
+            write_whole(where / "plan.txt", result.plan.to_val())  # the plan chosen
+        return result
+
+
+PORTFOLIO = "portfolio"
+PLANNER_NAMES = (PORTFOLIO, *ADAPTERS)
+DEFAULT_PLANNER = PORTFOLIO
+
+
+def planner_named(name: str | Adapter, options: Options | None = None, *,
+                  cache: PlanCache | None = None, keep: Path | None = None,
+                  numbered: bool = False) -> Planner:
+    """The planner the command line names (or an adapter: a user's command template),
+    with a plan cache, or keeping its files in ``keep`` (then without the cache: the
+    files come from a planner run)."""
+    options = Options() if options is None else options
+    cache = None if keep is not None else cache
+
+    def one(adapter: Adapter) -> Planner:
+        solver = Solver(adapter, options)
+        return solver if cache is None else Cached(solver, cache, options.timeout_s)
+
+    planner: Planner
+    if name == PORTFOLIO:
+        planner = Portfolio(one(Kairos()))
+        if cache is not None:
+            planner = Cached(planner, cache, None)
+    else:
+        planner = one(name if isinstance(name, Adapter) else ADAPTERS[name])
+    return planner if keep is None else Keeping(planner, keep, numbered)
+
+
+def solve(scenario: Scenario, planner: Planner, *, facts: Iterable[Atom] | None = None,
+          state: StateModel | None = None, domain: Domain | None = None) -> PlanResult:
+    """``planner``'s answer for ``scenario`` (from ``facts`` with ``state``'s costs)."""
+    return planner.solve(PlanRequest.of(scenario, domain=domain, facts=facts, state=state))

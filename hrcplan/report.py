@@ -174,7 +174,7 @@ def run_json(run: Run) -> dict[str, Any]:
         "scenario": run.scenario,
         "planner": run.planner,
         "model": run.settings.model,
-        **({"sensing": run.settings.mode.value} if run.settings.estimates else {}),
+        **({"sensing": run.settings.sensing.value} if run.settings.estimates else {}),
         "seed": run.settings.seed,
         "max_replans": run.settings.max_replans,
         "success": run.success,

@@ -53,3 +53,10 @@ class SensorModel:
     def describe(self) -> str:
         return (f"sigma {self.sigma:g}, resolution {self.resolution:g}, delay "
                 f"{self.delay:g}, drop {self.drop:g}, period {self.period:g}")
+
+
+def sensing_of(model: bool, sensing: str | None) -> Sensing:
+    """The sensing named, or else perfect with the model and none without."""
+    if sensing is not None:
+        return Sensing(sensing)
+    return Sensing.PERFECT if model else Sensing.NONE

@@ -66,7 +66,8 @@ def estimator_error(scenario_path: Path, seed: int, planner: str, timeout_s: flo
     human's state to plan with against the true state, over its components."""
     from hrcplan.controller import Controller, Settings
     from hrcplan.live import drive
-    from hrcplan.planners import PLANNERS, Options
+    from hrcplan.pipeline import planner_named
+    from hrcplan.planners import Options
     from hrcplan.timeline import Timeline
     from hrcplan.worlds.simulated import SimulatedWorld
 
@@ -77,9 +78,10 @@ def estimator_error(scenario_path: Path, seed: int, planner: str, timeout_s: flo
         i += 1
     event, run_seed = draw
     true = event.apply(scenario.state.of(human))
-    settings = Settings(seed=run_seed, sensing=sensing,
-                        options=Options(timeout_s=timeout_s, seed=seed))
-    controller = Controller(scenario, PLANNERS[planner], settings, observed_states=False)
+    settings = Settings(seed=run_seed, sensing=sensing)
+    controller = Controller(scenario, planner_named(planner, Options(timeout_s=timeout_s,
+                                                                     seed=seed)),
+                            settings, observed_states=False)
     drive(controller, SimulatedWorld(scenario, Timeline((event,)), run_seed,
                                      settings.sensor if sensing is Sensing.NOISY else None))
     names = keys(scenario.locations)

@@ -288,9 +288,9 @@ class ConsoleWorld:
 
         return {
             "scenario": scenario.name,
-            "planner": self.controller.adapter.name,
+            "planner": self.controller.planner.name,
             "model": self.controller.settings.model,
-            "sensing": self.controller.settings.mode.value,
+            "sensing": self.controller.settings.sensing.value,
             "robot": self.robots.value,
             "time_scale": self.scale,
             "max_cost": scenario.state.max_cost,

@@ -10,9 +10,7 @@ as ``hrcplan run`` and its JSON-lines protocol, on the virtual clock.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
-from hrcplan.cache import PlanCache
 from hrcplan.controller import (
     DEFAULT_MAX_REPLANS,
     Controller,
@@ -25,7 +23,7 @@ from hrcplan.controller import (
 from hrcplan.domain import Domain
 from hrcplan.live import drive
 from hrcplan.messages import Outcome, Reason
-from hrcplan.planners import Adapter
+from hrcplan.pipeline import Planner
 from hrcplan.scenario import Scenario
 from hrcplan.sensing import Sensing
 from hrcplan.timeline import Timeline
@@ -36,21 +34,18 @@ __all__ = ["DEFAULT_MAX_REPLANS", "Cause", "Executed", "Outcome", "PlanRecord",
            "success_probability"]
 
 
-def simulate(scenario: Scenario, timeline: Timeline, adapter: Adapter,
-             settings: Settings, keep: Path | None = None,
-             cache: PlanCache | None = None, domain: Domain | None = None) -> Run:
-    """Simulate executing the scenario's task under the plan controller.
-
-    ``keep``, if given, receives each plan's planner files in ``plan-N/``;
-    ``cache`` reuses plans of identical problems; ``domain`` is the scenario's,
-    read and checked (default: read now).
+def simulate(scenario: Scenario, timeline: Timeline, planner: Planner, settings: Settings,
+             domain: Domain | None = None) -> Run:
+    """Simulate executing the scenario's task under the plan controller, which asks
+    ``planner`` for its plans; ``domain`` is the scenario's, read and checked (default:
+    read now).
     """
     # The simulated world's events are checked where they are made (timeline files, the
     # experiments), and Figure 5 raises a cost beyond max_cost on purpose.
     # The simulated world's state reports are the true state: an estimating controller
     # must not read them, and a noisy one gets them through the world's sensor.
-    controller = Controller(scenario, adapter, settings, keep=keep, cache=cache,
-                            max_value=math.inf, observed_states=False, domain=domain)
+    controller = Controller(scenario, planner, settings, max_value=math.inf,
+                            observed_states=False, domain=domain)
     sensor = settings.sensor if settings.sensing is Sensing.NOISY else None
     drive(controller, SimulatedWorld(scenario, timeline, settings.seed, sensor,
                                      domain=controller.domain))

@@ -30,14 +30,16 @@ from pathlib import Path
 from typing import Any
 
 from hrcplan.cache import PlanCache
+from hrcplan.domain import scenario_domain
 from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.files import make_dir, write_whole
-from hrcplan.pipeline import scenario_domain
-from hrcplan.planners import PLANNERS, Options, end_running_planners, remove_ended
+from hrcplan.pipeline import planner_named
+from hrcplan.planners import Options
 from hrcplan.prctl import PR_SET_PDEATHSIG, become_subreaper, prctl
+from hrcplan.process import end_running_planners, remove_ended
 from hrcplan.scenario import Scenario, load_scenario
-from hrcplan.sensing import SensorModel
-from hrcplan.simulate import DEFAULT_MAX_REPLANS, Outcome, Run, Sensing, Settings, simulate
+from hrcplan.sensing import SensorModel, sensing_of
+from hrcplan.simulate import DEFAULT_MAX_REPLANS, Outcome, Run, Settings, simulate
 from hrcplan.timeline import Event, Timeline, load_timeline
 from hrcplan.twin import domain_state_effects
 
@@ -89,14 +91,14 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> dict[str, Any]:
     events = spec.events
     if spec.timeline is not None:
         events = _timeline(spec.timeline, spec.scenario).events + events
-    settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
-                        options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed),
-                        sensing=Sensing(spec.sensing) if spec.sensing else None,
+    settings = Settings(sensing=sensing_of(spec.model, spec.sensing),
+                        max_replans=spec.max_replans, seed=spec.seed,
                         sensor=SensorModel(**dict(spec.sensor)))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
+    planner = planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
+                                                  seed=spec.planner_seed), cache=cache)
     domain = scenario_domain(scenario)
-    run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache,
-                   domain=domain)
+    run = simulate(scenario, Timeline(events), planner, settings, domain=domain)
     # Interactions are the actions with effects on an agent's state, in a domain with any.
     effects = domain_state_effects(domain)
     interactions = {"interactions": sum(e.action.name in effects for e in run.executed

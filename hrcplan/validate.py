@@ -14,7 +14,7 @@ from pathlib import Path
 
 from hrcplan.errors import InvalidPlan
 from hrcplan.files import at_exit
-from hrcplan.planners import package_file, run_process
+from hrcplan.process import package_file, run_process
 
 TOLERANCE = "0.001"
 VALIDATE_TIMEOUT_S = 60.0

@@ -40,7 +40,7 @@ import random
 from collections import Counter, deque
 from collections.abc import Iterable
 
-from hrcplan.domain import Domain
+from hrcplan.domain import Domain, scenario_domain
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.messages import (
     Advance,
@@ -55,7 +55,6 @@ from hrcplan.messages import (
     Stop,
     Waiting,
 )
-from hrcplan.pipeline import scenario_domain
 from hrcplan.scenario import AgentKind, AgentState, Atom, Scenario
 from hrcplan.sensing import SensorModel
 from hrcplan.sensor import Reading, Sensor, component_value
