@@ -113,14 +113,38 @@ def child(kind: str, args: list[str]) -> dict[str, Any]:
     raise ValueError(kind)
 
 
+def _solver(options: Any) -> Callable[[Any], Any]:
+    """solve() of Kairos in the tree on the path, whichever API it has."""
+    import hrcplan.pipeline
+    import hrcplan.planners
+
+    solve: Any = hrcplan.pipeline.solve
+    if not hasattr(hrcplan.pipeline, "planner_named"):  # a tree from before the stages
+        kairos = getattr(hrcplan.planners, "PLANNERS")["kairos"]  # noqa: B009
+        return lambda scenario: solve(scenario, kairos, options)
+    planner = hrcplan.pipeline.planner_named("kairos", options)
+    return lambda scenario: solve(scenario, planner)
+
+
 def _child_solve(pairs: int) -> dict[str, Any]:
-    from hrcplan.pipeline import scenario_domain, solve
-    from hrcplan.planners import PLANNERS, Options, package_file, run_process
+    import hrcplan.domain
+    import hrcplan.pipeline
+    import hrcplan.planners
+    from hrcplan.planners import Kairos, Options
     from hrcplan.scenario import load_scenario
 
-    scenario, adapter = load_scenario(Path(PAPER)), PLANNERS["kairos"]
+    try:
+        from hrcplan.process import package_file, run_process
+    except ImportError:  # a tree from before the process module
+        package_file, run_process = (getattr(hrcplan.planners, "package_file"),  # noqa: B009
+                                     getattr(hrcplan.planners, "run_process"))  # noqa: B009
+    scenario_domain = getattr(hrcplan.domain, "scenario_domain", None) or \
+        getattr(hrcplan.pipeline, "scenario_domain")  # noqa: B009
+
+    scenario, adapter = load_scenario(Path(PAPER)), Kairos()
     options = Options(timeout_s=60, seed=1)
-    result = solve(scenario, adapter, options)  # warms what is kept between plans
+    solve_paper = _solver(options)
+    result = solve_paper(scenario)  # warms what is kept between plans
     with tempfile.TemporaryDirectory() as tmp:
         workdir = Path(tmp)
         (workdir / "domain.pddl").write_text(scenario_domain(scenario).text(False))
@@ -136,7 +160,7 @@ def _child_solve(pairs: int) -> dict[str, Any]:
             run_process(val, workdir, 60)
             alone.append(time.perf_counter() - began)
             began = time.perf_counter()
-            solve(scenario, adapter, options)
+            solve_paper(scenario)
             whole.append(time.perf_counter() - began)
     return {"alone": alone, "solve": whole}
 
@@ -303,8 +327,8 @@ def main() -> None:
 def kairos_alone(run: Runner, workdir: Path) -> Callable[[], float]:
     """Kairos on the paper's files, with the command line `hrcplan plan` gives it."""
     sys.path.insert(0, str(ROOT))
-    from hrcplan.pipeline import scenario_domain
-    from hrcplan.planners import PLANNERS, Options
+    from hrcplan.domain import scenario_domain
+    from hrcplan.planners import Kairos, Options
     from hrcplan.render import render_problem
     from hrcplan.scenario import load_scenario
 
@@ -312,8 +336,8 @@ def kairos_alone(run: Runner, workdir: Path) -> Callable[[], float]:
     scenario = load_scenario(ROOT / PAPER)
     (workdir / "domain.pddl").write_text(scenario_domain(scenario).text(False))
     (workdir / "problem.pddl").write_text(render_problem(scenario, scenario_domain(scenario)))
-    command = PLANNERS["kairos"].command(workdir / "domain.pddl", workdir / "problem.pddl",
-                                         Options(timeout_s=30, seed=1))
+    command = Kairos().command(workdir / "domain.pddl", workdir / "problem.pddl",
+                               Options(timeout_s=30, seed=1))
     return lambda: run.seconds(command, workdir)
 
 
@@ -321,10 +345,11 @@ def stack_arguments(workdir: Path) -> list[str]:
     """STACK_ALONE's arguments: the Kairos command of ``kairos_alone(workdir)`` and VAL on
     its plan, as `hrcplan plan` runs them."""
     from hrcplan.plan import parse_popf
-    from hrcplan.planners import PLANNERS, Options, package_file
+    from hrcplan.planners import Kairos, Options
+    from hrcplan.process import package_file
 
-    command = PLANNERS["kairos"].command(workdir / "domain.pddl", workdir / "problem.pddl",
-                                         Options(timeout_s=30, seed=1))
+    command = Kairos().command(workdir / "domain.pddl", workdir / "problem.pddl",
+                               Options(timeout_s=30, seed=1))
     output = subprocess.run(command, cwd=workdir, capture_output=True, text=True, check=True)
     plan = parse_popf(output.stdout, "kairos")
     assert plan is not None, output.stdout

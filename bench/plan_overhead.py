@@ -19,8 +19,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import PLANNERS, Adapter, Options, Portfolio, find_program, run_process
+from hrcplan.domain import scenario_domain
+from hrcplan.pipeline import planner_named, solve
+from hrcplan.planners import ADAPTERS, Adapter, Options
+from hrcplan.process import find_program, run_process
 from hrcplan.render import render_problem
 from hrcplan.scenario import Scenario, load_scenario
 
@@ -46,7 +48,7 @@ def bench_planner(name: str, adapter: Adapter, scenario: Scenario, path: Path,
         problem_file.write_text(render_problem(scenario, domain, classical=adapter.classical))
         command = adapter.command(domain_file, problem_file, options)
         alone = median_s(lambda: run_process(command, workdir, 60), repeat)
-    in_process = median_s(lambda: solve(scenario, adapter, options), repeat)
+    in_process = median_s(lambda: solve(scenario, planner_named(adapter, options)), repeat)
     cli = [find_program("hrcplan") or "hrcplan", "plan", str(path), "--planner", name, "--json"]
     whole = median_s(lambda: subprocess.run(cli, capture_output=True, check=True), repeat)
     return alone, in_process, whole
@@ -61,9 +63,8 @@ def main() -> None:
     print(f"scenario {args.scenario}, median of {args.repeat} runs each\n")
     print(f"{'planner':<14} {'planner alone':>14} {'solve()':>10} {'ratio':>6} "
           f"{'hrcplan plan':>13} {'ratio':>6}")
-    for name, adapter in PLANNERS.items():
-        if isinstance(adapter, Portfolio):
-            continue  # several planner runs: no one "planner alone" to compare with
+    # Not the portfolio: several planner runs, no one "planner alone" to compare with.
+    for name, adapter in ADAPTERS.items():
         alone, in_process, whole = bench_planner(name, adapter, scenario, args.scenario,
                                                  args.repeat)
         print(f"{name:<14} {alone * 1000:>11.1f} ms {in_process * 1000:>7.1f} ms "

@@ -19,8 +19,8 @@ import statistics
 import time
 from pathlib import Path
 
-from hrcplan.pipeline import solve
-from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Options
+from hrcplan.pipeline import DEFAULT_PLANNER, planner_named, solve
+from hrcplan.planners import Options
 from hrcplan.scenario import COMPONENTS, load_scenario
 
 PLANNER_ORDER = (DEFAULT_PLANNER, "kairos", "lpg", "fast-downward")
@@ -46,7 +46,7 @@ def main() -> None:
             for _ in range(args.repeat):
                 for planner in PLANNER_ORDER:  # interleaved
                     began = time.perf_counter()
-                    result = solve(scenario, PLANNERS[planner], options, state=state)
+                    result = solve(scenario, planner_named(planner, options), state=state)
                     times[planner].append(time.perf_counter() - began)
                     costs.setdefault((planner, component, level), []).append(result.cost)
     print(f"scenario {args.scenario}, seed {args.seed}, {args.repeat} repeats; the human's "

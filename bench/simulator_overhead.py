@@ -12,18 +12,41 @@ from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-from unittest import mock
 
-from hrcplan.pipeline import PlanResult, scenario_domain, solve
-from hrcplan.planners import PLANNERS
+from hrcplan.domain import scenario_domain
+from hrcplan.pipeline import Planner, PlanRequest, PlanResult, planner_named
 from hrcplan.scenario import load_scenario
+from hrcplan.sensing import sensing_of
 from hrcplan.simulate import Settings, simulate
 from hrcplan.timeline import load_timeline
 
 PAPER = Path("problems/paper.yaml")
 TIMELINE = Path("problems/timelines/paper-distracted.yaml")
+
+
+@dataclass
+class Timed:
+    """A planner whose requests are timed: the whole stage, and the planner's own share."""
+
+    planner: Planner
+    stage_s: float = 0.0
+    planner_s: float = 0.0
+
+    @property
+    def name(self) -> str:
+        return self.planner.name
+
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        return self.planner.key(request)
+
+    def solve(self, request: PlanRequest) -> PlanResult:
+        began = time.perf_counter()
+        result = self.planner.solve(request)
+        self.stage_s += time.perf_counter() - began
+        self.planner_s += result.planner_time_s
+        return result
 
 
 def main() -> None:
@@ -32,27 +55,18 @@ def main() -> None:
     args = parser.parse_args()
     scenario = load_scenario(PAPER)
     timeline = load_timeline(TIMELINE, scenario, scenario_domain(scenario).actions)
-    spent = {"pipeline": 0.0, "planner": 0.0}
-
-    def timed_solve(*a: Any, **k: Any) -> PlanResult:
-        began = time.perf_counter()
-        result = solve(*a, **k)
-        spent["pipeline"] += time.perf_counter() - began
-        spent["planner"] += result.planner_time_s
-        return result
-
     print(f"paper-distracted, kairos, {args.repeat} runs per mode, times per plan made\n")
     print(f"{'mode':<10} {'plans':>5} {'wall':>9} {'planner':>9} {'VAL etc.':>9} "
           f"{'simulator':>10} {'sim/planner':>11}")
     for model in (True, False):
-        spent.update(pipeline=0.0, planner=0.0)
+        timed = Timed(planner_named("kairos"))
         plans, began = 0, time.perf_counter()
-        with mock.patch("hrcplan.controller.solve", timed_solve):
-            for seed in range(1, args.repeat + 1):
-                run = simulate(scenario, timeline, PLANNERS["kairos"],
-                               Settings(model=model, seed=seed))
-                plans += len(run.plans)
+        for seed in range(1, args.repeat + 1):
+            run = simulate(scenario, timeline, timed,
+                           Settings(sensing=sensing_of(model, None), seed=seed))
+            plans += len(run.plans)
         wall = time.perf_counter() - began
+        spent = {"pipeline": timed.stage_s, "planner": timed.planner_s}
         own = wall - spent["pipeline"]
         rest = spent["pipeline"] - spent["planner"]
         print(f"{'model' if model else 'no-model':<10} {plans / args.repeat:>5.1f} "

@@ -26,7 +26,8 @@ from family import write_scenario
 
 from hrcplan.cache import PlanCache
 from hrcplan.experiments import table1_specs
-from hrcplan.planners import PLANNERS, Options
+from hrcplan.pipeline import planner_named
+from hrcplan.planners import Options
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import Settings, simulate
 from hrcplan.sweep import Execution, RunSpec, open_results, run_sweep
@@ -98,8 +99,8 @@ def main() -> None:
             boxes, agents = (int(x) for x in size.split("x"))
             scenario = load_scenario(write_scenario(Path(tmp), boxes, agents))
             began = time.perf_counter()
-            run = simulate(scenario, Timeline(), PLANNERS["kairos"],
-                           Settings(options=Options(timeout_s=60)))
+            run = simulate(scenario, Timeline(), planner_named("kairos", Options(timeout_s=60)),
+                           Settings())
             wall = time.perf_counter() - began
             print(f"{boxes:>5} {agents:>6} {len(run.plans[0].actions):>7} "
                   f"{run.plans[0].planner_time_s:>6.2f} s {wall:>6.2f} s {len(run.plans):>5}",

@@ -15,7 +15,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from hrcplan import __version__, planners, simulate
+from hrcplan import __version__, pipeline, simulate
 from hrcplan import cli as cli_module
 from hrcplan.errors import (
     InputError,
@@ -119,8 +119,8 @@ def test_version_and_help(cli: Cli) -> None:
 
 
 def test_help_shows_the_registry_and_the_simulator_defaults() -> None:
-    assert tuple(planners.PLANNERS) == cli_module.PLANNER_NAMES
-    assert cli_module.DEFAULT_PLANNER == planners.DEFAULT_PLANNER
+    assert pipeline.PLANNER_NAMES == cli_module.PLANNER_NAMES
+    assert cli_module.DEFAULT_PLANNER == pipeline.DEFAULT_PLANNER
     assert cli_module.DEFAULT_MAX_REPLANS == simulate.DEFAULT_MAX_REPLANS
 
 

@@ -20,22 +20,16 @@ from hrcplan.errors import (
     PlanParseError,
     Unsolvable,
 )
-from hrcplan.pipeline import solve
-from hrcplan.planners import (
-    CommandTemplate,
-    Finished,
-    Lpg,
-    Options,
-    PlannerFlaked,
-    run_process,
-)
+from hrcplan.pipeline import PlanResult, PlanStatus, planner_named, solve
+from hrcplan.planners import CommandTemplate, Lpg, Options, PlannerFlaked
+from hrcplan.process import Finished, run_process
 from hrcplan.scenario import load_scenario
 from tests.conftest import PAPER
 from tests.test_planners import fake
 
 
 def _solve(template: CommandTemplate, timeout_s: float = 30) -> None:
-    solve(load_scenario(PAPER), template, Options(timeout_s=timeout_s))
+    solve(load_scenario(PAPER), planner_named(template, Options(timeout_s=timeout_s))).solved()
 
 
 def test_crash() -> None:
@@ -114,7 +108,7 @@ def test_lpg_run_that_reports_a_plan_but_writes_none_is_repeated(tmp_path: Path)
 def test_ctrl_c_kills_the_planner_too(tmp_path: Path) -> None:
     pidfile = tmp_path / "child.pid"
     script = Path(__file__).parent / "fakes" / "planner.py"
-    code = ("import pathlib, sys; from hrcplan.planners import run_process; "
+    code = ("import pathlib, sys; from hrcplan.process import run_process; "
             f"run_process([sys.executable, {str(script)!r}, 'hang', 'D', 'P', {str(pidfile)!r}],"
             " pathlib.Path('.'), 600)")
     process = subprocess.Popen([sys.executable, "-c", code], cwd=tmp_path,
@@ -133,3 +127,23 @@ def test_ctrl_c_kills_the_planner_too(tmp_path: Path) -> None:
             return
         time.sleep(0.1)
     pytest.fail(f"the planner's child process {child} survived Ctrl-C")
+
+
+@pytest.mark.parametrize(("mode", "status"), [
+    ("crash", PlanStatus.CRASHED), ("garbage", PlanStatus.UNREADABLE),
+    ("noplan", PlanStatus.UNSOLVABLE), ("hang", PlanStatus.TIMEOUT)])
+def test_no_plan_is_a_result_with_its_status(mode: str, status: PlanStatus,
+                                              tmp_path: Path) -> None:
+    """Outcomes are data: a planner that gives no plan makes a result that says why."""
+    extra = [str(tmp_path / "pid")] if mode == "hang" else []
+    result = solve(load_scenario(PAPER), planner_named(fake(mode, *extra), Options(timeout_s=1)))
+    assert result.status is status and result.found is None and result.error is not None
+    with pytest.raises(type(result.error)):
+        result.solved()
+
+
+def test_a_result_is_solved_exactly_when_it_has_a_plan() -> None:
+    with pytest.raises(ValueError, match="exactly when"):
+        PlanResult(PlanStatus.SOLVED, "kairos", "(problem)")
+    with pytest.raises(ValueError, match="exactly when"):
+        PlanResult(PlanStatus.TIMEOUT, "kairos", "(problem)")

@@ -33,8 +33,9 @@ from hrcplan.errors import (
     PlannerTimeout,
     PlanParseError,
 )
-from hrcplan.pipeline import solve
-from hrcplan.planners import PLANNERS, FastDownward, Finished, Kairos, Options, run_planner
+from hrcplan.pipeline import PLANNER_NAMES, planner_named, solve
+from hrcplan.planners import ADAPTERS, FastDownward, Kairos, Options, run_planner
+from hrcplan.process import Finished
 from hrcplan.render import pddl_number, render_problem
 from hrcplan.scenario import MAX_ALIASES, MAX_INPUT_BYTES, load_scenario
 from hrcplan.sweep import _append, results_lock
@@ -83,13 +84,13 @@ def test_a_swapped_or_damaged_cache_entry_is_a_miss(tmp_path: Path) -> None:
     tired = scenario.with_state(scenario.state.with_agent(
         "human", scenario.state.of("human").with_component("motivation", 10, None)))
     options = Options(timeout_s=30)
-    fresh = [solve(s, PLANNERS["kairos"], options) for s in (scenario, tired)]
-    [solve(s, PLANNERS["kairos"], options, cache=cache) for s in (scenario, tired)]
+    fresh = [solve(s, planner_named("kairos", options)) for s in (scenario, tired)]
+    [solve(s, planner_named("kairos", options, cache=cache)) for s in (scenario, tired)]
     first, second = sorted(tmp_path.rglob("*.json"))
     a, b = first.read_bytes(), second.read_bytes()
     first.write_bytes(b)  # swapped: valid entries, each under the other's key
     second.write_bytes(a)
-    again = [solve(s, PLANNERS["kairos"], options, cache=cache) for s in (scenario, tired)]
+    again = [solve(s, planner_named("kairos", options, cache=cache)) for s in (scenario, tired)]
     assert [r.plan.actions for r in again] == [r.plan.actions for r in fresh]
     assert [r.cost for r in again] == [r.cost for r in fresh]
     for damage in (b"{}", b"\xff\xfe", b'{"key": 1, "hash": [], "data": 5}', b"[" * 10**5):
@@ -122,7 +123,7 @@ def test_every_finite_number_renders_as_a_pddl_number_that_reads_back() -> None:
             pddl_number(bad)
 
 
-@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("planner", sorted(PLANNER_NAMES))
 def test_values_that_once_rendered_wrongly_plan_correctly(tmp_path: Path, planner: str) -> None:
     state = {"agents": {"human": {"knowledge": 3.0000000000000004, "motivation": 1e-7,
                                   "capacity": 1e-12}}}
@@ -130,14 +131,14 @@ def test_values_that_once_rendered_wrongly_plan_correctly(tmp_path: Path, planne
     problem = render_problem(scenario, load_domain(scenario.domain_dir))
     assert "(= (knowledge human) 3.0000000000000004)" in problem
     assert "(= (motivation human) 0.0000001)" in problem
-    result = solve(scenario, PLANNERS[planner], Options(timeout_s=60))
+    result = solve(scenario, planner_named(planner, Options(timeout_s=60)))
     assert result.plan.actions and result.cost > 0
 
 
 def test_fast_downward_gets_whole_seconds_and_plans_with_a_fractional_timeout() -> None:
     command = FastDownward().command(Path("D"), Path("P"), Options(timeout_s=2.5))
     assert command[command.index("--overall-time-limit") + 1] == "3s"
-    result = solve(load_scenario(PAPER), PLANNERS["fast-downward"], Options(timeout_s=2.5))
+    result = solve(load_scenario(PAPER), planner_named("fast-downward", Options(timeout_s=2.5)))
     assert result.plan.actions
 
 
@@ -162,7 +163,7 @@ def test_a_planner_refusing_its_input_stops_a_simulation_rather_than_fail_a_run(
     from hrcplan.timeline import Timeline
 
     with pytest.raises(PlannerRejected, match="kairos refused the domain or problem"):
-        simulate(load_scenario(PAPER), Timeline(), _RejectedKairos(), Settings())
+        simulate(load_scenario(PAPER), Timeline(), planner_named(_RejectedKairos()), Settings())
 
 
 def test_numbers_are_bounded_and_val_must_agree_with_the_planner(tmp_path: Path) -> None:
@@ -172,7 +173,7 @@ def test_numbers_are_bounded_and_val_must_agree_with_the_planner(tmp_path: Path)
         load_scenario(_scenario(tmp_path, state={"agents": {"human": {"knowledge": 10**400}}}))
     big = load_scenario(_scenario(tmp_path, base_cost=1e6, state={"max_cost": 1e6, "agents": {
         "human": {"knowledge": 1e6, "motivation": 1e6, "capacity": 1e6}}}))
-    result = solve(big, PLANNERS["kairos"], Options(timeout_s=60))
+    result = solve(big, planner_named("kairos", Options(timeout_s=60)))
     assert result.plan.planner_cost is not None
     assert abs(result.cost - result.plan.planner_cost) < 1e-3 * result.cost
     with pytest.raises(InputError, match="above Fast Downward's limit"):
@@ -223,15 +224,15 @@ def test_a_badly_typed_fact_is_exit_2_on_the_command_line(cli: Cli, tmp_path: Pa
 
 def test_a_problem_being_solved_elsewhere_is_waited_for_not_solved_again(
         tmp_path: Path) -> None:
-    scenario, kairos, options = load_scenario(PAPER), PLANNERS["kairos"], Options(timeout_s=30)
-    solve(scenario, kairos, options, cache=PlanCache(tmp_path / "first"))
+    scenario, kairos, options = load_scenario(PAPER), ADAPTERS["kairos"], Options(timeout_s=30)
+    solve(scenario, planner_named(kairos, options, cache=PlanCache(tmp_path / "first")))
     [entry] = (tmp_path / "first").rglob("*.json")
     key, data = entry.stem, json.loads(entry.read_text())["data"]
     cache = PlanCache(tmp_path / "shared")
     results: list[Any] = []
     with cache.solving(key, 30):  # another process is solving this very problem
         waiting = threading.Thread(target=lambda: results.append(
-            solve(scenario, kairos, options, cache=cache)))
+            solve(scenario, planner_named(kairos, options, cache=cache))))
         waiting.start()
         waiting.join(0.5)
         assert waiting.is_alive(), "it waits for the lock rather than run the planner"
@@ -241,13 +242,13 @@ def test_a_problem_being_solved_elsewhere_is_waited_for_not_solved_again(
 
 
 def test_a_hold_is_waited_for_no_longer_than_the_time_limit(tmp_path: Path) -> None:
-    scenario, kairos, options = load_scenario(PAPER), PLANNERS["kairos"], Options(timeout_s=1)
-    solve(scenario, kairos, options, cache=PlanCache(tmp_path / "first"))
+    scenario, kairos, options = load_scenario(PAPER), ADAPTERS["kairos"], Options(timeout_s=1)
+    solve(scenario, planner_named(kairos, options, cache=PlanCache(tmp_path / "first")))
     [entry] = (tmp_path / "first").rglob("*.json")
     cache = PlanCache(tmp_path / "shared")
     with cache.solving(entry.stem, 30):  # held by a process that is stopped, or failing
         began = time.monotonic()
-        result = solve(scenario, kairos, options, cache=cache)
+        result = solve(scenario, planner_named(kairos, options, cache=cache))
         assert 1 <= time.monotonic() - began < 10
     assert result.validation.report != "(from the plan cache)", "solved after the wait"
 
@@ -288,7 +289,8 @@ def test_a_planner_that_exits_leaving_a_child_holding_its_output(tmp_path: Path)
     assert len(json.loads(done.stdout)["actions"]) == 7
     assert _gone(int(pidfile.read_text())), "the planner's child outlived hrcplan"
     began = time.monotonic()  # in a library's host, no wait either
-    result = solve(load_scenario(PAPER), fake("leave", str(pidfile)), Options(timeout_s=100))
+    leaves = planner_named(fake("leave", str(pidfile)), Options(timeout_s=100))
+    result = solve(load_scenario(PAPER), leaves)
     assert time.monotonic() - began < 60 and len(result.plan.actions) == 7
     os.kill(int(pidfile.read_text()), signal.SIGKILL)
 
@@ -351,9 +353,9 @@ def test_endless_planner_output_is_capped_and_the_plan_kept() -> None:
                          render_problem(load_scenario(PAPER),
                                         load_domain(load_scenario(PAPER).domain_dir)),
                          Options(timeout_s=3))
-    assert len(result.plan.actions) == 7
-    assert len(result.log) < 3 * 2**20
-    assert "bytes of output left out here" in result.log
+    assert result.plan is not None and len(result.plan.actions) == 7
+    assert len(result.output) < 3 * 2**20
+    assert "bytes of output left out here" in result.output
 
 
 def test_yaml_alias_bombs_huge_files_and_long_lists_are_refused_briefly(tmp_path: Path) -> None:
@@ -510,7 +512,7 @@ def test_two_sweeps_cannot_write_one_results_directory(cli: Cli, tmp_path: Path)
 # -- 6. smaller ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("planner", sorted(PLANNER_NAMES))
 @pytest.mark.parametrize("goal", [[], ["at blue wp4", "hand-free robot"]], ids=["empty", "true"])
 def test_a_goal_that_holds_is_solved_by_the_empty_plan(cli: Cli, tmp_path: Path, planner: str,
                                                        goal: list[str]) -> None:

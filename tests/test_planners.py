@@ -13,17 +13,18 @@ from hrcplan import pipeline
 from hrcplan.cache import PlanCache
 from hrcplan.domain import load_domain
 from hrcplan.errors import PlannerRejected, PlannerTimeout, Unsolvable
-from hrcplan.pipeline import PlanResult, solve
-from hrcplan.planners import (
+from hrcplan.pipeline import (
     DEFAULT_PLANNER,
-    PLANNERS,
-    CommandTemplate,
-    Finished,
-    Kairos,
-    Options,
+    PLANNER_NAMES,
+    Cached,
+    PlanResult,
     Portfolio,
-    run_planner,
+    Solver,
+    planner_named,
+    solve,
 )
+from hrcplan.planners import ADAPTERS, CommandTemplate, Kairos, Options, run_planner
+from hrcplan.process import Finished
 from hrcplan.scenario import AgentState, load_scenario
 from tests.conftest import PAPER, ROOT, SCENARIOS
 
@@ -35,10 +36,10 @@ def _solve(path: Path, planner: str, **state: AgentState) -> PlanResult:
     model = scenario.state
     for agent, agent_state in state.items():
         model = model.with_agent(agent, agent_state)
-    return solve(scenario.with_state(model), PLANNERS[planner], OPTIONS)
+    return solve(scenario.with_state(model), planner_named(planner, OPTIONS))
 
 
-@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("planner", sorted(PLANNER_NAMES))
 @pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
 def test_every_planner_solves_every_scenario(path: Path, planner: str) -> None:
     result = _solve(path, planner)
@@ -46,7 +47,7 @@ def test_every_planner_solves_every_scenario(path: Path, planner: str) -> None:
     assert result.cost > 0  # VAL accepted the plan and gave its value
 
 
-@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("planner", sorted(PLANNER_NAMES))
 def test_paper_plan_uses_both_agents(planner: str) -> None:
     plan = _solve(PAPER, planner).plan
     assert plan.for_agent("human") and plan.for_agent("robot")
@@ -63,7 +64,7 @@ def test_all_costs_zero_gives_the_papers_optimal_parallel_plan() -> None:
     assert plan.makespan < sum(a.duration for a in plan.actions)  # the agents overlap
 
 
-@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("planner", sorted(PLANNER_NAMES))
 def test_unmotivated_human_gets_no_action(planner: str) -> None:
     plan = _solve(PAPER, planner, human=AgentState(motivation=10)).plan
     assert plan.for_agent("human") == ()
@@ -86,13 +87,13 @@ def test_the_default_planner_finds_the_cheapest_plan_at_every_level(
     for level in range(11):
         human = scenario.state.of("human").with_component(component, float(level), None)
         state = scenario.state.with_agent("human", human)
-        best = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state)
+        best = solve(scenario, planner_named(DEFAULT_PLANNER, OPTIONS), state=state)
         expected = _best_paper_cost(component, level, base_cost, scenario.time_weight)
         assert best.cost == pytest.approx(expected, abs=0.01), level
         assert best.planner.startswith("portfolio/")
-        again = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state)
+        again = solve(scenario, planner_named(DEFAULT_PLANNER, OPTIONS), state=state)
         assert again.plan == best.plan  # deterministic for a seed
-        alone = solve(scenario, PLANNERS["kairos"], OPTIONS, state=state)
+        alone = solve(scenario, planner_named("kairos", OPTIONS), state=state)
         assert best.cost <= alone.cost + 0.01
         alone_worse += alone.cost > best.cost + 0.01
     if base_cost == 1.0 or component == "knowledge":
@@ -104,7 +105,7 @@ def test_the_default_planner_finds_the_cheapest_plan_at_every_level(
 def test_the_portfolio_keeps_each_variant_and_the_plan_chosen(tmp_path: Path) -> None:
     scenario = replace(load_scenario(PAPER), base_cost=1.0, time_weight=0.1)
     state = scenario.state.with_agent("human", AgentState(knowledge=1, motivation=2))
-    result = solve(scenario, PLANNERS[DEFAULT_PLANNER], OPTIONS, state=state, keep=tmp_path)
+    result = solve(scenario, planner_named(DEFAULT_PLANNER, OPTIONS, keep=tmp_path), state=state)
     assert result.cost == pytest.approx(28, abs=0.01)  # from the variant: time weighted 10x
     assert "(* 0.1 (total-time))" in (tmp_path / "problem.pddl").read_text()
     assert "(* 1 (total-time))" in (tmp_path / "time-x10" / "problem.pddl").read_text()
@@ -116,11 +117,11 @@ def test_the_portfolios_choice_is_kept_whole_in_the_cache(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     scenario = replace(load_scenario(PAPER), base_cost=1.0, time_weight=0.1)
     state = scenario.state.with_agent("human", AgentState(knowledge=1, motivation=2))
-    portfolio, cache = PLANNERS[DEFAULT_PLANNER], PlanCache(tmp_path)
-    fresh = solve(scenario, portfolio, OPTIONS, state=state)
-    cold = solve(scenario, portfolio, OPTIONS, state=state, cache=cache)
+    portfolio, cache = DEFAULT_PLANNER, PlanCache(tmp_path)
+    fresh = solve(scenario, planner_named(portfolio, OPTIONS), state=state)
+    cold = solve(scenario, planner_named(portfolio, OPTIONS, cache=cache), state=state)
     monkeypatch.setattr(pipeline, "validate", None)  # a warm choice runs no VAL
-    warm = solve(scenario, portfolio, OPTIONS, state=state, cache=cache)
+    warm = solve(scenario, planner_named(portfolio, OPTIONS, cache=cache), state=state)
     for result in (cold, warm):
         assert (result.plan, result.cost, result.planner, result.problem) == \
             (fresh.plan, fresh.cost, fresh.planner, fresh.problem)
@@ -129,12 +130,12 @@ def test_the_portfolios_choice_is_kept_whole_in_the_cache(
 
 def test_own_planner_through_a_command_template() -> None:
     template = CommandTemplate("kairos DOMAIN PROBLEM --format popf --threads 1")
-    template_plan = solve(load_scenario(PAPER), template, OPTIONS).plan
+    template_plan = solve(load_scenario(PAPER), planner_named(template, OPTIONS)).plan
     assert template_plan.actions == _solve(PAPER, "kairos").plan.actions
 
 
 def test_out_dir_keeps_the_planner_files(tmp_path: Path) -> None:
-    solve(load_scenario(PAPER), PLANNERS["kairos"], OPTIONS, keep=tmp_path)
+    solve(load_scenario(PAPER), planner_named("kairos", OPTIONS, keep=tmp_path))
     assert sorted(p.name for p in tmp_path.iterdir()) == [
         "domain.pddl", "plan.txt", "planner-output.txt", "problem.pddl"]
     assert ";;;; Solution Found" in (tmp_path / "planner-output.txt").read_text()
@@ -152,13 +153,13 @@ UNSOLVABLE = Path(__file__).parent / "fixtures" / "unsolvable.yaml"
 @pytest.mark.parametrize("planner", ["lpg", "fast-downward"])
 def test_unsolvable_problem_is_reported_as_such(planner: str) -> None:
     with pytest.raises(Unsolvable, match=f"{planner} proved the problem unsolvable"):
-        solve(load_scenario(UNSOLVABLE), PLANNERS[planner], OPTIONS)
+        solve(load_scenario(UNSOLVABLE), planner_named(planner, OPTIONS)).solved()
 
 
 def test_kairos_cannot_prove_it_and_times_out() -> None:
     # Kairos searches the (finite) state space rather than proving the goals mutex.
     with pytest.raises(PlannerTimeout, match="kairos reached its time limit"):
-        solve(load_scenario(UNSOLVABLE), PLANNERS["kairos"], Options(timeout_s=1))
+        solve(load_scenario(UNSOLVABLE), planner_named("kairos", Options(timeout_s=1))).solved()
 
 
 @pytest.mark.parametrize(("domain_name", "actions"), [("kitchen", 10), ("paper", 7)])
@@ -167,7 +168,7 @@ def test_lpg_plan_read_from_its_output_when_it_writes_no_file(tmp_path: Path, do
     """LPG's own output on each domain, with the plan file gone."""
     output = (ROOT / "tests" / "fixtures" / f"lpg-{domain_name}-stdout.txt").read_text()
     domain = load_domain(ROOT / "domains" / domain_name)
-    plan = PLANNERS["lpg"].outcome(Finished(0, output, tmp_path, 0.1), domain)
+    plan = ADAPTERS["lpg"].outcome(Finished(0, output, tmp_path, 0.1), domain)
     assert plan is not None and len(plan.actions) == actions
 
 
@@ -177,8 +178,10 @@ def test_a_planner_failure_shows_the_planners_first_error() -> None:
     domain = load_domain(ROOT / "domains" / "paper")
     problem = ("(define (problem x) (:domain hrc-boxes) (:objects r - robot l - place)\n"
                "(:init) (:goal (and (at r l))))\n")
+    run = run_planner(ADAPTERS["kairos"], domain, problem, OPTIONS)
+    assert run.plan is None and run.error is not None
     with pytest.raises(PlannerRejected, match=r"kairos refused .*unknown type 'place'"):
-        run_planner(PLANNERS["kairos"], domain, problem, OPTIONS)
+        raise run.error
 
 
 class _VariantFails(Kairos):
@@ -192,22 +195,24 @@ class _VariantFails(Kairos):
 
 def test_a_variant_without_a_plan_leaves_the_plan_as_stated() -> None:
     scenario = load_scenario(PAPER)
-    alone = solve(scenario, PLANNERS["kairos"], OPTIONS)
-    result = solve(scenario, Portfolio(_VariantFails()), OPTIONS)
+    alone = solve(scenario, planner_named("kairos", OPTIONS))
+    result = solve(scenario, Portfolio(Solver(_VariantFails(), OPTIONS)))
     assert result.plan == alone.plan and result.planner == "portfolio/kairos"
     # No plan for the problem as stated: its outcome is the portfolio's.
     with pytest.raises((Unsolvable, PlannerTimeout)):
-        solve(load_scenario(UNSOLVABLE), PLANNERS[DEFAULT_PLANNER], Options(timeout_s=1))
+        solve(load_scenario(UNSOLVABLE),
+              planner_named(DEFAULT_PLANNER, Options(timeout_s=1))).solved()
 
 
 def test_a_choice_with_a_variant_passed_over_is_not_kept(tmp_path: Path) -> None:
     """A variant without a plan (a timeout, say) is tried again next time."""
-    result = solve(load_scenario(PAPER), Portfolio(_VariantFails()), OPTIONS,
-                   cache=PlanCache(tmp_path))
+    cache = PlanCache(tmp_path)
+    portfolio = Cached(Portfolio(Cached(Solver(_VariantFails(), OPTIONS), cache)), cache, None)
+    result = solve(load_scenario(PAPER), portfolio)
     assert result.planner == "portfolio/kairos"
     assert len(list(tmp_path.rglob("*.json"))) == 1  # the problem as stated's plan alone
 
 
 def test_a_portfolio_starts_with_the_problem_as_stated() -> None:
     with pytest.raises(ValueError, match="as stated"):
-        Portfolio(Kairos(), time_factors=(10.0,))
+        Portfolio(Solver(Kairos()), time_factors=(10.0,))

@@ -26,9 +26,11 @@ from hrcplan.errors import WorldError
 from hrcplan.experiments import table1_specs
 from hrcplan.live import drive
 from hrcplan.messages import Error
-from hrcplan.planners import PLANNERS, Options
+from hrcplan.pipeline import planner_named
+from hrcplan.planners import Options
 from hrcplan.report import run_json
 from hrcplan.scenario import load_scenario
+from hrcplan.sensing import sensing_of
 from hrcplan.simulate import Settings, simulate
 from hrcplan.timeline import Event, Timeline
 from hrcplan.worlds.remote import RemoteWorld
@@ -244,12 +246,13 @@ def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
         world = ahead.popleft()
         if i + len(ahead) + 1 < len(specs):
             ahead.append(start(i + len(ahead) + 1))
-        settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
-                            options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
-        expected = simulate(scenario, Timeline(spec.events), PLANNERS["kairos"], settings,
-                            cache=cache)
+        settings = Settings(sensing=sensing_of(spec.model, spec.sensing),
+                            max_replans=spec.max_replans, seed=spec.seed)
+        kairos = planner_named("kairos", Options(timeout_s=spec.timeout_s,
+                                                 seed=spec.planner_seed), cache=cache)
+        expected = simulate(scenario, Timeline(spec.events), kairos, settings)
         assert world.stdin is not None and world.stdout is not None
-        controller = Controller(scenario, PLANNERS["kairos"], settings, cache=cache)
+        controller = Controller(scenario, kairos, settings)
         drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin.fileno()))
         world.stdin.close()
         assert world.wait(LIMIT_S) == 0

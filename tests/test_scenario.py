@@ -7,9 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hrcplan.domain import check_scenario, load_domain
+from hrcplan.domain import check_scenario, load_domain, scenario_domain
 from hrcplan.errors import InputError
-from hrcplan.pipeline import scenario_domain
 from hrcplan.scenario import AgentKind, AgentState, Scenario, load_scenario
 from tests.conftest import PAPER, SCENARIOS
 

@@ -11,10 +11,11 @@ from typing import Any
 
 import pytest
 
+from hrcplan.domain import scenario_domain
 from hrcplan.errors import DomainError
 from hrcplan.estimator import Belief, Estimator, EstimatorSettings
-from hrcplan.pipeline import scenario_domain
-from hrcplan.planners import PLANNERS, Options
+from hrcplan.pipeline import planner_named
+from hrcplan.planners import Options
 from hrcplan.scenario import AgentState, StateModel, load_scenario
 from hrcplan.sensing import SensorModel
 from hrcplan.sensor import Reading, ReadingFilter, Sensor
@@ -130,9 +131,9 @@ def _run(sensing: Sensing, seed: int = 1, sensor: SensorModel | None = None,
          events: Timeline | None = None) -> Run:
     loaded = load_scenario(PAPER)
     timeline = events or load_timeline(DISTRACTED, loaded, scenario_domain(loaded).actions)
-    settings = Settings(seed=seed, sensing=sensing, sensor=sensor or SensorModel(),
-                        options=Options(timeout_s=60, seed=seed))
-    return simulate(loaded, timeline, PLANNERS["kairos"], settings)
+    settings = Settings(seed=seed, sensing=sensing, sensor=sensor or SensorModel())
+    return simulate(loaded, timeline, planner_named("kairos", Options(timeout_s=60, seed=seed)),
+                    settings)
 
 
 @pytest.mark.parametrize("seed", range(1, 6))
@@ -148,8 +149,7 @@ def test_estimated_sensing_reaches_the_goal_on_the_distracted_example(seed: int)
 def _noise_free(run: Run) -> Run:
     """The run without what may differ: its settings, and each plan's belief and time."""
     plans = tuple(dataclasses.replace(p, belief="", planner_time_s=0.0) for p in run.plans)
-    return dataclasses.replace(run, plans=plans, settings=Settings(
-        seed=run.settings.seed, options=run.settings.options))
+    return dataclasses.replace(run, plans=plans, settings=Settings(seed=run.settings.seed))
 
 
 @pytest.mark.parametrize("events", ["distracted", "case1", "case2"])
@@ -226,8 +226,9 @@ def _interact(timeline: Path | None, seed: int = 1, planner: str = "kairos",
     loaded = load_scenario(INTERACT)
     events = load_timeline(timeline, loaded, scenario_domain(loaded).actions) if timeline \
         else Timeline()
-    settings = Settings(seed=seed, sensing=sensing, options=Options(timeout_s=60, seed=seed))
-    return simulate(loaded, events, PLANNERS[planner], settings)
+    settings = Settings(seed=seed, sensing=sensing)
+    return simulate(loaded, events, planner_named(planner, Options(timeout_s=60, seed=seed)),
+                    settings)
 
 
 def test_the_interaction_domain_declares_its_numeric_effects() -> None:

@@ -10,12 +10,14 @@ from typing import Any
 import pytest
 
 from hrcplan.controller import Controller
+from hrcplan.domain import scenario_domain
 from hrcplan.errors import InputError
 from hrcplan.messages import Advance, Cancel, Dispatch, Done
-from hrcplan.pipeline import scenario_domain
+from hrcplan.pipeline import PLANNER_NAMES, planner_named
 from hrcplan.plan import PlanAction
-from hrcplan.planners import PLANNERS, Options
+from hrcplan.planners import Options
 from hrcplan.scenario import AgentState, load_scenario
+from hrcplan.sensing import Sensing, sensing_of
 from hrcplan.simulate import (
     Outcome,
     Reason,
@@ -39,8 +41,9 @@ def _run(scenario: Path, timeline: Path | None, model: bool = True, seed: int = 
     events = Timeline()
     if timeline is not None:
         events = load_timeline(timeline, loaded, scenario_domain(loaded).actions)
-    settings = Settings(model=model, seed=seed, options=Options(timeout_s=60, seed=seed))
-    return simulate(loaded, events, PLANNERS["kairos"], settings)
+    settings = Settings(sensing=sensing_of(model, None), seed=seed)
+    return simulate(loaded, events, planner_named("kairos", Options(timeout_s=60, seed=seed)),
+                    settings)
 
 
 def test_distracted_human_with_the_model_one_replan_and_the_robot_takes_over() -> None:
@@ -86,7 +89,7 @@ def test_a_different_seed_can_change_the_outcomes() -> None:
     loaded = load_scenario(PAPER)
     half = Timeline((Event("human", (Change("motivation", 5),), at=0.0),))
     outcomes = {tuple((e.action.pddl(), e.outcome) for e in simulate(
-        loaded, half, PLANNERS["kairos"], Settings(model=False, seed=s)).executed)
+        loaded, half, planner_named("kairos"), Settings(sensing=Sensing.NONE, seed=s)).executed)
         for s in range(1, 6)}
     assert len(outcomes) > 1
 
@@ -136,7 +139,7 @@ def test_a_put_down_is_seen_without_the_model() -> None:
     loaded = load_scenario(PAPER)
     stop = Timeline((Event("human", (Change("motivation", 10),), after=After("human", "grasp"),
                            drop=True),))
-    run = simulate(loaded, stop, PLANNERS["kairos"], Settings(model=False))
+    run = simulate(loaded, stop, planner_named("kairos"), Settings(sensing=Sensing.NONE))
     put_down = next(c for c in run.state_changes if "puts down blue" in c.event)
     assert put_down.sensed and put_down.replan
     assert Reason.WORLD_CHANGE in {p.reason for p in run.plans}
@@ -145,15 +148,14 @@ def test_a_put_down_is_seen_without_the_model() -> None:
 def test_robot_actions_always_succeed() -> None:
     loaded = load_scenario(PAPER)
     robot_broken = loaded.state.with_agent("robot", AgentState(knowledge=10))
-    run = simulate(loaded.with_state(robot_broken), Timeline(), PLANNERS["kairos"],
-                   Settings())
+    run = simulate(loaded.with_state(robot_broken), Timeline(), planner_named("kairos"), Settings())
     assert run.success
     assert all(e.outcome is Outcome.SUCCEEDED for e in run.executed if e.agent == "robot")
 
 
 def test_an_action_whose_conditions_do_not_hold_is_a_failure() -> None:
     """The controller does not dispatch it: it fails at once, taking no time."""
-    controller = Controller(load_scenario(PAPER), PLANNERS["kairos"], Settings())
+    controller = Controller(load_scenario(PAPER), planner_named("kairos"), Settings())
     controller.queues["robot"].append(("x", PlanAction(0, 10, "grasp", ("robot", "blue",
                                                                          "wp4"))))
     commands = controller.handle(Advance(time=0.0))
@@ -186,7 +188,7 @@ def test_the_simulated_world_fails_a_dispatch_that_cannot_start() -> None:
 def test_time_events_change_the_true_state_without_the_model() -> None:
     loaded = load_scenario(PAPER)
     timeline = Timeline((Event("human", (Change("motivation", 10),), at=5.0),))
-    run = simulate(loaded, timeline, PLANNERS["kairos"], Settings(model=False))
+    run = simulate(loaded, timeline, planner_named("kairos"), Settings(sensing=Sensing.NONE))
     assert run.state_changes[0].time == 5.0 and not run.state_changes[0].sensed
     grasp = run.executed[0] if run.executed[0].agent == "human" else run.executed[1]
     assert grasp.outcome is Outcome.FAILED  # motivation 10 at its end: certain failure
@@ -195,7 +197,8 @@ def test_time_events_change_the_true_state_without_the_model() -> None:
 def test_replan_limit_zero() -> None:
     loaded = load_scenario(PAPER)
     events = load_timeline(DISTRACTED, loaded, scenario_domain(loaded).actions)
-    run = simulate(loaded, events, PLANNERS["kairos"], Settings(model=False, max_replans=0))
+    run = simulate(loaded, events, planner_named("kairos"),
+                   Settings(sensing=Sensing.NONE, max_replans=0))
     assert not run.success and run.replans == 0
 
 
@@ -294,18 +297,19 @@ def test_capacity_default_then_locations_whatever_the_order(tmp_path: Path) -> N
 def test_a_change_that_changes_nothing_does_not_replan() -> None:
     loaded = load_scenario(PAPER)
     timeline = Timeline((Event("human", (Change("motivation", 0),), at=5.0),))
-    run = simulate(loaded, timeline, PLANNERS["kairos"], Settings(seed=3))
+    run = simulate(loaded, timeline, planner_named("kairos"), Settings(seed=3))
     (change,) = run.state_changes
     assert change.sensed and not change.replan
     assert Reason.STATE_CHANGE not in {p.reason for p in run.plans}
 
 
-@pytest.mark.parametrize("planner", sorted(PLANNERS))
+@pytest.mark.parametrize("planner", sorted(PLANNER_NAMES))
 def test_every_planner_shows_the_papers_example(planner: str) -> None:
     loaded = load_scenario(PAPER)
     events = load_timeline(DISTRACTED, loaded, scenario_domain(loaded).actions)
     for model in (True, False):
-        run = simulate(loaded, events, PLANNERS[planner], Settings(model=model))
+        run = simulate(loaded, events, planner_named(planner),
+                       Settings(sensing=sensing_of(model, None)))
         assert run.success is model
         assert run.replans == (1 if model else 5)
 
@@ -324,7 +328,7 @@ def test_changes_at_one_time_make_one_replan() -> None:
     loaded = load_scenario(PAPER)
     both = Timeline((Event("human", (Change("motivation", 4),), at=5.0),
                      Event("human", (Change("knowledge", 4),), at=5.0)))
-    run = simulate(loaded, both, PLANNERS["kairos"], Settings(seed=2))
+    run = simulate(loaded, both, planner_named("kairos"), Settings(seed=2))
     assert [c.replan for c in run.state_changes] == [True, False]
     assert [p.reason for p in run.plans].count(Reason.STATE_CHANGE) == 1
     assert run.plans[1].time == 50.0  # once the robot's move, under way at t=5, ended
@@ -338,7 +342,7 @@ def test_a_domain_of_its_own_names_simulates_and_puts_down() -> None:
     loaded = load_scenario(PROBLEMS / "kitchen.yaml")
     stop = Timeline((Event("chef", (Change("motivation", 10),), after=After("chef", "take"),
                            drop=True),))
-    run = simulate(loaded, stop, PLANNERS["portfolio"], Settings())
+    run = simulate(loaded, stop, planner_named("portfolio"), Settings())
     assert run.success
     put_down = next(c for c in run.state_changes if "puts down" in c.event
                     and "carrot" in c.event)

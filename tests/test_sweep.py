@@ -17,7 +17,7 @@ import pytest
 from hrcplan.cache import PlanCache
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
-from hrcplan.planners import DEFAULT_PLANNER
+from hrcplan.pipeline import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, RunSpec, _in_turn, aggregate, execute, wilson
 from tests.conftest import PAPER, ROOT
 

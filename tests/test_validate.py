@@ -10,9 +10,10 @@ from pathlib import Path
 import pytest
 
 from hrcplan import validate as validate_module
+from hrcplan.domain import scenario_domain
 from hrcplan.errors import InvalidPlan
-from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import PLANNERS, Options
+from hrcplan.pipeline import planner_named, solve
+from hrcplan.planners import Options
 from hrcplan.scenario import load_scenario
 from hrcplan.validate import validate
 from tests.conftest import PAPER
@@ -20,7 +21,7 @@ from tests.conftest import PAPER
 
 def _paper() -> tuple[str, str, str]:
     scenario = load_scenario(PAPER)
-    result = solve(scenario, PLANNERS["kairos"], Options())
+    result = solve(scenario, planner_named("kairos", Options()))
     return scenario_domain(scenario).text(False), result.problem, result.plan.to_val()
 
 
