@@ -1,9 +1,9 @@
 """Domains: a directory with the durative domain, and what hrcplan derives from it.
 
 The action semantics the simulator and the scheduler use are read from the
-domain files themselves (the durative one with pddlpy, the classical twin with
-the ``pddl`` package), so a new domain that follows the agent-state convention
-works without code changes. The convention, checked when a domain is loaded:
+domain files themselves (the durative one by hrcplan.durative, the classical
+twin by the ``pddl`` package), so a new domain that follows the agent-state
+convention works without code changes. The convention, checked when a domain is loaded:
 
 - functions ``(knowledge ?a)``, ``(motivation ?a)``, ``(capacity ?a ?l)`` and
   ``(base-cost)``; capacity's argument types are the agent and location types;
@@ -31,17 +31,19 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from hrcplan import __version__
-from hrcplan.errors import DomainError, HrcplanError, InputError
-from hrcplan.files import user_cache_dir, write_whole
-from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
-from hrcplan.twin import (
-    CostTerm,
-    classical_twin,
-    cost_terms,
+from hrcplan.durative import (
+    ActionSchema,
+    DurativeSource,
+    GroundAction,
+    action_schemas,
     read_durative,
     signatures_of,
     types_of,
 )
+from hrcplan.errors import DomainError, HrcplanError, InputError
+from hrcplan.files import user_cache_dir, write_whole
+from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
+from hrcplan.twin import CostTerm, classical_twin, cost_terms
 
 if TYPE_CHECKING:
     from hrcplan.scenario import Atom, Scenario
@@ -51,62 +53,7 @@ CLASSICAL_FILE = "classical.pddl"
 TEMPLATE_FILE = "problem.pddl.j2"
 DEFAULT_TEMPLATE = "agent-state-problem.pddl.j2"
 STATE_FUNCTIONS = ("knowledge", "motivation", "capacity", "base-cost")
-CONDITION_POINTS = ("start", "over", "end")
-EFFECT_POINTS = ("start", "end")
 CACHE_FORMAT = 1
-
-
-@dataclass(frozen=True)
-class GroundAction:
-    """One action with its arguments, and what it needs and does, split by time point.
-
-    ``start``/``over``/``end`` hold the positive and negative conditions; an
-    effect is applied at ``start`` or at ``end``. An instantaneous action has
-    its preconditions at start and its effects at end.
-    """
-
-    name: str
-    args: tuple[str, ...]
-    duration: float
-    cond_pos: Mapping[str, frozenset[Atom]]
-    cond_neg: Mapping[str, frozenset[Atom]]
-    add: Mapping[str, frozenset[Atom]]
-    delete: Mapping[str, frozenset[Atom]]
-
-    @property
-    def agent(self) -> str:
-        return self.args[0]
-
-    def reads(self) -> frozenset[Atom]:
-        return frozenset().union(*self.cond_pos.values(), *self.cond_neg.values())
-
-    def writes(self) -> frozenset[Atom]:
-        return frozenset().union(*self.add.values(), *self.delete.values())
-
-
-@dataclass(frozen=True)
-class ActionSchema:
-    """A lifted action of the durative domain."""
-
-    name: str
-    parameters: tuple[tuple[str, str], ...]
-    duration: float
-    cond_pos: Mapping[str, frozenset[Atom]]
-    cond_neg: Mapping[str, frozenset[Atom]]
-    add: Mapping[str, frozenset[Atom]]
-    delete: Mapping[str, frozenset[Atom]]
-
-    def ground(self, args: tuple[str, ...]) -> GroundAction:
-        if len(args) != len(self.parameters):
-            raise ValueError(f"{self.name} takes {len(self.parameters)} arguments, got {args}")
-        binding = {var: arg for (var, _), arg in zip(self.parameters, args, strict=True)}
-
-        def sub(parts: Mapping[str, frozenset[Atom]]) -> dict[str, frozenset[Atom]]:
-            return {when: frozenset(tuple(binding.get(t, t) for t in atom) for atom in atoms)
-                    for when, atoms in parts.items()}
-
-        return GroundAction(self.name, args, self.duration, sub(self.cond_pos),
-                            sub(self.cond_neg), sub(self.add), sub(self.delete))
 
 
 GROUNDED_KEPT = 4096
@@ -164,37 +111,6 @@ class Domain:
 
 
 
-def _parse_durative(path: Path, text: str) -> tuple[str, Any]:
-    """The domain's name and pddlpy's model of it; a syntax error raises DomainError."""
-    # The parsers take most of a command's start-up: imported only on a cache miss.
-    from antlr4 import CommonTokenStream, InputStream, ParseTreeWalker
-    from antlr4.error.ErrorListener import ErrorListener
-    from pddlpy.pddl import DomainListener
-    from pddlpy.pddlLexer import pddlLexer
-    from pddlpy.pddlParser import pddlParser
-
-    class RaiseOnSyntaxError(ErrorListener):  # type: ignore[misc]
-        def syntaxError(self, recognizer: Any, offending: Any, line: int, column: int,
-                        msg: str, e: Any) -> None:
-            # ANTLR's message repeats all the input it read; the token is what helps.
-            token = getattr(offending, "text", None)
-            what = f"unexpected {token!r}" if token else msg[:80]
-            raise DomainError(f"{path}: line {line}, column {column + 1}: {what}; "
-                              "check the parentheses and keywords there")
-
-    parser = pddlParser(CommonTokenStream(pddlLexer(InputStream(text))))
-    parser.removeErrorListeners()
-    parser.addErrorListener(RaiseOnSyntaxError())
-    tree = parser.domain()
-    listener = DomainListener()
-    ParseTreeWalker().walk(listener, tree)
-    return str(tree.domainName().name().getText()).lower(), listener
-
-
-def _freeze(parts: Mapping[str, Any], points: tuple[str, ...]) -> dict[str, frozenset[Atom]]:
-    return {when: frozenset(tuple(a.predicate) for a in parts.get(when, ())) for when in points}
-
-
 _LOADED: dict[tuple[Path, str, str, str, bool], Domain] = {}
 
 
@@ -244,11 +160,42 @@ def _read(path: Path) -> str:
 def _parse(directory: Path, durative_text: str, classical_text: str, roles_text: str,
            own_template: bool) -> Domain:
     """The domain of these texts, checked against the convention."""
-    from pddl.parser.domain import DomainParser
-
     path = directory / DOMAIN_FILE
-    name, durative = _parse_durative(path, durative_text)
     source = read_durative(durative_text, path)
+    schemas = action_schemas(source, path)
+    types, agent_type, location_type = _agent_types(source, path)
+    terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
+                       lambda t: _is_subtype(types, t, agent_type))
+    generated = not classical_text
+    if generated:
+        classical_text = classical_twin(source, terms, agent_type, location_type, path)
+    twin_path = directory / (CLASSICAL_FILE if not generated else f"{CLASSICAL_FILE} (generated)")
+    classical = _parse_twin(classical_text, twin_path)
+    declared = declared_roles(directory, _roles_data(directory, roles_text))
+    roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
+                        location_type, declared, path)
+    _check_twin(classical, schemas, terms, twin_path)
+    return Domain(
+        name=source.name,
+        classical_name=str(classical.name),
+        directory=directory,
+        types=types,
+        predicates={str(p.name): len(p.terms) for p in classical.predicates},
+        actions=schemas,
+        cost_terms=terms,
+        roles=roles,
+        generated_twin=generated,
+        own_template=own_template,
+        signatures={str(p.name): tuple(frozenset(map(str, t.type_tags)) for t in p.terms)
+                    for p in classical.predicates},
+        durative_text=durative_text,
+        classical_text=classical_text,
+    )
+
+
+def _agent_types(source: DurativeSource, path: Path) -> tuple[dict[str, str], str, str]:
+    """The domain's types, and its agent and location types (capacity's arguments),
+    checked against the convention."""
     functions = signatures_of(source, ":functions")
     missing = [f for f in STATE_FUNCTIONS if f not in functions]
     if missing:
@@ -266,41 +213,35 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
         if not _is_subtype(types, kind, agent_type):
             raise DomainError(f"{path}: declare the agent types as robot human - {agent_type} "
                               "in :types; scenarios name agents of type robot or human")
-    terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
-                       lambda t: _is_subtype(types, t, agent_type))
-    generated = not classical_text
-    if generated:
-        classical_text = classical_twin(source, terms, agent_type, location_type, path)
-    twin_path = directory / (CLASSICAL_FILE if not generated else f"{CLASSICAL_FILE} (generated)")
-    try:
-        classical = DomainParser()(classical_text)
-    except Exception as e:  # the pddl package raises its own errors and lark's
-        raise DomainError(f"{twin_path}: cannot parse: {str(e)[:300]}") from None
-    roles_data = None
-    if roles_text:
-        from hrcplan.scenario import parse_yaml_text
+    return types, agent_type, location_type
 
-        try:
-            roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
-        except InputError as e:  # a domain's file: a domain error
-            raise DomainError(str(e)) from None
-    roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
-                        location_type, declared_roles(directory, roles_data), path)
-    schemas: dict[str, ActionSchema] = {}
-    for action, op in {**durative.operators, **durative.durative_operators}.items():
-        params = tuple(op.variable_list.items())
-        instantaneous = action in durative.operators
-        schemas[action] = ActionSchema(
-            name=action, parameters=params, duration=0.0 if instantaneous else float(op.duration),
-            cond_pos=_freeze({"start": op.precondition_pos} if instantaneous
-                             else op.condition_pos, CONDITION_POINTS),
-            cond_neg=_freeze({"start": op.precondition_neg} if instantaneous
-                             else op.condition_neg, CONDITION_POINTS),
-            add=_freeze({"end": op.effect_pos} if instantaneous else op.effect_pos,
-                        EFFECT_POINTS),
-            delete=_freeze({"end": op.effect_neg} if instantaneous else op.effect_neg,
-                           EFFECT_POINTS),
-        )
+
+def _parse_twin(text: str, path: Path) -> Any:
+    """The ``pddl`` package's model of the classical twin."""
+    # The parser takes much of a command's start-up: imported only on a cache miss.
+    from pddl.parser.domain import DomainParser
+
+    try:
+        return DomainParser()(text)
+    except Exception as e:  # the pddl package raises its own errors and lark's
+        raise DomainError(f"{path}: cannot parse: {str(e)[:300]}") from None
+
+
+def _roles_data(directory: Path, roles_text: str) -> Any:
+    """The parsed ``domain.yaml``, or None without one."""
+    if not roles_text:
+        return None
+    from hrcplan.scenario import parse_yaml_text
+
+    try:
+        return parse_yaml_text(roles_text, directory / ROLES_FILE)
+    except InputError as e:  # a domain's file: a domain error
+        raise DomainError(str(e)) from None
+
+
+def _check_twin(classical: Any, schemas: Mapping[str, ActionSchema],
+                terms: Mapping[str, CostTerm], twin_path: Path) -> None:
+    """The twin has the durative domain's actions, parameters and cost locations."""
     twin_actions = {a.name for a in classical.actions}
     if twin_actions != set(schemas):
         raise DomainError(f"{twin_path}: has actions {sorted(twin_actions)} but {DOMAIN_FILE} "
@@ -318,22 +259,6 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
             raise DomainError(f"{twin_path}: action {action.name} charges the capacity at "
                               f"{names[where]} but {DOMAIN_FILE} charges it at "
                               f"{names[terms[action.name].location]}; make them the same")
-    return Domain(
-        name=name,
-        classical_name=str(classical.name),
-        directory=directory,
-        types=types,
-        predicates={str(p.name): len(p.terms) for p in classical.predicates},
-        actions=schemas,
-        cost_terms=terms,
-        roles=roles,
-        generated_twin=generated,
-        own_template=own_template,
-        signatures={str(p.name): tuple(frozenset(map(str, t.type_tags)) for t in p.terms)
-                    for p in classical.predicates},
-        durative_text=durative_text,
-        classical_text=classical_text,
-    )
 
 
 # -- the parsed semantics across processes ---------------------------------------
@@ -341,11 +266,12 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
 
 @cache
 def _code_digest() -> str:
-    # A change to the parsing code (this module, the cost terms and twin, the roles)
+    # A change to the parsing code (this module, the reader, the cost terms and twin,
+    # the roles)
     # invalidates the cache even within a version.
     here = Path(__file__).parent
     digest = hashlib.sha256()
-    for name in ("domain.py", "twin.py", "roles.py"):
+    for name in ("domain.py", "durative.py", "twin.py", "roles.py"):
         digest.update((here / name).read_bytes())
     return digest.hexdigest()
 

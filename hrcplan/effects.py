@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-from hrcplan.domain import GroundAction
+from hrcplan.durative import GroundAction
 from hrcplan.scenario import Atom
 
 

@@ -1,10 +1,10 @@
 """Cost terms of the durative domain, and the classical twin generated from it.
 
-Neither PDDL library reads what this module needs: pddlpy drops numeric
-effects and the ``pddl`` package rejects durative actions. Both tasks are
-plain rewrites of the domain's s-expressions, so a small reader does them;
-the twin it writes is then parsed by the ``pddl`` package like a hand-written
-one, and VAL checks every plan against the durative domain as before.
+The ``pddl`` package rejects durative actions, and these tasks are plain
+rewrites of the domain's s-expressions, so they work on hrcplan.durative's
+reading of the text; the twin written here is then parsed by the ``pddl``
+package like a hand-written one, and VAL checks every plan against the
+durative domain as before.
 
 A **cost term** is an action's ``(increase (total-cost) EXPR)``. EXPR is made
 of numbers, ``(base-cost)``, ``(knowledge ?a)``, ``(motivation ?a)`` and
@@ -18,47 +18,32 @@ in from the cost term, the scenario's state and the action's duration.
 
 from __future__ import annotations
 
-import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Union
+from typing import Protocol
 
+from hrcplan.durative import (
+    DurativeSource,
+    SExpr,
+    conjuncts,
+    keyword,
+    parameters,
+    read_durative,
+    show,
+    untimed,
+)
 from hrcplan.errors import DomainError
 
-if TYPE_CHECKING:
-    from hrcplan.domain import Domain
-
-SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the string)
 TypeCheck = Callable[[str], bool]
 STATE_TERMS = {"knowledge": 1, "motivation": 1, "capacity": 2, "base-cost": 0}
 """The functions a cost term may read, and how many arguments each takes."""
 OPERATORS = ("+", "-", "*", "/")
 STATE_NAMES = ("knowledge", "motivation", "capacity")
-_TOKEN = re.compile(r"\(|\)|[^\s()]+")
 # Requirements a twin has no use for: what only durative or numeric planning needs.
 _TEMPORAL = {":durative-actions", ":duration-inequalities", ":timed-initial-literals",
              ":continuous-effects", ":fluents"}
-
-
-def read_sexprs(text: str, path: Path) -> list[SExpr]:
-    """Every top-level s-expression of a PDDL text, names lowercased, comments dropped."""
-    tokens = _TOKEN.findall("\n".join(line.split(";", 1)[0] for line in text.splitlines()))
-    stack: list[list[SExpr]] = [[]]
-    for token in tokens:
-        if token == "(":
-            stack.append([])
-        elif token == ")":
-            if len(stack) == 1:
-                raise DomainError(f"{path}: a ')' closes nothing; check the parentheses")
-            done = stack.pop()
-            stack[-1].append(done)
-        else:
-            stack[-1].append(token.lower())
-    if len(stack) != 1:
-        raise DomainError(f"{path}: {len(stack) - 1} '(' left open; check the parentheses")
-    return stack[0]
 
 
 @dataclass(frozen=True)
@@ -96,106 +81,6 @@ def _evaluate(expr: SExpr, values: Mapping[str, float]) -> float:
     return args[0] / args[1]  # "/": the checks at load admit nothing else
 
 
-@dataclass(frozen=True)
-class DurativeSource:
-    """What the twin and the cost terms are made from, read from the durative domain."""
-
-    name: str
-    requirements: tuple[str, ...]
-    blocks: tuple[SExpr, ...]  # :types, :constants, :predicates, as written
-    functions: SExpr
-    actions: tuple[list[SExpr], ...]
-
-
-def read_durative(text: str, path: Path) -> DurativeSource:
-    top = read_sexprs(text, path)
-    if len(top) != 1 or not isinstance(top[0], list) or not top[0] or top[0][0] != "define":
-        raise DomainError(f"{path}: expected one (define (domain NAME) ...)")
-    name, blocks, functions, actions = "", [], [], []
-    requirements: tuple[str, ...] = ()
-    for part in top[0][1:]:
-        if not isinstance(part, list) or not part:
-            continue
-        head = part[0]
-        if head == "domain" and len(part) == 2:
-            name = str(part[1])
-        elif head == ":requirements":
-            requirements = tuple(str(r) for r in part[1:])
-        elif head in (":types", ":constants", ":predicates"):
-            blocks.append(part)
-        elif head == ":functions":
-            functions = part
-        elif head in (":durative-action", ":action"):
-            actions.append(part)
-    return DurativeSource(name, requirements, tuple(blocks), functions, tuple(actions))
-
-
-def types_of(source: DurativeSource) -> dict[str, str]:
-    """Every declared type and its parent (``object`` for the roots)."""
-    types: dict[str, str] = {}
-    for block in source.blocks:
-        if isinstance(block, list) and block[0] == ":types":
-            types.update(typed_list(block[1:]))
-    for parent in set(types.values()) - set(types) - {"object"}:
-        types[parent] = "object"  # a parent named only after a '-' is a root type
-    return types
-
-
-def signatures_of(source: DurativeSource, block_name: str) -> dict[str, tuple[str, ...]]:
-    """Each predicate's (``:predicates``) or function's (``:functions``) argument types."""
-    blocks = [source.functions] if block_name == ":functions" else \
-        [b for b in source.blocks if isinstance(b, list) and b[0] == block_name]
-    return {str(entry[0]): tuple(t for _, t in typed_list(entry[1:]))
-            for block in blocks if isinstance(block, list)
-            for entry in block[1:] if isinstance(entry, list) and entry}
-
-
-def _keyword(action: Sequence[SExpr], key: str) -> SExpr | None:
-    for i, part in enumerate(action):
-        if part == key and i + 1 < len(action):
-            return action[i + 1]
-    return None
-
-
-def typed_list(items: SExpr | None) -> list[tuple[str, str]]:
-    """A PDDL typed list, ``?a - agent ?from ?to - location``, as [(?a, agent), (?from,
-    location), (?to, location)]; names without a type are of type ``object``."""
-    names: list[str] = []
-    typed: list[tuple[str, str]] = []
-    items = items if isinstance(items, list) else []
-    i = 0
-    while i < len(items):
-        item = items[i]
-        if item == "-" and i + 1 < len(items):
-            kind = items[i + 1]
-            typed += [(n, kind if isinstance(kind, str) else "object") for n in names]
-            names, i = [], i + 2
-            continue
-        names.append(str(item))
-        i += 1
-    return typed + [(n, "object") for n in names]
-
-
-def _parameters(action: Sequence[SExpr]) -> list[tuple[str, str]]:
-    return typed_list(_keyword(action, ":parameters"))
-
-
-def _conjuncts(expr: SExpr | None) -> list[SExpr]:
-    if expr is None or expr == []:
-        return []
-    if isinstance(expr, list) and expr and expr[0] == "and":
-        return [c for part in expr[1:] for c in _conjuncts(part)]
-    return [expr]
-
-
-def _untimed(expr: SExpr) -> SExpr:
-    """``(at start X)``, ``(over all X)``, ``(at end X)`` -> X."""
-    if isinstance(expr, list) and len(expr) == 3 and (expr[0], expr[1]) in (
-            ("at", "start"), ("at", "end"), ("over", "all")):
-        return expr[2]
-    return expr
-
-
 def _is_total_cost(effect: SExpr) -> bool:
     return isinstance(effect, list) and len(effect) == 3 and effect[0] == "increase" \
         and effect[1] == ["total-cost"]
@@ -208,13 +93,13 @@ def cost_terms(source: DurativeSource, path: Path, is_location: TypeCheck,
     terms = {}
     for action in source.actions:
         name = str(action[1]) if len(action) > 1 else "?"
-        params = _parameters(action)
+        params = parameters(action)
         if not params or not is_agent(params[0][1]):
             first = f"of type {params[0][1]}" if params else "missing"
             raise DomainError(f"{path}: action {name}: its first parameter is {first}; it "
                               "must be the acting agent (of the agent type, capacity's first "
                               "argument, or a subtype)")
-        effects = [_untimed(e) for e in _conjuncts(_keyword(action, ":effect"))]
+        effects = [untimed(e) for e in conjuncts(keyword(action, ":effect"))]
         increases = [e for e in effects if _is_total_cost(e)]
         if len(increases) != 1:
             raise DomainError(f"{path}: action {name} has {len(increases)} cost terms; each "
@@ -227,60 +112,87 @@ def cost_terms(source: DurativeSource, path: Path, is_location: TypeCheck,
     return terms
 
 
+@dataclass(frozen=True)
+class _Reading:
+    """What a cost term is checked against: its action's parameters, and how to fail."""
+
+    action: str
+    params: list[tuple[str, str]]
+    is_location: TypeCheck
+    fail: Callable[[str], DomainError]
+
+    @property
+    def variables(self) -> list[str]:
+        return [v for v, _ in self.params]
+
+
 def _check_expression(expr: SExpr, action: str, params: list[tuple[str, str]], path: Path,
                       is_location: TypeCheck) -> int:
     """The index of the capacity's location parameter; a DomainError for anything else."""
-    agent = params[0][0]
-    variables = [v for v, _ in params]
-    found: dict[str, int] = {}
-    seen: set[str] = set()
 
     def fail(what: str) -> DomainError:
-        return DomainError(f"{path}: action {action}'s cost term {_show(expr)}: {what}; see "
+        return DomainError(f"{path}: action {action}'s cost term {show(expr)}: {what}; see "
                            "the convention in the README")
 
-    def walk(e: SExpr) -> None:
-        if isinstance(e, str):
-            try:
-                float(e)
-            except ValueError:
-                raise fail(f"{e!r} is not a number") from None
-            return
-        if not e:
-            raise fail("an empty ()")
-        head = e[0]
-        if head in STATE_TERMS:
-            args = e[1:]
-            if len(args) != STATE_TERMS[str(head)]:
-                raise fail(f"({head} ...) takes {STATE_TERMS[str(head)]} argument(s)")
-            if args and args[0] != agent:
-                raise fail(f"({head} {args[0]} ...) must be of the acting agent {agent}")
-            if head == "capacity":
-                where = str(args[1])
-                if where not in variables:
-                    raise fail(f"{where} is not a parameter of {action}")
-                kind = params[variables.index(where)][1]
-                if not is_location(kind):
-                    raise fail(f"capacity is per location, but {where} is a {kind}")
-                found[where] = variables.index(where)
-            seen.add(str(head))
-            return
-        if head not in OPERATORS or len(e) < 2 or (head == "/" and len(e) != 3):
-            raise fail(f"{_show(e)} is not + - * / of numbers and state functions")
-        if head == "/" and any(name in _show(e[2]) for name in STATE_TERMS):
-            # A state value could make the divisor 0 on some problem.
-            raise fail(f"{_show(e)} divides by a state function; divide by numbers only")
-        for part in e[1:]:
-            walk(part)
-
-    walk(expr)
+    seen: set[str] = set()
+    found: dict[str, int] = {}
+    _walk(expr, _Reading(action, params, is_location, fail), seen, found)
     missing = [f for f in ("base-cost", "knowledge", "motivation", "capacity") if f not in seen]
     if missing:
         raise fail(f"it does not use {', '.join(missing)}; every action weighs the base "
                    "cost and the agent's whole state")
     if len(found) != 1:
         raise fail("it reads capacity at more than one location")
-    term = CostTerm(action, expr, 0)
+    _check_growth(CostTerm(action, expr, 0), fail)
+    return next(iter(found.values()))
+
+
+def _walk(e: SExpr, reading: _Reading, seen: set[str], found: dict[str, int]) -> None:
+    """Check one part of a cost term; note the state functions it reads in ``seen`` and
+    capacity's location parameter (its name and index) in ``found``."""
+    fail = reading.fail
+    if isinstance(e, str):
+        try:
+            float(e)
+        except ValueError:
+            raise fail(f"{e!r} is not a number") from None
+        return
+    if not e:
+        raise fail("an empty ()")
+    head = e[0]
+    if head in STATE_TERMS:
+        _check_state_term(str(head), e[1:], reading, found)
+        seen.add(str(head))
+        return
+    if head not in OPERATORS or len(e) < 2 or (head == "/" and len(e) != 3):
+        raise fail(f"{show(e)} is not + - * / of numbers and state functions")
+    if head == "/" and any(name in show(e[2]) for name in STATE_TERMS):
+        # A state value could make the divisor 0 on some problem.
+        raise fail(f"{show(e)} divides by a state function; divide by numbers only")
+    for part in e[1:]:
+        _walk(part, reading, seen, found)
+
+
+def _check_state_term(head: str, args: list[SExpr], reading: _Reading,
+                      found: dict[str, int]) -> None:
+    """``(knowledge ?a)``, ``(capacity ?a ?l)``, ...: of the acting agent, at a location."""
+    fail, agent, variables = reading.fail, reading.params[0][0], reading.variables
+    if len(args) != STATE_TERMS[head]:
+        raise fail(f"({head} ...) takes {STATE_TERMS[head]} argument(s)")
+    if args and args[0] != agent:
+        raise fail(f"({head} {args[0]} ...) must be of the acting agent {agent}")
+    if head == "capacity":
+        where = str(args[1])
+        if where not in variables:
+            raise fail(f"{where} is not a parameter of {reading.action}")
+        kind = reading.params[variables.index(where)][1]
+        if not reading.is_location(kind):
+            raise fail(f"capacity is per location, but {where} is a {kind}")
+        found[where] = variables.index(where)
+
+
+def _check_growth(term: CostTerm, fail: Callable[[str], DomainError]) -> None:
+    """A worse state costs more: the term grows with each component, from all at 0."""
     try:
         low = term.evaluate(0.0, 0.0, 0.0, 1.0)
         for component in range(3):
@@ -290,11 +202,6 @@ def _check_expression(expr: SExpr, action: str, params: list[tuple[str, str]], p
                            "is fine, 10 certain failure, so a worse state must cost more)")
     except ZeroDivisionError:
         raise fail("it divides by zero for some state") from None
-    return next(iter(found.values()))
-
-
-def _show(expr: SExpr) -> str:
-    return expr if isinstance(expr, str) else f"({' '.join(_show(e) for e in expr)})"
 
 
 def classical_twin(source: DurativeSource, terms: Mapping[str, CostTerm],
@@ -307,7 +214,7 @@ def classical_twin(source: DurativeSource, terms: Mapping[str, CostTerm],
              "; classical.pddl beside domain.pddl to override it.",
              f"(define (domain {source.name}-classical)",
              f"  (:requirements {' '.join(requirements)})"]
-    lines += [f"  {_show(block)}" for block in source.blocks]
+    lines += [f"  {show(block)}" for block in source.blocks]
     lines.append("  (:functions")
     for action in source.actions:
         name = str(action[1])
@@ -315,13 +222,13 @@ def classical_twin(source: DurativeSource, terms: Mapping[str, CostTerm],
     lines.append("    (total-cost) - number)")
     for action in source.actions:
         name = str(action[1])
-        params = _parameters(action)
+        params = parameters(action)
         agent, where = params[0][0], params[terms[name].location][0]
-        conditions = [_untimed(c) for c in _conjuncts(_keyword(action, ":condition")
-                                                      or _keyword(action, ":precondition"))]
-        unique = list(dict.fromkeys(_show(c) for c in conditions))
-        effects = [_show(_untimed(e)) for e in _conjuncts(_keyword(action, ":effect"))
-                   if not _is_total_cost(_untimed(e))]
+        conditions = [untimed(c) for c in conjuncts(keyword(action, ":condition")
+                                                      or keyword(action, ":precondition"))]
+        unique = list(dict.fromkeys(show(c) for c in conditions))
+        effects = [show(untimed(e)) for e in conjuncts(keyword(action, ":effect"))
+                   if not _is_total_cost(untimed(e))]
         # A fact taken at the start and given back at the end (an agent's hands
         # while it works) is unchanged by the instantaneous action.
         effects = list(dict.fromkeys(e for e in effects
@@ -365,7 +272,17 @@ class StateEffect:
         return current + self.value if self.operation == "increase" else current - self.value
 
 
-def domain_state_effects(domain: Domain) -> dict[str, tuple[StateEffect, ...]]:
+class DurativeText(Protocol):
+    """What state effects are read from: a loaded domain (hrcplan.domain.Domain)."""
+
+    @property
+    def directory(self) -> Path: ...
+
+    @property
+    def durative_text(self) -> str: ...
+
+
+def domain_state_effects(domain: DurativeText) -> dict[str, tuple[StateEffect, ...]]:
     """The state effects of a loaded domain's actions (read once per domain text)."""
     return _state_effects(domain.durative_text, domain.directory / "domain.pddl")
 
@@ -381,9 +298,9 @@ def state_effects(source: DurativeSource, path: Path) -> dict[str, tuple[StateEf
     found: dict[str, tuple[StateEffect, ...]] = {}
     for action in source.actions:
         name = str(action[1]) if len(action) > 1 else "?"
-        variables = [v for v, _ in _parameters(action)]
+        variables = [v for v, _ in parameters(action)]
         effects = []
-        for effect in (_untimed(e) for e in _conjuncts(_keyword(action, ":effect"))):
+        for effect in (untimed(e) for e in conjuncts(keyword(action, ":effect"))):
             if not (isinstance(effect, list) and len(effect) == 3 and effect[0] in NUMERIC_OPS
                     and isinstance(effect[1], list) and effect[1]
                     and effect[1][0] in ("knowledge", "motivation", "capacity")):
@@ -391,12 +308,12 @@ def state_effects(source: DurativeSource, path: Path) -> dict[str, tuple[StateEf
             function, *args = effect[1]
             if any(a not in variables for a in args) or \
                     len(args) != STATE_TERMS[str(function)]:
-                raise DomainError(f"{path}: action {name}: {_show(effect)}: the function's "
+                raise DomainError(f"{path}: action {name}: {show(effect)}: the function's "
                                   "arguments must be parameters of the action")
             try:
                 value = float(str(effect[2]))
             except ValueError:
-                raise DomainError(f"{path}: action {name}: {_show(effect)}: the simulator "
+                raise DomainError(f"{path}: action {name}: {show(effect)}: the simulator "
                                   "applies numeric effects by a number; give one") from None
             effects.append(StateEffect(name, str(effect[0]), str(function),
                                        tuple(variables.index(str(a)) for a in args), value))

@@ -1,0 +1,365 @@
+"""The durative domain's text, read: its s-expressions, its declarations, and each
+action's conditions and effects split by time point.
+
+One small reader serves all of hrcplan's reading of ``domain.pddl``: the action
+semantics the simulator and the scheduler apply (this module) and the cost terms
+and the classical twin (hrcplan.twin). It reads what the agent-state convention
+uses: literals and their negations, in conjunctions, at start, over all and at
+end; numeric comparisons and numeric effects are the planner's (and the cost
+terms' and state effects' in hrcplan.twin), so the action semantics leave them
+out. A construct the semantics would misread (``or``, ``forall``, ``when``, ...)
+is a DomainError that names the line and column, as is a misplaced parenthesis;
+VAL checks every plan against the whole file.
+
+The ``pddl`` package rejects durative actions, and pddlpy, which reads them,
+is driven only through its private ANTLR classes and takes many times longer
+(bench/readers.py measures both on every shipped domain, and checks that they
+ground every action of every shipped scenario the same).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Union
+
+from hrcplan.errors import DomainError
+
+if TYPE_CHECKING:
+    from hrcplan.scenario import Atom
+
+SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the string)
+CONDITION_POINTS = ("start", "over", "end")
+EFFECT_POINTS = ("start", "end")
+_TOKEN = re.compile(r"\(|\)|[^\s()]+")
+_SECTIONS = ("domain", ":requirements", ":types", ":constants", ":predicates", ":functions",
+             ":durative-action", ":action")
+_KEYS = {":durative-action": (":parameters", ":duration", ":condition", ":effect"),
+         ":action": (":parameters", ":precondition", ":effect")}
+_TIMED = {("at", "start"): "start", ("over", "all"): "over", ("at", "end"): "end"}
+_COMPARISONS = ("<", ">", "<=", ">=", "=")
+_NUMERIC_EFFECTS = ("assign", "increase", "decrease", "scale-up", "scale-down")
+
+
+class Located(list[SExpr]):
+    """A parenthesised list of a PDDL text, with where its ``(`` stands."""
+
+    def __init__(self, line: int, column: int) -> None:
+        super().__init__()
+        self.line = line
+        self.column = column
+
+
+def at(path: Path, expr: SExpr, message: str) -> DomainError:
+    """A DomainError about ``expr``, naming its line and column when they are known."""
+    where = f" line {expr.line}, column {expr.column}:" if isinstance(expr, Located) else ""
+    return DomainError(f"{path}:{where} {message}")
+
+
+def _read(text: str, path: Path) -> tuple[list[SExpr], list[Located]]:
+    """Every top-level s-expression (names lowercased, comments dropped), and the lists
+    left open at the end of the text (closed there, so that their contents can say
+    where a parenthesis went astray)."""
+    stack: list[list[SExpr]] = [[]]
+    opened: list[Located] = []
+    for number, line in enumerate(text.splitlines(), 1):
+        for token in _TOKEN.finditer(line.split(";", 1)[0]):
+            if token[0] == "(":
+                opened.append(Located(number, token.start() + 1))
+                stack.append(opened[-1])
+            elif token[0] == ")":
+                if len(stack) == 1:
+                    raise DomainError(f"{path}: line {number}, column {token.start() + 1}: "
+                                      "a ')' closes nothing; check the parentheses")
+                done = stack.pop()
+                opened.pop()
+                stack[-1].append(done)
+            else:
+                stack[-1].append(token[0].lower())
+    while len(stack) > 1:
+        done = stack.pop()
+        stack[-1].append(done)
+    return stack[0], opened
+
+
+def read_sexprs(text: str, path: Path) -> list[SExpr]:
+    """Every top-level s-expression of a PDDL text, names lowercased, comments dropped."""
+    top, opened = _read(text, path)
+    if opened:
+        raise at(path, opened[0], "this '(' is never closed; check the parentheses")
+    return top
+
+
+def show(expr: SExpr) -> str:
+    """The s-expression as PDDL text."""
+    return expr if isinstance(expr, str) else f"({' '.join(show(e) for e in expr)})"
+
+
+@dataclass(frozen=True)
+class DurativeSource:
+    """The durative domain's parts, as written (names lowercased)."""
+
+    name: str
+    requirements: tuple[str, ...]
+    blocks: tuple[SExpr, ...]  # :types, :constants, :predicates, as written
+    functions: SExpr
+    actions: tuple[list[SExpr], ...]
+
+
+def read_durative(text: str, path: Path) -> DurativeSource:
+    """The domain's parts; a DomainError, with the line and column, for a text that is
+    not one ``(define (domain NAME) ...)`` of known sections and well-formed actions."""
+    top, opened = _read(text, path)
+    if len(top) != 1 or not isinstance(top[0], list) or not top[0] or top[0][0] != "define":
+        raise DomainError(f"{path}: expected one (define (domain NAME) ...)")
+    name, blocks, functions, actions = "", [], [], []
+    requirements: tuple[str, ...] = ()
+    for part in top[0][1:]:
+        if not isinstance(part, list) or not part or part[0] not in _SECTIONS:
+            raise at(path, part if isinstance(part, list) else top[0],
+                     f"unexpected {_brief(part)} in the domain; expected one of "
+                     f"({') ('.join(_SECTIONS)} ...); check the parentheses and keywords there")
+        head = part[0]
+        if head == "domain" and len(part) == 2:
+            name = str(part[1])
+        elif head == ":requirements":
+            requirements = tuple(str(r) for r in part[1:])
+        elif head in (":types", ":constants", ":predicates"):
+            blocks.append(part)
+        elif head == ":functions":
+            functions = part
+        elif head in _KEYS:
+            _check_action(part, path)
+            actions.append(part)
+    if opened:
+        raise at(path, opened[0], "this '(' is never closed; check the parentheses")
+    return DurativeSource(name, requirements, tuple(blocks), functions, tuple(actions))
+
+
+def _brief(expr: SExpr) -> str:
+    text = show(expr)
+    return repr(text if len(text) <= 40 else text[:37] + "...")
+
+
+def _check_action(action: list[SExpr], path: Path) -> None:
+    """An action is ``(:durative-action NAME :key value ...)`` with its section's keys."""
+    keys = _KEYS[str(action[0])]
+    if len(action) < 2 or not isinstance(action[1], str):
+        raise at(path, action, f"{action[0]} needs a name")
+    for i in range(2, len(action), 2):
+        key = action[i]
+        if key not in keys or i + 1 == len(action):
+            raise at(path, key if isinstance(key, list) else action,
+                     f"action {action[1]}: unexpected {_brief(key)}; expected "
+                     f"{' '.join(keys)}, each followed by its value; check the parentheses "
+                     "and keywords there")
+    missing = [k for k in keys[:2] if k not in action[2::2]]
+    if missing:
+        raise at(path, action, f"action {action[1]} has no {missing[0]}")
+
+
+def keyword(action: Sequence[SExpr], key: str) -> SExpr | None:
+    """The value of ``key`` in an action (``:parameters``, ``:effect``, ...), if given."""
+    for i in range(2, len(action) - 1, 2):
+        if action[i] == key:
+            return action[i + 1]
+    return None
+
+
+def typed_list(items: SExpr | None) -> list[tuple[str, str]]:
+    """A PDDL typed list, ``?a - agent ?from ?to - location``, as [(?a, agent), (?from,
+    location), (?to, location)]; names without a type are of type ``object``."""
+    names: list[str] = []
+    typed: list[tuple[str, str]] = []
+    items = items if isinstance(items, list) else []
+    i = 0
+    while i < len(items):
+        item = items[i]
+        if item == "-" and i + 1 < len(items):
+            kind = items[i + 1]
+            typed += [(n, kind if isinstance(kind, str) else "object") for n in names]
+            names, i = [], i + 2
+            continue
+        names.append(str(item))
+        i += 1
+    return typed + [(n, "object") for n in names]
+
+
+def parameters(action: Sequence[SExpr]) -> list[tuple[str, str]]:
+    return typed_list(keyword(action, ":parameters"))
+
+
+def conjuncts(expr: SExpr | None) -> list[SExpr]:
+    """The parts of a conjunction (nested ones flattened); [] for none or ``()``."""
+    if expr is None or expr == []:
+        return []
+    if isinstance(expr, list) and expr and expr[0] == "and":
+        return [c for part in expr[1:] for c in conjuncts(part)]
+    return [expr]
+
+
+def untimed(expr: SExpr) -> SExpr:
+    """``(at start X)``, ``(over all X)``, ``(at end X)`` -> X."""
+    return _timed(expr)[1]
+
+
+def _timed(expr: SExpr) -> tuple[str | None, SExpr]:
+    """The time point of ``(at start X)``, ``(over all X)``, ``(at end X)``, and X."""
+    if isinstance(expr, list) and len(expr) == 3 and isinstance(expr[0], str) and \
+            isinstance(expr[1], str) and (expr[0], expr[1]) in _TIMED:
+        return _TIMED[expr[0], expr[1]], expr[2]
+    return None, expr
+
+
+def types_of(source: DurativeSource) -> dict[str, str]:
+    """Every declared type and its parent (``object`` for the roots)."""
+    types: dict[str, str] = {}
+    for block in source.blocks:
+        if isinstance(block, list) and block[0] == ":types":
+            types.update(typed_list(block[1:]))
+    for parent in set(types.values()) - set(types) - {"object"}:
+        types[parent] = "object"  # a parent named only after a '-' is a root type
+    return types
+
+
+def signatures_of(source: DurativeSource, block_name: str) -> dict[str, tuple[str, ...]]:
+    """Each predicate's (``:predicates``) or function's (``:functions``) argument types."""
+    blocks = [source.functions] if block_name == ":functions" else \
+        [b for b in source.blocks if isinstance(b, list) and b[0] == block_name]
+    return {str(entry[0]): tuple(t for _, t in typed_list(entry[1:]))
+            for block in blocks if isinstance(block, list)
+            for entry in block[1:] if isinstance(entry, list) and entry}
+
+
+# -- the action semantics ----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GroundAction:
+    """One action with its arguments, and what it needs and does, split by time point.
+
+    ``start``/``over``/``end`` hold the positive and negative conditions; an
+    effect is applied at ``start`` or at ``end``. An instantaneous action has
+    its preconditions at start and its effects at end.
+    """
+
+    name: str
+    args: tuple[str, ...]
+    duration: float
+    cond_pos: Mapping[str, frozenset[Atom]]
+    cond_neg: Mapping[str, frozenset[Atom]]
+    add: Mapping[str, frozenset[Atom]]
+    delete: Mapping[str, frozenset[Atom]]
+
+    @property
+    def agent(self) -> str:
+        return self.args[0]
+
+    def reads(self) -> frozenset[Atom]:
+        return frozenset().union(*self.cond_pos.values(), *self.cond_neg.values())
+
+    def writes(self) -> frozenset[Atom]:
+        return frozenset().union(*self.add.values(), *self.delete.values())
+
+
+@dataclass(frozen=True)
+class ActionSchema:
+    """A lifted action of the durative domain."""
+
+    name: str
+    parameters: tuple[tuple[str, str], ...]
+    duration: float
+    cond_pos: Mapping[str, frozenset[Atom]]
+    cond_neg: Mapping[str, frozenset[Atom]]
+    add: Mapping[str, frozenset[Atom]]
+    delete: Mapping[str, frozenset[Atom]]
+
+    def ground(self, args: tuple[str, ...]) -> GroundAction:
+        if len(args) != len(self.parameters):
+            raise ValueError(f"{self.name} takes {len(self.parameters)} arguments, got {args}")
+        binding = {var: arg for (var, _), arg in zip(self.parameters, args, strict=True)}
+
+        def sub(parts: Mapping[str, frozenset[Atom]]) -> dict[str, frozenset[Atom]]:
+            return {when: frozenset(tuple(binding.get(t, t) for t in atom) for atom in atoms)
+                    for when, atoms in parts.items()}
+
+        return GroundAction(self.name, args, self.duration, sub(self.cond_pos),
+                            sub(self.cond_neg), sub(self.add), sub(self.delete))
+
+
+def action_schemas(source: DurativeSource, path: Path) -> dict[str, ActionSchema]:
+    """Each action's parameters, duration, and literals by time point (see the module's
+    docstring for what is left out and what is an error)."""
+    schemas = {}
+    for action in source.actions:
+        name = str(action[1])
+        durative = action[0] == ":durative-action"
+        condition = keyword(action, ":condition" if durative else ":precondition")
+        cond_pos, cond_neg = _literals(name, condition, None if durative else "start",
+                                       CONDITION_POINTS, path)
+        add, delete = _literals(name, keyword(action, ":effect"), None if durative else "end",
+                                EFFECT_POINTS, path)
+        schemas[name] = ActionSchema(
+            name=name, parameters=tuple(parameters(action)),
+            duration=_duration(action, path) if durative else 0.0,
+            cond_pos=cond_pos, cond_neg=cond_neg, add=add, delete=delete)
+    return schemas
+
+
+def _duration(action: list[SExpr], path: Path) -> float:
+    value = keyword(action, ":duration")
+    if isinstance(value, list) and len(value) == 3 and value[:2] == ["=", "?duration"] \
+            and isinstance(value[2], str):
+        try:
+            return float(value[2])
+        except ValueError:
+            pass
+    raise at(path, value if value is not None else action,
+             f"action {action[1]}: its duration must be (= ?duration NUMBER); the simulator "
+             "runs each action for a fixed time")
+
+
+Parts = dict[str, frozenset["Atom"]]
+
+
+def _literals(action: str, expr: SExpr | None, point: str | None, points: tuple[str, ...],
+              path: Path) -> tuple[Parts, Parts]:
+    """The positive and the negative literals of a condition or an effect, by time point.
+    A durative action's parts are timed (``point`` None); an instantaneous action's are
+    all at ``point`` (its precondition at start, its effects at end)."""
+    positive: dict[str, set[Atom]] = {when: set() for when in points}
+    negative: dict[str, set[Atom]] = {when: set() for when in points}
+    for part in conjuncts(expr):
+        when, body = _timed(part) if point is None else (point, part)
+        if when not in points:
+            raise at(path, part, f"action {action}: {_brief(part)} needs a time point: "
+                     f"{', '.join(f'at {p}' if p != 'over' else 'over all' for p in points)}")
+        for literal, negated in _each_literal(action, body, path):
+            (negative if negated else positive)[when].add(tuple(map(str, literal)))
+    return ({when: frozenset(atoms) for when, atoms in positive.items()},
+            {when: frozenset(atoms) for when, atoms in negative.items()})
+
+
+def _each_literal(action: str, expr: SExpr, path: Path) -> Iterator[tuple[list[SExpr], bool]]:
+    """The literals of one timed part, each with whether it is negated; numeric
+    comparisons and effects are left out."""
+    for part in conjuncts(expr):
+        head = part[0] if isinstance(part, list) and part else None
+        inner = part[1] if isinstance(part, list) and len(part) == 2 else None
+        if head in _COMPARISONS or head in _NUMERIC_EFFECTS:
+            continue
+        if head == "not" and _is_atom(inner) and isinstance(inner, list):
+            yield inner, True
+        elif _is_atom(part) and isinstance(part, list):
+            yield part, False
+        else:
+            raise at(path, part, f"action {action}: {_brief(part)} is not a literal; hrcplan "
+                     "reads conjunctions of literals, (P ...) and (not (P ...)), at start, "
+                     "over all and at end")
+
+
+def _is_atom(expr: SExpr | None) -> bool:
+    return isinstance(expr, list) and bool(expr) and all(isinstance(e, str) for e in expr) \
+        and expr[0] not in ("and", "not", "or", "imply", "exists", "forall", "when")
