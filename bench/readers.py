@@ -33,7 +33,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -224,6 +224,11 @@ def _is_a(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
     return kind == ancestor or ancestor == "object"
 
 
+def _fields(ground: object) -> tuple[object, ...]:
+    """A ground action's contents: the readers' classes may differ, their values not."""
+    return tuple(getattr(ground, f.name) for f in fields(ground))  # type: ignore[arg-type]
+
+
 def compare_groundings(candidates: Mapping[str, tuple[str, Reader, str]]) -> bool:
     """Every type-correct grounding of every action of every shipped scenario, by each
     candidate's schemas through Domain.ground, against (b)'s."""
@@ -241,9 +246,9 @@ def compare_groundings(candidates: Mapping[str, tuple[str, Reader, str]]) -> boo
             choices = [[n for n, k in kinds.items() if _is_a(domain.types, k, kind)]
                        for _, kind in schema.parameters]
             for args in itertools.product(*choices):
-                truth = readers["b"].ground(name, args)
+                truth = _fields(readers["b"].ground(name, args))
                 for key, other in readers.items():
-                    counts[key] += other.ground(name, args) == truth
+                    counts[key] += _fields(other.ground(name, args)) == truth
         total = counts["b"]
         line = ", ".join(f"({k}) {n}/{total}" for k, n in counts.items())
         print(f"  {scenario_path.name:20} {line} identical")
