@@ -11,6 +11,10 @@ text. The candidates, each turning the text into those action schemas:
   (b) hrcplan.durative, the project's s-expression reader;
   (c) unified-planning's PDDLReader, if it is installed.
 
+Neither (a) nor (c) is a dependency of hrcplan: install them into the
+environment to compare (``pip install pddlpy==1.2.2 unified-planning==1.3.0``);
+a candidate that is not installed is left out.
+
 Per domain, the candidates run interleaved (a b c a b c ...), ``--repeats`` times;
 the table gives the median time with min-max and the ratio of the medians to
 (a). One-off import times are measured in fresh interpreters. Then, for every
@@ -37,7 +41,8 @@ from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
-from hrcplan.domain import ActionSchema, Domain, load_domain
+from hrcplan.domain import Domain, load_domain
+from hrcplan.durative import ActionSchema, action_schemas, read_durative
 from hrcplan.scenario import Scenario, load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -93,10 +98,7 @@ def read_pddlpy(text: str, path: Path) -> dict[str, ActionSchema]:
 
 
 def read_own(text: str, path: Path) -> dict[str, ActionSchema]:
-    durative: Any = importlib.import_module("hrcplan.durative")
-    schemas: dict[str, ActionSchema] = durative.action_schemas(
-        durative.read_durative(text, path), path)
-    return schemas
+    return action_schemas(read_durative(text, path), path)
 
 
 # -- (c) unified-planning ---------------------------------------------------------------
@@ -283,10 +285,9 @@ def main() -> None:
     candidates = available()
     for key, (label, _, _) in candidates.items():
         print(f"({key}) {label}")
-    if "b" in candidates:
-        time_readers(candidates, args.repeats)
-        time_imports(candidates, args.repeats)
-        print("\nall identical" if compare_groundings(candidates) else "\nDIFFERENCES")
+    time_readers(candidates, args.repeats)
+    time_imports(candidates, args.repeats)
+    print("\nall identical" if compare_groundings(candidates) else "\nDIFFERENCES")
     time_whole_parse(args.repeats)
 
 

@@ -30,10 +30,10 @@ from hrcplan.durative import (
     conjuncts,
     keyword,
     parameters,
-    read_durative,
     show,
     untimed,
 )
+from hrcplan.durative import read_durative as read_durative  # what state_effects reads
 from hrcplan.errors import DomainError
 
 TypeCheck = Callable[[str], bool]
