@@ -48,11 +48,14 @@ ACTION = ("  (:durative-action act :parameters (?a)\n    :duration (= ?duration 
 @pytest.mark.parametrize(("old", "new", "message"), [
     ("(at start (p ?a))", "(at start (or (p ?a) (q ?a)))",
      r"line 6, column 26: action act: '\(or \(p \?a\) \(q \?a\)\)' is not a literal"),
-    ("(at end (q ?a))", "(at end (forall (?b) (q ?b)))", r"line 7, column 21: action act: '\(forall"),
+    ("(at end (q ?a))", "(at end (forall (?b) (q ?b)))",
+     r"line 7, column 21: action act: '\(forall"),
     ("(at start (p ?a))", "(p ?a)", r"line 6, column 16: action act: '\(p \?a\)' needs a time"),
-    ("(= ?duration 7)", "(<= ?duration 7)", r"line 5, column 15: action act: its duration must be \(= \?duration NUMBER\)"),
+    ("(= ?duration 7)", "(<= ?duration 7)",
+     r"line 5, column 15: action act: its duration must be \(= \?duration NUMBER\)"),
     (":effect", ":effects", r"line 4, column 3: action act: unexpected ':effects'"),
-    (":parameters (?a)", ":parameters (?a) (", r"line 4, column 42: action act: unexpected '\(:duration"),
+    (":parameters (?a)", ":parameters (?a) (",
+     r"line 4, column 42: action act: unexpected '\(:duration"),
     (":duration (= ?duration 7)\n", "", r"line 4, column 3: action act has no :duration"),
 ])
 def test_what_the_reader_refuses(old: str, new: str, message: str) -> None:
