@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
 .DEFAULT_GOAL := help
-.PHONY: help install demo test lint check bench browser clean
+.PHONY: help install demo test lint check bench browser docs clean
 
 help: ## Show the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
@@ -36,7 +36,10 @@ browser: ## Debian's chromium for the console's browser test (apt-get, if it is 
 	  $$sudo apt-get update && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y chromium; \
 	fi
 
-test: lint browser ## Lint, then run the whole test suite with the real planners
+docs: $(STAMP) ## Build the manual (docs/) into site/, strictly: a broken link or anchor fails
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
+test: lint browser docs ## Lint, build the docs, then run the whole test suite with the real planners
 	$(BIN)/python -m pytest; status=$$?; \
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests: that is a failure here"; exit 1; fi; \
 	exit $$status
@@ -49,4 +52,4 @@ bench: $(STAMP) ## Benchmarks (bench/): plan quality, the speed goals before/aft
 	$(BIN)/python bench/sweep_bench.py
 
 clean: ## Remove the virtual environment and caches
-	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache
+	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache site
