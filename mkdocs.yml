@@ -19,7 +19,6 @@ markdown_extensions:
   - toc:
       permalink: true
   - admonition
-  - attr_list
   - pymdownx.superfences
 
 validation:
