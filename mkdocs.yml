@@ -37,7 +37,7 @@ nav:
   - Commands: commands.md
   - File formats: formats.md
   - The controller and sensing: controller.md
-  - Running live (run, world): live.md
+  - The live protocol (run, world): live.md
   - The operator console (serve): console.md
   - Experiments and results: experiments.md
   - Planners: planners.md
