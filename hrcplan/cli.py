@@ -76,7 +76,8 @@ def _number(value: float) -> float:
     return value
 
 
-ScenarioArg = Annotated[Path, typer.Argument(help="Scenario YAML file, e.g. problems/paper.yaml.")]
+ScenarioArg = Annotated[Path, typer.Argument(
+    help="Scenario YAML file, or a shipped scenario's name (hrcplan examples), e.g. paper.")]
 StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads Optional)
     "--state", help="Agent-state YAML file; replaces the scenario's own state section.")]
 
@@ -317,8 +318,8 @@ def simulate(
     scenario: ScenarioArg,
     state: StateOpt = None,
     timeline: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--timeline", help="Timeline YAML of state-change events, e.g. "
-        "problems/timelines/paper-distracted.yaml.")] = None,
+        "--timeline", help="Timeline YAML of state-change events, or a shipped timeline's "
+        "name, e.g. paper-distracted.")] = None,
     seed: SeedOpt = 1,
     no_model: NoModelOpt = False,
     sensing: SensingOpt = None,
@@ -457,7 +458,8 @@ def world_command(
     scenario: ScenarioArg,
     state: StateOpt = None,
     timeline: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--timeline", help="Timeline YAML of state-change events.")] = None,
+        "--timeline", help="Timeline YAML of state-change events, or a shipped timeline's "
+        "name.")] = None,
     seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
                                       help="Seed of the outcome draws.")] = 1,
     sensor: Annotated[bool, typer.Option(
@@ -573,6 +575,19 @@ def serve(
                 write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
 
 
+@app.command("examples")
+def examples_command(json_output: JsonOpt = False) -> None:
+    """List the scenarios, timelines, grids and domains hrcplan ships: a command that
+    takes such a file takes its name too (hrcplan plan paper)."""
+    from hrcplan.examples import examples, examples_json, examples_table
+
+    with _reported(json_output):
+        if json_output:
+            _print_json(examples_json(examples()))
+        else:
+            _console().print(examples_table(examples()))
+
+
 sweep_app = typer.Typer(
     help="Many seeded runs: the paper's Table I and Figure 5, and general grids.",
     context_settings={"help_option_names": ["-h", "--help"]},
@@ -594,9 +609,19 @@ CacheDirOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
     "--cache-dir", help="Plan cache directory; default OUT/cache. Several sweeps may share it.")]
 ResumeOpt = Annotated[bool, typer.Option(
     "--resume", help="Complete an interrupted sweep in --out: run only what is missing.")]
+
+
+def _shipped_scenario(path: Path) -> Path:
+    """A sweep's scenario option as its runs record it: the shipped scenario it names, if
+    no such file is where the command runs (the default's path, or a name)."""
+    from hrcplan.examples import Kind, given_or_shipped
+
+    return given_or_shipped(path, Kind.SCENARIO)
+
+
 ScenarioOpt = Annotated[Path, typer.Option(
-    "--scenario", help="The scenario of the experiment (the default is relative to the "
-    "directory you run in: the project's root).")]
+    "--scenario", callback=_shipped_scenario, help="The scenario of the experiment: a path, "
+    "or a shipped scenario's name (hrcplan examples).")]
 HumanOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
     "--human", help="The human the experiment is about (default: the scenario's only one).")]
 CPUS = os.cpu_count() or 1
@@ -659,12 +684,15 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
 
 
 def _experiment_scenario(path: Path, option: str) -> Scenario:
-    """An experiment's scenario; its default path is relative to where the command runs."""
+    """An experiment's scenario: a path relative to where the command runs, or a shipped
+    scenario's name."""
+    from hrcplan.examples import Kind, names
     from hrcplan.scenario import load_scenario
 
     if not path.is_absolute() and not path.exists():
-        raise InputError(f"{path}: no such file in {Path.cwd()}; {option} is relative to "
-                         f"where you run: run from the project's root, or give {option} PATH")
+        raise InputError(f"{path}: no such file in {Path.cwd()}; give {option} a path, or "
+                         f"the name of a shipped scenario: {names(Kind.SCENARIO)} "
+                         "(hrcplan examples)")
     return load_scenario(path)
 
 
@@ -848,7 +876,8 @@ def sweep_interaction(
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = Path("problems/paper.yaml"),
     interact: Annotated[Path, typer.Option(
-        "--interact", help="The same task in a domain with interaction actions.")
+        "--interact", callback=_shipped_scenario,
+        help="The same task in a domain with interaction actions.")
     ] = Path("problems/paper-interact.yaml"),
     no_cache: NoCacheOpt = False,
     cache_dir: CacheDirOpt = None,
@@ -886,7 +915,8 @@ def sweep_interaction(
 
 @sweep_app.command("grid")
 def sweep_grid(
-    config_file: Annotated[Path, typer.Argument(help="Sweep config YAML (see the README).")],
+    config_file: Annotated[Path, typer.Argument(
+        help="Sweep config YAML (see the README), or a shipped grid's name, e.g. sensitivity.")],
     workers: WorkersOpt = CPUS,
     executor: ExecutorOpt = "local",
     scheduler: SchedulerOpt = None,

@@ -17,6 +17,7 @@ from typing import Any
 
 from hrcplan.cache import PlanCache
 from hrcplan.errors import InputError
+from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
 from hrcplan.pipeline import scenario_domain, solve
 from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Options
@@ -265,7 +266,9 @@ MAX_WEIGHT = 1e6
 def grid_specs(config_path: Path, cache: PlanCache | None = None
                ) -> tuple[list[RunSpec], dict[str, Any]]:
     """The runs of a grid config: every combination of the ``vary`` values, ``runs`` each
-    (``cache``: the sweep's plan cache, for the nominal plans of case 1's window)."""
+    (``cache``: the sweep's plan cache, for the nominal plans of case 1's window);
+    ``config_path`` is a path or a shipped grid's name."""
+    config_path = locate(config_path, Kind.GRID)
     f = Fields(config_path)
     data = f.mapping(read_yaml(config_path), "top level")
     f.only(data, GRID_FIELDS, "")

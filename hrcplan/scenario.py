@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from hrcplan.errors import InputError
+from hrcplan.examples import Kind, locate, names, shipped
 
 if TYPE_CHECKING:
     from hrcplan.roles import Roles
@@ -429,7 +430,9 @@ SCENARIO_FIELDS = ("name", "domain", "base_cost", "time_weight", "locations", "a
 
 
 def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
-    """Load and check a scenario; ``state_path`` replaces its ``state`` section."""
+    """Load and check a scenario (a path, or a shipped scenario's name); ``state_path``
+    replaces its ``state`` section."""
+    path = locate(path, Kind.SCENARIO)
     f = Fields(path)
     data = f.mapping(read_yaml(path), "top level")
     f.only(data, SCENARIO_FIELDS, "")
@@ -437,9 +440,13 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
     domain = f.required(data, "domain", "")
     if not isinstance(domain, str):
         raise f.fail("domain", "expected the path of a domain directory, e.g. ../domains/paper")
-    if not (path.parent / domain).is_dir():
-        raise f.fail("domain", f"{path.parent / domain} is not a directory; give the domain "
-                     "directory's path relative to this file, e.g. ../domains/paper")
+    domain_dir = path.parent / domain
+    if not domain_dir.is_dir():
+        domain_dir = shipped(Path(domain), Kind.DOMAIN) or domain_dir
+    if not domain_dir.is_dir():
+        raise f.fail("domain", f"{domain_dir} is not a directory; give the domain "
+                     "directory's path relative to this file, e.g. ../domains/paper, or "
+                     f"name a shipped domain: {names(Kind.DOMAIN)}")
     locations = tuple(f.name(v, f"locations[{i}]")
                       for i, v in enumerate(f.items(f.required(data, "locations", ""),
                                                     "locations")))
@@ -482,7 +489,7 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
     else:
         state = parse_state(data.get("state", {}), f, "state", agent_names, locations)
     scenario = Scenario(
-        name=name, path=path, domain_dir=(path.parent / domain),
+        name=name, path=path, domain_dir=domain_dir,
         agents=tuple(agents), locations=locations, objects=tuple(objects),
         init=init, goal=goal, state=state,
         base_cost=f.number(data.get("base_cost", 1), "base_cost", 0, MAX_VALUE),

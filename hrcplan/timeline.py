@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from hrcplan.examples import Kind, locate
 from hrcplan.scenario import (
     COMPONENTS,
     MAX_VALUE,
@@ -101,7 +102,9 @@ class Timeline:
 
 
 def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Timeline:
-    """Load a timeline; check agents, locations, values and action names (the domain's)."""
+    """Load a timeline (a path, or a shipped timeline's name); check agents, locations,
+    values and action names (the domain's)."""
+    path = locate(path, Kind.TIMELINE)
     f = Fields(path)
     data = f.mapping(read_yaml(path), "top level")
     f.only(data, ("events",), "")
