@@ -6,10 +6,10 @@ STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
 .DEFAULT_GOAL := help
-.PHONY: help install demo test lint check bench browser clean
+.PHONY: help install demo test lint check bench browser wheel-check clean
 
 help: ## Show the targets
-	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-11s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -47,6 +47,9 @@ bench: $(STAMP) ## Benchmarks (bench/): plan quality, the speed goals before/aft
 	$(BIN)/python bench/plan_overhead.py
 	$(BIN)/python bench/simulator_overhead.py
 	$(BIN)/python bench/sweep_bench.py
+
+wheel-check: ## Build the wheel, install it in a fresh venv, run the examples by name elsewhere
+	PYTHON=$(PYTHON) tools/wheel_check.sh
 
 clean: ## Remove the virtual environment and caches
 	rm -rf $(VENV) .mypy_cache .ruff_cache .pytest_cache

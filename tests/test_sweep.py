@@ -570,8 +570,10 @@ def test_human_is_asked_for_and_checked(cli: Cli, tmp_path: Path) -> None:
 
 def test_a_sweep_run_away_from_the_project_root_says_where_its_scenario_is(
         tmp_path: Path) -> None:
-    done = subprocess.run([sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "2"],
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "2",
+                           "--scenario", "missing.yaml"],
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert done.returncode == InputError.exit_code, done.stderr
-    assert "--scenario is relative to where you run: run from the project's root" in " ".join(
+    assert f"missing.yaml: no such file in {tmp_path}; give --scenario a path, or the name " \
+        "of a shipped scenario: assembly, kitchen, paper, paper-interact" in " ".join(
         done.stderr.split())
