@@ -686,10 +686,10 @@ def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Tabl
 def _experiment_scenario(path: Path, option: str) -> Scenario:
     """An experiment's scenario: a path relative to where the command runs, or a shipped
     scenario's name."""
-    from hrcplan.examples import Kind, names
+    from hrcplan.examples import Kind, exists, names
     from hrcplan.scenario import load_scenario
 
-    if not path.is_absolute() and not path.exists():
+    if not path.is_absolute() and not exists(path):
         raise InputError(f"{path}: no such file in {Path.cwd()}; give {option} a path, or "
                          f"the name of a shipped scenario: {names(Kind.SCENARIO)} "
                          "(hrcplan examples)")

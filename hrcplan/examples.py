@@ -79,7 +79,7 @@ def names(kind: Kind) -> str:
 def locate(given: Path, kind: Kind) -> Path:
     """The file (or domain folder) a command is given: the path if it exists, otherwise
     the shipped example of that name; an InputError listing the names if neither."""
-    if given.exists():
+    if exists(given):
         return given
     found = shipped(given, kind)
     if found is None:
@@ -91,7 +91,16 @@ def locate(given: Path, kind: Kind) -> Path:
 def given_or_shipped(given: Path, kind: Kind) -> Path:
     """``given``, unless no such path exists and it names a shipped example: that one.
     (What does not exist either way is left for loading it to report.)"""
-    return given if given.exists() else shipped(given, kind) or given
+    return given if exists(given) else shipped(given, kind) or given
+
+
+def exists(path: Path) -> bool:
+    """Whether something is at ``path``. A path the system cannot look up (too long, say)
+    counts: reading it then says what is wrong with it."""
+    try:
+        return path.exists()
+    except OSError:
+        return True
 
 
 def examples_json(found: tuple[Example, ...]) -> dict[str, Any]:

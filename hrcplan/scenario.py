@@ -437,16 +437,7 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
     data = f.mapping(read_yaml(path), "top level")
     f.only(data, SCENARIO_FIELDS, "")
     name = f.name(data.get("name", _default_name(path)), "name")
-    domain = f.required(data, "domain", "")
-    if not isinstance(domain, str):
-        raise f.fail("domain", "expected the path of a domain directory, e.g. ../domains/paper")
-    domain_dir = path.parent / domain
-    if not domain_dir.is_dir():
-        domain_dir = shipped(Path(domain), Kind.DOMAIN) or domain_dir
-    if not domain_dir.is_dir():
-        raise f.fail("domain", f"{domain_dir} is not a directory; give the domain "
-                     "directory's path relative to this file, e.g. ../domains/paper, or "
-                     f"name a shipped domain: {names(Kind.DOMAIN)}")
+    domain_dir = _domain_dir(path, f.required(data, "domain", ""), f)
     locations = tuple(f.name(v, f"locations[{i}]")
                       for i, v in enumerate(f.items(f.required(data, "locations", ""),
                                                     "locations")))
@@ -497,6 +488,21 @@ def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
     )
     _check_references(scenario, f)
     return scenario
+
+
+def _domain_dir(path: Path, domain: Any, f: Fields) -> Path:
+    """The domain directory a scenario's ``domain`` names: a path relative to the
+    scenario's file, or a shipped domain's name."""
+    if not isinstance(domain, str):
+        raise f.fail("domain", "expected the path of a domain directory, e.g. ../domains/paper")
+    found = path.parent / domain
+    if not found.is_dir():
+        found = shipped(Path(domain), Kind.DOMAIN) or found
+    if not found.is_dir():
+        raise f.fail("domain", f"{found} is not a directory; give the domain directory's "
+                     "path relative to this file, e.g. ../domains/paper, or name a shipped "
+                     f"domain: {names(Kind.DOMAIN)}")
+    return found
 
 
 def _default_name(path: Path) -> str:
