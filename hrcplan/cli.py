@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import json
+import logging
 import math
 import os
 import signal
@@ -156,9 +157,22 @@ _held = ExitStack()
 """What a command holds until it ends (a results directory's lock)."""
 
 
+def _log_to_stderr(verbose: int) -> None:
+    """-v: what hrcplan does (planner calls and their times, VAL, the plan cache, plans
+    made); -vv: each program it runs as well. Quiet by default."""
+    if verbose:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("hrcplan: %(message)s"))
+        logger = logging.getLogger("hrcplan")
+        logger.addHandler(handler)
+        logger.setLevel(logging.INFO if verbose == 1 else logging.DEBUG)
+
+
 @contextmanager
-def _reported(json_output: bool = False, planner: str | None = None) -> Iterator[None]:
+def _reported(json_output: bool = False, planner: str | None = None,
+              verbose: int = 0) -> Iterator[None]:
     """Turn hrcplan's errors into one clear line (or JSON object) and an exit code."""
+    _log_to_stderr(verbose)
     try:
         yield
     except HrcplanError as e:
@@ -169,11 +183,10 @@ def _reported(json_output: bool = False, planner: str | None = None) -> Iterator
     except typer.Exit:
         raise
     except Exception as e:  # a bug: still one line, and the JSON object if asked for
-        if os.environ.get("HRCPLAN_TRACEBACK"):
-            raise
+        logging.getLogger("hrcplan").info("where the internal error happened:", exc_info=True)
         bug = HrcplanError(f"internal error, a bug in hrcplan ({type(e).__name__}: "
                            f"{str(e)[:200]}); please report it with the command "
-                           "(HRCPLAN_TRACEBACK=1 shows where)")
+                           "(-v shows where)")
         _fail(bug, json_output, planner)
     finally:
         _held.close()
@@ -278,6 +291,9 @@ DelayOpt = Annotated[float, typer.Option(
 DropOpt = Annotated[float, typer.Option(
     "--sensor-drop", min=0.0, max=0.99, callback=_number,
     help="Noisy sensing: the share of readings lost.")]
+VerboseOpt = Annotated[int, typer.Option(
+    "--verbose", "-v", count=True, help="Say on stderr what runs: each planner call and its "
+    "time, VAL, plan cache hits, plans made (-vv: each program's command line too).")]
 MaxReplansOpt = Annotated[int, typer.Option(
     "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
 
@@ -290,6 +306,7 @@ def render(
         "--classical", help="Render for the domain's classical twin (precomputed costs).")] = False,
     output: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--output", "-o", help="Write the problem to this file instead of printing it.")] = None,
+    verbose: VerboseOpt = 0,
 ) -> None:
     """Print (or write) the PDDL problem of a scenario and agent state."""
     from hrcplan.domain import scenario_domain
@@ -297,7 +314,7 @@ def render(
     from hrcplan.render import render_problem
     from hrcplan.scenario import load_scenario
 
-    with _reported():
+    with _reported(verbose=verbose):
         loaded = load_scenario(scenario, state)
         text = render_problem(loaded, scenario_domain(loaded), classical=classical)
         if output is None:
@@ -321,6 +338,7 @@ def plan(
     gantt: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--gantt", help="Draw the plan as a Gantt chart in this file (.png, .svg or .pdf)."
     )] = None,
+    verbose: VerboseOpt = 0,
 ) -> None:
     """Plan a scenario with a real planner, validate the plan with VAL and show it."""
     from hrcplan.files import check_chart_path
@@ -328,7 +346,7 @@ def plan(
     from hrcplan.report import plan_json, print_plan
     from hrcplan.scenario import load_scenario
 
-    with _reported(json_output, planner_cmd or planner):
+    with _reported(json_output, planner_cmd or planner, verbose=verbose):
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         result = solve(loaded, _planner(planner, planner_cmd, timeout, seed, out, False))
@@ -368,6 +386,7 @@ def simulate(
     out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
     )] = None,
+    verbose: VerboseOpt = 0,
 ) -> None:
     """Simulate executing a scenario while agents' states change, replanning as needed."""
     from hrcplan.files import check_chart_path
@@ -375,7 +394,7 @@ def simulate(
     from hrcplan.scenario import load_scenario
     from hrcplan.simulate import simulate as run_simulation
 
-    with _reported(json_output, planner_cmd or planner):
+    with _reported(json_output, planner_cmd or planner, verbose=verbose):
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         events = _timeline(timeline, loaded)
@@ -435,6 +454,7 @@ def run(
     out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
     )] = None,
+    verbose: VerboseOpt = 0,
 ) -> None:
     """Run the plan controller live: JSON lines with a world on stdin/stdout (or --world).
 
@@ -449,7 +469,7 @@ def run(
     from hrcplan.worlds.remote import connect
 
     errors = _console(stderr=True)
-    with _reported():
+    with _reported(verbose=verbose):
         settings = _settings(no_model, sensing, max_replans, seed, SensorModel(sigma=sigma))
         loaded = load_scenario(scenario, state)
         wall = WallClock(time_scale) if clock is Clock.WALL else None
@@ -488,6 +508,7 @@ def world_command(
     sigma: SigmaOpt = SensorModel.sigma,
     delay: DelayOpt = SensorModel.delay,
     drop: DropOpt = SensorModel.drop,
+    verbose: VerboseOpt = 0,
 ) -> None:
     """Be the simulated world of hrcplan run: the protocol on stdin/stdout, virtual clock.
 
@@ -499,7 +520,7 @@ def world_command(
     from hrcplan.worlds.simulated import SimulatedWorld
 
     errors = _console(stderr=True)
-    with _reported():
+    with _reported(verbose=verbose):
         loaded = load_scenario(scenario, state)
         events = _timeline(timeline, loaded)
         model = SensorModel(sigma=sigma, delay=delay, drop=drop) if sensor else None
@@ -544,6 +565,7 @@ def serve(
     out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
     )] = None,
+    verbose: VerboseOpt = 0,
 ) -> None:
     """Serve the operator console: the plan controller live, in the browser.
 
@@ -557,7 +579,7 @@ def serve(
     from hrcplan.serve import Address, ConsoleWorld, OperatorClock, Robots, bind
     from hrcplan.serve import serve as serve_console
 
-    with _reported():
+    with _reported(verbose=verbose):
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
         settings = _settings(no_model, sensing, max_replans, seed)
@@ -583,12 +605,12 @@ def serve(
 
 
 @app.command("examples")
-def examples_command(json_output: JsonOpt = False) -> None:
+def examples_command(json_output: JsonOpt = False, verbose: VerboseOpt = 0) -> None:
     """List the scenarios, timelines, grids and domains hrcplan ships: a command that
     takes such a file takes its name too (hrcplan plan paper)."""
     from hrcplan.examples import examples, examples_json, examples_table
 
-    with _reported(json_output):
+    with _reported(json_output, verbose=verbose):
         if json_output:
             _print_json(examples_json(examples()))
         else:

@@ -27,6 +27,7 @@ It reacts to events with commands (hrcplan.messages):
 
 from __future__ import annotations
 
+import logging
 from collections import Counter, deque
 from dataclasses import dataclass, field
 
@@ -59,6 +60,7 @@ from hrcplan.sensing import Sensing, SensorModel
 from hrcplan.sensor import component_value
 from hrcplan.twin import StateEffect, domain_state_effects
 
+log = logging.getLogger(__name__)
 DEFAULT_MAX_REPLANS = 5
 OVERDUE_FRACTION = 0.5
 OVERDUE_MIN = 5.0
@@ -403,6 +405,8 @@ class Controller:
         if self.clock is not None:  # the plan starts when it is ready
             self.time = max(self.time, self.clock())
         index = len(self.plans)
+        log.info("plan %d (%s) at t=%g: %d actions, cost %g", index, reason.value, self.time,
+                 len(result.plan.actions), result.cost)
         actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
                         for a in result.plan.actions)
         belief = self._belief(state)

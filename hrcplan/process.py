@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import importlib.util
+import logging
 import os
 import re
 import select
 import selectors
+import shlex
 import shutil
 import signal
 import subprocess
@@ -31,6 +33,7 @@ from hrcplan.files import at_exit
 from hrcplan.plan import POPF_HEADER
 from hrcplan.prctl import PR_SET_PDEATHSIG, adopting, available, prctl
 
+log = logging.getLogger(__name__)
 ERROR_LINE = re.compile(r"\b(error|warning|fatal|exception)\b", re.IGNORECASE)
 
 
@@ -177,6 +180,7 @@ def run_process(command: list[str], workdir: Path, timeout_s: float,
     most DRAIN_S more, and processes it left in other sessions are ended too.
     """
     before = _children() if adopting() else set()
+    log.debug("run in %s: %s", workdir, shlex.join(command))
     began = time.perf_counter()
     try:
         process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import logging
 import os
 import re
 import shutil
@@ -16,6 +17,7 @@ from hrcplan.errors import InvalidPlan
 from hrcplan.files import at_exit
 from hrcplan.process import package_file, run_process
 
+log = logging.getLogger(__name__)
 TOLERANCE = "0.001"
 VALIDATE_TIMEOUT_S = 60.0
 FINAL_VALUE = re.compile(r"^Final value:\s*(-?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?)\s*$",
@@ -50,7 +52,9 @@ def validate(domain_text: str, problem_text: str, plan_text: str) -> Validation:
                             "plan.txt"], workdir, VALIDATE_TIMEOUT_S)
     value = FINAL_VALUE.search(finished.output)
     if finished.returncode != 0 or "Plan valid" not in finished.output or value is None:
+        log.info("VAL rejected the plan (%.3f s)", finished.wall_time_s)
         raise InvalidPlan(f"VAL rejected the plan:\n{_reason(finished.output)}")
+    log.info("VAL: valid, value %s (%.3f s)", value.group(1), finished.wall_time_s)
     return Validation(float(value.group(1)), finished.output)
 
 
