@@ -17,7 +17,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from hrcplan.timeline import Change
+from hrcplan.state import Change, StateValues
 
 Time = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Value = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -58,7 +58,8 @@ class Done(Message):
 
 class State(Message):
     """An agent's state as sensed: any of its components (capacity per location, with
-    ``default`` for everywhere, or one number for everywhere)."""
+    ``default`` for everywhere, or one number for everywhere), the fields of
+    ``StateValues`` (here with the protocol's numbers: finite, at least 0)."""
 
     type: Literal["state"] = "state"
     agent: Text
@@ -69,33 +70,16 @@ class State(Message):
     why: Text | None = None
 
     def changes(self) -> tuple[Change, ...]:
-        """The message as changes of the state; a capacity default first, as it resets
-        the per-location values."""
-        changes = [Change(c, v) for c, v in (("knowledge", self.knowledge),
-                                             ("motivation", self.motivation)) if v is not None]
-        if isinstance(self.capacity, dict):
-            if "default" in self.capacity:
-                changes.append(Change("capacity", self.capacity["default"]))
-            changes += [Change("capacity", v, loc) for loc, v in self.capacity.items()
-                        if loc != "default"]
-        elif self.capacity is not None:
-            changes.append(Change("capacity", self.capacity))
-        return tuple(changes)
+        """The message as changes of the state, in the order they apply."""
+        return StateValues.model_construct(knowledge=self.knowledge, motivation=self.motivation,
+                                           capacity=self.capacity).changes()
 
     @classmethod
     def of(cls, agent: str, time: float, changes: tuple[Change, ...], why: str) -> State:
         """The message that reports ``changes`` of ``agent``'s state."""
-        values: dict[str, float] = {}
-        capacity: dict[str, float] = {}
-        for change in changes:
-            if change.component == "capacity":
-                capacity[change.location or "default"] = change.value
-            else:
-                values[change.component] = change.value
-        everywhere = list(capacity) == ["default"]
-        return cls(agent=agent, time=time, why=why, knowledge=values.get("knowledge"),
-                   motivation=values.get("motivation"),
-                   capacity=capacity["default"] if everywhere else capacity or None)
+        values = StateValues.of(changes)
+        return cls(agent=agent, time=time, why=why, knowledge=values.knowledge,
+                   motivation=values.motivation, capacity=values.capacity)
 
 
 class Facts(Message):

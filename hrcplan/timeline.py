@@ -12,40 +12,24 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated
 
-from hrcplan.scenario import (
-    COMPONENTS,
+from hrcplan.inputs import (
     MAX_VALUE,
-    AgentState,
-    Fields,
-    Scenario,
-    cut,
+    Document,
+    Flag,
+    Loc,
+    Name,
+    Shape,
+    Word,
+    between,
     listing,
-    read_yaml,
+    read_document,
+    whole,
 )
-
-
-@dataclass(frozen=True)
-class Change:
-    """Set ``component`` to ``value``; for capacity, at ``location`` (None: everywhere)."""
-
-    component: str
-    value: float
-    location: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.component not in COMPONENTS:
-            raise ValueError(f"unknown state component {self.component!r}")
-        if self.location is not None and self.component != "capacity":
-            raise ValueError("only capacity is per location")
-
-    def apply(self, state: AgentState) -> AgentState:
-        return state.with_component(self.component, self.value, self.location)
-
-    def describe(self) -> str:
-        where = f" at {self.location}" if self.location else ""
-        return f"{self.component}{where} = {self.value:g}"
+from hrcplan.scenario import Scenario
+from hrcplan.state import AgentState, StateValues
+from hrcplan.state import Change as Change
 
 
 @dataclass(frozen=True)
@@ -100,74 +84,58 @@ class Timeline:
     path: Path | None = None
 
 
+class AfterEntry(Shape):
+    """``after: {agent: A, action: X, count: N}`` of an event."""
+
+    agent: Name
+    action: Word
+    count: Annotated[int, whole(1, 10**6)] = 1
+
+
+class EventEntry(StateValues):
+    """An event as a timeline file gives it: when, whose, and the state it sets."""
+
+    at: Annotated[float, between(0, MAX_VALUE)] | None = None
+    after: AfterEntry | None = None
+    agent: Name
+    drop: Flag = False
+
+
+class TimelineFile(Shape):
+    events: tuple[EventEntry, ...]
+
+
 def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Timeline:
     """Load a timeline; check agents, locations, values and action names (the domain's)."""
-    f = Fields(path)
-    data = f.mapping(read_yaml(path), "top level")
-    f.only(data, ("events",), "")
-    agents = {a.name for a in scenario.agents}
-    max_cost = scenario.state.max_cost
-    known_actions = set(actions)
+    doc = read_document(path)
+    shape = doc.validate(TimelineFile, context={"max_cost": scenario.state.max_cost})
+    known = set(actions)
     events = []
-    for i, entry in enumerate(f.items(f.required(data, "events", ""), "events")):
-        at = f"events[{i}]"
-        entry = f.mapping(entry, at)
-        f.only(entry, ("at", "after", "agent", "drop", *COMPONENTS), at)
-        agent = _agent(f, f.required(entry, "agent", at), f"{at}.agent", agents)
-        changes = _changes(f, entry, at, scenario, max_cost)
-        drop = entry.get("drop", False)
-        if not isinstance(drop, bool):
-            raise f.fail(f"{at}.drop", f"expected true or false, got {cut(drop)}")
-        if not changes and not drop:
-            raise f.fail(at, "an event must set knowledge, motivation or capacity, or drop")
-        if ("at" in entry) == ("after" in entry):
-            raise f.fail(at, "give exactly one of 'at: TIME' or 'after: {agent: A, action: X}'")
-        if "at" in entry:
-            time = f.number(entry["at"], f"{at}.at", 0, MAX_VALUE)
-            events.append(Event(agent, changes, at=time, drop=drop))
-        else:
-            after = _after(f, entry["after"], f"{at}.after", agents)
-            if after.action not in known_actions:
-                raise f.fail(f"{at}.after.action", f"{after.action!r} is not an action of the "
-                             f"domain; its actions: {listing(sorted(known_actions))}")
-            events.append(Event(agent, changes, after=after, drop=drop))
+    for i, entry in enumerate(shape.events):
+        at = ("events", i)
+        _check_event(doc, at, entry, scenario)
+        if entry.after is not None and entry.after.action not in known:
+            raise doc.fail((*at, "after", "action"), f"{entry.after.action!r} is not an "
+                           f"action of the domain; its actions: {listing(sorted(known))}")
+        after = None if entry.after is None else \
+            After(entry.after.agent, entry.after.action, entry.after.count)
+        events.append(Event(entry.agent, entry.changes(), at=entry.at, after=after,
+                            drop=entry.drop))
     return Timeline(tuple(events), path)
 
 
-def _agent(f: Fields, value: Any, where: str, agents: set[str]) -> str:
-    name = f.name(value, where)
-    if name not in agents:
-        raise f.fail(where, f"unknown agent {name!r}; known: {listing(sorted(agents))}")
-    return name
-
-
-def _after(f: Fields, value: Any, where: str, agents: set[str]) -> After:
-    entry = f.mapping(value, where)
-    f.only(entry, ("agent", "action", "count"), where)
-    count = f.whole(entry.get("count", 1), f"{where}.count", 1, 10**6)
-    return After(_agent(f, f.required(entry, "agent", where), f"{where}.agent", agents),
-                 f.word(f.required(entry, "action", where), f"{where}.action"), count)
-
-
-def _changes(f: Fields, entry: dict[str, Any], where: str, scenario: Scenario,
-             max_cost: float) -> tuple[Change, ...]:
-    changes = []
-    for component in ("knowledge", "motivation"):
-        if component in entry:
-            value = f.number(entry[component], f"{where}.{component}", 0, max_cost)
-            changes.append(Change(component, value))
-    capacity = entry.get("capacity")
-    if isinstance(capacity, dict):
-        # The default first: setting it clears the per-location values.
-        for loc, value in sorted(capacity.items(), key=lambda item: item[0] != "default"):
-            at = f"{where}.capacity.{loc}"
-            if loc == "default":
-                changes.append(Change("capacity", f.number(value, at, 0, max_cost)))
-                continue
-            if loc not in scenario.locations:
-                raise f.fail(at, f"unknown location {cut(loc)}; known: "
-                             f"{listing(scenario.locations)}")
-            changes.append(Change("capacity", f.number(value, at, 0, max_cost), loc))
-    elif capacity is not None:
-        changes.append(Change("capacity", f.number(capacity, f"{where}.capacity", 0, max_cost)))
-    return tuple(changes)
+def _check_event(doc: Document, at: Loc, entry: EventEntry, scenario: Scenario) -> None:
+    """What an event's shape does not say: its agents and locations are the scenario's,
+    it changes something, and fires once."""
+    agents = [a.name for a in scenario.agents]
+    for where, agent in (((*at, "agent"), entry.agent),
+                         ((*at, "after", "agent"), entry.after and entry.after.agent)):
+        if agent is not None and agent not in agents:
+            raise doc.fail(where, f"unknown agent {agent!r}; known: {listing(sorted(agents))}")
+    unknown = entry.unknown_location(scenario.locations)
+    if unknown:
+        raise doc.fail((*at, *unknown[0]), unknown[1])
+    if not entry.changes() and not entry.drop:
+        raise doc.fail(at, "an event must set knowledge, motivation or capacity, or drop")
+    if (entry.at is None) == (entry.after is None):
+        raise doc.fail(at, "give exactly one of 'at: TIME' or 'after: {agent: A, action: X}'")

@@ -1,0 +1,445 @@
+"""Input files: YAML read safely, checked against pydantic shapes, errors that point.
+
+Every input file (scenario, agent state, timeline, grid, a domain's
+``domain.yaml``) is read into a ``Document``: the parsed data and the YAML
+nodes it came from. A shape (a ``Shape`` model, or a type) checks the data;
+what fails becomes one ``InputError`` naming the file, the field path
+(``agents[0].at``), what was expected and the line. Checks that need more than
+the file (does this location exist, is this an action of the domain) use
+``Document.fail`` for the same kind of message.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import reprlib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import yaml
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    PlainValidator,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+from hrcplan.errors import InputError
+
+Atom = tuple[str, ...]
+"""A ground fact, e.g. ``("at", "blue", "wp4")``."""
+Loc = tuple[str | int, ...]
+"""Where a value is in a file: keys and list indices from the top."""
+
+NAME = re.compile(r"[a-z][a-z0-9_-]*")
+"""A PDDL name as hrcplan accepts it; always matched whole (``fullmatch``)."""
+MAX_NAME = 64
+"""Longest name: LPG overflows its buffers on long tokens."""
+RESERVED = frozenset((
+    "define", "domain", "problem", "and", "or", "not", "imply", "exists", "forall", "when",
+    "either", "object", "number", "at", "over", "all", "start", "end", "increase",
+    "decrease", "assign", "scale-up", "scale-down", "minimize", "maximize", "total-time",
+    "total-cost", "duration", "preference", "is-violated", "always", "sometime", "within",
+    "at-most-once", "sometime-after", "sometime-before", "always-within", "hold-during",
+    "hold-after", "strips", "typing", "negative-preconditions", "disjunctive-preconditions",
+    "equality", "existential-preconditions", "universal-preconditions",
+    "quantified-preconditions", "conditional-effects", "fluents", "numeric-fluents",
+    "object-fluents", "adl", "durative-actions", "duration-inequalities",
+    "continuous-effects", "derived-predicates", "timed-initial-literals", "preferences",
+    "constraints", "action-costs",
+))
+"""PDDL keywords and requirement words: planners and VAL read them as syntax, not names."""
+MAX_VALUE = 1e6
+"""Largest number an input may hold: VAL reads whole numbers as 32-bit integers and
+Fast Downward sums whole action costs in 32 bits, so values stay far below 2**31."""
+MIN_MAGNITUDE = 1e-12
+"""Smallest non-zero number: planners read a limited number of digits (LPG crashes on
+long numbers), and finer values change no plan."""
+MAX_INPUT_BYTES = 4 * 1024 * 1024
+MAX_ALIASES = 100
+"""YAML aliases per file: each may stand for a whole tree (an 'alias bomb')."""
+ECHO_CHARS = 80
+"""Values quoted in an error message are cut to about this many characters."""
+
+_REPR = reprlib.Repr()
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = ECHO_CHARS - 20
+_REPR.maxlist = _REPR.maxdict = _REPR.maxtuple = _REPR.maxset = 4
+_REPR.maxlevel = 2
+
+
+def cut(value: Any) -> str:
+    """``repr(value)``, cut to about ECHO_CHARS characters, cheaply for huge values."""
+    text = _REPR.repr(value)
+    return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS - 3] + "..."
+
+
+def listing(names: Iterable[str], most: int = 10) -> str:
+    """Names for a message, at most ``most`` of them."""
+    names = list(names)
+    shown = ", ".join(names[:most])
+    return shown + (f", ... ({len(names) - most} more)" if len(names) > most else "")
+
+
+def kind(value: Any) -> str:
+    """A value as an error message quotes it: its type and (cut) its text."""
+    return "nothing" if value is None else f"{type(value).__name__} {cut(value)}"
+
+
+# -- YAML --------------------------------------------------------------------------
+
+
+class _Loader(yaml.SafeLoader):
+    """Safe YAML with limits: a bounded number of aliases, text keys only, no key twice."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.aliases = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > MAX_ALIASES:
+                raise yaml.composer.ComposerError(
+                    None, None, f"more than {MAX_ALIASES} aliases (*name); write the values "
+                    "out", self.peek_event().start_mark)  # type: ignore[no-untyped-call]
+        return super().compose_node(parent, index)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        first: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            if not isinstance(key, str):
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {cut(key)} is not text; quote it",
+                    key_node.start_mark)
+            if key in first:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {cut(key)} is given twice (first on line "
+                    f"{first[key] + 1}); keep one", key_node.start_mark)
+            first[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep)
+
+    def construct_object(self, node: Any, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep)
+        except ValueError as e:  # a value PyYAML cannot convert: its line is named
+            digits = isinstance(node.value, str) and node.value.isdigit()
+            problem = (f"a number of {len(node.value)} digits, beyond any field's range"
+                       if digits and len(node.value) > 100 else
+                       f"{cut(node.value)} cannot be read ({e})")
+            raise yaml.constructor.ConstructorError(None, None, problem,
+                                                    node.start_mark) from None
+
+
+# YAML 1.1, which PyYAML reads, has no float without a dot or with an unsigned exponent
+# ("1e2", "1.0e2" are text there); YAML 1.2 and people write them, so they are numbers here.
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def read_text(path: Path, what: str = "file") -> str:
+    """A UTF-8 input file of at most MAX_INPUT_BYTES, or an InputError saying why not."""
+    try:
+        with path.open("rb") as f:
+            raw = f.read(MAX_INPUT_BYTES + 1)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file; check the path") from None
+    except OSError as e:
+        raise InputError(f"{path}: cannot read: {e.strerror}") from None
+    if len(raw) > MAX_INPUT_BYTES:
+        raise InputError(f"{path}: larger than {MAX_INPUT_BYTES // 2**20} MiB; is this the "
+                         f"right {what}?")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise InputError(f"{path}: byte {e.start + 1} is not UTF-8 text; save the {what} "
+                         "as UTF-8") from None
+
+
+def read_yaml(path: Path) -> Any:
+    """Parse one YAML file, turning every failure into an InputError."""
+    return read_document(path).data
+
+
+def parse_yaml_text(text: str, path: Path) -> Any:
+    """Parse YAML read from ``path``, turning every failure into an InputError."""
+    return parse_document(text, path).data
+
+
+def read_document(path: Path) -> Document:
+    """One YAML input file, parsed, with its nodes for the lines of errors."""
+    return parse_document(read_text(path), path)
+
+
+def parse_document(text: str, path: Path) -> Document:
+    """YAML read from ``path``, parsed; every failure is an InputError naming its line."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()  # type: ignore[no-untyped-call]
+        data = None if node is None else loader.construct_document(node)  # type: ignore[no-untyped-call]
+    except yaml.reader.ReaderError as e:  # a character YAML does not allow, such as NUL
+        line = text.count("\n", 0, e.position) + 1
+        column = e.position - (text.rfind("\n", 0, e.position) + 1) + 1
+        raise InputError(f"{path}: line {line}, column {column}: not valid YAML: the "
+                         f"character #x{e.character:04x} cannot be in YAML; remove it"
+                         ) from None
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
+        problem = getattr(e, "problem", None) or "cannot parse"
+        raise InputError(f"{path}: {where}: not valid YAML: {problem}") from None
+    except ValueError as e:  # one that construct_object does not see: none is known
+        raise InputError(f"{path}: not usable YAML: {cut(str(e))}") from None
+    except RecursionError:
+        raise InputError(f"{path}: nested too deeply to read") from None
+    finally:
+        loader.dispose()  # type: ignore[no-untyped-call]
+    return Document(path, data, node)
+
+
+# -- documents and their errors ------------------------------------------------------
+
+M = TypeVar("M")
+
+
+@dataclass(frozen=True)
+class Document:
+    """A parsed input file: its data and the YAML node tree it came from (None: empty)."""
+
+    path: Path
+    data: Any
+    node: yaml.Node | None = None
+
+    def validate(self, shape: type[M] | TypeAdapter[M], at: Loc = (),
+                 context: dict[str, Any] | None = None, where: Loc | None = None) -> M:
+        """The value at ``at`` checked against ``shape``; an error names ``where``
+        (default: the field that is wrong)."""
+        adapter = shape if isinstance(shape, TypeAdapter) else _adapter(shape)
+        try:
+            return adapter.validate_python(self.value_at(at), context=context)
+        except ValidationError as e:
+            raise self.explain(e, at, where) from None
+
+    def value_at(self, loc: Loc) -> Any:
+        value = self.data
+        for part in loc:
+            value = value[part]
+        return value
+
+    def explain(self, error: ValidationError, at: Loc = (), where: Loc | None = None
+                ) -> InputError:
+        """The first problem of ``error`` (raised for the value at ``at``) as one error."""
+        item = error.errors(include_url=False)[0]
+        loc, message, problem = (*at, *item["loc"]), item["msg"], item["type"]
+        line = loc
+        if problem == "missing":
+            loc, line = loc[:-1], loc[:-1]
+            message = f"missing field {cut(item['loc'][-1])}"
+        elif problem == "unknown_field":
+            line = (*loc, item["ctx"]["key"])
+        elif problem in ("model_type", "model_attributes_type", "dict_type"):
+            got = kind(item["input"])
+            if not self.path_of(loc):  # the whole file: never echo it (it may hold anything)
+                got = f"{type(item['input']).__name__}; is this the right file?"
+            message = f"expected a mapping (fields as 'key: value'), got {got}"
+        elif problem in ("list_type", "tuple_type"):
+            message = f"expected a list, got {kind(item['input'])}"
+        return self.fail(loc if where is None else where, message, line)
+
+    def fail(self, loc: Loc, message: str, line: Loc | None = None) -> InputError:
+        """An error in this file at ``loc``: its field path, the message and its line
+        (that of ``line``, by default of ``loc``)."""
+        where = ".".join(self.path_of(loc)).replace(".[", "[") or "top level"
+        if len(where) > ECHO_CHARS:  # a field path may hold a key of any length
+            where = where[:ECHO_CHARS - 3] + "..."
+        number = self.line(loc if line is None else line)
+        suffix = f" (line {number})" if number is not None else ""
+        return InputError(f"{self.path}: {where}: {message}{suffix}")
+
+    def path_of(self, loc: Loc) -> list[str]:
+        """The parts of ``loc`` that are keys and indices of the data (pydantic adds the
+        names of union members), as a field path shows them."""
+        parts, value = [], self.data
+        for part in loc:
+            if isinstance(value, dict) and part in value:
+                parts.append(str(part))
+            elif isinstance(value, list) and isinstance(part, int) and part < len(value):
+                parts.append(f"[{part}]")
+            else:
+                continue
+            value = value[part]
+        return parts
+
+    def line(self, loc: Loc) -> int | None:
+        """The line (from 1) of the value at ``loc``, or of the deepest part of it found."""
+        node = self.node
+        if node is None:
+            return None
+        for part in loc:
+            child = _child(node, part)
+            if child is not None:
+                node = child
+        return int(node.start_mark.line) + 1
+
+
+def _child(node: yaml.Node, part: str | int) -> yaml.Node | None:
+    if isinstance(node, yaml.MappingNode):
+        for key, value in node.value:
+            if key.value == part:
+                return value  # type: ignore[no-any-return]
+    elif isinstance(node, yaml.SequenceNode) and isinstance(part, int) \
+            and 0 <= part < len(node.value):
+        return node.value[part]  # type: ignore[no-any-return]
+    return None
+
+
+_ADAPTERS: dict[Any, TypeAdapter[Any]] = {}
+
+
+def _adapter(shape: type[M]) -> TypeAdapter[M]:
+    if shape not in _ADAPTERS:  # building one is costly; the shapes are few
+        _ADAPTERS[shape] = TypeAdapter(shape)
+    return _ADAPTERS[shape]
+
+
+# -- shapes -------------------------------------------------------------------------
+
+
+def problem(message: str, **ctx: Any) -> PydanticCustomError:
+    """A validation failure whose message is ``message`` as it is."""
+    # The message goes in as a value, not as the template: braces in it stay text.
+    return PydanticCustomError("hrcplan", "{message}", {"message": message, **ctx})
+
+
+class Shape(BaseModel):
+    """The shape of (part of) an input file: known fields only, frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _known_fields(cls, data: Any) -> Any:
+        """An unknown field is named with the fields there are (``extra="forbid"`` alone
+        would not list them)."""
+        if isinstance(data, dict):
+            unknown = sorted(set(data) - set(cls.model_fields))
+            if unknown:
+                raise PydanticCustomError(
+                    "unknown_field", "{message}",
+                    {"message": f"unknown field {cut(unknown[0])}; expected one of: "
+                                f"{', '.join(cls.model_fields)}", "key": unknown[0]})
+        return data
+
+
+def number(value: Any, low: float, high: float) -> float:
+    """``value`` as a number in [low, high]; high is at most MAX_VALUE, and a value other
+    than 0 is at least MIN_MAGNITUDE."""
+    high = min(high, MAX_VALUE)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise problem(f"expected a number, got {kind(value)}")
+    # A huge int overflows float(): compare it as it is.
+    if not isinstance(value, int) and not math.isfinite(value):
+        raise problem(f"expected a finite number, got {value}")
+    if not low <= value <= high:
+        raise problem(f"{cut(value)} is outside [{low:g}, {high:g}]")
+    if value != 0 and abs(value) < MIN_MAGNITUDE:
+        raise problem(f"{value!r} is too small: give 0 or at least {MIN_MAGNITUDE:g}")
+    return float(value)
+
+
+def between(low: float, high: float) -> PlainValidator:
+    """A number field in [low, high] (see ``number``)."""
+    return PlainValidator(lambda value: number(value, low, high))
+
+
+def whole(low: int, high: int) -> PlainValidator:
+    """A whole-number field in [low, high]."""
+
+    def check(value: Any) -> int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise problem(f"expected a whole number, got {kind(value)}")
+        if not low <= value <= high:
+            raise problem(f"{cut(value)} is outside [{low}, {high}]")
+        return value
+
+    return PlainValidator(check)
+
+
+def non_empty(message: str) -> AfterValidator:
+    """A list that must hold something; ``message`` says what."""
+
+    def check(values: Sequence[Any]) -> Sequence[Any]:
+        if not values:
+            raise problem(message)
+        return values
+
+    return AfterValidator(check)
+
+
+def text(message: str, test: Callable[[str], bool] = bool) -> PlainValidator:
+    """A text field that passes ``test``; ``message`` says what is expected, for a value
+    (``{value}``) that is not text or does not pass."""
+
+    def check(value: Any) -> str:
+        if not isinstance(value, str) or not test(value):
+            raise problem(message.format(value=cut(value)))
+        return value
+
+    return PlainValidator(check)
+
+
+def _name(value: Any) -> str:
+    if not isinstance(value, str) or not NAME.fullmatch(value) or len(value) > MAX_NAME:
+        raise problem(f"{cut(value)} is not a valid PDDL name: use lowercase letters, digits, "
+                      f"'-' and '_', starting with a letter, at most {MAX_NAME} characters")
+    if value in RESERVED:
+        raise problem(f"{value!r} is a PDDL keyword; choose another name")
+    return value
+
+
+def _word(value: Any) -> str:
+    if not isinstance(value, str) or not NAME.fullmatch(value) or len(value) > MAX_NAME:
+        raise problem(f"{cut(value)} is not a valid PDDL name")
+    return value
+
+
+def _fact(value: Any) -> Atom:
+    if isinstance(value, list):
+        parts = value
+    elif isinstance(value, str):
+        parts = value.strip().removeprefix("(").removesuffix(")").split()
+    else:
+        raise problem(f"expected a fact like 'at blue wp5', got {kind(value)}")
+    if not parts:
+        raise problem("empty fact; write it like 'at blue wp5'")
+    return (_word(parts[0]), *(_name(p) for p in parts[1:]))
+
+
+def _flag(value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise problem(f"expected true or false, got {cut(value)}")
+    return value
+
+
+Name = Annotated[str, PlainValidator(_name)]
+"""An object's, agent's or location's name: a PDDL name, not a keyword."""
+Word = Annotated[str, PlainValidator(_word)]
+"""A name of the domain's vocabulary (a predicate, type or action), checked against the
+domain later: keywords such as ``at`` may be among them."""
+Fact = Annotated[Atom, PlainValidator(_fact)]
+"""A fact as ``at blue wp5``, ``(at blue wp5)`` or ``[at, blue, wp5]``."""
+Flag = Annotated[bool, PlainValidator(_flag)]
+"""true or false (not 1, not "yes")."""
+FilePath = Annotated[str, text("expected a file path, got {value}")]
+"""A file's path, relative to the file that names it."""
