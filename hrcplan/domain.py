@@ -276,16 +276,8 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
         classical = DomainParser()(classical_text)
     except Exception as e:  # the pddl package raises its own errors and lark's
         raise DomainError(f"{twin_path}: cannot parse: {str(e)[:300]}") from None
-    roles_data = None
-    if roles_text:
-        from hrcplan.scenario import parse_yaml_text
-
-        try:
-            roles_data = parse_yaml_text(roles_text, directory / ROLES_FILE)
-        except InputError as e:  # a domain's file: a domain error
-            raise DomainError(str(e)) from None
     roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
-                        location_type, declared_roles(directory, roles_data), path)
+                        location_type, declared_roles(directory, roles_text), path)
     schemas: dict[str, ActionSchema] = {}
     for action, op in {**durative.operators, **durative.durative_operators}.items():
         params = tuple(op.variable_list.items())

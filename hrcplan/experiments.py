@@ -13,28 +13,35 @@ import random
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
+
+from pydantic import Field, TypeAdapter
 
 from hrcplan.cache import PlanCache
 from hrcplan.errors import InputError
 from hrcplan.files import write_whole
-from hrcplan.pipeline import scenario_domain, solve
-from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Options
-from hrcplan.scenario import (
-    COMPONENTS,
+from hrcplan.inputs import (
     MIN_MAGNITUDE,
-    AgentKind,
-    Fields,
-    Scenario,
+    Document,
+    FilePath,
+    Flag,
+    Shape,
+    between,
     cut,
     listing,
-    load_scenario,
-    read_yaml,
+    non_empty,
+    read_document,
+    valid,
+    whole,
 )
+from hrcplan.pipeline import scenario_domain, solve
+from hrcplan.planners import DEFAULT_PLANNER, PLANNERS, Options
+from hrcplan.scenario import AgentKind, Scenario, load_scenario
 from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
+from hrcplan.state import COMPONENTS, Change, Level
 from hrcplan.sweep import RunSpec, aggregate, grouped, pct
-from hrcplan.timeline import Change, Event, load_timeline
+from hrcplan.timeline import Event, load_timeline
 
 MAX_COSTS = 1000
 MAX_SWEEP_RUNS = 10**6
@@ -254,95 +261,137 @@ def draw_fig5(points: Sequence[dict[str, Any]], path: Path, human: str) -> None:
 
 # -- general grids -------------------------------------------------------------------
 
-GRID_FIELDS = ("scenarios", "timeline", "runs", "seed", "timeout", "vary")
 RUN_PARAMETERS = ("model", "planner", "max_replans", "sensing", "sensor.sigma",
                   "sensor.delay", "sensor.drop", "sensor.period", "sensor.resolution")
 SCENARIO_PARAMETERS = ("base_cost", "time_weight")
 """Fields of the scenario a grid may set, replacing the file's values."""
 MAX_WEIGHT = 1e6
+_SENSINGS = [s.value for s in Sensing]
+
+
+def _adapter(check: Any) -> TypeAdapter[Any]:
+    return TypeAdapter(Annotated[Any, check])
+
+
+PARAMETER_VALUES: dict[str, TypeAdapter[Any]] = {
+    "model": TypeAdapter(Flag),
+    "sensing": _adapter(valid(lambda v: v in _SENSINGS,
+                              f"{{value}}: choose from {', '.join(_SENSINGS)}")),
+    "planner": _adapter(valid(lambda v: isinstance(v, str) and v in PLANNERS,
+                              f"unknown planner {{value}}; choose from {', '.join(PLANNERS)}")),
+    "max_replans": _adapter(valid(lambda v: type(v) is int and v >= 0,
+                                  "{value}: give whole numbers from 0")),
+    **{f"sensor.{field}": _adapter(between(0, 0.99 if field == "drop" else 1e6))
+       for field in ("sigma", "delay", "drop", "period", "resolution")},
+    **{field: _adapter(between(0, MAX_WEIGHT)) for field in SCENARIO_PARAMETERS},
+    "case": _adapter(valid(lambda v: not isinstance(v, bool) and v in CASE_DRAWS,
+                           "{value}: Table I's case is 1 (the human stops contributing) or "
+                           "2 (a random level from the start)")),
+}
+"""What each parameter a grid varies takes, but a state component (AGENT.COMPONENT)."""
+_LEVEL: TypeAdapter[float] = TypeAdapter(Level)
+
+
+class GridFile(Shape):
+    """A grid config (``hrcplan sweep grid``): its scenarios and timeline (paths relative
+    to it), runs per point, and the values each varied parameter takes."""
+
+    scenarios: Annotated[tuple[FilePath, ...], non_empty("give at least one scenario file")]
+    timeline: FilePath | None = None
+    runs: Annotated[int, whole(1, 10**6)] = 10
+    seed: Annotated[int, whole(0, 2**31 - 1)] = 1
+    timeout: Annotated[float, between(0.1, 1e6)] = 30.0
+    vary: dict[str, Annotated[list[Any], non_empty("give at least one value")]] = \
+        Field(default_factory=dict)
 
 
 def grid_specs(config_path: Path, cache: PlanCache | None = None
                ) -> tuple[list[RunSpec], dict[str, Any]]:
     """The runs of a grid config: every combination of the ``vary`` values, ``runs`` each
     (``cache``: the sweep's plan cache, for the nominal plans of case 1's window)."""
-    f = Fields(config_path)
-    data = f.mapping(read_yaml(config_path), "top level")
-    f.only(data, GRID_FIELDS, "")
-    base = config_path.parent
-    names = [_path(f, s, f"scenarios[{i}]")
-             for i, s in enumerate(f.items(f.required(data, "scenarios", ""), "scenarios"))]
-    if not names:
-        raise f.fail("scenarios", "give at least one scenario file")
-    loaded: list[Scenario] = []
-    for i, name in enumerate(names):
-        if not (base / name).is_file():
-            raise f.fail(f"scenarios[{i}]", f"{base / name}: no such file; paths are relative "
-                         "to this config file")
-        if (base / name).resolve() in {s.path.resolve() for s in loaded}:
-            raise f.fail(f"scenarios[{i}]", f"{name} is listed twice")
-        loaded.append(load_scenario(base / name))
-    # Resolved: workers (Dask's too) may run in another directory.
-    timeline = str((base / _path(f, data["timeline"], "timeline")).resolve()) \
-        if data.get("timeline") else None
-    for i, scenario in enumerate(loaded):  # the timeline must fit every scenario, up front
-        if timeline is not None:
-            try:
-                load_timeline(Path(timeline), scenario, scenario_domain(scenario).actions)
-            except InputError as e:
-                raise f.fail("timeline", f"does not fit scenarios[{i}] ({names[i]}): {e}"
-                             ) from None
-    runs = f.whole(data.get("runs", 10), "runs", 1, 10**6)
-    seed = f.whole(data.get("seed", 1), "seed", 0, 2**31 - 1)
-    timeout = f.number(data.get("timeout", 30), "timeout", 0.1, 1e6)
-    vary = f.mapping(data.get("vary", {}), "vary")
-    axes: list[tuple[str, list[Any]]] = []
-    for name, values in vary.items():
-        values = f.items(values, f"vary.{name}")
-        if not values:
-            raise f.fail(f"vary.{name}", "give at least one value")
-        _check_parameter(f, name, values, loaded)
+    doc = read_document(config_path)
+    grid = doc.validate(GridFile)
+    scenarios = _grid_scenarios(doc, grid)
+    timeline = _grid_timeline(doc, grid, scenarios)
+    for name, values in grid.vary.items():
+        _check_parameter(doc, name, values, scenarios)
         if len({(type(v) is bool, v) for v in values}) < len(values):  # 1 and 1.0 are one
-            raise f.fail(f"vary.{name}", f"a value is listed twice in {cut(values)}")
-        axes.append((name, values))
-    total = len(names) * math.prod(len(values) for _, values in axes) * runs
+            raise doc.fail(("vary", name), f"a value is listed twice in {cut(values)}")
+    total = len(scenarios) * math.prod(len(values) for values in grid.vary.values()) * grid.runs
     if total > MAX_SWEEP_RUNS:
-        raise f.fail("vary", f"{total} runs (scenarios x combinations x runs), more than "
-                     f"{MAX_SWEEP_RUNS}; vary fewer values, or lower runs")
-    specs = []
-    for name, scenario in zip(names, loaded, strict=True):
-        path = str(scenario.path.resolve())
-        window = None
-        if "case" in vary:  # case 1's change times: over the nominal plan of the file's scenario
-            window = (0.0, nominal_makespan(scenario, DEFAULT_PLANNER,
-                                            Options(timeout_s=timeout, seed=seed), cache))
-        for combo in itertools.product(*(values for _, values in axes)):
-            params = tuple(zip((n for n, _ in axes), combo, strict=True))
-            settings = {k: v for k, v in params if k in (*RUN_PARAMETERS, "case")}
-            fields = tuple((k, float(v)) for k, v in params if k in SCENARIO_PARAMETERS)
-            states = tuple(_state_event(k, v) for k, v in params
-                           if k not in (*RUN_PARAMETERS, *SCENARIO_PARAMETERS, "case"))
-            group = " ".join([name, *(f"{k}={v}" for k, v in params)])
-            for i in range(runs):
-                run_seed = random.Random(f"grid/{seed}/{group}/{i}").randrange(2**31)
-                events = states
-                if window is not None:  # Table I's draws: the same for every point
-                    event, run_seed = case_draw(settings["case"], scenario, seed, i, window)
-                    events = (*states, event)
-                sensing = settings.get("sensing")
-                specs.append(RunSpec(
-                    key=f"{group}/{i:04d}", group=group, scenario=path, seed=run_seed,
-                    model=bool(settings.get("model", True)) and sensing != "none",
-                    sensing=str(sensing) if sensing is not None else None,
-                    sensor=tuple((k.split(".")[1], float(v)) for k, v in params
-                                 if k.startswith("sensor.")),
-                    planner=str(settings.get("planner", DEFAULT_PLANNER)),
-                    max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
-                    planner_seed=seed, timeout_s=timeout, events=events, timeline=timeline,
-                    scenario_fields=fields, params=(("scenario", name), *params)))
-    config = {"kind": "grid", "scenarios": names, "timeline": timeline, "runs": runs,
-              "seed": seed, "timeout": timeout, "vary": {k: v for k, v in axes}}
+        raise doc.fail(("vary",), f"{total} runs (scenarios x combinations x runs), more than "
+                       f"{MAX_SWEEP_RUNS}; vary fewer values, or lower runs")
+    specs = [spec for name, scenario in zip(grid.scenarios, scenarios, strict=True)
+             for spec in _grid_runs(name, scenario, grid, timeline, cache)]
+    config = {"kind": "grid", "scenarios": list(grid.scenarios), "timeline": timeline,
+              "runs": grid.runs, "seed": grid.seed, "timeout": grid.timeout,
+              "vary": dict(grid.vary)}
     return specs, config
+
+
+def _grid_scenarios(doc: Document, grid: GridFile) -> list[Scenario]:
+    loaded: list[Scenario] = []
+    for i, name in enumerate(grid.scenarios):
+        path = doc.path.parent / name
+        if not path.is_file():
+            raise doc.fail(("scenarios", i), f"{path}: no such file; paths are relative to "
+                           "this config file")
+        if path.resolve() in {s.path.resolve() for s in loaded}:
+            raise doc.fail(("scenarios", i), f"{name} is listed twice")
+        loaded.append(load_scenario(path))
+    return loaded
+
+
+def _grid_timeline(doc: Document, grid: GridFile, scenarios: Sequence[Scenario]) -> str | None:
+    """The grid's timeline, resolved (workers, Dask's too, may run in another directory),
+    checked up front against every scenario."""
+    if grid.timeline is None:
+        return None
+    timeline = (doc.path.parent / grid.timeline).resolve()
+    for i, scenario in enumerate(scenarios):
+        try:
+            load_timeline(timeline, scenario, scenario_domain(scenario).actions)
+        except InputError as e:  # its own file and line are in the message
+            raise InputError(f"{doc.path}: timeline: does not fit scenarios[{i}] "
+                             f"({grid.scenarios[i]}): {e}") from None
+    return str(timeline)
+
+
+def _grid_runs(name: str, scenario: Scenario, grid: GridFile, timeline: str | None,
+               cache: PlanCache | None) -> list[RunSpec]:
+    """The runs of one scenario of a grid: ``grid.runs`` at each point."""
+    path = str(scenario.path.resolve())
+    window = None
+    if "case" in grid.vary:  # case 1's change times: over the nominal plan of the scenario
+        window = (0.0, nominal_makespan(scenario, DEFAULT_PLANNER,
+                                        Options(timeout_s=grid.timeout, seed=grid.seed), cache))
+    specs = []
+    for combo in itertools.product(*grid.vary.values()):
+        params = tuple(zip(grid.vary, combo, strict=True))
+        settings = {k: v for k, v in params if k in (*RUN_PARAMETERS, "case")}
+        fields = tuple((k, float(v)) for k, v in params if k in SCENARIO_PARAMETERS)
+        states = tuple(_state_event(k, v) for k, v in params
+                       if k not in (*RUN_PARAMETERS, *SCENARIO_PARAMETERS, "case"))
+        group = " ".join([name, *(f"{k}={v}" for k, v in params)])
+        for i in range(grid.runs):
+            run_seed = random.Random(f"grid/{grid.seed}/{group}/{i}").randrange(2**31)
+            events = states
+            if window is not None:  # Table I's draws: the same for every point
+                event, run_seed = case_draw(settings["case"], scenario, grid.seed, i, window)
+                events = (*states, event)
+            sensing = settings.get("sensing")
+            specs.append(RunSpec(
+                key=f"{group}/{i:04d}", group=group, scenario=path, seed=run_seed,
+                model=bool(settings.get("model", True)) and sensing != "none",
+                sensing=str(sensing) if sensing is not None else None,
+                sensor=tuple((k.split(".")[1], float(v)) for k, v in params
+                             if k.startswith("sensor.")),
+                planner=str(settings.get("planner", DEFAULT_PLANNER)),
+                max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
+                planner_seed=grid.seed, timeout_s=grid.timeout, events=events,
+                timeline=timeline, scenario_fields=fields,
+                params=(("scenario", name), *params)))
+    return specs
 
 
 def grid_points(specs: Sequence[RunSpec], rows: Sequence[dict[str, Any]],
@@ -361,64 +410,28 @@ def _state_event(name: str, value: Any) -> Event:
                  at=0.0)
 
 
-def _path(f: Fields, value: Any, where: str) -> str:
-    if not isinstance(value, str) or not value:
-        raise f.fail(where, f"expected a file path, got {value!r}")
-    return value
-
-
-def _check_parameter(f: Fields, name: str, values: list[Any],
+def _check_parameter(doc: Document, name: str, values: list[Any],
                      scenarios: Sequence[Scenario]) -> None:
-    where = f"vary.{name}"
-    if name == "model":
-        if any(not isinstance(v, bool) for v in values):
-            raise f.fail(where, "values must be true or false")
-        return
-    if name == "sensing":
-        choices = [s.value for s in Sensing]
-        for v in values:
-            if v not in choices:
-                raise f.fail(where, f"{v!r}: choose from {', '.join(choices)}")
-        return
-    if name.startswith("sensor.") and name in RUN_PARAMETERS:
-        field = name.split(".", 1)[1]
-        for v in values:
-            f.number(v, where, 0, 0.99 if field == "drop" else 1e6)
-        return
-    if name == "planner":
-        for v in values:
-            if not isinstance(v, str) or v not in PLANNERS:
-                raise f.fail(where, f"unknown planner {v!r}; choose from {', '.join(PLANNERS)}")
-        return
-    if name == "max_replans":
-        for v in values:
-            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise f.fail(where, f"{v!r}: give whole numbers from 0")
-        return
-    if name in SCENARIO_PARAMETERS:
-        for v in values:
-            f.number(v, where, 0, MAX_WEIGHT)
-        return
-    if name == "case":
-        for v in values:
-            if v not in CASE_DRAWS or isinstance(v, bool):
-                raise f.fail(where, f"{v!r}: Table I's case is 1 (the human stops "
-                             "contributing) or 2 (a random level from the start)")
-        for scenario in scenarios:
-            human_of(scenario)
+    """Every value of the varied ``name`` fits it, in every scenario."""
+    where = ("vary", name)
+    if name in PARAMETER_VALUES:
+        for i in range(len(values)):
+            doc.validate(PARAMETER_VALUES[name], (*where, i), where=where)
+        if name == "case":
+            for scenario in scenarios:
+                human_of(scenario)
         return
     parts = name.split(".")
     if len(parts) not in (2, 3) or parts[1] not in COMPONENTS or \
             (len(parts) == 3 and parts[1] != "capacity"):
-        raise f.fail(where, "vary model, sensing, sensor.sigma (.delay, .drop, .period, "
-                     ".resolution), planner, max_replans, base_cost, time_weight, case, or a "
-                     "state component as AGENT.knowledge, AGENT.motivation, AGENT.capacity or "
-                     "AGENT.capacity.LOCATION")
+        raise doc.fail(where, "vary model, sensing, sensor.sigma (.delay, .drop, .period, "
+                       ".resolution), planner, max_replans, base_cost, time_weight, case, or a "
+                       "state component as AGENT.knowledge, AGENT.motivation, AGENT.capacity "
+                       "or AGENT.capacity.LOCATION")
     for scenario in scenarios:
         if parts[0] not in {a.name for a in scenario.agents}:
-            raise f.fail(where, f"no agent {parts[0]!r} in {scenario.path}")
+            raise doc.fail(where, f"no agent {parts[0]!r} in {scenario.path}")
         if len(parts) == 3 and parts[2] not in scenario.locations:
-            raise f.fail(where, f"no location {parts[2]!r} in {scenario.path}")
-        for v in values:
-            f.number(v, where, 0, scenario.state.max_cost)
-
+            raise doc.fail(where, f"no location {parts[2]!r} in {scenario.path}")
+        for i in range(len(values)):
+            doc.validate(_LEVEL, (*where, i), {"max_cost": scenario.state.max_cost}, where)

@@ -387,16 +387,21 @@ def non_empty(message: str) -> AfterValidator:
     return AfterValidator(check)
 
 
-def text(message: str, test: Callable[[str], bool] = bool) -> PlainValidator:
-    """A text field that passes ``test``; ``message`` says what is expected, for a value
-    (``{value}``) that is not text or does not pass."""
+def valid(test: Callable[[Any], bool], message: str) -> PlainValidator:
+    """A field whose value passes ``test``; ``message`` says what is expected, with
+    ``{value}`` for the value given."""
 
-    def check(value: Any) -> str:
-        if not isinstance(value, str) or not test(value):
+    def check(value: Any) -> Any:
+        if not test(value):
             raise problem(message.format(value=cut(value)))
         return value
 
     return PlainValidator(check)
+
+
+def is_text(value: Any) -> bool:
+    """Whether ``value`` is text, and not empty."""
+    return isinstance(value, str) and value != ""
 
 
 def _name(value: Any) -> str:
@@ -441,5 +446,5 @@ Fact = Annotated[Atom, PlainValidator(_fact)]
 """A fact as ``at blue wp5``, ``(at blue wp5)`` or ``[at, blue, wp5]``."""
 Flag = Annotated[bool, PlainValidator(_flag)]
 """true or false (not 1, not "yes")."""
-FilePath = Annotated[str, text("expected a file path, got {value}")]
+FilePath = Annotated[str, valid(is_text, "expected a file path, got {value}")]
 """A file's path, relative to the file that names it."""

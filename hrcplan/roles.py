@@ -15,9 +15,12 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
-from hrcplan.errors import DomainError
+from pydantic import PlainValidator
+
+from hrcplan.errors import DomainError, InputError
+from hrcplan.inputs import Shape, parse_document, problem
 
 ROLES_FILE = "domain.yaml"
 ROLE_NAMES = ("location", "agent_at", "object_at", "holds", "hands_free")
@@ -41,24 +44,32 @@ class Roles:
     hands_free: str | None = None
 
 
-def declared_roles(directory: Path, data: Any) -> dict[str, str]:
-    """The ``roles:`` of a parsed domain.yaml (``data``), checked for shape."""
-    path = directory / ROLES_FILE
-    if data is None:
-        return {}
-    if not isinstance(data, dict) or set(data) - {"roles"}:
-        raise DomainError(f"{path}: expected one field, roles: {{ROLE: NAME, ...}}")
-    roles = data.get("roles") or {}
-    if not isinstance(roles, dict):
-        raise DomainError(f"{path}: roles: expected a mapping of ROLE: NAME")
-    for role, name in roles.items():
-        if role not in ROLE_NAMES:
-            raise DomainError(f"{path}: roles.{role}: unknown role; the roles are "
-                              f"{', '.join(ROLE_NAMES)}")
-        if not isinstance(name, str):
-            raise DomainError(f"{path}: roles.{role}: expected a type or predicate name, "
-                              f"got {type(name).__name__}")
-    return {str(k): v.lower() for k, v in roles.items()}
+def _role(value: Any) -> str:
+    if value not in ROLE_NAMES:
+        raise problem(f"unknown role; the roles are {', '.join(ROLE_NAMES)}")
+    return str(value)
+
+
+def _role_name(value: Any) -> str:
+    if not isinstance(value, str):
+        raise problem(f"expected a type or predicate name, got {type(value).__name__}")
+    return value.lower()
+
+
+class RolesFile(Shape):
+    """A domain's ``domain.yaml``: ``roles: {ROLE: NAME, ...}``."""
+
+    roles: dict[Annotated[str, PlainValidator(_role)],
+                Annotated[str, PlainValidator(_role_name)]] | None = None
+
+
+def declared_roles(directory: Path, text: str) -> dict[str, str]:
+    """The ``roles:`` of a domain's domain.yaml (its ``text``; empty: none declared)."""
+    try:
+        doc = parse_document(text, directory / ROLES_FILE)
+        return dict(doc.validate(RolesFile).roles or {}) if doc.data is not None else {}
+    except InputError as e:  # a domain's file: a domain error
+        raise DomainError(str(e)) from None
 
 
 def infer_roles(predicates: Mapping[str, tuple[str, ...]], types: Mapping[str, str],

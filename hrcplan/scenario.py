@@ -32,10 +32,11 @@ from hrcplan.inputs import (
     Shape,
     Word,
     between,
+    is_text,
     non_empty,
     problem,
     read_document,
-    text,
+    valid,
 )
 from hrcplan.inputs import Atom as Atom
 from hrcplan.inputs import cut as cut
@@ -136,8 +137,8 @@ class ScenarioFile(Shape):
     fact arguments here (``load_scenario``), predicates and types against the domain."""
 
     name: Name | None = None
-    domain: Annotated[str, text("expected the path of a domain directory, e.g. "
-                                "../domains/paper")]
+    domain: Annotated[str, valid(is_text, "expected the path of a domain directory, e.g. "
+                                          "../domains/paper")]
     base_cost: Annotated[float, between(0, MAX_VALUE)] = 1.0
     time_weight: Annotated[float, between(0, MAX_VALUE)] = 0.1
     locations: tuple[Name, ...]
