@@ -184,10 +184,8 @@ def read_document(path: Path) -> Document:
 
 def parse_document(text: str, path: Path) -> Document:
     """YAML read from ``path``, parsed; every failure is an InputError naming its line."""
-    loader = _Loader(text)
     try:
-        node = loader.get_single_node()  # type: ignore[no-untyped-call]
-        data = None if node is None else loader.construct_document(node)  # type: ignore[no-untyped-call]
+        node, data = _load(text)
     except yaml.reader.ReaderError as e:  # a character YAML does not allow, such as NUL
         line = text.count("\n", 0, e.position) + 1
         column = e.position - (text.rfind("\n", 0, e.position) + 1) + 1
@@ -203,9 +201,17 @@ def parse_document(text: str, path: Path) -> Document:
         raise InputError(f"{path}: not usable YAML: {cut(str(e))}") from None
     except RecursionError:
         raise InputError(f"{path}: nested too deeply to read") from None
+    return Document(path, data, node)
+
+
+def _load(text: str) -> tuple[yaml.Node | None, Any]:
+    """The node tree of a YAML text and the data it stands for."""
+    loader = _Loader(text)
+    try:
+        node = loader.get_single_node()  # type: ignore[no-untyped-call]
+        return node, None if node is None else loader.construct_document(node)  # type: ignore[no-untyped-call]
     finally:
         loader.dispose()  # type: ignore[no-untyped-call]
-    return Document(path, data, node)
 
 
 # -- documents and their errors ------------------------------------------------------
