@@ -208,10 +208,10 @@ def _load(text: str) -> tuple[yaml.Node | None, Any]:
     """The node tree of a YAML text and the data it stands for."""
     loader = _Loader(text)
     try:
-        node = loader.get_single_node()  # type: ignore[no-untyped-call]
-        return node, None if node is None else loader.construct_document(node)  # type: ignore[no-untyped-call]
+        node = loader.get_single_node()
+        return node, None if node is None else loader.construct_document(node)
     finally:
-        loader.dispose()  # type: ignore[no-untyped-call]
+        loader.dispose()
 
 
 # -- documents and their errors ------------------------------------------------------

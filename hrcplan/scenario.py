@@ -45,7 +45,8 @@ from hrcplan.inputs import parse_yaml_text as parse_yaml_text
 from hrcplan.inputs import read_yaml as read_yaml
 from hrcplan.state import COMPONENTS as COMPONENTS
 from hrcplan.state import AgentState as AgentState
-from hrcplan.state import StateModel, read_state
+from hrcplan.state import StateModel as StateModel
+from hrcplan.state import read_state
 
 if TYPE_CHECKING:
     from hrcplan.roles import Roles

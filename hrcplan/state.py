@@ -157,7 +157,7 @@ class StateValues(Shape):
     @classmethod
     def of(cls, changes: Iterable[Change]) -> StateValues:
         """The values that make ``changes`` (already checked: they are not validated)."""
-        values: dict[str, float] = {}
+        values: dict[str, Any] = {}
         capacity: dict[str, float] = {}
         for change in changes:
             if change.component == "capacity":
@@ -165,8 +165,8 @@ class StateValues(Shape):
             else:
                 values[change.component] = change.value
         everywhere = list(capacity) == ["default"]
-        return cls.model_construct(**values, capacity=capacity["default"] if everywhere
-                                   else capacity or None)
+        values["capacity"] = capacity["default"] if everywhere else capacity or None
+        return cls.model_construct(None, **values)
 
 
 _AGENT_VALUES = TypeAdapter(dict[str, StateValues])
