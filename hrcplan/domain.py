@@ -171,7 +171,7 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
         classical_text = classical_twin(source, terms, agent_type, location_type, path)
     twin_path = directory / (CLASSICAL_FILE if not generated else f"{CLASSICAL_FILE} (generated)")
     classical = _parse_twin(classical_text, twin_path)
-    declared = declared_roles(directory, _roles_data(directory, roles_text))
+    declared = declared_roles(directory, roles_text)
     roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
                         location_type, declared, path)
     _check_twin(classical, schemas, terms, twin_path)
@@ -225,18 +225,6 @@ def _parse_twin(text: str, path: Path) -> Any:
         return DomainParser()(text)
     except Exception as e:  # the pddl package raises its own errors and lark's
         raise DomainError(f"{path}: cannot parse: {str(e)[:300]}") from None
-
-
-def _roles_data(directory: Path, roles_text: str) -> Any:
-    """The parsed ``domain.yaml``, or None without one."""
-    if not roles_text:
-        return None
-    from hrcplan.scenario import parse_yaml_text
-
-    try:
-        return parse_yaml_text(roles_text, directory / ROLES_FILE)
-    except InputError as e:  # a domain's file: a domain error
-        raise DomainError(str(e)) from None
 
 
 def _check_twin(classical: Any, schemas: Mapping[str, ActionSchema],
