@@ -109,7 +109,8 @@ class TimelineFile(Shape):
 def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Timeline:
     """Load a timeline (a path, or a shipped timeline's name); check agents, locations,
     values and action names (the domain's)."""
-    doc = read_document(locate(path, Kind.TIMELINE))
+    path = locate(path, Kind.TIMELINE)
+    doc = read_document(path)
     shape = doc.validate(TimelineFile, context={"max_cost": scenario.state.max_cost})
     known = set(actions)
     events = []
