@@ -29,10 +29,11 @@ if TYPE_CHECKING:
     from rich.table import Table
 
     from hrcplan.cache import PlanCache
-    from hrcplan.controller import Run, Settings
+    from hrcplan.controller import Controller, Run, Settings
     from hrcplan.messages import Command
     from hrcplan.pipeline import Planner
     from hrcplan.scenario import Scenario
+    from hrcplan.serve import Robots
     from hrcplan.sweep import Execution, RunSpec
     from hrcplan.timeline import Timeline
 
@@ -291,6 +292,19 @@ DelayOpt = Annotated[float, typer.Option(
 DropOpt = Annotated[float, typer.Option(
     "--sensor-drop", min=0.0, max=0.99, callback=_number,
     help="Noisy sensing: the share of readings lost.")]
+PlannerSeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
+                                             help="The planner's random seed.")]
+RunOutOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
+    "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory.")]
+FilterSigmaOpt = Annotated[float, typer.Option(
+    "--sensor-sigma", min=0.0, max=1e6, callback=_number,
+    help="Noisy sensing: the standard deviation the filter assumes of the readings.")]
+ClockOpt = Annotated[Clock, typer.Option(
+    "--clock", help="virtual: time moves with the world's advance messages; wall: "
+    "seconds since the start, times --time-scale.")]
+WorldOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--world", help="Start this command as the world and talk to it over its "
+    "stdin/stdout, e.g. 'python examples/bridge_world.py'.")]
 VerboseOpt = Annotated[int, typer.Option(
     "--verbose", "-v", count=True, help="Say on stderr what runs: each planner call and its "
     "time, VAL, plan cache hits, plans made (-vv: each program's command line too).")]
@@ -383,9 +397,7 @@ def simulate(
     json_output: JsonOpt = False,
     gantt: Annotated[Optional[Path], typer.Option(  # noqa: UP045
         "--gantt", help="Draw the run as a Gantt chart in this file (.png, .svg or .pdf).")] = None,
-    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
-    )] = None,
+    out: RunOutOpt = None,
     verbose: VerboseOpt = 0,
 ) -> None:
     """Simulate executing a scenario while agents' states change, replanning as needed."""
@@ -433,27 +445,17 @@ def run(
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
-    seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
-                                      help="The planner's random seed.")] = 1,
+    seed: PlannerSeedOpt = 1,
     no_model: NoModelOpt = False,
     sensing: SensingOpt = None,
-    sigma: Annotated[float, typer.Option(
-        "--sensor-sigma", min=0.0, max=1e6, callback=_number,
-        help="Noisy sensing: the standard deviation the filter assumes of the readings.")
-    ] = SensorModel.sigma,
+    sigma: FilterSigmaOpt = SensorModel.sigma,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
-    clock: Annotated[Clock, typer.Option(
-        "--clock", help="virtual: time moves with the world's advance messages; wall: "
-        "seconds since the start, times --time-scale.")] = Clock.VIRTUAL,
+    clock: ClockOpt = Clock.VIRTUAL,
     time_scale: Annotated[float, typer.Option(
         "--time-scale", min=1e-3, max=1e6, callback=_number,
         help="Wall clock: time units per second (20 runs a 50-unit move in 2.5 s).")] = 1.0,
-    world: Annotated[Optional[str], typer.Option(  # noqa: UP045
-        "--world", help="Start this command as the world and talk to it over its "
-        "stdin/stdout, e.g. 'python examples/bridge_world.py'.")] = None,
-    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
-    )] = None,
+    world: WorldOpt = None,
+    out: RunOutOpt = None,
     verbose: VerboseOpt = 0,
 ) -> None:
     """Run the plan controller live: JSON lines with a world on stdin/stdout (or --world).
@@ -463,34 +465,42 @@ def run(
     outcomes; with noisy they are a sensor's readings, filtered.
     """
     from hrcplan.controller import Controller
-    from hrcplan.live import drive
-    from hrcplan.report import command_note
     from hrcplan.scenario import load_scenario
-    from hrcplan.worlds.remote import connect
 
-    errors = _console(stderr=True)
     with _reported(verbose=verbose):
         settings = _settings(no_model, sensing, max_replans, seed, SensorModel(sigma=sigma))
         loaded = load_scenario(scenario, state)
         wall = WallClock(time_scale) if clock is Clock.WALL else None
         controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
                                 settings, clock=wall)
+        _drive_live(controller, world, wall, out)
 
-        def note(command: Command) -> None:
-            text = command_note(command)
-            if text is not None:
-                errors.print(text, markup=False, soft_wrap=True)
 
-        previous = signal.signal(signal.SIGTERM, _interrupt)
-        try:
-            with connect(world, note) as remote:
-                drive(controller, remote, wall)
-        except KeyboardInterrupt:
-            errors.print("interrupted: the run ended as a failure", soft_wrap=True)
-            raise typer.Exit(130) from None
-        finally:
-            signal.signal(signal.SIGTERM, previous)
-            _save_run(out, controller.result() if controller.end is not None else None)
+def _drive_live(controller: Controller, world: str | None, wall: WallClock | None,
+                out: Path | None) -> None:
+    """``run``'s loop: the controller against the world over the protocol, until the run
+    ends; SIGTERM and Ctrl-C end it as a failure. The run is kept in ``out``."""
+    from hrcplan.live import drive
+    from hrcplan.report import command_note
+    from hrcplan.worlds.remote import connect
+
+    errors = _console(stderr=True)
+
+    def note(command: Command) -> None:
+        text = command_note(command)
+        if text is not None:
+            errors.print(text, markup=False, soft_wrap=True)
+
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        with connect(world, note) as remote:
+            drive(controller, remote, wall)
+    except KeyboardInterrupt:
+        errors.print("interrupted: the run ended as a failure", soft_wrap=True)
+        raise typer.Exit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        _save_run(out, controller.result() if controller.end is not None else None)
 
 
 @app.command("world")
@@ -546,8 +556,7 @@ def serve(
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
-    seed: Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
-                                      help="The planner's random seed.")] = 1,
+    seed: PlannerSeedOpt = 1,
     no_model: NoModelOpt = False,
     sensing: Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
         "--sensing", help="What the controller makes of the operator's state reports: "
@@ -562,9 +571,7 @@ def serve(
         "--time-scale", min=1e-3, max=1e6, callback=_number,
         help="Time units per second of the wall clock (20 runs a 50-unit move in 2.5 s).")
     ] = 1.0,
-    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory."
-    )] = None,
+    out: RunOutOpt = None,
     verbose: VerboseOpt = 0,
 ) -> None:
     """Serve the operator console: the plan controller live, in the browser.
@@ -576,8 +583,7 @@ def serve(
     """
     from hrcplan.controller import Controller
     from hrcplan.scenario import load_scenario
-    from hrcplan.serve import Address, ConsoleWorld, OperatorClock, Robots, bind
-    from hrcplan.serve import serve as serve_console
+    from hrcplan.serve import OperatorClock, Robots
 
     with _reported(verbose=verbose):
         if robot not in {r.value for r in Robots}:
@@ -586,22 +592,31 @@ def serve(
         loaded = load_scenario(scenario, state)
         controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
                                 settings, clock=OperatorClock(time_scale))
-        world = ConsoleWorld(controller, Robots(robot),
-                             lambda text: _console(stderr=True).print(text, markup=False,
-                                                                       soft_wrap=True))
-        sock = bind(Address(host, port))
+        _serve_console(controller, Robots(robot), host, port, out)
 
-        def started(address: Address) -> None:
-            _console().print(f"hrcplan console for {loaded.name}: {address.url()}  (Ctrl-C "
-                             "stops it)", soft_wrap=True)
 
-        try:
-            serve_console(world, sock, host, started)
-        except KeyboardInterrupt:
-            raise typer.Exit(130) from None
-        finally:
-            _console(stderr=True).print("the console server stopped", soft_wrap=True)
-            _save_run(out, controller.result() if controller.end is not None else None)
+def _serve_console(controller: Controller, robots: Robots, host: str, port: int,
+                   out: Path | None) -> None:
+    """``serve``'s server, until Ctrl-C; the run is kept in ``out``."""
+    from hrcplan.serve import Address, ConsoleWorld, bind
+    from hrcplan.serve import serve as serve_console
+
+    world = ConsoleWorld(controller, robots,
+                         lambda text: _console(stderr=True).print(text, markup=False,
+                                                                   soft_wrap=True))
+    sock = bind(Address(host, port))
+
+    def started(address: Address) -> None:
+        _console().print(f"hrcplan console for {controller.scenario.name}: {address.url()}  "
+                         "(Ctrl-C stops it)", soft_wrap=True)
+
+    try:
+        serve_console(world, sock, host, started)
+    except KeyboardInterrupt:
+        raise typer.Exit(130) from None
+    finally:
+        _console(stderr=True).print("the console server stopped", soft_wrap=True)
+        _save_run(out, controller.result() if controller.end is not None else None)
 
 
 @app.command("examples")

@@ -32,7 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 from importlib import resources
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hrcplan.clock import WallClock
 from hrcplan.controller import Controller
@@ -53,6 +53,9 @@ from hrcplan.messages import (
 )
 from hrcplan.report import run_json
 from hrcplan.scenario import AgentKind, Scenario
+
+if TYPE_CHECKING:
+    from starlette.websockets import WebSocket
 
 MAX_MESSAGE = 64 * 1024
 """The largest WebSocket message read, in bytes (a protocol message is far smaller)."""
@@ -307,6 +310,22 @@ def page() -> str:
     return resources.files("hrcplan").joinpath("static/console.html").read_text("utf-8")
 
 
+async def _hear(websocket: WebSocket, world: ConsoleWorld, client: _Client) -> None:
+    """Hand each message of ``client``'s connection to the world, until it closes."""
+    while True:
+        message = await websocket.receive()
+        if message["type"] == "websocket.disconnect":
+            return
+        text = message.get("text")
+        if text is None:
+            try:
+                text = (message.get("bytes") or b"").decode("utf-8")
+            except UnicodeDecodeError:
+                world.refuse(client, "the message is not UTF-8 text")
+                continue
+        world.hear(client, text)
+
+
 def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
     """The console's ASGI application: ``/``, ``/api/console``, ``/run.json``, ``/ws``."""
     from starlette.applications import Starlette
@@ -315,7 +334,7 @@ def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
     from starlette.requests import Request
     from starlette.responses import HTMLResponse, JSONResponse, Response
     from starlette.routing import Route, WebSocketRoute
-    from starlette.websockets import WebSocket, WebSocketDisconnect
+    from starlette.websockets import WebSocketDisconnect
 
     html = page()
 
@@ -347,19 +366,7 @@ def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
 
         sender = asyncio.create_task(forward())
         try:
-            while True:
-                message = await websocket.receive()
-                if message["type"] == "websocket.disconnect":
-                    break
-                text = message.get("text")
-                if text is None:
-                    data = message.get("bytes") or b""
-                    try:
-                        text = data.decode("utf-8")
-                    except UnicodeDecodeError:
-                        world.refuse(client, "the message is not UTF-8 text")
-                        continue
-                world.hear(client, text)
+            await _hear(websocket, world, client)
         except WebSocketDisconnect:
             pass
         finally:
