@@ -18,20 +18,16 @@ import typer
 
 from hrcplan import __version__
 from hrcplan.clock import Clock, WallClock
-from hrcplan.errors import CLOSED, HrcplanError, InputError, OutputError, StdoutLost
+from hrcplan.errors import CLOSED, HrcplanError, InputError, StdoutLost
 from hrcplan.sensing import Sensing, SensorModel
 
 # What a command needs is imported in its body, so that `--help` starts with Typer
 # alone, and the planning commands without the sweep machinery and the plotting.
 if TYPE_CHECKING:
     from rich.console import Console
-    from rich.table import Table
 
-    from hrcplan.cache import PlanCache
     from hrcplan.messages import Command
     from hrcplan.planners import Adapter
-    from hrcplan.scenario import Scenario
-    from hrcplan.sweep import Execution, RunSpec
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
 PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward")
@@ -40,8 +36,6 @@ DEFAULT_MAX_REPLANS = 5
 """The registry's names and the defaults --help shows, here so that it need not import
 the planners and the simulator; a test holds them equal to hrcplan.planners' and
 hrcplan.simulate's."""
-MAX_RUNS = 100_000
-"""The most --runs a sweep takes: beyond, building its runs alone would take minutes."""
 UNCUT_WIDTH = 1000
 """The width of what is printed into a file or a pipe: rich's 80 columns would wrap."""
 
@@ -573,346 +567,6 @@ def serve(
                 write_whole(out / "run.json", dumps(run_json(controller.result())) + "\n")
 
 
-sweep_app = typer.Typer(
-    help="Many seeded runs: the paper's Table I and Figure 5, and general grids.",
-    context_settings={"help_option_names": ["-h", "--help"]},
-    rich_markup_mode=None,
-    no_args_is_help=True,
-)
-app.add_typer(sweep_app, name="sweep")
-
-RunsOpt = Annotated[int, typer.Option("--runs", min=1, max=MAX_RUNS, help="Runs per case / point.")]
-WorkersOpt = Annotated[int, typer.Option(
-    "--workers", min=1, help="Runs at once (processes); default: all cores.")]
-ExecutorOpt = Annotated[str, typer.Option(
-    "--executor", help="local (processes on this machine) or dask (a Dask cluster).")]
-SchedulerOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
-    "--scheduler", help="Dask scheduler address for --executor dask, e.g. tcp://host:8786.")]
-NoCacheOpt = Annotated[bool, typer.Option(
-    "--no-cache", help="Solve every planning problem anew (results are the same).")]
-CacheDirOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
-    "--cache-dir", help="Plan cache directory; default OUT/cache. Several sweeps may share it.")]
-ResumeOpt = Annotated[bool, typer.Option(
-    "--resume", help="Complete an interrupted sweep in --out: run only what is missing.")]
-ScenarioOpt = Annotated[Path, typer.Option(
-    "--scenario", help="The scenario of the experiment (the default is relative to the "
-    "directory you run in: the project's root).")]
-HumanOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
-    "--human", help="The human the experiment is about (default: the scenario's only one).")]
-CPUS = os.cpu_count() or 1
-
-
-def _run_specs(specs: list[RunSpec], out: Path, how: Execution, config: dict[str, Any],
-               resume: bool) -> list[dict[str, Any]]:
-    """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    from hrcplan.sweep import RUNS_FILE, open_results, results_lock, run_sweep
-
-    errors = _console(stderr=True)
-    _held.enter_context(results_lock(out))  # until the command ends: its files too
-    done = open_results(out, config, resume)
-    if resume and not done:
-        errors.print(f"note: {out} held no finished runs; running the whole sweep",
-                     soft_wrap=True, markup=False)
-    try:
-        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                      TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
-            task = progress.add_task(f"{config['kind']} runs", total=len(specs))
-
-            def report(done: int, total: int) -> None:
-                progress.update(task, completed=done, total=total)
-
-            return run_sweep(specs, out, how, done, report)
-    except (KeyboardInterrupt, Terminated) as e:
-        runs = out / RUNS_FILE
-        kept = len(runs.read_bytes().splitlines()) if runs.exists() else 0
-        how_stopped = "interrupted" if isinstance(e, KeyboardInterrupt) else "terminated"
-        errors.print(f"{how_stopped}: {kept} finished runs are kept in {runs}; run the same "
-                     "command with --resume to complete the sweep", soft_wrap=True,
-                     markup=False)
-        if isinstance(e, Terminated):
-            raise
-        raise typer.Exit(130) from None
-
-
-def _publish(out: Path, files: dict[str, str], data: dict[str, Any], table: Table,
-             json_output: bool, drawn: tuple[str, ...] = ()) -> None:
-    """Write a sweep's result files (each whole), then show its table or JSON."""
-    from hrcplan.files import write_whole
-
-    for name, text in files.items():
-        write_whole(out / name, text)
-    if json_output:
-        _print_json(data)
-    else:
-        _console().print(table)
-        _console().print(f"results in {out}: {', '.join([*drawn, *files])}", soft_wrap=True,
-                         markup=False)
-
-
-def _experiment_scenario(path: Path, option: str) -> Scenario:
-    """An experiment's scenario; its default path is relative to where the command runs."""
-    from hrcplan.scenario import load_scenario
-
-    if not path.is_absolute() and not path.exists():
-        raise InputError(f"{path}: no such file in {Path.cwd()}; {option} is relative to "
-                         f"where you run: run from the project's root, or give {option} PATH")
-    return load_scenario(path)
-
-
-def _execution(workers: int, executor: str, scheduler: str | None, no_cache: bool,
-               cache_dir: Path | None, out: Path) -> Execution:
-    from hrcplan.files import make_dir
-    from hrcplan.sweep import Execution
-
-    if cache_dir is not None and not no_cache:  # named: it must serve, not be passed over
-        make_dir(cache_dir)
-        if not os.access(cache_dir, os.W_OK | os.X_OK):
-            raise OutputError(f"--cache-dir {cache_dir}: cannot write in this directory; "
-                              "give one you can write in, or --no-cache")
-    cache = None if no_cache else (cache_dir or out / "cache")
-    return Execution(workers, executor, scheduler, cache)
-
-
-def _plan_cache(how: Execution) -> PlanCache | None:
-    """The sweep's plan cache, for the plans its specs are drawn from."""
-    from hrcplan.cache import PlanCache
-
-    return PlanCache(how.cache_dir) if how.cache_dir else None
-
-
-@sweep_app.command("table1")
-def sweep_table1(
-    runs: RunsOpt = 40,
-    seed: SeedOpt = 1,
-    workers: WorkersOpt = CPUS,
-    executor: ExecutorOpt = "local",
-    scheduler: SchedulerOpt = None,
-    planner: PlannerOpt = DEFAULT_PLANNER,
-    timeout: TimeoutOpt = 30.0,
-    scenario: ScenarioOpt = Path("problems/paper.yaml"),
-    human: HumanOpt = None,
-    drop: Annotated[bool, typer.Option(
-        "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
-        "contributing (an addition to the paper).")] = True,
-    change_window: Annotated[Optional[str], typer.Option(  # noqa: UP045
-        "--change-window", help="Case 1's change times are drawn uniformly from START:END "
-        "(simulated time); default 0 to the nominal plan's makespan.")] = None,
-    extended: Annotated[bool, typer.Option(
-        "--extended", help="Add cases 1c/2c (the state estimated from action outcomes) and "
-        "1d/2d (a noisy sensor), on the same draws.")] = False,
-    no_cache: NoCacheOpt = False,
-    cache_dir: CacheDirOpt = None,
-    resume: ResumeOpt = False,
-    json_output: JsonOpt = False,
-    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/table1"),
-) -> None:
-    """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
-    contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.experiments import CASES, EXTENDED, human_of, parse_window, table1_specs
-    from hrcplan.report import dumps, table1_csv, table1_json, table1_table
-    from hrcplan.sweep import aggregate, grouped, rows_csv
-
-    with _reported(json_output, planner):
-        _adapter(planner, None)
-        loaded = _experiment_scenario(scenario, "--scenario")
-        agents = [a.name for a in loaded.agents]
-        window = parse_window(change_window) if change_window is not None else None
-        who = human_of(loaded, human)
-        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
-        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
-                             who, _plan_cache(how))
-        config = {"kind": "table1", "scenario": str(scenario.resolve()), "human": who,
-                  "runs": runs,
-                  "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
-                  "change_window": list(window) if window else None,
-                  **({"extended": True} if extended else {})}
-        rows = _run_specs(specs, out, how, config, resume)
-        groups = grouped(rows)
-        table = {case: aggregate(groups[case], agents)
-                 for case in (EXTENDED if extended else CASES)}
-        data = table1_json(table, agents, who)
-        _publish(out, {"table1.csv": table1_csv(table, agents, who),
-                       "table1.json": dumps(data) + "\n",
-                       "runs.csv": rows_csv(rows, agents)},
-                 data, table1_table(table, agents, who), json_output)
-
-
-@sweep_app.command("fig5")
-def sweep_fig5(
-    costs: Annotated[str, typer.Option(
-        "--costs", help="Motivation costs: START:STOP[:STEP] or a list, e.g. 0,5,10.")] = "0:12",
-    runs: RunsOpt = 10,
-    seed: SeedOpt = 1,
-    workers: WorkersOpt = CPUS,
-    executor: ExecutorOpt = "local",
-    scheduler: SchedulerOpt = None,
-    planner: PlannerOpt = DEFAULT_PLANNER,
-    timeout: TimeoutOpt = 30.0,
-    scenario: ScenarioOpt = Path("problems/paper.yaml"),
-    human: HumanOpt = None,
-    no_cache: NoCacheOpt = False,
-    cache_dir: CacheDirOpt = None,
-    resume: ResumeOpt = False,
-    json_output: JsonOpt = False,
-    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/fig5"),
-) -> None:
-    """The paper's Figure 5: the human's motivation cost raised early in the run to each
-    value; the share of actions allocated to the human, as data and a PNG plot."""
-    from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
-    from hrcplan.report import dumps, fig5_table, points_csv
-    from hrcplan.sweep import rows_csv
-
-    with _reported(json_output, planner):
-        _adapter(planner, None)
-        values = parse_costs(costs)
-        loaded = _experiment_scenario(scenario, "--scenario")
-        agents = [a.name for a in loaded.agents]
-        who = human_of(loaded, human)
-        specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
-        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "human": who,
-                  "costs": values,
-                  "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
-        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
-        rows = _run_specs(specs, out, how, config, resume)
-        points = fig5_points(rows, agents, who)
-        draw_fig5(points, out / "fig5.png", who)
-        data = {"points": points}
-        _publish(out, {"fig5.csv": points_csv(points), "fig5.json": dumps(data) + "\n",
-                       "runs.csv": rows_csv(rows, agents)}, data, fig5_table(points, who),
-                 json_output, drawn=("fig5.png",))
-
-
-@sweep_app.command("sensing")
-def sweep_sensing(
-    runs: RunsOpt = 20,
-    seed: SeedOpt = 1,
-    workers: WorkersOpt = CPUS,
-    executor: ExecutorOpt = "local",
-    scheduler: SchedulerOpt = None,
-    planner: PlannerOpt = DEFAULT_PLANNER,
-    timeout: TimeoutOpt = 30.0,
-    scenario: ScenarioOpt = Path("problems/paper.yaml"),
-    no_cache: NoCacheOpt = False,
-    cache_dir: CacheDirOpt = None,
-    resume: ResumeOpt = False,
-    json_output: JsonOpt = False,
-    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/sensing"),
-) -> None:
-    """Noisy sensing on Table I's case-2 draws: success and replans against the sensor's
-    sigma and delay, and the controller's error over time in one case-2 run (sensing.png)."""
-    from hrcplan.report import dumps, points_csv, points_table
-    from hrcplan.sensing_experiments import (
-        draw_sensing,
-        estimator_error,
-        sensor_points,
-        sensor_specs,
-    )
-    from hrcplan.sweep import rows_csv
-
-    with _reported(json_output, planner):
-        _adapter(planner, None)
-        loaded = _experiment_scenario(scenario, "--scenario")
-        agents = [a.name for a in loaded.agents]
-        specs = sensor_specs(scenario, runs, seed, planner, timeout)
-        config = {"kind": "sensing", "scenario": str(scenario.resolve()), "runs": runs,
-                  "seed": seed, "planner": planner, "timeout": timeout}
-        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
-        rows = _run_specs(specs, out, how, config, resume)
-        points = sensor_points(rows, agents)
-        errors = {mode.value: estimator_error(scenario, seed, planner, timeout, mode)
-                  for mode in (Sensing.ESTIMATED, Sensing.NOISY)}
-        draw_sensing(points, errors, out / "sensing.png")
-        data = {"points": points, "error_over_time": errors}
-        _publish(out, {"sensing.csv": points_csv(points), "sensing.json": dumps(data) + "\n",
-                       "runs.csv": rows_csv(rows, agents)}, data, points_table(points),
-                 json_output, drawn=("sensing.png",))
-
-
-@sweep_app.command("interaction")
-def sweep_interaction(
-    runs: RunsOpt = 40,
-    seed: SeedOpt = 1,
-    workers: WorkersOpt = CPUS,
-    executor: ExecutorOpt = "local",
-    scheduler: SchedulerOpt = None,
-    planner: PlannerOpt = "lpg",
-    timeout: TimeoutOpt = 30.0,
-    scenario: ScenarioOpt = Path("problems/paper.yaml"),
-    interact: Annotated[Path, typer.Option(
-        "--interact", help="The same task in a domain with interaction actions.")
-    ] = Path("problems/paper-interact.yaml"),
-    no_cache: NoCacheOpt = False,
-    cache_dir: CacheDirOpt = None,
-    resume: ResumeOpt = False,
-    json_output: JsonOpt = False,
-    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path(
-        "out/interaction"),
-) -> None:
-    """Reallocation alone against reallocation plus interaction (encourage, explain), on
-    Table I's case-2 draws with the model: success, makespan, the human's share. The
-    default planner is LPG: Kairos' temporal search counts actions, not costs."""
-    from hrcplan.experiments import human_of
-    from hrcplan.report import dumps, interaction_table, points_csv
-    from hrcplan.sensing_experiments import interaction_points, interaction_specs
-    from hrcplan.sweep import rows_csv
-
-    with _reported(json_output, planner):
-        _adapter(planner, None)
-        loaded = _experiment_scenario(scenario, "--scenario")
-        _experiment_scenario(interact, "--interact")
-        agents = [a.name for a in loaded.agents]
-        specs = interaction_specs(scenario, interact, runs, seed, planner, timeout)
-        config = {"kind": "interaction", "scenario": str(scenario.resolve()),
-                  "interact": str(interact.resolve()), "runs": runs, "seed": seed,
-                  "planner": planner, "timeout": timeout}
-        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
-        rows = _run_specs(specs, out, how, config, resume)
-        points = interaction_points(rows, human_of(loaded))
-        data = {"points": points}
-        _publish(out, {"interaction.csv": points_csv(points),
-                       "interaction.json": dumps(data) + "\n",
-                       "runs.csv": rows_csv(rows, agents)}, data, interaction_table(points),
-                 json_output)
-
-
-@sweep_app.command("grid")
-def sweep_grid(
-    config_file: Annotated[Path, typer.Argument(help="Sweep config YAML (see the README).")],
-    workers: WorkersOpt = CPUS,
-    executor: ExecutorOpt = "local",
-    scheduler: SchedulerOpt = None,
-    no_cache: NoCacheOpt = False,
-    cache_dir: CacheDirOpt = None,
-    resume: ResumeOpt = False,
-    json_output: JsonOpt = False,
-    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("out/grid"),
-) -> None:
-    """A general sweep: scenarios x every combination of the varied parameters x runs."""
-    from hrcplan.experiments import grid_points, grid_specs
-    from hrcplan.report import dumps, points_csv, points_table
-    from hrcplan.sweep import rows_csv
-
-    with _reported(json_output):
-        how = _execution(workers, executor, scheduler, no_cache, cache_dir, out)
-        specs, config = grid_specs(config_file, _plan_cache(how))
-        rows = _run_specs(specs, out, how, config, resume)
-        agents = sorted({a for r in rows for a in r["assigned"]})
-        points = grid_points(specs, rows, agents)
-        data = {"points": points}
-        _publish(out, {"points.csv": points_csv(points), "points.json": dumps(data) + "\n",
-                       "runs.csv": rows_csv(rows, agents)}, data, points_table(points),
-                 json_output)
-
-
 class Terminated(SystemExit):
     """SIGTERM or SIGHUP: the command unwinds, and exits 128 + the signal's number."""
 
@@ -924,6 +578,12 @@ def _terminated(signum: int, frame: object) -> None:
     if end_running_planners is not None:
         end_running_planners()
     raise Terminated(128 + signum)  # unwinds: sweep workers are ended on the way out
+
+
+# The sweeps' commands, in a module of their own (which uses this one's helpers).
+from hrcplan.cli_sweep import sweep_app  # noqa: E402
+
+app.add_typer(sweep_app, name="sweep")
 
 
 def main() -> None:

@@ -11,7 +11,7 @@ import itertools
 import math
 import random
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +33,8 @@ from hrcplan.scenario import (
 )
 from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
-from hrcplan.sweep import RunSpec, aggregate, grouped, pct
+from hrcplan.sweep import Inputs, Row, RunSpec, aggregate, grouped, pct, summarize
+from hrcplan.sweep.stats import Interval
 from hrcplan.timeline import Change, Event, load_timeline
 
 MAX_COSTS = 1000
@@ -110,7 +111,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     ``change_window`` (start, end), in simulated time, replaces the window of
     case 1's change times (default: 0 to the nominal plan's makespan).
     """
-    scenario = load_scenario(scenario_path)
+    inputs = Inputs.load(scenario_path)
+    scenario = inputs.scenario
     window = change_window or \
         (0.0, nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed), cache))
     specs = []
@@ -123,7 +125,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                     key=f"{case}{suffix}/{i:04d}", group=f"{case}{suffix}",
                     scenario=str(scenario_path.resolve()), seed=run_seed,
                     model=suffix != "a", planner=planner, planner_seed=seed,
-                    timeout_s=timeout_s, events=(event,), sensing=sensing))
+                    timeout_s=timeout_s, events=(event,), sensing=sensing, inputs=inputs))
     return sorted(specs, key=lambda s: s.key)
 
 
@@ -188,8 +190,8 @@ def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int
                planner: str, timeout_s: float, at: float = 1.0,
                human: str | None = None) -> list[RunSpec]:
     """The ``human``'s motivation raised at ``at`` (early) to each cost, with the model."""
-    scenario = load_scenario(scenario_path)
-    human = human_of(scenario, human)
+    inputs = Inputs.load(scenario_path)
+    human = human_of(inputs.scenario, human)
     specs = []
     for cost in costs:
         for i in range(runs):
@@ -198,44 +200,63 @@ def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int
             specs.append(RunSpec(
                 key=f"{cost!r}/{i:04d}", group=repr(cost), scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
-                events=(event,), params=(("cost", float(cost)),)))
+                events=(event,), params=(("cost", float(cost)),), inputs=inputs))
     return specs
 
 
-def fig5_points(rows: Sequence[dict[str, Any]], agents: Sequence[str],
-                human: str) -> list[dict[str, Any]]:
+@dataclass(frozen=True)
+class Fig5Point:
+    """A point of Figure 5: the human's share of the assigned actions at one motivation
+    cost, over the whole run and in the plan of the first replan."""
+
+    cost: float
+    runs: int
+    human_share_pct: float
+    human_share_ci: Interval
+    assigned_pct: dict[str, float]
+    human_share_after_first_replan_pct: float | None
+    """None: no run replanned."""
+    runs_replanned: int
+    success_rate: float
+    success_ci: Interval
+
+    def to_json(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def fig5_points(rows: Sequence[Row], agents: Sequence[str], human: str) -> list[Fig5Point]:
     """Per cost: the human's share of assigned actions, over the run and in the first replan."""
     points = []
     for members in grouped(rows).values():
-        summary = aggregate(members, agents)
-        replanned = [r["first_replan_assigned"] for r in members if r["first_replan_assigned"]]
+        summary = summarize([r.tally for r in members], agents)
+        replanned = [r.first_replan_assigned for r in members if r.first_replan_assigned]
         after_total = sum(sum(a.values()) for a in replanned)
-        points.append({
-            "cost": members[0]["cost"], "runs": len(members),
-            "human_share_pct": summary["assigned_pct"][human],
-            "human_share_ci": summary["assigned_pct_ci"][human],
-            "assigned_pct": summary["assigned_pct"],
-            "human_share_after_first_replan_pct": (
+        points.append(Fig5Point(
+            cost=members[0].number("cost"), runs=len(members),
+            human_share_pct=summary.assigned_pct[human],
+            human_share_ci=summary.assigned_pct_ci[human],
+            assigned_pct=summary.assigned_pct,
+            human_share_after_first_replan_pct=(
                 pct(sum(a[human] for a in replanned), after_total) if replanned else None),
-            "runs_replanned": len(replanned),
-            "success_rate": summary["success_rate"],
-            "success_ci": summary["success_ci"],
-        })
+            runs_replanned=len(replanned),
+            success_rate=summary.success_rate,
+            success_ci=summary.success_ci,
+        ))
     return points
 
 
-def draw_fig5(points: Sequence[dict[str, Any]], path: Path, human: str) -> None:
+def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
 
-    costs = [p["cost"] for p in points]
+    costs = [p.cost for p in points]
     fig, ax = plt.subplots(figsize=(6.5, 4))
-    ax.plot(costs, [p["human_share_pct"] for p in points], marker="o",
+    ax.plot(costs, [p.human_share_pct for p in points], marker="o",
             label="dispatched over the whole run")
-    after = [(p["cost"], p["human_share_after_first_replan_pct"]) for p in points
-             if p["human_share_after_first_replan_pct"] is not None]
+    after = [(p.cost, p.human_share_after_first_replan_pct) for p in points
+             if p.human_share_after_first_replan_pct is not None]
     if after:
         ax.plot(*zip(*after, strict=True), marker="s", linestyle="--",
                 label="plan after the first replan")

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
-from typing import TYPE_CHECKING, Any
+from collections.abc import Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING
 
 from hrcplan.errors import HrcplanError
 from hrcplan.pipeline import PlanResult
@@ -15,8 +15,11 @@ if TYPE_CHECKING:
     from rich.console import Console
     from rich.table import Table
 
+    from hrcplan.experiments import Fig5Point, PaperRow
     from hrcplan.messages import Command
+    from hrcplan.sensing_experiments import InteractionPoint
     from hrcplan.simulate import Run
+    from hrcplan.sweep.stats import Aggregate, Point
 
 # rich (and for the sweeps' tables the experiments and the sweep machinery) is
 # imported when a table is made, so that a JSON answer loads none of it.
@@ -55,12 +58,12 @@ def print_plan(console: Console, result: PlanResult, scenario: Scenario) -> None
     )
 
 
-def action_json(plan: Plan) -> list[dict[str, Any]]:
+def action_json(plan: Plan) -> list[dict[str, object]]:
     return [{"start": a.start, "duration": a.duration, "name": a.name, "args": list(a.args),
              "agent": a.agent} for a in plan.actions]
 
 
-def plan_json(result: PlanResult, scenario: Scenario) -> dict[str, Any]:
+def plan_json(result: PlanResult, scenario: Scenario) -> dict[str, object]:
     plan = result.plan
     return {
         "status": "solved",
@@ -77,12 +80,12 @@ def plan_json(result: PlanResult, scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def error_json(error: HrcplanError, planner: str | None) -> dict[str, Any]:
+def error_json(error: HrcplanError, planner: str | None) -> dict[str, object]:
     return {"status": error.status.value, "planner": planner, "valid": False,
             "error": str(error), "exit_code": error.exit_code}
 
 
-def dumps(data: dict[str, Any]) -> str:
+def dumps(data: Mapping[str, object]) -> str:
     return json.dumps(data, indent=2, sort_keys=False)
 
 
@@ -169,7 +172,7 @@ def run_summary(run: Run) -> Table:
     return table
 
 
-def run_json(run: Run) -> dict[str, Any]:
+def run_json(run: Run) -> dict[str, object]:
     return {
         "scenario": run.scenario,
         "planner": run.planner,
@@ -200,7 +203,7 @@ def run_json(run: Run) -> dict[str, Any]:
 # -- sweeps -------------------------------------------------------------------------
 
 
-def _pair(values: dict[str, float] | tuple[float, float], agents: list[str]) -> str:
+def _pair(values: Mapping[str, float] | tuple[float, float], agents: list[str]) -> str:
     numbers = list(values) if isinstance(values, tuple) else [values[a] for a in agents]
     return "/".join(f"{v:.2f}" for v in numbers)
 
@@ -212,46 +215,52 @@ def paper_agents(agents: list[str], human: str) -> tuple[str, str]:
     return human, others[0] if len(others) == 1 else "robot"
 
 
-def table1_json(table: dict[str, dict[str, Any]], agents: list[str],
-                human: str) -> dict[str, Any]:
+def _paper_success_ci(paper: PaperRow) -> list[float]:
+    from hrcplan.sweep import wilson
+
+    return wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS)
+
+
+def _paper_json(paper: PaperRow, pair: tuple[str, str]) -> dict[str, object]:
+    """The paper's row of Table I, its pairs keyed by whom they stand for here."""
+    return {"runs": PAPER_RUNS, "success_rate": paper.success_rate,
+            "success_ci": _paper_success_ci(paper), "replans": paper.replans,
+            "failed_pct": paper.failed_pct,
+            "assigned_pct": dict(zip(pair, paper.assigned_pct, strict=True)),
+            "succeeded_pct": dict(zip(pair, paper.succeeded_pct, strict=True))}
+
+
+def table1_json(table: Mapping[str, Aggregate], agents: list[str],
+                human: str) -> dict[str, object]:
     """Ours per case, with the paper's row beside (its pairs, human / robot, keyed by
     this scenario's ``human`` and its robot)."""
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
-    from hrcplan.sweep import wilson
 
     pair = paper_agents(agents, human)
-    out: dict[str, Any] = {}
+    out: dict[str, object] = {}
     for case, ours in table.items():
         paper = PAPER_TABLE1.get(case)
         if paper is None:  # the extended cases are ours alone
-            out[case] = {**ours, "sensing": SENSING_OF_CASE[case[-1]]}
-            continue
-        out[case] = {**ours, "paper": {
-            "runs": PAPER_RUNS, "success_rate": paper.success_rate,
-            "success_ci": wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS),
-            "replans": paper.replans,
-            "failed_pct": paper.failed_pct,
-            "assigned_pct": dict(zip(pair, paper.assigned_pct, strict=True)),
-            "succeeded_pct": dict(zip(pair, paper.succeeded_pct, strict=True)),
-        }}
+            out[case] = {**ours.to_json(), "sensing": SENSING_OF_CASE[case[-1]]}
+        else:
+            out[case] = {**ours.to_json(), "paper": _paper_json(paper, pair)}
     return out
 
 
-def _ci(value: float, interval: list[float]) -> str:
+def _ci(value: float, interval: Sequence[float]) -> str:
     """A value and its 95% interval, e.g. ``97.50 [87.1-99.6]``."""
     return f"{value:.2f} [{interval[0]:.1f}-{interval[1]:.1f}]"
 
 
-def table1_table(table: dict[str, dict[str, Any]], agents: list[str], human: str) -> Table:
+def table1_table(table: Mapping[str, Aggregate], agents: list[str], human: str) -> Table:
     """Ours beside the paper's; the shares are ``human``'s first (the paper's H/R)."""
     from rich.table import Table
 
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
-    from hrcplan.sweep import wilson
 
     order = sorted(agents, key=lambda a: a != human)  # the human first, as the paper
     who = "/".join(order)
-    runs = sorted({ours["runs"] for ours in table.values()})
+    runs = sorted({ours.runs for ours in table.values()})
     result = Table(title=f"Table I ({'/'.join(map(str, runs))} runs a case) beside the "
                    f"paper's ({PAPER_RUNS}, H/R); in %, [95% interval]", title_justify="left")
     for column in ("case", "", "success %", "replans", "failed %", f"assigned {who}",
@@ -261,41 +270,46 @@ def table1_table(table: dict[str, dict[str, Any]], agents: list[str], human: str
     for case, ours in table.items():
         paper = PAPER_TABLE1.get(case)
         label = "ours" if paper else SENSING_OF_CASE[case[-1]]
-        result.add_row(case, label, _ci(ours["success_rate"], ours["success_ci"]),
-                       _ci(ours["replans"], ours["replans_ci"]),
-                       _ci(ours["failed_pct"], ours["failed_pct_ci"]),
-                       _pair(ours["assigned_pct"], order), _pair(ours["succeeded_pct"], order),
+        result.add_row(case, label, _ci(ours.success_rate, ours.success_ci),
+                       _ci(ours.replans, ours.replans_ci),
+                       _ci(ours.failed_pct, ours.failed_pct_ci),
+                       _pair(ours.assigned_pct, order), _pair(ours.succeeded_pct, order),
                        end_section=paper is None)
         if paper is None:
             continue
-        paper_ci = wilson(round(paper.success_rate * PAPER_RUNS / 100), PAPER_RUNS)
-        result.add_row("", "paper", _ci(paper.success_rate, paper_ci), f"{paper.replans:.2f}",
-                       f"{paper.failed_pct:.2f}", _pair(paper.assigned_pct, order),
-                       _pair(paper.succeeded_pct, order), style="dim", end_section=True)
+        result.add_row("", "paper", _ci(paper.success_rate, _paper_success_ci(paper)),
+                       f"{paper.replans:.2f}", f"{paper.failed_pct:.2f}",
+                       _pair(paper.assigned_pct, order), _pair(paper.succeeded_pct, order),
+                       style="dim", end_section=True)
     return result
 
 
-def table1_csv(table: dict[str, dict[str, Any]], agents: list[str], human: str) -> str:
+def table1_csv(table: Mapping[str, Aggregate], agents: list[str], human: str) -> str:
     """Ours and the paper's per case; an interval is two columns, ``_lo`` and ``_hi``."""
-    records = []
-    for case, row in table1_json(table, agents, human).items():
-        if "paper" not in row:
-            records.append({"case": case, "source": row.pop("sensing"), **row})
+    from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
+
+    pair = paper_agents(agents, human)
+    records: list[Mapping[str, object]] = []
+    for case, ours in table.items():
+        paper = PAPER_TABLE1.get(case)
+        if paper is None:
+            records.append({"case": case, "source": SENSING_OF_CASE[case[-1]],
+                            **ours.to_json()})
             continue
-        paper = row.pop("paper")
-        for source, values in (("ours", row), ("paper", paper)):
-            records.append({"case": case, "source": source, **values})
+        records.append({"case": case, "source": "ours", **ours.to_json()})
+        records.append({"case": case, "source": "paper", **_paper_json(paper, pair)})
     return points_csv(records)
 
 
-def points_csv(points: list[dict[str, Any]]) -> str:
-    """Points as CSV; per-agent maps become one column per agent, intervals two (lo, hi)."""
+def points_csv(points: Sequence[Mapping[str, object]]) -> str:
+    """Points (as JSON) as CSV; per-agent maps become one column per agent, intervals two
+    (lo, hi)."""
     from hrcplan.sweep import records_csv
 
     return records_csv([dict(_flat(point)) for point in points])
 
 
-def _flat(record: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
+def _flat(record: Mapping[str, object], prefix: str = "") -> Iterator[tuple[str, object]]:
     for key, value in record.items():
         if isinstance(value, dict):
             yield from _flat(value, f"{prefix}{key}_")
@@ -306,7 +320,7 @@ def _flat(record: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]
             yield f"{prefix}{key}", value
 
 
-def fig5_table(points: list[dict[str, Any]], human: str) -> Table:
+def fig5_table(points: Sequence[Fig5Point], human: str) -> Table:
     from rich.table import Table
 
     table = Table(title=f"Figure 5: actions allocated to {human}", title_justify="left")
@@ -314,20 +328,19 @@ def fig5_table(points: list[dict[str, Any]], human: str) -> Table:
                    "success % [95%]"):
         table.add_column(column, justify="right")
     for p in points:
-        after = p["human_share_after_first_replan_pct"]
-        table.add_row(f"{p['cost']:g}", str(p["runs"]), _ci(p["human_share_pct"],
-                                                            p["human_share_ci"]),
+        after = p.human_share_after_first_replan_pct
+        table.add_row(f"{p.cost:g}", str(p.runs), _ci(p.human_share_pct, p.human_share_ci),
                       "-" if after is None else f"{after:.2f}",
-                      _ci(p["success_rate"], p["success_ci"]))
+                      _ci(p.success_rate, p.success_ci))
     return table
 
 
-def points_table(points: list[dict[str, Any]]) -> Table:
+def points_table(points: Sequence[Point]) -> Table:
     """Per point, what it sets (a line each) and its Table I columns (all in points.csv)."""
     from rich.markup import escape
     from rich.table import Table
 
-    runs = sorted({p["runs"] for p in points})
+    runs = sorted({p.summary.runs for p in points})
     table = Table(title=f"Sweep: {'/'.join(map(str, runs))} runs a point; in %, "
                   "[95% interval]",
                   title_justify="left", show_lines=True)
@@ -335,21 +348,15 @@ def points_table(points: list[dict[str, Any]]) -> Table:
         table.add_column(column, justify="left" if column == "point" else "right",
                          overflow="fold")
     for p in points:
-        varied = {k: v for k, v in p.items() if k not in AGGREGATE_KEYS}
-        table.add_row(escape("\n".join(f"{k}={_cell(v)}" for k, v in varied.items())),
-                      _ci(p["success_rate"], p["success_ci"]),
-                      _ci(p["replans"], p["replans_ci"]),
-                      _ci(p["failed_pct"], p["failed_pct_ci"]),
-                      escape(_cell(p["assigned_pct"])),
-                      escape(_cell(p["succeeded_pct"])))
+        s = p.summary
+        table.add_row(escape("\n".join(f"{k}={_cell(v)}" for k, v in p.setting)),
+                      _ci(s.success_rate, s.success_ci), _ci(s.replans, s.replans_ci),
+                      _ci(s.failed_pct, s.failed_pct_ci), escape(_cell(s.assigned_pct)),
+                      escape(_cell(s.succeeded_pct)))
     return table
 
 
-AGGREGATE_KEYS = ("runs", "success_rate", "success_ci", "replans", "replans_ci", "failed_pct",
-                  "failed_pct_ci", "assigned_pct", "assigned_pct_ci", "succeeded_pct")
-
-
-def _cell(value: Any) -> str:
+def _cell(value: object) -> str:
     if isinstance(value, dict):
         return "\n".join(f"{k} {v:.2f}" for k, v in value.items())
     if isinstance(value, float):
@@ -357,7 +364,7 @@ def _cell(value: Any) -> str:
     return str(value)
 
 
-def interaction_table(points: list[dict[str, Any]]) -> Table:
+def interaction_table(points: Sequence[InteractionPoint]) -> Table:
     """Reallocation alone against reallocation plus interaction, on the same draws."""
     from rich.table import Table
 
@@ -367,10 +374,10 @@ def interaction_table(points: list[dict[str, Any]]) -> Table:
                    "human's share of successful actions %", "interactions a run"):
         table.add_column(column, justify="left" if column == "arm" else "right")
     for p in points:
-        makespan = "-" if p["makespan"] is None else _ci(p["makespan"], p["makespan_ci"])
-        table.add_row(p["arm"], str(p["runs"]), _ci(p["success_rate"], p["success_ci"]),
-                      makespan, _ci(p["human_succeeded_pct"], p["human_succeeded_ci"]),
-                      f"{p['interactions']:.2f}")
+        makespan = "-" if p.makespan is None else _ci(p.makespan, p.makespan_ci)
+        table.add_row(p.arm, str(p.runs), _ci(p.success_rate, p.success_ci),
+                      makespan, _ci(p.human_succeeded_pct, p.human_succeeded_ci),
+                      f"{p.interactions:.2f}")
     return table
 
 

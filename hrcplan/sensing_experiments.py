@@ -12,21 +12,21 @@
 from __future__ import annotations
 
 import io
-import random
 from collections.abc import Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
 
 from hrcplan.experiments import case_draw, human_of
 from hrcplan.files import write_whole
 from hrcplan.scenario import load_scenario
 from hrcplan.sensing import Sensing, SensorModel
 from hrcplan.sensor import keys, value_of
-from hrcplan.sweep import RunSpec, aggregate, grouped, wilson
+from hrcplan.sweep import Inputs, Row, RunSpec, grouped, summarize, wilson
+from hrcplan.sweep.stats import Interval, Point, Ratio, bootstrap
 
 SIGMAS = (0.0, 0.5, 1.0, 2.0, 3.0)
 DELAYS = (0.0, 5.0, 10.0, 20.0, 40.0)
-BOOTSTRAP_RESAMPLES = 1000
+INTERACTION_SEED = "hrcplan/bootstrap/interaction"
 INTERACTIONS = ("encourage", "explain")
 
 
@@ -34,7 +34,7 @@ def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  timeout_s: float) -> list[RunSpec]:
     """Case 2's draws under noisy sensing: each sigma at the default delay, each delay at
     the default sigma (the default sensor is in both series, run once)."""
-    scenario = load_scenario(scenario_path)
+    inputs = Inputs.load(scenario_path)
     default = SensorModel()
     points = [("sigma", s, (("sigma", s),)) for s in SIGMAS]
     points += [("delay", d, (("delay", d),)) for d in DELAYS if d != default.delay]
@@ -42,21 +42,23 @@ def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     for axis, value, sensor in points:
         group = "default" if value == getattr(default, axis) else f"{axis}={value:g}"
         for i in range(runs):
-            event, run_seed = case_draw(2, scenario, seed, i)
+            event, run_seed = case_draw(2, inputs.scenario, seed, i)
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
                 events=(event,), sensing=Sensing.NOISY.value,
                 sensor=sensor if group != "default" else (),
                 params=(("sigma", float(sensor[0][1]) if axis == "sigma" else default.sigma),
-                        ("delay", float(sensor[0][1]) if axis == "delay" else default.delay))))
+                        ("delay", float(sensor[0][1]) if axis == "delay" else default.delay)),
+                inputs=inputs))
     return specs
 
 
-def sensor_points(rows: Sequence[dict[str, Any]], agents: Sequence[str]) -> list[dict[str, Any]]:
+def sensor_points(rows: Sequence[Row], agents: Sequence[str]) -> list[Point]:
     """Per sensor: its sigma and delay, then Table I's columns over its runs."""
-    return [{"sigma": members[0]["sigma"], "delay": members[0]["delay"],
-             **aggregate(members, agents)} for members in grouped(rows).values()]
+    return [Point((("sigma", members[0].number("sigma")), ("delay", members[0].number("delay"))),
+                  summarize([r.tally for r in members], agents))
+            for members in grouped(rows).values()]
 
 
 def estimator_error(scenario_path: Path, seed: int, planner: str, timeout_s: float,
@@ -91,7 +93,7 @@ def estimator_error(scenario_path: Path, seed: int, planner: str, timeout_s: flo
     return points
 
 
-def draw_sensing(points: Sequence[dict[str, Any]], errors: dict[str, list[tuple[float, float]]],
+def draw_sensing(points: Sequence[Point], errors: dict[str, list[tuple[float, float]]],
                  path: Path) -> None:
     """Success and replans against sigma and delay; the estimators' error over time."""
     import matplotlib
@@ -102,17 +104,17 @@ def draw_sensing(points: Sequence[dict[str, Any]], errors: dict[str, list[tuple[
     default = SensorModel()
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
     for ax, axis, other in ((axes[0], "sigma", "delay"), (axes[1], "delay", "sigma")):
-        series = sorted((p for p in points if p[other] == getattr(default, other)),
-                        key=lambda p: p[axis])
-        xs = [p[axis] for p in series]
-        ax.plot(xs, [p["success_rate"] for p in series], marker="o", label="success %")
-        ax.fill_between(xs, [p["success_ci"][0] for p in series],
-                        [p["success_ci"][1] for p in series], alpha=0.15)
+        series = sorted((p for p in points if p.number(other) == getattr(default, other)),
+                        key=lambda p: p.number(axis))
+        xs = [p.number(axis) for p in series]
+        ax.plot(xs, [p.summary.success_rate for p in series], marker="o", label="success %")
+        ax.fill_between(xs, [p.summary.success_ci[0] for p in series],
+                        [p.summary.success_ci[1] for p in series], alpha=0.15)
         ax.set_xlabel(f"sensor {axis}" + (" (time units)" if axis == "delay" else ""))
         ax.set_ylabel("success % [95%]")
         ax.set_ylim(0, 102)
         twin = ax.twinx()
-        twin.plot(xs, [p["replans"] for p in series], marker="s", linestyle="--",
+        twin.plot(xs, [p.summary.replans for p in series], marker="s", linestyle="--",
                   color="tab:red", label="replans")
         twin.set_ylabel("mean replans", color="tab:red")
         twin.set_ylim(0, 5)
@@ -138,54 +140,60 @@ def interaction_specs(paper: Path, interact: Path, runs: int, seed: int, planner
                       timeout_s: float) -> list[RunSpec]:
     """Case 2's draws with the model: reallocation alone (the paper's domain) and
     reallocation plus interaction (``paper-interact``), run for run the same draws."""
-    scenario = load_scenario(paper)
+    arms = {"reallocation": Inputs.load(paper), "interaction": Inputs.load(interact)}
     specs = []
     for i in range(runs):
-        event, run_seed = case_draw(2, scenario, seed, i)
+        event, run_seed = case_draw(2, arms["reallocation"].scenario, seed, i)
         for group, path in (("reallocation", paper), ("interaction", interact)):
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=str(path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
-                events=(event,)))
+                events=(event,), inputs=arms[group]))
     return specs
 
 
-def _ratio_ci(parts: Sequence[float], wholes: Sequence[float], scale: float = 1.0) -> list[float]:
-    """A percentile bootstrap 95% interval (runs resampled, from a fixed seed) of
-    scale * sum(parts) / sum(wholes): a mean when each whole is 1, else a pooled share."""
-    n = len(parts)
-    if not n:
-        return [0.0, 0.0]
-    draws = random.Random("hrcplan/bootstrap/interaction")
-    stats = []
-    for _ in range(BOOTSTRAP_RESAMPLES):
-        sample = [draws.randrange(n) for _ in range(n)]
-        whole = sum(wholes[i] for i in sample)
-        stats.append(scale * sum(parts[i] for i in sample) / whole if whole else 0.0)
-    stats.sort()
-    return [round(stats[int(0.025 * BOOTSTRAP_RESAMPLES)], 2),
-            round(stats[int(0.975 * BOOTSTRAP_RESAMPLES) - 1], 2)]
+@dataclass(frozen=True)
+class InteractionPoint:
+    """An arm of the interaction comparison, over its runs."""
+
+    arm: str
+    runs: int
+    success_rate: float
+    success_ci: Interval
+    makespan: float | None
+    """The mean makespan of the successful runs (None: none succeeded)."""
+    makespan_ci: Interval
+    human_succeeded_pct: float
+    """The human's share of the successful actions (interactions are the robot's)."""
+    human_succeeded_ci: Interval
+    interactions: float
+    """Interactions a run."""
+
+    def to_json(self) -> dict[str, object]:
+        return asdict(self)
 
 
-def interaction_points(rows: Sequence[dict[str, Any]], human: str) -> list[dict[str, Any]]:
+def interaction_points(rows: Sequence[Row], human: str) -> list[InteractionPoint]:
     """Per arm: success, makespan of the successful runs, the human's share of the
-    successful actions (interactions are the robot's), and interactions per run."""
+    successful actions, and interactions per run; intervals from a bootstrap of the
+    arm's runs (each from the same seed)."""
     points = []
     for group, members in grouped(rows).items():
-        won = [r for r in members if r["success"]]
-        makespans = [float(r["makespan"]) for r in won]
-        human_ok = [float(r["succeeded"].get(human, 0)) for r in members]
-        all_ok = [float(sum(r["succeeded"].values())) for r in members]
+        won = [r for r in members if r.tally.success]
+        makespans = [float(r.makespan) for r in won]
+        human_ok = [float(r.tally.succeeded.get(human, 0)) for r in members]
+        all_ok = [float(sum(r.tally.succeeded.values())) for r in members]
         total = sum(all_ok)
-        points.append({
-            "arm": group, "runs": len(members),
-            "success_rate": round(100.0 * len(won) / len(members), 2),
-            "success_ci": wilson(len(won), len(members)),
-            "makespan": round(sum(makespans) / len(makespans), 2) if makespans else None,
-            "makespan_ci": _ratio_ci(makespans, [1.0] * len(makespans)),
-            "human_succeeded_pct": round(100.0 * sum(human_ok) / total, 2) if total else 0.0,
-            "human_succeeded_ci": _ratio_ci(human_ok, all_ok, 100.0),
-            "interactions": round(sum(r.get("interactions", 0) for r in members)
-                                  / len(members), 2),
-        })
+        mean = Ratio(makespans, [1.0] * len(makespans))
+        share = Ratio(human_ok, all_ok, 100.0)
+        points.append(InteractionPoint(
+            arm=group, runs=len(members),
+            success_rate=round(100.0 * len(won) / len(members), 2),
+            success_ci=wilson(len(won), len(members)),
+            makespan=round(sum(makespans) / len(makespans), 2) if makespans else None,
+            makespan_ci=bootstrap({"x": mean}, len(makespans), INTERACTION_SEED)["x"],
+            human_succeeded_pct=round(100.0 * sum(human_ok) / total, 2) if total else 0.0,
+            human_succeeded_ci=bootstrap({"x": share}, len(members), INTERACTION_SEED)["x"],
+            interactions=round(sum(r.interactions or 0 for r in members) / len(members), 2),
+        ))
     return points

@@ -37,7 +37,8 @@ from hrcplan.pipeline import solve
 from hrcplan.planners import PLANNERS, FastDownward, Finished, Kairos, Options, run_planner
 from hrcplan.render import pddl_number, render_problem
 from hrcplan.scenario import MAX_ALIASES, MAX_INPUT_BYTES, load_scenario
-from hrcplan.sweep import _append, results_lock
+from hrcplan.sweep import results_lock
+from hrcplan.sweep.store import _append
 from hrcplan.validate import FINAL_VALUE, Validation, _write_over, check_cost
 from tests.conftest import PAPER, ROOT
 from tests.test_faults import _solve

@@ -18,7 +18,8 @@ from hrcplan.cache import PlanCache
 from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.planners import DEFAULT_PLANNER
-from hrcplan.sweep import Execution, RunSpec, _in_turn, aggregate, execute, wilson
+from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
+from hrcplan.sweep.runner import _in_turn
 from tests.conftest import PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -445,7 +446,7 @@ def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path
     spec = RunSpec("k", "g", str(scenario), seed=1, timeline=str(timeline))
 
     def row() -> dict[str, Any]:
-        done = execute(spec)
+        done = execute(spec).to_json()
         done.pop("planner_time_s")
         return done
 

@@ -1,0 +1,397 @@
+"""The command line's sweeps: ``hrcplan sweep table1 | fig5 | sensing | interaction | grid``.
+
+Every sweep takes the same options for where its runs go (--workers, --executor,
+--scheduler) and for its results (--no-cache, --cache-dir, --resume, --json,
+--out); they are declared once here and added to each command by ``command``.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import os
+import typing
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Optional
+
+import typer
+
+from hrcplan.cli import (
+    DEFAULT_PLANNER,
+    JsonOpt,
+    PlannerOpt,
+    SeedOpt,
+    Terminated,
+    TimeoutOpt,
+    _adapter,
+    _console,
+    _held,
+    _print_json,
+    _reported,
+)
+from hrcplan.errors import InputError, OutputError
+from hrcplan.sensing import Sensing
+
+# What a command needs is imported in its body, so that `--help` starts with Typer alone.
+if TYPE_CHECKING:
+    from rich.table import Table
+
+    from hrcplan.cache import PlanCache
+    from hrcplan.scenario import Scenario
+    from hrcplan.sweep import Execution, Row, RunSpec
+
+MAX_RUNS = 100_000
+"""The most --runs a sweep takes: beyond, building its runs alone would take minutes."""
+CPUS = os.cpu_count() or 1
+
+sweep_app = typer.Typer(
+    help="Many seeded runs: the paper's Table I and Figure 5, and general grids.",
+    context_settings={"help_option_names": ["-h", "--help"]},
+    rich_markup_mode=None,
+    no_args_is_help=True,
+)
+
+RunsOpt = Annotated[int, typer.Option("--runs", min=1, max=MAX_RUNS, help="Runs per case / point.")]
+WorkersOpt = Annotated[int, typer.Option(
+    "--workers", min=1, help="Runs at once (processes); default: all cores.")]
+ExecutorOpt = Annotated[str, typer.Option(
+    "--executor", help="local (processes on this machine) or dask (a Dask cluster).")]
+SchedulerOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045 (Typer reads Optional)
+    "--scheduler", help="Dask scheduler address for --executor dask, e.g. tcp://host:8786.")]
+NoCacheOpt = Annotated[bool, typer.Option(
+    "--no-cache", help="Solve every planning problem anew (results are the same).")]
+CacheDirOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
+    "--cache-dir", help="Plan cache directory; default OUT/cache. Several sweeps may share it.")]
+ResumeOpt = Annotated[bool, typer.Option(
+    "--resume", help="Complete an interrupted sweep in --out: run only what is missing.")]
+OutOpt = Annotated[Path, typer.Option("--out", help="Results directory.")]
+ScenarioOpt = Annotated[Path, typer.Option(
+    "--scenario", help="The scenario of the experiment (the default is relative to the "
+    "directory you run in: the project's root).")]
+HumanOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--human", help="The human the experiment is about (default: the scenario's only one).")]
+PAPER = Path("problems/paper.yaml")
+
+
+@dataclass(frozen=True)
+class Common:
+    """The options every sweep takes: where its runs go, and its results."""
+
+    workers: int
+    executor: str
+    scheduler: str | None
+    no_cache: bool
+    cache_dir: Path | None
+    resume: bool
+    json_output: bool
+    out: Path
+
+
+def _option(name: str, annotation: object, default: object) -> inspect.Parameter:
+    return inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, annotation=annotation,
+                             default=default)
+
+
+EXECUTION = (("workers", WorkersOpt, CPUS), ("executor", ExecutorOpt, "local"),
+             ("scheduler", SchedulerOpt, None))
+"""The options for where runs go, in their place in each command's options."""
+RESULTS = (("no_cache", NoCacheOpt, False), ("cache_dir", CacheDirOpt, None),
+           ("resume", ResumeOpt, False), ("json_output", JsonOpt, False))
+"""The options for the results, last (with --out)."""
+
+
+def command(name: str, out: Path) -> Callable[[Callable[..., None]], Callable[..., None]]:
+    """Register a sweep ``name`` whose function takes ``common: Common`` where the
+    execution options go in its --help, and its own options around; the results' options
+    (--out defaulting to ``out``) come last."""
+
+    def register(function: Callable[..., None]) -> Callable[..., None]:
+        hints = typing.get_type_hints(function, include_extras=True)
+        own = [p.replace(annotation=hints[p.name], kind=inspect.Parameter.KEYWORD_ONLY)
+               for p in inspect.signature(function).parameters.values()]
+        at = [p.name for p in own].index("common")
+        shared = [n for n, _, _ in (*EXECUTION, *RESULTS)] + ["out"]
+
+        @functools.wraps(function)
+        def run(**options: object) -> None:
+            common = Common(**{n: options.pop(n) for n in shared})  # type: ignore[arg-type]
+            function(common=common, **options)
+
+        parameters = [*own[:at], *(_option(*o) for o in EXECUTION), *own[at + 1:],
+                      *(_option(*o) for o in RESULTS), _option("out", OutOpt, out)]
+        run.__signature__ = inspect.Signature(parameters)  # type: ignore[attr-defined]
+        run.__annotations__ = {p.name: p.annotation for p in parameters}
+        sweep_app.command(name)(run)
+        return function
+
+    return register
+
+
+@command("table1", out=Path("out/table1"))
+def sweep_table1(
+    runs: RunsOpt = 40,
+    seed: SeedOpt = 1,
+    common: Common = ...,  # type: ignore[assignment]
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = PAPER,
+    human: HumanOpt = None,
+    drop: Annotated[bool, typer.Option(
+        "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
+        "contributing (an addition to the paper).")] = True,
+    change_window: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--change-window", help="Case 1's change times are drawn uniformly from START:END "
+        "(simulated time); default 0 to the nominal plan's makespan.")] = None,
+    extended: Annotated[bool, typer.Option(
+        "--extended", help="Add cases 1c/2c (the state estimated from action outcomes) and "
+        "1d/2d (a noisy sensor), on the same draws.")] = False,
+) -> None:
+    """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
+    contribution), without (a) and with (b) the agent-state model."""
+    from hrcplan.experiments import CASES, EXTENDED, human_of, parse_window, table1_specs
+    from hrcplan.report import table1_csv, table1_json, table1_table
+    from hrcplan.sweep import grouped, summarize
+
+    with _reported(common.json_output, planner):
+        _adapter(planner, None)
+        loaded = _experiment_scenario(scenario, "--scenario")
+        agents = [a.name for a in loaded.agents]
+        window = parse_window(change_window) if change_window is not None else None
+        who = human_of(loaded, human)
+        how = _execution(common)
+        specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
+                             who, _plan_cache(how))
+        config = {"kind": "table1", "scenario": str(scenario.resolve()), "human": who,
+                  "runs": runs,
+                  "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
+                  "change_window": list(window) if window else None,
+                  **({"extended": True} if extended else {})}
+        rows = _run_specs(specs, common, how, config)
+        groups = grouped(rows)
+        table = {case: summarize([r.tally for r in groups[case]], agents)
+                 for case in (EXTENDED if extended else CASES)}
+        _publish(common, "table1", table1_csv(table, agents, who),
+                 table1_json(table, agents, who), rows, agents,
+                 table1_table(table, agents, who))
+
+
+@command("fig5", out=Path("out/fig5"))
+def sweep_fig5(
+    costs: Annotated[str, typer.Option(
+        "--costs", help="Motivation costs: START:STOP[:STEP] or a list, e.g. 0,5,10.")] = "0:12",
+    runs: RunsOpt = 10,
+    seed: SeedOpt = 1,
+    common: Common = ...,  # type: ignore[assignment]
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = PAPER,
+    human: HumanOpt = None,
+) -> None:
+    """The paper's Figure 5: the human's motivation cost raised early in the run to each
+    value; the share of actions allocated to the human, as data and a PNG plot."""
+    from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
+    from hrcplan.report import fig5_table, points_csv
+
+    with _reported(common.json_output, planner):
+        _adapter(planner, None)
+        values = parse_costs(costs)
+        loaded = _experiment_scenario(scenario, "--scenario")
+        agents = [a.name for a in loaded.agents]
+        who = human_of(loaded, human)
+        specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
+        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "human": who,
+                  "costs": values,
+                  "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
+        rows = _run_specs(specs, common, _execution(common), config)
+        points = fig5_points(rows, agents, who)
+        draw_fig5(points, common.out / "fig5.png", who)
+        data = [p.to_json() for p in points]
+        _publish(common, "fig5", points_csv(data), {"points": data}, rows, agents,
+                 fig5_table(points, who), drawn=("fig5.png",))
+
+
+@command("sensing", out=Path("out/sensing"))
+def sweep_sensing(
+    runs: RunsOpt = 20,
+    seed: SeedOpt = 1,
+    common: Common = ...,  # type: ignore[assignment]
+    planner: PlannerOpt = DEFAULT_PLANNER,
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = PAPER,
+) -> None:
+    """Noisy sensing on Table I's case-2 draws: success and replans against the sensor's
+    sigma and delay, and the controller's error over time in one case-2 run (sensing.png)."""
+    from hrcplan.report import points_csv, points_table
+    from hrcplan.sensing_experiments import (
+        draw_sensing,
+        estimator_error,
+        sensor_points,
+        sensor_specs,
+    )
+
+    with _reported(common.json_output, planner):
+        _adapter(planner, None)
+        loaded = _experiment_scenario(scenario, "--scenario")
+        agents = [a.name for a in loaded.agents]
+        specs = sensor_specs(scenario, runs, seed, planner, timeout)
+        config = {"kind": "sensing", "scenario": str(scenario.resolve()), "runs": runs,
+                  "seed": seed, "planner": planner, "timeout": timeout}
+        rows = _run_specs(specs, common, _execution(common), config)
+        points = sensor_points(rows, agents)
+        errors = {mode.value: estimator_error(scenario, seed, planner, timeout, mode)
+                  for mode in (Sensing.ESTIMATED, Sensing.NOISY)}
+        draw_sensing(points, errors, common.out / "sensing.png")
+        data = [p.to_json() for p in points]
+        _publish(common, "sensing", points_csv(data),
+                 {"points": data, "error_over_time": errors}, rows, agents,
+                 points_table(points), drawn=("sensing.png",))
+
+
+@command("interaction", out=Path("out/interaction"))
+def sweep_interaction(
+    runs: RunsOpt = 40,
+    seed: SeedOpt = 1,
+    common: Common = ...,  # type: ignore[assignment]
+    planner: PlannerOpt = "lpg",
+    timeout: TimeoutOpt = 30.0,
+    scenario: ScenarioOpt = PAPER,
+    interact: Annotated[Path, typer.Option(
+        "--interact", help="The same task in a domain with interaction actions.")
+    ] = Path("problems/paper-interact.yaml"),
+) -> None:
+    """Reallocation alone against reallocation plus interaction (encourage, explain), on
+    Table I's case-2 draws with the model: success, makespan, the human's share. The
+    default planner is LPG: Kairos' temporal search counts actions, not costs."""
+    from hrcplan.experiments import human_of
+    from hrcplan.report import interaction_table, points_csv
+    from hrcplan.sensing_experiments import interaction_points, interaction_specs
+
+    with _reported(common.json_output, planner):
+        _adapter(planner, None)
+        loaded = _experiment_scenario(scenario, "--scenario")
+        _experiment_scenario(interact, "--interact")
+        agents = [a.name for a in loaded.agents]
+        specs = interaction_specs(scenario, interact, runs, seed, planner, timeout)
+        config = {"kind": "interaction", "scenario": str(scenario.resolve()),
+                  "interact": str(interact.resolve()), "runs": runs, "seed": seed,
+                  "planner": planner, "timeout": timeout}
+        rows = _run_specs(specs, common, _execution(common), config)
+        points = interaction_points(rows, human_of(loaded))
+        data = [p.to_json() for p in points]
+        _publish(common, "interaction", points_csv(data), {"points": data}, rows, agents,
+                 interaction_table(points))
+
+
+@command("grid", out=Path("out/grid"))
+def sweep_grid(
+    config_file: Annotated[Path, typer.Argument(help="Sweep config YAML (see the README).")],
+    common: Common = ...,  # type: ignore[assignment]
+) -> None:
+    """A general sweep: scenarios x every combination of the varied parameters x runs."""
+    from hrcplan.experiments import grid_points, grid_specs
+    from hrcplan.report import points_csv, points_table
+    from hrcplan.sweep.stats import Point
+
+    with _reported(common.json_output):
+        how = _execution(common)
+        specs, config = grid_specs(config_file, _plan_cache(how))
+        rows = _run_specs(specs, common, how, config)
+        agents = sorted({a for r in rows for a in r.tally.assigned})
+        data = grid_points(specs, [r.to_json() for r in rows], agents)
+        _publish(common, "points", points_csv(data), {"points": data}, rows, agents,
+                 points_table([Point.from_json(p) for p in data]))
+
+
+def _experiment_scenario(path: Path, option: str) -> Scenario:
+    """An experiment's scenario; its default path is relative to where the command runs."""
+    from hrcplan.scenario import load_scenario
+
+    if not path.is_absolute() and not path.exists():
+        raise InputError(f"{path}: no such file in {Path.cwd()}; {option} is relative to "
+                         f"where you run: run from the project's root, or give {option} PATH")
+    return load_scenario(path)
+
+
+def _execution(common: Common) -> Execution:
+    from hrcplan.files import make_dir
+    from hrcplan.sweep import Execution
+
+    cache_dir = common.cache_dir
+    if cache_dir is not None and not common.no_cache:  # named: it must serve, not be passed over
+        make_dir(cache_dir)
+        if not os.access(cache_dir, os.W_OK | os.X_OK):
+            raise OutputError(f"--cache-dir {cache_dir}: cannot write in this directory; "
+                              "give one you can write in, or --no-cache")
+    cache = None if common.no_cache else (cache_dir or common.out / "cache")
+    return Execution(common.workers, common.executor, common.scheduler, cache)
+
+
+def _plan_cache(how: Execution) -> PlanCache | None:
+    """The sweep's plan cache, for the plans its specs are drawn from."""
+    from hrcplan.cache import PlanCache
+
+    return PlanCache(how.cache_dir) if how.cache_dir else None
+
+
+def _run_specs(specs: list[RunSpec], common: Common, how: Execution,
+               config: Mapping[str, object]) -> list[Row]:
+    """Run a sweep with a progress bar on stderr; Ctrl-C keeps what finished."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    from hrcplan.sweep import RUNS_FILE, open_results, results_lock, run_sweep
+
+    errors, out = _console(stderr=True), common.out
+    _held.enter_context(results_lock(out))  # until the command ends: its files too
+    done = open_results(out, config, common.resume)
+    if common.resume and not done:
+        errors.print(f"note: {out} held no finished runs; running the whole sweep",
+                     soft_wrap=True, markup=False)
+    try:
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TimeElapsedColumn(), TimeRemainingColumn(), console=errors) as progress:
+            task = progress.add_task(f"{config['kind']} runs", total=len(specs))
+
+            def report(done: int, total: int) -> None:
+                progress.update(task, completed=done, total=total)
+
+            return run_sweep(specs, out, how, done, report)
+    except (KeyboardInterrupt, Terminated) as e:
+        runs = out / RUNS_FILE
+        kept = len(runs.read_bytes().splitlines()) if runs.exists() else 0
+        how_stopped = "interrupted" if isinstance(e, KeyboardInterrupt) else "terminated"
+        errors.print(f"{how_stopped}: {kept} finished runs are kept in {runs}; run the same "
+                     "command with --resume to complete the sweep", soft_wrap=True,
+                     markup=False)
+        if isinstance(e, Terminated):
+            raise
+        raise typer.Exit(130) from None
+
+
+def _publish(common: Common, name: str, csv: str, data: Mapping[str, object],
+             rows: Sequence[Row], agents: Sequence[str], table: Table,
+             drawn: tuple[str, ...] = ()) -> None:
+    """Write a sweep's results, each file whole: NAME.csv, NAME.json (``data``) and
+    runs.csv; then show its table, or its JSON."""
+    from hrcplan.files import write_whole
+    from hrcplan.report import dumps
+    from hrcplan.sweep import rows_csv
+
+    files = {f"{name}.csv": csv, f"{name}.json": dumps(data) + "\n",
+             "runs.csv": rows_csv(rows, agents)}
+    for file, text in files.items():
+        write_whole(common.out / file, text)
+    if common.json_output:
+        _print_json(dict(data))
+    else:
+        _console().print(table)
+        _console().print(f"results in {common.out}: {', '.join([*drawn, *files])}",
+                         soft_wrap=True, markup=False)

@@ -1,0 +1,246 @@
+"""Running a sweep's specs: one at a time, in local worker processes, or on a Dask
+cluster; a worker ends with its planners when the sweep does."""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import queue
+import signal
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from hrcplan.cache import PlanCache
+from hrcplan.errors import ExecutorError, InputError, OutputError
+from hrcplan.planners import PLANNERS, Options, end_running_planners, remove_ended
+from hrcplan.prctl import PR_SET_PDEATHSIG, become_subreaper, prctl
+from hrcplan.sensing import SensorModel
+from hrcplan.simulate import Outcome, Run, Sensing, Settings, simulate
+from hrcplan.sweep.row import Ending, Row, Scalar, Tally, params
+from hrcplan.sweep.specs import Inputs, RunSpec
+from hrcplan.sweep.store import RUNS_FILE, append, spec_hashes
+from hrcplan.timeline import Timeline, load_timeline
+from hrcplan.twin import domain_state_effects
+
+DASK_CONNECT_S = 10
+SYNC_S = 1.0
+"""How often finished rows are forced to disk: a power cut loses at most this much of
+a sweep (its runs are rerun by --resume); syncing every row took longer than
+running it when its plans came from the cache."""
+
+
+def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
+    """Run one spec (in any process) and return its row (its ``spec`` digest is left
+    empty: the sweep fills it in).
+
+    A planner that finds no plan, times out or crashes makes a failed run (the
+    simulator records why); anything else wrong stops the sweep.
+    """
+    inputs = spec.inputs or _inputs(spec.scenario)
+    fields = dict(spec.scenario_fields)
+    scenario = replace(inputs.scenario,
+                       base_cost=fields.get("base_cost", inputs.scenario.base_cost),
+                       time_weight=fields.get("time_weight", inputs.scenario.time_weight))
+    events = spec.events
+    if spec.timeline is not None:
+        events = _timeline(spec.timeline, spec.scenario).events + events
+    settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
+                        options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed),
+                        sensing=Sensing(spec.sensing) if spec.sensing else None,
+                        sensor=SensorModel(**dict(spec.sensor)))
+    cache = PlanCache(Path(cache_dir)) if cache_dir else None
+    run = simulate(scenario, Timeline(events), PLANNERS[spec.planner], settings, cache=cache,
+                   domain=inputs.domain)
+    # Interactions are the actions with effects on an agent's state, in a domain with any.
+    effects = domain_state_effects(inputs.domain)
+    interactions = sum(e.action.name in effects for e in run.executed
+                       if e.outcome is Outcome.SUCCEEDED) if effects else None
+    # The run's own model and sensing replace a parameter of that name, in its place.
+    own: dict[str, Scalar] = {"model": spec.model,
+                              **({"sensing": spec.sensing} if spec.sensing else {})}
+    return run_row(run, spec, params([(k, own.get(k, v)) for k, v in spec.params]),
+                   interactions)
+
+
+def run_row(run: Run, spec: RunSpec, parameters: tuple[tuple[str, Scalar], ...] = (),
+            interactions: int | None = None) -> Row:
+    """The row of ``spec``'s ``run``."""
+    after = None
+    if len(run.plans) > 1:
+        after = {a: sum(x.agent == a for x in run.plans[1].actions) for a in run.agents}
+    tally = Tally(run.success, run.replans, len(run.executed), run.failed, run.assigned(),
+                  run.succeeded())
+    return Row(spec.key, "", spec.group, parameters, spec.model, spec.sensing, spec.seed, tally,
+               after, run.makespan, round(run.planner_time_s, 6), Ending.of(run.ended),
+               run.ended, interactions)
+
+
+_INPUTS: dict[tuple[str, bytes | None], Inputs] = {}
+_TIMELINES: dict[tuple[str, bytes | None, str, bytes | None], Timeline] = {}
+
+
+def _contents(path: str) -> bytes | None:
+    try:
+        return Path(path).read_bytes()
+    except OSError:
+        return None  # loading it then says what is wrong
+
+
+def _inputs(path: str) -> Inputs:
+    """The scenario in ``path`` and its domain, loaded once per process for the same file
+    contents: a sweep's runs share a few scenarios, and reading YAML takes longer than a
+    run."""
+    key = (path, _contents(path))
+    if key not in _INPUTS:
+        _INPUTS[key] = Inputs.load(Path(path))
+    return _INPUTS[key]
+
+
+def _timeline(path: str, scenario_path: str) -> Timeline:
+    """The timeline in ``path`` for that scenario, loaded once per process the same way."""
+    key = (scenario_path, _contents(scenario_path), path, _contents(path))
+    if key not in _TIMELINES:
+        inputs = _inputs(scenario_path)
+        _TIMELINES[key] = load_timeline(Path(path), inputs.scenario, inputs.domain.actions)
+    return _TIMELINES[key]
+
+
+# -- running many ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Execution:
+    """Where runs go: local processes, or a Dask distributed cluster."""
+
+    workers: int = field(default_factory=lambda: os.cpu_count() or 1)
+    executor: str = "local"
+    scheduler: str | None = None
+    cache_dir: Path | None = None
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise InputError(f"--workers: {self.workers}; give 1 or more")
+        if self.executor not in ("local", "dask"):
+            raise InputError(f"--executor: {self.executor!r}; use local or dask")
+        if self.executor == "dask" and not self.scheduler:
+            raise InputError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
+
+
+def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
+    """Each spec's row, in the order the runs finish."""
+    cache = str(how.cache_dir) if how.cache_dir else None
+    if how.executor == "dask":
+        yield from _dask_completed(specs, how, cache)
+    elif how.workers == 1:
+        for spec in specs:
+            yield execute(spec, cache)
+    else:
+        pool = ProcessPoolExecutor(max_workers=how.workers, initializer=_start_worker,
+                                   initargs=(os.getpid(),))
+        # Finished runs come through a queue their futures put themselves in: waiting on
+        # the futures themselves (as_completed) takes each one's lock in turn, and a
+        # signal that ends the command mid-way left locks held that the shutdown below
+        # then waited for, for good.
+        ended: queue.SimpleQueue[Future[Row]] = queue.SimpleQueue()
+        finished = False
+        try:
+            for spec in _in_turn(specs):
+                pool.submit(execute, spec, cache).add_done_callback(ended.put)
+            for _ in specs:
+                yield ended.get().result()
+            finished = True
+        except BrokenProcessPool:
+            raise ExecutorError("a sweep worker process died (killed, or out of memory); the "
+                                "runs that finished are kept: run the same command with "
+                                "--resume to complete the sweep") from None
+        finally:
+            if not finished:  # stopped early: end the workers and their planners now
+                _terminate_workers(pool)
+            pool.shutdown(wait=True, cancel_futures=True)  # the workers are ended
+
+
+def _in_turn(specs: Sequence[RunSpec]) -> list[RunSpec]:
+    """The specs a group at a time in turn (1a, 1b, 2a, 2b, 1a, ...): workers running at
+    once then mostly plan for different cases, rather than one waiting for the other's
+    plan of the problem that both a case's runs start with."""
+    groups: dict[str, list[RunSpec]] = {}
+    for spec in specs:
+        groups.setdefault(spec.group, []).append(spec)
+    return [spec for turn in itertools.zip_longest(*groups.values()) for spec in turn
+            if spec is not None]
+
+
+def _start_worker(parent: int) -> None:
+    """Set up a sweep worker: it ends, with its planner, when the sweep's main process
+    ends, even by kill -9 (Linux: the parent-death signal)."""
+    for name in ("SIGTERM", "SIGHUP"):
+        signal.signal(getattr(signal, name), _worker_terminated)
+    prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    become_subreaper()
+    if os.getppid() != parent:  # the parent died before the signal was set up
+        _worker_terminated(signal.SIGTERM, None)
+
+
+def _worker_terminated(signum: int, frame: object) -> None:
+    end_running_planners()
+    remove_ended()
+    os._exit(128 + signum)
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    # The executor has no public way to stop busy workers before Python 3.14.
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        with contextlib.suppress(OSError, AttributeError):
+            process.terminate()
+
+
+def _dask_completed(specs: Sequence[RunSpec], how: Execution,
+                    cache: str | None) -> Iterator[Row]:
+    from distributed import Client
+    from distributed import as_completed as dask_completed
+
+    try:
+        client = Client(how.scheduler, timeout=DASK_CONNECT_S)  # type: ignore[no-untyped-call]
+    except (OSError, ValueError) as e:
+        raise ExecutorError(f"--scheduler {how.scheduler}: cannot reach the Dask scheduler "
+                            f"({e}); check the address and that the scheduler runs") from None
+    with client:
+        futures = client.map(execute, list(specs), cache_dir=cache, pure=False)
+        for future in dask_completed(futures):  # type: ignore[no-untyped-call]
+            yield future.result()
+
+
+def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution, done: Mapping[str, Row],
+              progress: Callable[[int, int], None] | None = None) -> list[Row]:
+    """Run the specs not ``done``, appending each row to ``out`` as it finishes.
+
+    Returns every row, in spec order.
+    """
+    current = spec_hashes(specs)
+    finished = {k: row for k, row in done.items() if current.get(k) == row.spec}
+    missing = [s for s in specs if s.key not in finished]
+    if progress:
+        progress(len(finished), len(specs))
+    try:
+        sink = (out / RUNS_FILE).open("ab", buffering=0)
+    except OSError as e:
+        raise OutputError(f"{out / RUNS_FILE}: cannot write: {e.strerror}") from None
+    synced = time.monotonic()
+    with sink:
+        for row in _completed(missing, how):
+            row = row.with_spec(current[row.key])
+            sync = time.monotonic() - synced >= SYNC_S
+            append(sink, out / RUNS_FILE, row, sync)
+            if sync:
+                synced = time.monotonic()
+            finished[row.key] = row
+            if progress:
+                progress(len(finished), len(specs))
+        os.fsync(sink.fileno())
+    return [finished[s.key] for s in specs]
