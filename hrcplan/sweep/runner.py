@@ -41,7 +41,8 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
     A planner that finds no plan, times out or crashes makes a failed run (the
     simulator records why); anything else wrong stops the sweep.
     """
-    inputs = spec.inputs or _inputs(spec.scenario)
+    inputs = _INPUTS.setdefault(spec.inputs.digest, spec.inputs) if spec.inputs \
+        else _load(spec.scenario)
     fields = dict(spec.scenario_fields)
     scenario = replace(inputs.scenario,
                        base_cost=fields.get("base_cost", inputs.scenario.base_cost),
@@ -80,7 +81,9 @@ def run_row(run: Run, spec: RunSpec, parameters: tuple[tuple[str, Scalar], ...] 
                run.ended, interactions)
 
 
-_INPUTS: dict[tuple[str, bytes | None], Inputs] = {}
+_INPUTS: dict[str, Inputs] = {}
+"""The inputs specs carried, one per digest in this process."""
+_LOADED: dict[tuple[str, bytes | None], Inputs] = {}
 _TIMELINES: dict[tuple[str, bytes | None, str, bytes | None], Timeline] = {}
 
 
@@ -91,21 +94,21 @@ def _contents(path: str) -> bytes | None:
         return None  # loading it then says what is wrong
 
 
-def _inputs(path: str) -> Inputs:
+def _load(path: str) -> Inputs:
     """The scenario in ``path`` and its domain, loaded once per process for the same file
     contents: a sweep's runs share a few scenarios, and reading YAML takes longer than a
     run."""
     key = (path, _contents(path))
-    if key not in _INPUTS:
-        _INPUTS[key] = Inputs.load(Path(path))
-    return _INPUTS[key]
+    if key not in _LOADED:
+        _LOADED[key] = Inputs.load(Path(path))
+    return _LOADED[key]
 
 
 def _timeline(path: str, scenario_path: str) -> Timeline:
     """The timeline in ``path`` for that scenario, loaded once per process the same way."""
     key = (scenario_path, _contents(scenario_path), path, _contents(path))
     if key not in _TIMELINES:
-        inputs = _inputs(scenario_path)
+        inputs = _load(scenario_path)
         _TIMELINES[key] = load_timeline(Path(path), inputs.scenario, inputs.domain.actions)
     return _TIMELINES[key]
 

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import hashlib
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from hrcplan.domain import Domain
@@ -21,11 +22,24 @@ class Inputs:
 
     scenario: Scenario
     domain: Domain
+    digest: str
+    """Of the files' paths and contents: a worker keeps one Inputs per digest, whose domain keeps
+    what it has grounded and rendered from run to run."""
 
     @classmethod
     def load(cls, path: Path) -> Inputs:
         scenario = load_scenario(path)
-        return cls(scenario, scenario_domain(scenario))
+        domain = scenario_domain(scenario)
+        files = [path, *sorted(p for p in scenario.domain_dir.iterdir() if p.is_file())]
+        where = f"{path.resolve()}\0{scenario.domain_dir.resolve()}\0".encode()
+        digest = hashlib.sha256(where + b"".join(p.read_bytes() for p in files)).hexdigest()
+        return cls(scenario, domain, digest)
+
+    def __getstate__(self) -> dict[str, object]:
+        # The domain without what this process has grounded and rendered with it (its
+        # template's compiled form does not pickle).
+        return {"scenario": self.scenario, "domain": replace(self.domain),
+                "digest": self.digest}
 
 
 @dataclass(frozen=True)
