@@ -21,6 +21,7 @@ import shutil
 import tempfile
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from family import write_scenario
 
@@ -31,6 +32,9 @@ from hrcplan.scenario import load_scenario
 from hrcplan.simulate import Settings, simulate
 from hrcplan.sweep import Execution, RunSpec, open_results, run_sweep
 from hrcplan.timeline import Timeline
+
+if TYPE_CHECKING:
+    from hrcplan.sweep import Row  # not in older trees, which bench/compare.py runs too
 
 PAPER = Path("problems/paper.yaml")
 
@@ -43,7 +47,12 @@ def table1_wall(runs: int, workers: int, cache: Path | None,
         specs = _table1_specs(runs, cache, planner)
         done = open_results(Path(out), {"kind": "bench"}, resume=False)
         rows = run_sweep(specs, Path(out), Execution(workers, cache_dir=cache), done)
-        return time.perf_counter() - began, sum(r["planner_time_s"] for r in rows)
+        return time.perf_counter() - began, sum(_planner_s(r) for r in rows)
+
+
+def _planner_s(row: Row | dict[str, float]) -> float:
+    """A row's planner seconds: a Row's field, or (in an older tree) a dict's value."""
+    return float(row["planner_time_s"] if isinstance(row, dict) else row.planner_time_s)
 
 
 def _table1_specs(runs: int, cache: Path | None, planner: str = "kairos") -> list[RunSpec]:
