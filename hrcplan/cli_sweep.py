@@ -1,4 +1,5 @@
-"""The command line's sweeps: ``hrcplan sweep table1 | fig5 | sensing | interaction | grid``.
+"""The command line's sweeps: ``hrcplan sweep table1 | fig5 | sensing | interaction | grid``
+(hrcplan.cli registers them, after the helpers of its own they use).
 
 Every sweep takes the same options for where its runs go (--workers, --executor,
 --scheduler) and for its results (--no-cache, --cache-dir, --resume, --json,

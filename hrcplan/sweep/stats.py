@@ -100,7 +100,7 @@ class Aggregate:
     assigned_pct_ci: dict[str, Interval]
     succeeded_pct: dict[str, float]
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         return asdict(self)
 
     @classmethod
@@ -161,7 +161,8 @@ def summarize(tallies: Sequence[Tally], agents: Sequence[str]) -> Aggregate:
 
 
 def aggregate(rows: Sequence[Mapping[str, Any]], agents: Sequence[str]) -> dict[str, Any]:
-    """Table I's columns (see Aggregate) of rows as runs.jsonl holds them, as JSON."""
+    """Table I's columns (see Aggregate) of rows as runs.jsonl holds them, as JSON (for
+    the grid's points, which are JSON)."""
     return summarize([Tally.from_json(r) for r in rows], agents).to_json()
 
 
