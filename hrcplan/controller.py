@@ -30,6 +30,7 @@ from __future__ import annotations
 import logging
 from collections import Counter, deque
 from dataclasses import dataclass, field
+from enum import Enum
 
 from hrcplan.belief import Belief, belief_for
 from hrcplan.clock import WallClock
@@ -143,9 +144,27 @@ class Settings:
         return self.sensing in (Sensing.ESTIMATED, Sensing.NOISY)
 
 
+class Ending(Enum):
+    """Why a run ended (its ``ended`` says it in words, beginning with the value)."""
+
+    GOAL_REACHED = "goal reached"
+    REPLAN_LIMIT = "replan limit reached"
+    NO_PLAN = "no plan"
+    STOPPED = "stopped"
+    """The world stopped the run, closed, or it was interrupted."""
+
+    @classmethod
+    def of(cls, why: str) -> Ending:
+        """The ending a run's words ``why`` say (a run read back from its JSON)."""
+        for ending in (cls.GOAL_REACHED, cls.REPLAN_LIMIT, cls.NO_PLAN):
+            if why.startswith(ending.value):
+                return ending
+        return cls.STOPPED
+
+
 @dataclass(frozen=True)
 class Run:
-    """What happened in one run."""
+    """What happened in one run; ``ending`` None: it has not ended (a live view)."""
 
     scenario: str
     planner: str
@@ -157,6 +176,7 @@ class Run:
     state_changes: tuple[StateChange, ...]
     makespan: float
     agents: tuple[str, ...]
+    ending: Ending | None = None
 
     @property
     def replans(self) -> int:
@@ -223,6 +243,7 @@ class Controller:
         self.running: dict[str, _Running] = {}
         self.closed: dict[str, str] = {}  # action id -> why it is not running
         self.end: End | None = None
+        self.ending: Ending | None = None
         self.effects = domain_state_effects(self.domain)
         self.humans = tuple(a.name for a in scenario.agents if a.kind is AgentKind.HUMAN)
         self.state_belief: Belief = belief_for(settings.sensing, scenario, settings.estimator,
@@ -263,7 +284,7 @@ class Controller:
     def stop(self, why: str, out: list[Command]) -> None:
         """End the run now, as a failure: the world stopped, closed or was interrupted."""
         if self.end is None:
-            self._finish(False, why, out)
+            self._finish(Ending.STOPPED, why, out)
 
     def _done(self, event: Done, time: float, out: list[Command]) -> None:
         running = next((r for r in self.running.values() if r.id == event.id), None)
@@ -375,7 +396,7 @@ class Controller:
             self._fail_overdue(out)
         while True:
             if all(g in self.belief for g in self.scenario.goal):
-                self._finish(True, "goal reached", out)
+                self._finish(Ending.GOAL_REACHED, Ending.GOAL_REACHED.value, out)
                 return
             if not self.running:
                 if self.pending is None and not self._queued() and self.plans:
@@ -391,8 +412,9 @@ class Controller:
         """Make the next plan (False: the run ended instead)."""
         reason, why = self.pending or (Reason.INITIAL, "start")
         if len(self.plans) > self.settings.max_replans:
-            self._finish(False, f"replan limit reached ({self.settings.max_replans} replans) "
-                                f"and another was needed: {why}", out)
+            self._finish(Ending.REPLAN_LIMIT, f"{Ending.REPLAN_LIMIT.value} "
+                         f"({self.settings.max_replans} replans) and another was needed: {why}",
+                         out)
             return False
         state = self.state_belief.state()
         result = self.planner.solve(PlanRequest(self.scenario, self.domain,
@@ -400,7 +422,8 @@ class Controller:
         if result.status is PlanStatus.REFUSED and result.error is not None:
             raise result.error  # a configuration error: it stops the command, not the run
         if result.found is None:
-            self._finish(False, f"no plan at t={self.time:g}: {result.error}", out)
+            self._finish(Ending.NO_PLAN, f"{Ending.NO_PLAN.value} at t={self.time:g}: "
+                                         f"{result.error}", out)
             return False
         if self.clock is not None:  # the plan starts when it is ready
             self.time = max(self.time, self.clock())
@@ -496,12 +519,13 @@ class Controller:
                 self.closed.setdefault(action_id, f"it was cancelled: {why}")
             out.append(Cancel(ids=tuple(ids), time=self.time, why=why))
 
-    def _finish(self, success: bool, why: str, out: list[Command]) -> None:
+    def _finish(self, ending: Ending, why: str, out: list[Command]) -> None:
         left = [r.id for r in self.running.values()]
         left += [i for q in self.queues.values() for i, _ in q]
         self._cancel(left, why, out)
-        run = self._run(success, why)
-        self.end = End(time=self.time, success=success, why=why, replans=run.replans,
+        self.ending = ending
+        run = self._run(why)
+        self.end = End(time=self.time, success=run.success, why=why, replans=run.replans,
                        executed=len(run.executed), failed=run.failed, assigned=run.assigned(),
                        succeeded=run.succeeded())
         out.append(self.end)
@@ -510,13 +534,14 @@ class Controller:
         """The run, once it has ended."""
         if self.end is None:
             raise ValueError("the run has not ended")
-        return self._run(self.end.success, self.end.why)
+        return self._run(self.end.why)
 
     def so_far(self) -> Run:
         """The run as it ended, or, before its end, what happened so far (a live view)."""
-        return self.result() if self.end is not None else self._run(False, "not ended")
+        return self.result() if self.end is not None else self._run("not ended")
 
-    def _run(self, success: bool, ended: str) -> Run:
-        return Run(self.scenario.name, self.planner.name, self.settings, success, ended,
-                   tuple(self.plans), tuple(self.executed), tuple(self.changes), self.time,
-                   self.order)
+    def _run(self, ended: str) -> Run:
+        return Run(self.scenario.name, self.planner.name, self.settings,
+                   self.ending is Ending.GOAL_REACHED, ended, tuple(self.plans),
+                   tuple(self.executed), tuple(self.changes), self.time, self.order,
+                   self.ending)

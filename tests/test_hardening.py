@@ -38,7 +38,8 @@ from hrcplan.planners import ADAPTERS, FastDownward, Kairos, Options, run_planne
 from hrcplan.process import Finished
 from hrcplan.render import pddl_number, render_problem
 from hrcplan.scenario import MAX_ALIASES, MAX_INPUT_BYTES, load_scenario
-from hrcplan.sweep import _append, results_lock
+from hrcplan.sweep import results_lock
+from hrcplan.sweep.store import _append
 from hrcplan.validate import FINAL_VALUE, Validation, _write_over, check_cost
 from tests.conftest import PAPER, ROOT
 from tests.test_faults import _solve
