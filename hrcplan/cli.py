@@ -1,31 +1,58 @@
-"""The command line: Typer commands only; the work happens in the pipeline modules."""
+"""The command line: Typer commands only; the work happens in the pipeline modules.
+
+The options and error handling the commands share are in hrcplan.command_line; the
+sweeps' commands in hrcplan.cli_sweep."""
 
 from __future__ import annotations
 
 import contextlib
 import copy
-import json
-import logging
-import math
-import os
 import signal
 import sys
-from collections.abc import Iterator
-from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Optional, TextIO
+from typing import TYPE_CHECKING, Annotated, Any, Optional
 
 import typer
 
 from hrcplan import __version__
 from hrcplan.clock import Clock, WallClock
-from hrcplan.errors import CLOSED, HrcplanError, InputError, StdoutLost
+from hrcplan.command_line import (
+    DEFAULT_MAX_REPLANS,
+    DEFAULT_PLANNER,
+    Answers,
+    ClockOpt,
+    DelayOpt,
+    DropOpt,
+    FilterSigmaOpt,
+    JsonOpt,
+    MaxReplansOpt,
+    NoModelOpt,
+    PlannerCmdOpt,
+    PlannerOpt,
+    PlannerSeedOpt,
+    RunOutOpt,
+    ScenarioArg,
+    SeedOpt,
+    SensingOpt,
+    SigmaOpt,
+    StateOpt,
+    Terminated,
+    TimeoutOpt,
+    VerboseOpt,
+    WorldOpt,
+    check_planner,
+    console,
+    number,
+    print_json,
+    reported,
+    say_error,
+)
+from hrcplan.errors import InputError, StdoutLost
 from hrcplan.sensing import Sensing, SensorModel
 
 # What a command needs is imported in its body, so that `--help` starts with Typer
 # alone, and the planning commands without the sweep machinery and the plotting.
 if TYPE_CHECKING:
-    from rich.console import Console
 
     from hrcplan.controller import Controller, Run, Settings
     from hrcplan.messages import Command
@@ -33,16 +60,6 @@ if TYPE_CHECKING:
     from hrcplan.scenario import Scenario
     from hrcplan.serve import Robots
     from hrcplan.timeline import Timeline
-
-MAX_TIMEOUT_S = 7 * 24 * 3600.0
-PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward")
-DEFAULT_PLANNER = "portfolio"
-DEFAULT_MAX_REPLANS = 5
-"""The registry's names and the defaults --help shows, here so that it need not import
-the planners and the simulator; a test holds them equal to hrcplan.planners' and
-hrcplan.simulate's."""
-UNCUT_WIDTH = 1000
-"""The width of what is printed into a file or a pipe: rich's 80 columns would wrap."""
 
 app = typer.Typer(
     help="Human-robot collaborative task planning that anticipates failures.",
@@ -55,89 +72,9 @@ app = typer.Typer(
 )
 
 
-def _console(stderr: bool = False) -> Console:
-    """Where a command prints (stdout) or reports (stderr). Into a file or a pipe, and
-    with no COLUMNS set, lines are not cut at rich's 80 columns, which split a table's
-    numbers over lines."""
-    from rich.console import Console
-
-    console = Console(stderr=stderr, highlight=False, emoji=False)
-    if not console.is_terminal and "COLUMNS" not in os.environ:
-        console.width = UNCUT_WIDTH
-    return console
-
-
-def _number(value: float) -> float:
-    """A float option's value: Typer's range check lets NaN through (every comparison
-    with it is false)."""
-    if math.isnan(value):
-        raise typer.BadParameter("nan is not a number; give one in the range shown")
-    return value
-
-
-ScenarioArg = Annotated[Path, typer.Argument(
-    help="Scenario YAML file, or a shipped scenario's name (hrcplan examples), e.g. paper.")]
-StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads Optional)
-    "--state", help="Agent-state YAML file; replaces the scenario's own state section.")]
-
-
-def _print_json(data: dict[str, Any]) -> None:
-    """A JSON answer on stdout, as rich's print_json writes it to a file, without rich."""
-    try:
-        sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
-    except UnicodeEncodeError:  # a stdout that cannot take all of Unicode: escaped, as JSON can
-        sys.stdout.write(json.dumps(data, indent=2) + "\n")
-
-
-class _Answers:
-    """The command's standard output (None: it was closed), whose failure to take a
-    write or a flush is a StdoutLost: an error on stderr, not a traceback or "Exception
-    ignored" at exit. Text goes straight to the byte layer, whose count is checked: on
-    a pipe whose reader leaves mid-write, Python's text layer drops the rest unsaid."""
-
-    def __init__(self, stream: TextIO | None) -> None:
-        self._stream = stream
-
-    def write(self, text: str) -> int:
-        if not isinstance(text, str):
-            raise TypeError(f"write() argument must be str, not {type(text).__name__}")
-        if not text:
-            return 0
-        try:
-            if self._stream is None:
-                raise CLOSED
-            data = memoryview(text.encode(self._stream.encoding, self._stream.errors or "strict"))
-            while data:
-                data = data[self._stream.buffer.write(data):]
-        except OSError as e:
-            raise StdoutLost(e) from None
-        return len(text)
-
-    def flush(self) -> None:
-        try:
-            if self._stream is not None:
-                self._stream.flush()
-        except OSError as e:
-            raise StdoutLost(e) from None
-
-    def __getattr__(self, name: str) -> Any:
-        if self._stream is None:
-            raise AttributeError(name)
-        return getattr(self._stream, name)
-
-
-def _drop_stdout() -> None:
-    """Point standard output at /dev/null once its loss is reported, so that what it
-    still holds does not fail again at exit."""
-    with contextlib.suppress(OSError, ValueError, AttributeError):
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
-
-
 def _version(value: bool) -> None:
     if value:
-        _console().print(f"hrcplan {__version__}")
+        console().print(f"hrcplan {__version__}")
         raise typer.Exit()
 
 
@@ -149,71 +86,6 @@ def main_options(
     """Plan and simulate human-robot collaboration with agent-state action costs."""
 
 
-_held = ExitStack()
-"""What a command holds until it ends (a results directory's lock)."""
-
-
-def _log_to_stderr(verbose: int) -> None:
-    """-v: what hrcplan does (planner calls and their times, VAL, the plan cache, plans
-    made); -vv: each program it runs as well. Quiet by default."""
-    if verbose:
-        handler = logging.StreamHandler(sys.stderr)
-        handler.setFormatter(logging.Formatter("hrcplan: %(message)s"))
-        logger = logging.getLogger("hrcplan")
-        logger.addHandler(handler)
-        logger.setLevel(logging.INFO if verbose == 1 else logging.DEBUG)
-
-
-@contextmanager
-def _reported(json_output: bool = False, planner: str | None = None,
-              verbose: int = 0) -> Iterator[None]:
-    """Turn hrcplan's errors into one clear line (or JSON object) and an exit code."""
-    _log_to_stderr(verbose)
-    try:
-        yield
-    except HrcplanError as e:
-        _fail(e, json_output, planner)
-    except KeyboardInterrupt:
-        _console(stderr=True).print("interrupted", markup=False)
-        raise typer.Exit(130) from None
-    except typer.Exit:
-        raise
-    except Exception as e:  # a bug: still one line, and the JSON object if asked for
-        logging.getLogger("hrcplan").info("where the internal error happened:", exc_info=True)
-        bug = HrcplanError(f"internal error, a bug in hrcplan ({type(e).__name__}: "
-                           f"{str(e)[:200]}); please report it with the command "
-                           "(-v shows where)")
-        _fail(bug, json_output, planner)
-    finally:
-        _held.close()
-
-
-def _fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
-    if json_output and not isinstance(error, StdoutLost):
-        from hrcplan.report import error_json
-
-        try:
-            _print_json(error_json(error, planner))
-            sys.stdout.flush()
-            raise typer.Exit(error.exit_code)
-        except StdoutLost:
-            _drop_stdout()  # stdout cannot take the error either: it goes to stderr
-    _say_error(error)
-    raise typer.Exit(error.exit_code) from None
-
-
-def _say_error(error: HrcplanError) -> None:
-    from rich.markup import escape
-
-    if isinstance(error, StdoutLost):
-        _drop_stdout()
-        if error.reader_left:
-            return
-    with contextlib.suppress(OSError):  # a stderr that cannot take it: the exit code says it
-        _console(stderr=True).print(f"[bold red]error:[/] {escape(str(error))}", markup=True,
-                                    soft_wrap=True)
-
-
 def _planner(planner: str, planner_cmd: str | None, timeout: float, seed: int,
              keep: Path | None = None, numbered: bool = True) -> Planner:
     """The planner the options name; ``keep``: a directory for its files (a run's
@@ -222,15 +94,9 @@ def _planner(planner: str, planner_cmd: str | None, timeout: float, seed: int,
     from hrcplan.planners import CommandTemplate, Options
 
     if planner_cmd is None:
-        _check_planner(planner)
+        check_planner(planner)
     return planner_named(planner if planner_cmd is None else CommandTemplate(planner_cmd),
                          Options(timeout_s=timeout, seed=seed), keep=keep, numbered=numbered)
-
-
-def _check_planner(planner: str) -> None:
-    if planner not in PLANNER_NAMES:
-        raise InputError(f"--planner: unknown planner {planner!r}; choose one of "
-                         f"{', '.join(PLANNER_NAMES)}, or give --planner-cmd")
 
 
 def _settings(no_model: bool, sensing: Sensing | None, max_replans: int, seed: int,
@@ -256,57 +122,6 @@ def _save_run(out: Path | None, run: Run | None) -> dict[str, Any]:
     return data
 
 
-def _complete_planner(incomplete: str) -> list[str]:
-    return [name for name in PLANNER_NAMES if name.startswith(incomplete)]
-
-
-PlannerOpt = Annotated[str, typer.Option(
-    "--planner", "-p", help=f"Planner: {', '.join(PLANNER_NAMES)}.",
-    autocompletion=_complete_planner)]
-PlannerCmdOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
-    "--planner-cmd", help="Your own POPF/OPTIC-compatible planner, as a command with the words "
-    "DOMAIN and PROBLEM, e.g. 'optic-clp DOMAIN PROBLEM'. Overrides --planner.")]
-TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.1, max=MAX_TIMEOUT_S,
-                                           callback=_number,
-                                           help="Planner time limit in seconds.")]
-SeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
-                                      help="Random seed (planner and simulation).")]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object instead of tables.")]
-NoModelOpt = Annotated[bool, typer.Option(
-    "--no-model", help="Baseline: plan with the nominal state, replan only after a failure "
-    "(the same as --sensing none).")]
-SensingOpt = Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
-    "--sensing", help="How the controller learns the agents' state: perfect (default), "
-    "none, estimated (from action outcomes) or noisy (a sensor).")]
-SigmaOpt = Annotated[float, typer.Option(
-    "--sensor-sigma", min=0.0, max=1e6, callback=_number,
-    help="Noisy sensing: the noise's standard deviation.")]
-DelayOpt = Annotated[float, typer.Option(
-    "--sensor-delay", min=0.0, max=1e6, callback=_number,
-    help="Noisy sensing: how late a reading arrives.")]
-DropOpt = Annotated[float, typer.Option(
-    "--sensor-drop", min=0.0, max=0.99, callback=_number,
-    help="Noisy sensing: the share of readings lost.")]
-PlannerSeedOpt = Annotated[int, typer.Option("--seed", min=0, max=2**31 - 1,
-                                             help="The planner's random seed.")]
-RunOutOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
-    "--out", help="Keep run.json and each plan's planner files (plan-N/) in this directory.")]
-FilterSigmaOpt = Annotated[float, typer.Option(
-    "--sensor-sigma", min=0.0, max=1e6, callback=_number,
-    help="Noisy sensing: the standard deviation the filter assumes of the readings.")]
-ClockOpt = Annotated[Clock, typer.Option(
-    "--clock", help="virtual: time moves with the world's advance messages; wall: "
-    "seconds since the start, times --time-scale.")]
-WorldOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
-    "--world", help="Start this command as the world and talk to it over its "
-    "stdin/stdout, e.g. 'python examples/bridge_world.py'.")]
-VerboseOpt = Annotated[int, typer.Option(
-    "--verbose", "-v", count=True, help="Say on stderr what runs: each planner call and its "
-    "time, VAL, plan cache hits, plans made (-vv: each program's command line too).")]
-MaxReplansOpt = Annotated[int, typer.Option(
-    "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
-
-
 @app.command()
 def render(
     scenario: ScenarioArg,
@@ -323,11 +138,11 @@ def render(
     from hrcplan.render import render_problem
     from hrcplan.scenario import load_scenario
 
-    with _reported(verbose=verbose):
+    with reported(verbose=verbose):
         loaded = load_scenario(scenario, state)
         text = render_problem(loaded, scenario_domain(loaded), classical=classical)
         if output is None:
-            _console().out(text, end="")
+            console().out(text, end="")
         else:
             write_whole(output, text)
 
@@ -355,7 +170,7 @@ def plan(
     from hrcplan.report import plan_json, print_plan
     from hrcplan.scenario import load_scenario
 
-    with _reported(json_output, planner_cmd or planner, verbose=verbose):
+    with reported(json_output, planner_cmd or planner, verbose=verbose):
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         result = solve(loaded, _planner(planner, planner_cmd, timeout, seed, out, False))
@@ -367,9 +182,9 @@ def plan(
                       f"{loaded.name}: plan from {result.planner}, cost {round(result.cost, 2):g}",
                       gantt)
         if json_output:
-            _print_json(plan_json(result, loaded))
+            print_json(plan_json(result, loaded))
         else:
-            print_plan(_console(), result, loaded)
+            print_plan(console(), result, loaded)
 
 
 @app.command()
@@ -401,7 +216,7 @@ def simulate(
     from hrcplan.scenario import load_scenario
     from hrcplan.simulate import simulate as run_simulation
 
-    with _reported(json_output, planner_cmd or planner, verbose=verbose):
+    with reported(json_output, planner_cmd or planner, verbose=verbose):
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         events = _timeline(timeline, loaded)
@@ -415,9 +230,9 @@ def simulate(
 
             draw_run(run, gantt)
         if json_output:
-            _print_json(data)
+            print_json(data)
         else:
-            print_run(_console(), run, loaded)
+            print_run(console(), run, loaded)
 
 
 def _timeline(path: Path | None, scenario: Scenario) -> Timeline:
@@ -447,7 +262,7 @@ def run(
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
     clock: ClockOpt = Clock.VIRTUAL,
     time_scale: Annotated[float, typer.Option(
-        "--time-scale", min=1e-3, max=1e6, callback=_number,
+        "--time-scale", min=1e-3, max=1e6, callback=number,
         help="Wall clock: time units per second (20 runs a 50-unit move in 2.5 s).")] = 1.0,
     world: WorldOpt = None,
     out: RunOutOpt = None,
@@ -462,7 +277,7 @@ def run(
     from hrcplan.controller import Controller
     from hrcplan.scenario import load_scenario
 
-    with _reported(verbose=verbose):
+    with reported(verbose=verbose):
         settings = _settings(no_model, sensing, max_replans, seed, SensorModel(sigma=sigma))
         loaded = load_scenario(scenario, state)
         wall = WallClock(time_scale) if clock is Clock.WALL else None
@@ -479,7 +294,7 @@ def _drive_live(controller: Controller, world: str | None, wall: WallClock | Non
     from hrcplan.report import command_note
     from hrcplan.worlds.remote import connect
 
-    errors = _console(stderr=True)
+    errors = console(stderr=True)
 
     def note(command: Command) -> None:
         text = command_note(command)
@@ -524,8 +339,8 @@ def world_command(
     from hrcplan.worlds.remote import serve
     from hrcplan.worlds.simulated import SimulatedWorld
 
-    errors = _console(stderr=True)
-    with _reported(verbose=verbose):
+    errors = console(stderr=True)
+    with reported(verbose=verbose):
         loaded = load_scenario(scenario, state)
         events = _timeline(timeline, loaded)
         model = SensorModel(sigma=sigma, delay=delay, drop=drop) if sensor else None
@@ -563,7 +378,7 @@ def serve(
         "--robot", help="simulated: each robot action succeeds after its duration; bridge: a "
         "robot bridge connected to /ws sends the robots' done messages.")] = "simulated",
     time_scale: Annotated[float, typer.Option(
-        "--time-scale", min=1e-3, max=1e6, callback=_number,
+        "--time-scale", min=1e-3, max=1e6, callback=number,
         help="Time units per second of the wall clock (20 runs a 50-unit move in 2.5 s).")
     ] = 1.0,
     out: RunOutOpt = None,
@@ -580,7 +395,7 @@ def serve(
     from hrcplan.scenario import load_scenario
     from hrcplan.serve import OperatorClock, Robots
 
-    with _reported(verbose=verbose):
+    with reported(verbose=verbose):
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
         settings = _settings(no_model, sensing, max_replans, seed)
@@ -597,12 +412,12 @@ def _serve_console(controller: Controller, robots: Robots, host: str, port: int,
     from hrcplan.serve import serve as serve_console
 
     world = ConsoleWorld(controller, robots,
-                         lambda text: _console(stderr=True).print(text, markup=False,
+                         lambda text: console(stderr=True).print(text, markup=False,
                                                                    soft_wrap=True))
     sock = bind(Address(host, port))
 
     def started(address: Address) -> None:
-        _console().print(f"hrcplan console for {controller.scenario.name}: {address.url()}  "
+        console().print(f"hrcplan console for {controller.scenario.name}: {address.url()}  "
                          "(Ctrl-C stops it)", soft_wrap=True)
 
     try:
@@ -610,7 +425,7 @@ def _serve_console(controller: Controller, robots: Robots, host: str, port: int,
     except KeyboardInterrupt:
         raise typer.Exit(130) from None
     finally:
-        _console(stderr=True).print("the console server stopped", soft_wrap=True)
+        console(stderr=True).print("the console server stopped", soft_wrap=True)
         _save_run(out, controller.result() if controller.end is not None else None)
 
 
@@ -620,15 +435,11 @@ def examples_command(json_output: JsonOpt = False, verbose: VerboseOpt = 0) -> N
     takes such a file takes its name too (hrcplan plan paper)."""
     from hrcplan.examples import examples, examples_json, examples_table
 
-    with _reported(json_output, verbose=verbose):
+    with reported(json_output, verbose=verbose):
         if json_output:
-            _print_json(examples_json(examples()))
+            print_json(examples_json(examples()))
         else:
-            _console().print(examples_table(examples()))
-
-
-class Terminated(SystemExit):
-    """SIGTERM or SIGHUP: the command unwinds, and exits 128 + the signal's number."""
+            console().print(examples_table(examples()))
 
 
 def _terminated(signum: int, frame: object) -> None:
@@ -654,14 +465,14 @@ def main() -> None:
     from hrcplan.prctl import become_subreaper
 
     become_subreaper()
-    sys.stdout = _Answers(sys.stdout)
+    sys.stdout = Answers(sys.stdout)
     try:
         try:
             only(app, sys.argv[1:])()
         finally:
             sys.stdout.flush()  # here, where a failure can be reported, not at exit
     except StdoutLost as e:  # a command's answer, or its --help, that stdout cannot take
-        _say_error(e)
+        say_error(e)
         raise SystemExit(e.exit_code) from None
     except KeyboardInterrupt:  # while Typer builds the command: a command reports its own
         with contextlib.suppress(OSError):

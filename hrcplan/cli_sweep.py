@@ -19,18 +19,18 @@ from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
 
-from hrcplan.cli import (
+from hrcplan.command_line import (
     DEFAULT_PLANNER,
     JsonOpt,
     PlannerOpt,
     SeedOpt,
     Terminated,
     TimeoutOpt,
-    _check_planner,
-    _console,
-    _held,
-    _print_json,
-    _reported,
+    check_planner,
+    console,
+    held,
+    print_json,
+    reported,
 )
 from hrcplan.errors import InputError, OutputError
 from hrcplan.sensing import Sensing
@@ -165,8 +165,8 @@ def sweep_table1(
     from hrcplan.report import table1_csv, table1_json, table1_table
     from hrcplan.sweep import grouped, summarize
 
-    with _reported(common.json_output, planner):
-        _check_planner(planner)
+    with reported(common.json_output, planner):
+        check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
@@ -205,8 +205,8 @@ def sweep_fig5(
     from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
     from hrcplan.report import fig5_table, points_csv
 
-    with _reported(common.json_output, planner):
-        _check_planner(planner)
+    with reported(common.json_output, planner):
+        check_planner(planner)
         values = parse_costs(costs)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
@@ -242,8 +242,8 @@ def sweep_sensing(
         sensor_specs,
     )
 
-    with _reported(common.json_output, planner):
-        _check_planner(planner)
+    with reported(common.json_output, planner):
+        check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         specs = sensor_specs(scenario, runs, seed, planner, timeout)
@@ -280,8 +280,8 @@ def sweep_interaction(
     from hrcplan.report import interaction_table, points_csv
     from hrcplan.sensing_experiments import interaction_points, interaction_specs
 
-    with _reported(common.json_output, planner):
-        _check_planner(planner)
+    with reported(common.json_output, planner):
+        check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         _experiment_scenario(interact, "--interact")
         agents = [a.name for a in loaded.agents]
@@ -308,7 +308,7 @@ def sweep_grid(
     from hrcplan.report import points_csv, points_table
     from hrcplan.sweep.stats import Point
 
-    with _reported(common.json_output):
+    with reported(common.json_output):
         how = _execution(common)
         specs, config = grid_specs(config_file, _plan_cache(how))
         rows = _run_specs(specs, common, how, config)
@@ -366,8 +366,8 @@ def _run_specs(specs: list[RunSpec], common: Common, how: Execution,
 
     from hrcplan.sweep import RUNS_FILE, open_results, results_lock, run_sweep
 
-    errors, out = _console(stderr=True), common.out
-    _held.enter_context(results_lock(out))  # until the command ends: its files too
+    errors, out = console(stderr=True), common.out
+    held.enter_context(results_lock(out))  # until the command ends: its files too
     done = open_results(out, config, common.resume)
     if common.resume and not done:
         errors.print(f"note: {out} held no finished runs; running the whole sweep",
@@ -407,8 +407,8 @@ def _publish(common: Common, name: str, csv: str, data: Mapping[str, object],
     for file, text in files.items():
         write_whole(common.out / file, text)
     if common.json_output:
-        _print_json(dict(data))
+        print_json(dict(data))
     else:
-        _console().print(table)
-        _console().print(f"results in {common.out}: {', '.join([*drawn, *files])}",
+        console().print(table)
+        console().print(f"results in {common.out}: {', '.join([*drawn, *files])}",
                          soft_wrap=True, markup=False)

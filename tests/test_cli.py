@@ -15,7 +15,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from hrcplan import __version__, pipeline, simulate
+from hrcplan import __version__, command_line, pipeline, simulate
 from hrcplan import cli as cli_module
 from hrcplan.errors import (
     InputError,
@@ -119,9 +119,9 @@ def test_version_and_help(cli: Cli) -> None:
 
 
 def test_help_shows_the_registry_and_the_simulator_defaults() -> None:
-    assert pipeline.PLANNER_NAMES == cli_module.PLANNER_NAMES
-    assert cli_module.DEFAULT_PLANNER == pipeline.DEFAULT_PLANNER
-    assert cli_module.DEFAULT_MAX_REPLANS == simulate.DEFAULT_MAX_REPLANS
+    assert pipeline.PLANNER_NAMES == command_line.PLANNER_NAMES
+    assert command_line.DEFAULT_PLANNER == pipeline.DEFAULT_PLANNER
+    assert command_line.DEFAULT_MAX_REPLANS == simulate.DEFAULT_MAX_REPLANS
 
 
 def _imported(*args: str | Path) -> set[str]:
@@ -164,9 +164,9 @@ def _commands(group: typer.Typer, prefix: tuple[str, ...] = ()) -> Iterator[tupl
 
 def test_tables_into_a_file_are_not_cut_at_80_columns(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("COLUMNS", raising=False)
-    assert cli_module._console().width == cli_module.UNCUT_WIDTH  # pytest's stdout: no tty
+    assert command_line.console().width == command_line.UNCUT_WIDTH  # pytest's stdout: no tty
     monkeypatch.setenv("COLUMNS", "100")
-    assert cli_module._console().width == 100
+    assert command_line.console().width == 100
 
 
 def test_no_float_option_takes_nan() -> None:

@@ -4,7 +4,8 @@ Every ``import hrcplan...`` and ``from hrcplan... import ...`` counts: at the to
 module, inside a function (a deferred import is still a dependency), and under
 ``if TYPE_CHECKING:`` (a type-only import still ties the two modules' designs
 together). Importing ``hrcplan.a.b`` runs ``hrcplan/a/__init__.py`` first, so it
-depends on the package ``hrcplan.a`` as well.
+depends on the package ``hrcplan.a`` as well, unless the importer is in that package
+itself (its ``__init__`` may import its own modules; naming the package explicitly counts).
 """
 
 from __future__ import annotations
@@ -53,7 +54,11 @@ def import_graph(package: Path = PACKAGE) -> dict[str, set[str]]:
                 while name not in files and "." in name:
                     name = name.rsplit(".", 1)[0]
                 parents = name.split(".")
-                targets |= {".".join(parents[:n]) for n in range(1, len(parents) + 1)}
+                # The packages a module is in are run before it, not because of it: a
+                # package's __init__ may import its own modules.
+                targets |= {".".join(parents[:n]) for n in range(1, len(parents))
+                            if not module.startswith(".".join(parents[:n]) + ".")}
+                targets.add(name)
         graph[module] = targets & set(files) - {module}
     return graph
 
