@@ -29,6 +29,7 @@ import json
 import os
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,31 @@ from hrcplan.files import make_dir, write_whole
 from hrcplan.plan import Plan, PlanAction
 
 FORMAT = 3
+
+
+@dataclass(frozen=True)
+class Entry:
+    """What the cache keeps of a solved request: the plan, VAL's value of it, who found
+    it, and the planner time it took the first time."""
+
+    planner: str
+    plan: Plan
+    value: float
+    planner_time_s: float
+    stopped_at_limit: bool
+
+    def to_json(self) -> dict[str, object]:
+        return {"planner": self.planner, "plan": _plan_json(self.plan), "value": self.value,
+                "planner_time_s": self.planner_time_s,
+                "stopped_at_limit": self.stopped_at_limit}
+
+    @classmethod
+    def from_json(cls, data: object) -> Entry:
+        """The entry ``data`` records; KeyError, TypeError or ValueError if it is not one."""
+        if not isinstance(data, dict):
+            raise TypeError("an entry is an object")
+        return cls(str(data["planner"]), _plan_of(data["plan"]), float(data["value"]),
+                   float(data["planner_time_s"]), bool(data["stopped_at_limit"]))
 
 
 class PlanCache:
@@ -57,20 +83,16 @@ class PlanCache:
     def _path(self, key: str) -> Path:
         return self.directory / key[:2] / f"{key}.json"
 
-    def get(self, key: str) -> dict[str, Any] | None:
+    def get(self, key: str) -> Entry | None:
         """The entry stored under ``key``, or None if there is none or it is not sound."""
         try:
-            entry = json.loads(self._path(key).read_bytes().decode("utf-8"))
-            data = entry["data"]
-            if entry["key"] != key or entry["hash"] != _digest(data):
+            stored = json.loads(self._path(key).read_bytes().decode("utf-8"))
+            data = stored["data"]
+            if stored["key"] != key or stored["hash"] != _digest(data):
                 return None
-            plan_from_data(data["plan"])  # it must read as a plan
-            float(data["value"]), float(data["planner_time_s"])
+            return Entry.from_json(data)
         except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
             return None  # json.JSONDecodeError and UnicodeDecodeError are ValueErrors
-        if not isinstance(data, dict):
-            return None
-        return data
 
     @contextlib.contextmanager
     def solving(self, key: str, wait_s: float) -> Iterator[None]:
@@ -93,12 +115,13 @@ class PlanCache:
             if fd is not None:
                 os.close(fd)  # releases the lock
 
-    def put(self, key: str, data: dict[str, Any]) -> None:
+    def put(self, key: str, entry: Entry) -> None:
         """Store an entry; if it cannot be written (a damaged or full cache), the plan
         simply is not cached: the results are the same without it."""
-        entry = {"key": key, "hash": _digest(data), "data": data}
+        data = entry.to_json()
+        stored = {"key": key, "hash": _digest(data), "data": data}
         with contextlib.suppress(OutputError):
-            write_whole(self._path(key), json.dumps(entry, sort_keys=True))
+            write_whole(self._path(key), json.dumps(stored, sort_keys=True))
 
 
 def _lock(fd: int, until: float) -> None:
@@ -117,17 +140,19 @@ def _lock(fd: int, until: float) -> None:
         delay = min(2 * delay, 0.002)
 
 
-def _digest(data: Any) -> str:
+def _digest(data: object) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode("utf-8")).hexdigest()
 
 
-def plan_to_data(plan: Plan) -> dict[str, Any]:
+def _plan_json(plan: Plan) -> dict[str, object]:
     return {"actions": [[a.start, a.duration, a.name, list(a.args)] for a in plan.actions],
             "planner_cost": plan.planner_cost,
             "sequence": [[name, list(args)] for name, args in plan.sequence]}
 
 
-def plan_from_data(data: dict[str, Any]) -> Plan:
+def _plan_of(data: Any) -> Plan:
+    """The plan ``data`` (JSON, as read) records; KeyError, TypeError or ValueError if
+    it is not one."""
     return Plan(tuple(PlanAction(s, d, n, tuple(a)) for s, d, n, a in data["actions"]),
                 data["planner_cost"],
                 tuple((name, tuple(args)) for name, args in data["sequence"]))

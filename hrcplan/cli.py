@@ -10,7 +10,7 @@ import copy
 import signal
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
 
@@ -111,7 +111,7 @@ def _settings(no_model: bool, sensing: Sensing | None, max_replans: int, seed: i
                     max_replans=max_replans, seed=seed, sensor=sensor or SensorModel())
 
 
-def _save_run(out: Path | None, run: Run | None) -> dict[str, Any]:
+def _save_run(out: Path | None, run: Run | None) -> dict[str, object]:
     """The run as JSON, kept in ``out``/run.json if both are given."""
     from hrcplan.files import write_whole
     from hrcplan.report import dumps, run_json

@@ -12,7 +12,7 @@ import logging
 import math
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Optional, TextIO
@@ -62,7 +62,7 @@ StateOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045 (Typer reads O
     "--state", help="Agent-state YAML file; replaces the scenario's own state section.")]
 
 
-def print_json(data: dict[str, Any]) -> None:
+def print_json(data: Mapping[str, object]) -> None:
     """A JSON answer on stdout, as rich's print_json writes it to a file, without rich."""
     try:
         sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")

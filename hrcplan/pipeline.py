@@ -23,7 +23,7 @@ from enum import Enum
 from pathlib import Path
 from typing import Protocol
 
-from hrcplan.cache import PlanCache, plan_from_data, plan_to_data
+from hrcplan.cache import Entry, PlanCache
 from hrcplan.domain import Domain, scenario_domain
 from hrcplan.errors import (
     HrcplanError,
@@ -331,20 +331,17 @@ class Cached:
     def _solved(self, key: str, request: PlanRequest) -> PlanResult:
         result = self.planner.solve(request)
         if result.found is not None and result.complete:
-            self.cache.put(key, {
-                "planner": result.planner, "plan": plan_to_data(result.plan),
-                "value": result.cost, "planner_time_s": result.planner_time_s,
-                "stopped_at_limit": result.stopped_at_limit})
+            self.cache.put(key, Entry(result.planner, result.plan, result.cost,
+                                      result.planner_time_s, result.stopped_at_limit))
         return result
 
     def _hit(self, key: str, request: PlanRequest) -> PlanResult | None:
         if (hit := self.cache.get(key)) is None:
             return None
         log.info("%s: a plan from the cache (%s)", self.name, key[:12])
-        return PlanResult(PlanStatus.SOLVED, hit["planner"], request.problem(),
-                          hit["planner_time_s"], Found(plan_from_data(hit["plan"]), Validation(
-                              hit["value"], "(from the plan cache)")),
-                          stopped_at_limit=hit["stopped_at_limit"])
+        return PlanResult(PlanStatus.SOLVED, hit.planner, request.problem(), hit.planner_time_s,
+                          Found(hit.plan, Validation(hit.value, "(from the plan cache)")),
+                          stopped_at_limit=hit.stopped_at_limit)
 
 
 @dataclass

@@ -124,7 +124,7 @@ class ConsoleWorld:
         self.clients: set[_Client] = set()
         self.log: list[str] = []  # every message sent to the clients so far, in order
         self.thread: threading.Thread | None = None
-        self.snapshot: dict[str, Any] = run_json(controller.so_far())
+        self.snapshot: dict[str, object] = run_json(controller.so_far())
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
         self._completions: list[tuple[float, str]] = []  # (time.monotonic() it ends, action id)
@@ -279,12 +279,12 @@ class ConsoleWorld:
 
     # -- what the page reads -------------------------------------------------------------------
 
-    def info(self) -> dict[str, Any]:
+    def info(self) -> dict[str, object]:
         """The scenario and settings the page is built from, and the run's time now."""
         scenario: Scenario = self.controller.scenario
         locations = list(scenario.locations)
 
-        def state(agent: str) -> dict[str, Any]:
+        def state(agent: str) -> dict[str, object]:
             s = scenario.state.of(agent)
             return {"knowledge": s.knowledge, "motivation": s.motivation,
                     "capacity": dict(s.capacities(locations))}

@@ -3,6 +3,7 @@ traceback, no code run from a template. One test (at least) per class of fault."
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -21,7 +22,7 @@ from typing import Any
 import pytest
 import yaml
 
-from hrcplan.cache import PlanCache
+from hrcplan.cache import Entry, PlanCache
 from hrcplan.domain import check_scenario, load_domain
 from hrcplan.errors import (
     DomainError,
@@ -34,6 +35,7 @@ from hrcplan.errors import (
     PlanParseError,
 )
 from hrcplan.pipeline import PLANNER_NAMES, planner_named, solve
+from hrcplan.plan import Plan
 from hrcplan.planners import ADAPTERS, FastDownward, Kairos, Options, run_planner
 from hrcplan.process import Finished
 from hrcplan.render import pddl_number, render_problem
@@ -237,7 +239,8 @@ def test_a_problem_being_solved_elsewhere_is_waited_for_not_solved_again(
         waiting.start()
         waiting.join(0.5)
         assert waiting.is_alive(), "it waits for the lock rather than run the planner"
-        cache.put(key, {**data, "planner_time_s": 123.0})  # the other process's plan
+        # The other process's plan:
+        cache.put(key, dataclasses.replace(Entry.from_json(data), planner_time_s=123.0))
     waiting.join(30)
     assert results[0].planner_time_s == 123.0, "the entry is read, not solved again"
 
@@ -593,7 +596,7 @@ def test_a_cache_entry_that_cannot_be_written_is_not_cached(tmp_path: Path) -> N
     cache = PlanCache(tmp_path)
     key = cache.key("x")
     cache._path(key).mkdir(parents=True)  # in the way of the entry
-    cache.put(key, {"plan": {}})
+    cache.put(key, Entry("kairos", Plan(()), 0.0, 0.0, False))
     assert cache.get(key) is None
 
 
