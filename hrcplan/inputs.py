@@ -229,8 +229,8 @@ class Document:
 
     def validate(self, shape: type[M] | TypeAdapter[M], at: Loc = (),
                  context: dict[str, Any] | None = None, where: Loc | None = None) -> M:
-        """The value at ``at`` checked against ``shape``; an error names ``where``
-        (default: the field that is wrong)."""
+        """The value at ``at`` checked against ``shape`` (a model, or an adapter of a
+        type); an error names ``where`` (default: the field that is wrong)."""
         adapter = shape if isinstance(shape, TypeAdapter) else _adapter(shape)
         try:
             return adapter.validate_python(self.value_at(at), context=context)
@@ -314,7 +314,7 @@ _ADAPTERS: dict[Any, TypeAdapter[Any]] = {}
 
 
 def _adapter(shape: type[M]) -> TypeAdapter[M]:
-    if shape not in _ADAPTERS:  # building one is costly; the shapes are few
+    if shape not in _ADAPTERS:  # building one costs more than a validation
         _ADAPTERS[shape] = TypeAdapter(shape)
     return _ADAPTERS[shape]
 

@@ -1,10 +1,8 @@
-"""Scenario and agent-state files: YAML in, validated frozen models out.
+"""Scenario files: YAML in, checked against ``ScenarioFile``, a frozen ``Scenario`` out.
 
 A scenario names its domain (a directory, relative to the scenario file), the
-agents, locations, objects and their locations, other initial facts and the
-goal. The agent state gives, per agent, knowledge and motivation and a
-capacity per location, each in [0, max_cost]; 0 means fine and max_cost
-certain failure.
+agents, locations, objects and their locations, other initial facts, the goal
+and the agents' state (see hrcplan.state; an agent-state file may replace it).
 """
 
 from __future__ import annotations
