@@ -127,7 +127,7 @@ def load_domain(directory: Path) -> Domain:
     directory = directory.resolve()
     if not (directory / DOMAIN_FILE).is_file():
         raise DomainError(f"{directory}: no {DOMAIN_FILE}; a domain directory needs at least "
-                          f"{DOMAIN_FILE} (see the README's Domains section)")
+                          f"{DOMAIN_FILE} (see the manual's Domains, docs/formats.md)")
     durative, classical, roles = (_read(directory / name)
                                   for name in (DOMAIN_FILE, CLASSICAL_FILE, ROLES_FILE))
     own_template = (directory / TEMPLATE_FILE).is_file()
@@ -200,7 +200,7 @@ def _agent_types(source: DurativeSource, path: Path) -> tuple[dict[str, str], st
     missing = [f for f in STATE_FUNCTIONS if f not in functions]
     if missing:
         raise DomainError(f"{path}: the agent-state function(s) {', '.join(missing)} not "
-                          "declared in :functions; see the convention in the README")
+                          "declared in :functions; see the convention in docs/formats.md")
     if len(functions["capacity"]) != 2:
         raise DomainError(f"{path}: declare capacity as (capacity ?a - AGENT ?l - LOCATION)")
     agent_type, location_type = functions["capacity"]
@@ -357,7 +357,7 @@ def _cost_location(action: Any, path: Path) -> int:
         if named and len(terms) == 2 and terms[0] == params[0] and terms[1] in params:
             return params.index(terms[1])
     raise DomainError(f"{path}: action {action.name} must add (cost-{action.name} ?agent "
-                      "?location) to total-cost, ?agent its first parameter; see the README")
+                      "?location) to total-cost, ?agent its first parameter; see docs/formats.md")
 
 
 def check_scenario(scenario: Scenario, domain: Domain) -> None:

@@ -57,7 +57,7 @@ GLOBAL = ("knowledge", "motivation", "capacity")
 
 @dataclass(frozen=True)
 class EstimatorSettings:
-    """The estimator's prior, transition and trigger (the README's defaults)."""
+    """The estimator's prior, transition and trigger (the manual's defaults, docs/controller.md)."""
 
     prior_cause: float = 0.3
     onset: float = 0.05

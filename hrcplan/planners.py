@@ -162,7 +162,7 @@ class Lpg(Adapter):
     Now and then (about 1 run in 10 here, whatever the seed) LPG reports a
     plan of N actions but writes a plan without them; that run is repeated.
     The same seed does not always give the same plan with ``-quality`` (see
-    the README), so LPG runs are not reproducible byte for byte.
+    docs/planners.md), so LPG runs are not reproducible byte for byte.
     """
 
     name = "lpg"

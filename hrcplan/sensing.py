@@ -12,7 +12,7 @@ from enum import Enum
 
 
 class Sensing(str, Enum):
-    """How the controller learns the agents' state (see the README's Sensing)."""
+    """How the controller learns the agents' state (the manual: docs/controller.md)."""
 
     PERFECT = "perfect"
     """The true state, the paper's assumption (the model on)."""
@@ -26,7 +26,7 @@ class Sensing(str, Enum):
 
 @dataclass(frozen=True)
 class SensorModel:
-    """The noise model; the defaults are the README's "default sensor"."""
+    """The noise model; the defaults are the manual's "default sensor" (docs/controller.md)."""
 
     sigma: float = 1.0
     resolution: float = 1.0

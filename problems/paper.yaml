@@ -3,7 +3,7 @@
 name: paper
 domain: ../domains/paper
 base_cost: 1        # added to every action's cost
-time_weight: 0.125  # weight of total-time in the metric: prefers parallel plans (README: Sweeps)
+time_weight: 0.125  # weight of total-time in the metric: prefers parallel plans (docs/experiments.md)
 locations: [wp1, wp2, wp3, wp4, wp5]
 agents:
   - {name: robot, type: robot, at: wp1}

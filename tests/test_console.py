@@ -2,7 +2,7 @@
 
 Playwright is pointed at the system's chromium (``make browser`` installs it);
 it never downloads a browser. ``pytest --update-golden`` (or HRCPLAN_SCREENSHOT=1)
-also rewrites docs/console.png, the README's screenshot, from this test.
+also rewrites docs/console.png, the manual's screenshot, from this test.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 # The sensitivity of Table I's model rows (1b, 2b) to the metric's weights:
 # hrcplan sweep grid problems/grids/sensitivity.yaml --out out/sensitivity
-# (README: "Choosing base_cost and time_weight"). Paths are relative to this file.
+# (docs/experiments.md: "Choosing base_cost and time_weight"). Paths are relative to this file.
 scenarios: [../paper.yaml]
 runs: 40
 seed: 1
