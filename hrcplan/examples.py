@@ -76,9 +76,10 @@ def names(kind: Kind) -> str:
     return ", ".join(e.name for e in examples(kind))
 
 
-def locate(given: Path, kind: Kind) -> Path:
+def locate(given: str | Path, kind: Kind) -> Path:
     """The file (or domain folder) a command is given: the path if it exists, otherwise
     the shipped example of that name; an InputError listing the names if neither."""
+    given = Path(given)
     if exists(given):
         return given
     found = shipped(given, kind)

@@ -151,7 +151,7 @@ class ScenarioFile(Shape):
     file replaces it."""
 
 
-def load_scenario(path: Path, state_path: Path | None = None) -> Scenario:
+def load_scenario(path: str | Path, state_path: Path | None = None) -> Scenario:
     """Load and check a scenario (a path, or a shipped scenario's name); ``state_path``
     replaces its ``state`` section."""
     path = locate(path, Kind.SCENARIO)

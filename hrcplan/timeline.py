@@ -106,7 +106,8 @@ class TimelineFile(Shape):
     events: tuple[EventEntry, ...]
 
 
-def load_timeline(path: Path, scenario: Scenario, actions: Iterable[str]) -> Timeline:
+def load_timeline(path: str | Path, scenario: Scenario,
+                  actions: Iterable[str]) -> Timeline:
     """Load a timeline (a path, or a shipped timeline's name); check agents, locations,
     values and action names (the domain's)."""
     path = locate(path, Kind.TIMELINE)
