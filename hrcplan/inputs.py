@@ -167,16 +167,6 @@ def read_text(path: Path, what: str = "file") -> str:
                          "as UTF-8") from None
 
 
-def read_yaml(path: Path) -> Any:
-    """Parse one YAML file, turning every failure into an InputError."""
-    return read_document(path).data
-
-
-def parse_yaml_text(text: str, path: Path) -> Any:
-    """Parse YAML read from ``path``, turning every failure into an InputError."""
-    return parse_document(text, path).data
-
-
 def read_document(path: Path) -> Document:
     """One YAML input file, parsed, with its nodes for the lines of errors."""
     return parse_document(read_text(path), path)

@@ -40,8 +40,6 @@ from hrcplan.inputs import (
 from hrcplan.inputs import Atom as Atom
 from hrcplan.inputs import cut as cut
 from hrcplan.inputs import listing as listing
-from hrcplan.inputs import parse_yaml_text as parse_yaml_text
-from hrcplan.inputs import read_yaml as read_yaml
 from hrcplan.state import COMPONENTS as COMPONENTS
 from hrcplan.state import AgentState as AgentState
 from hrcplan.state import StateModel as StateModel
