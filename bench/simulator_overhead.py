@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hrcplan.domain import scenario_domain
-from hrcplan.pipeline import Planner, PlanRequest, PlanResult, planner_named
+from hrcplan.pipeline import Around, Planner, PlanRequest, PlanResult, planner_named
 from hrcplan.scenario import load_scenario
 from hrcplan.sensing import sensing_of
 from hrcplan.simulate import Settings, simulate
@@ -27,19 +27,12 @@ TIMELINE = Path("problems/timelines/paper-distracted.yaml")
 
 
 @dataclass
-class Timed:
+class Timed(Around):
     """A planner whose requests are timed: the whole stage, and the planner's own share."""
 
     planner: Planner
     stage_s: float = 0.0
     planner_s: float = 0.0
-
-    @property
-    def name(self) -> str:
-        return self.planner.name
-
-    def key(self, request: PlanRequest) -> tuple[object, ...]:
-        return self.planner.key(request)
 
     def solve(self, request: PlanRequest) -> PlanResult:
         began = time.perf_counter()

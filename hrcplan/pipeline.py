@@ -294,8 +294,22 @@ class Portfolio:
                        runs=tuple(runs), complete=complete)
 
 
+class Around:
+    """A stage around another planner: its name and its requests' keys are that
+    planner's."""
+
+    planner: Planner
+
+    @property
+    def name(self) -> str:
+        return self.planner.name
+
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        return self.planner.key(request)
+
+
 @dataclass(frozen=True)
-class Cached:
+class Cached(Around):
     """A planner whose solved results are kept in a plan cache and reused for identical
     requests (a portfolio's only when it passed over no variant). A process about to
     solve holds the key's lock, so another one meeting the same request waits for the
@@ -307,13 +321,6 @@ class Cached:
     """At most how long to wait for another process solving the same request; None:
     take no lock (a portfolio: its members hold their own, and locks are shared by key
     prefix, so one held around them could wait on itself)."""
-
-    @property
-    def name(self) -> str:
-        return self.planner.name
-
-    def key(self, request: PlanRequest) -> tuple[object, ...]:
-        return self.planner.key(request)
 
     def solve(self, request: PlanRequest) -> PlanResult:
         if request.goal_holds:  # the empty plan costs no planner run: nothing to keep
@@ -344,8 +351,8 @@ class Cached:
                           stopped_at_limit=hit.stopped_at_limit)
 
 
-@dataclass
-class Keeping:
+@dataclass(frozen=True)
+class Keeping(Around):
     """A planner that writes each request's files into ``directory``: the domain and
     problem each planner run was given, what it printed, and the plan chosen (a
     portfolio's other variants in ``time-xFACTOR/``). ``numbered``: each request in a
@@ -355,13 +362,6 @@ class Keeping:
     directory: Path
     numbered: bool = False
     _count: Iterator[int] = field(default_factory=itertools.count, repr=False)
-
-    @property
-    def name(self) -> str:
-        return self.planner.name
-
-    def key(self, request: PlanRequest) -> tuple[object, ...]:
-        return self.planner.key(request)
 
     def solve(self, request: PlanRequest) -> PlanResult:
         where = self.directory / f"plan-{next(self._count)}" if self.numbered \
