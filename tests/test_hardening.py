@@ -56,6 +56,18 @@ def _scenario(tmp_path: Path, **changes: object) -> Path:
     return path
 
 
+def _scenario_text(tmp_path: Path, **fields: str) -> Path:
+    """The paper's scenario with each field's value given as YAML text: a long value is
+    written in milliseconds this way, where yaml.safe_dump takes seconds."""
+    path = _scenario(tmp_path, **{name: name.upper() for name in fields})
+    text = path.read_text()
+    for name, value in fields.items():
+        assert f"\n{name}: {name.upper()}\n" in text
+        text = text.replace(f"\n{name}: {name.upper()}\n", f"\n{name}: {value}\n")
+    path.write_text(text)
+    return path
+
+
 def _gone(pid: int) -> bool:
     """The process ended (a zombie waiting for its parent has ended too)."""
     for _ in range(100):
@@ -367,16 +379,19 @@ def test_yaml_alias_bombs_huge_files_and_long_lists_are_refused_briefly(tmp_path
     huge.write_bytes(b"#" * (MAX_INPUT_BYTES + 1))
     with pytest.raises(InputError, match="larger than 4 MiB"):
         load_scenario(huge)
-    many = _scenario(tmp_path, init={f"k{i}": i for i in range(10**5)},
-                     locations=list(range(10**5)))
+    # Values whose quoting would take tens of kilobytes (a list of the wrong items, a
+    # mapping where a list belongs): the error quotes a cut of one of them at most.
+    n = 10**4
+    many = _scenario_text(tmp_path, init="{" + ", ".join(f"k{i}: {i}" for i in range(n)) + "}",
+                          locations="[" + ", ".join(map(str, range(n))) + "]")
     with pytest.raises(InputError) as raised:
         load_scenario(many)
     assert len(str(raised.value)) < 300
 
 
 def test_the_duplicate_name_check_names_a_few(tmp_path: Path) -> None:
-    names = [f"wp{i}" for i in range(40_000)]
-    path = _scenario(tmp_path, locations=names + names[:30])
+    names = [f"wp{i}" for i in range(40_000)]  # many: a check quadratic in them would hang
+    path = _scenario_text(tmp_path, locations="[" + ", ".join(names + names[:30]) + "]")
     with pytest.raises(InputError, match=r"names used twice: wp0, wp1, .* \(20 more\)") as raised:
         load_scenario(path)
     assert len(str(raised.value)) < 400
