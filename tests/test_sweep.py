@@ -19,7 +19,7 @@ from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.planners import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, RunSpec, _in_turn, aggregate, execute, wilson
-from tests.conftest import PAPER, ROOT
+from tests.conftest import CONSOLE_ENV, PAPER, ROOT
 
 Cli = Callable[..., Any]
 UNSOLVABLE = Path(__file__).parent / "fixtures" / "unsolvable.yaml"
@@ -141,9 +141,28 @@ def test_resume_completes_only_what_is_missing(cli: Cli, tmp_path: Path) -> None
     assert _rows(part) == _rows(tmp_path / "full")
 
 
+STOPPED_RUNS = 3
+"""Runs per case of the sweep the Ctrl-C test stops: 12 runs, 3 of them done when it stops."""
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory: pytest.TempPathFactory) -> list[dict[str, Any]]:
+    """The rows of the sweep the Ctrl-C test stops, run to the end without a stop."""
+    from typer.testing import CliRunner
+
+    from hrcplan.cli import app
+    out = tmp_path_factory.mktemp("uninterrupted")
+    result = CliRunner().invoke(app, ["sweep", "table1", "--runs", str(STOPPED_RUNS),
+                                      "--workers", "1", "--scenario", str(PAPER),
+                                      "--out", str(out)], env=CONSOLE_ENV)
+    assert result.exit_code == 0, result.output
+    return _rows(out)
+
+
 @pytest.mark.parametrize(("stop", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_ctrl_c_keeps_what_finished(tmp_path: Path, stop: signal.Signals, code: int) -> None:
-    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "40",
+def test_ctrl_c_keeps_what_finished(tmp_path: Path, stop: signal.Signals, code: int,
+                                    uninterrupted: list[dict[str, Any]]) -> None:
+    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", str(STOPPED_RUNS),
                "--workers", "1", "--no-cache", "--scenario", str(PAPER), "--out", str(tmp_path)]
     env = {**os.environ, "COLUMNS": "100"}
     process = subprocess.Popen(command, cwd=ROOT, env=env, stdout=subprocess.PIPE,
@@ -157,12 +176,13 @@ def test_ctrl_c_keeps_what_finished(tmp_path: Path, stop: signal.Signals, code: 
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == code, stderr
     assert "finished runs are kept" in stderr and "run the same command with --resume" in stderr
-    kept = len(runs.read_text().splitlines())
-    assert 3 <= kept < 160
+    kept = runs.read_text().splitlines()
+    assert 3 <= len(kept) < 4 * STOPPED_RUNS
     done = subprocess.run([*command, "--resume"], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert len(runs.read_text().splitlines()) == 160
+    assert runs.read_text().splitlines()[:len(kept)] == kept  # what finished is kept as it was
+    assert _rows(tmp_path) == uninterrupted  # and the resumed sweep is the one not stopped
 
 
 def test_fig5_share_falls_and_is_zero_after_the_replan_from_10(cli: Cli,
