@@ -12,8 +12,8 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
-from collections import deque
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -26,12 +26,14 @@ from hrcplan.errors import WorldError
 from hrcplan.experiments import table1_specs
 from hrcplan.live import drive
 from hrcplan.messages import Error
+from hrcplan.pipeline import scenario_domain
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.report import run_json
-from hrcplan.scenario import load_scenario
+from hrcplan.scenario import Scenario, load_scenario
 from hrcplan.simulate import Settings, simulate
-from hrcplan.timeline import Event, Timeline
-from hrcplan.worlds.remote import RemoteWorld
+from hrcplan.timeline import Event, Timeline, load_timeline
+from hrcplan.worlds.remote import RemoteWorld, serve
+from hrcplan.worlds.simulated import SimulatedWorld
 from tests.conftest import PAPER, PROBLEMS, ROOT
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
@@ -225,12 +227,40 @@ def _timeline_file(path: Path, events: tuple[Event, ...]) -> Path:
     return path
 
 
+PROCESS_DRAWS = 1
+"""Draws of each Table I case whose world is ``hrcplan world`` as its own process; the
+other draws' worlds are the same world served in a thread, over pipes as well."""
+
+
+def _world_thread(scenario: Scenario, timeline: Path, seed: int,
+                  notes: list[str]) -> tuple[threading.Thread, int, int]:
+    """What ``hrcplan world SCENARIO --timeline TIMELINE --seed SEED`` does, in a thread:
+    returns it, and the ends of its pipes for the controller (to read, to write)."""
+    to_world, from_controller = os.pipe()
+    to_controller, from_world = os.pipe()
+    world = SimulatedWorld(scenario, load_timeline(timeline, scenario,
+                                                   scenario_domain(scenario).actions), seed)
+
+    def run() -> None:
+        try:
+            serve(world, to_world, from_world, notes.append)
+        finally:
+            os.close(to_world)
+            os.close(from_world)
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    return thread, to_controller, from_controller
+
+
 def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
         tmp_path: Path) -> None:
     scenario = load_scenario(PAPER)
     specs = table1_specs(PAPER, 20, 1, "kairos", 30.0)
     assert len(specs) == 80
     cache = PlanCache(tmp_path / "cache")  # each problem is planned once, for both runs
+    processes = [i for i, spec in enumerate(specs) if int(spec.key[-4:]) < PROCESS_DRAWS]
+    assert len(processes) == 4 * PROCESS_DRAWS
 
     def start(i: int) -> subprocess.Popen[bytes]:
         timeline = _timeline_file(tmp_path / f"timeline-{i}.yaml", specs[i].events)
@@ -238,23 +268,32 @@ def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
                                  "--seed", str(specs[i].seed)], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, cwd=ROOT)
 
-    # A few worlds start ahead: their start-up overlaps the runs before them.
-    ahead = deque(start(i) for i in range(min(4, len(specs))))
+    # The worlds that are processes all start ahead: their start-up overlaps the runs.
+    worlds = {i: start(i) for i in processes}
+    notes: list[str] = []
     for i, spec in enumerate(specs):
-        world = ahead.popleft()
-        if i + len(ahead) + 1 < len(specs):
-            ahead.append(start(i + len(ahead) + 1))
         settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
                             options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
         expected = simulate(scenario, Timeline(spec.events), PLANNERS["kairos"], settings,
                             cache=cache)
-        assert world.stdin is not None and world.stdout is not None
         controller = Controller(scenario, PLANNERS["kairos"], settings, cache=cache)
-        drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin.fileno()))
-        world.stdin.close()
-        assert world.wait(LIMIT_S) == 0
-        world.stdout.close()
+        if i in worlds:
+            world = worlds.pop(i)
+            assert world.stdin is not None and world.stdout is not None
+            drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin.fileno()))
+            world.stdin.close()
+            assert world.wait(LIMIT_S) == 0
+            world.stdout.close()
+        else:
+            timeline = _timeline_file(tmp_path / f"timeline-{i}.yaml", spec.events)
+            thread, source, sink = _world_thread(scenario, timeline, spec.seed, notes)
+            drive(controller, RemoteWorld(source, sink))
+            os.close(sink)
+            thread.join(LIMIT_S)
+            assert not thread.is_alive(), spec.key
+            os.close(source)
         assert _masked(run_json(controller.result())) == _masked(run_json(expected)), spec.key
+    assert notes == []  # the worlds in threads could use every line the controllers sent
 
 
 # -- protocol faults: an error line for each, nothing changed, bounded exits ----------------
