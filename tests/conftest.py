@@ -1,11 +1,14 @@
-"""Shared fixtures: paths, the golden-file check, and a CLI runner with a fixed console."""
+"""Shared fixtures: paths, the golden-file check and what the goldens hold, and a CLI
+runner with a fixed console."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -52,6 +55,71 @@ def golden(request: pytest.FixtureRequest) -> Callable[[str, str], None]:
         assert text == path.read_text(encoding="utf-8")
 
     return check
+
+
+NOMINAL = {
+    "robot": ["(move robot wp1 wp3)", "(grasp robot green wp3)", "(move robot wp3 wp2)",
+              "(place robot green wp2)"],
+    "human": ["(grasp human blue wp4)", "(move human wp4 wp5)", "(place human blue wp5)"],
+}
+"""The paper's nominal plan (its Fig. 4A), each agent's actions in order: the human brings
+the blue box from wp4 to wp5, the robot the green one from wp3 to wp2, in parallel."""
+
+TIMED_ACTION = re.compile(r"(\d+\.\d+): \(([^()]+)\) \[(\d+(?:\.\d+)?)\]")
+"""An action as the plan tables print it: ``start: (name args) [duration]``."""
+
+
+def golden_text(name: str) -> str:
+    return (GOLDEN / name).read_text(encoding="utf-8")
+
+
+def golden_json(name: str) -> Any:
+    """A JSON golden file, its masked timings read as null."""
+    return json.loads(golden_text(name).replace("<time>", "null"))
+
+
+def table_actions(table: str) -> list[tuple[float, str, float]]:
+    """The actions of a plan table: (start, "(name args)", duration), in the table's order."""
+    return [(float(start), f"({action})", float(duration))
+            for start, action, duration in TIMED_ACTION.findall(table)]
+
+
+def json_actions(actions: Iterable[dict[str, Any]]) -> list[tuple[float, str, float]]:
+    """The actions of a plan as the JSON output writes them, as table_actions reads them."""
+    found = []
+    for a in actions:
+        assert a["agent"] == a["args"][0]  # the acting agent is the first argument
+        found.append((a["start"], f"({' '.join([a['name'], *a['args']])})", a["duration"]))
+    return found
+
+
+def by_agent(actions: Iterable[tuple[float, str, float]]) -> dict[str, list[str]]:
+    """Each agent's actions in start order (the agent is an action's first argument)."""
+    agents: dict[str, list[str]] = {}
+    for _, action, _ in sorted(actions, key=lambda a: a[0]):
+        agents.setdefault(_name_args(action)[1][0], []).append(action)
+    return agents
+
+
+def val_value_on_paper(actions: Iterable[tuple[float, str, float]]) -> float:
+    """VAL's metric value of the timed plan on the paper's problem, as hrcplan renders and
+    validates it; InvalidPlan if VAL rejects the plan."""
+    from hrcplan.pipeline import scenario_domain
+    from hrcplan.plan import Plan, PlanAction, in_start_order
+    from hrcplan.render import render_problem
+    from hrcplan.scenario import load_scenario
+    from hrcplan.validate import validate
+
+    scenario = load_scenario(PAPER)
+    domain = scenario_domain(scenario)
+    plan = Plan(in_start_order(PlanAction(start, duration, *_name_args(action))
+                               for start, action, duration in actions))
+    return validate(domain.text(False), render_problem(scenario, domain), plan.to_val()).value
+
+
+def _name_args(action: str) -> tuple[str, tuple[str, ...]]:
+    name, *args = action[1:-1].split()
+    return name, tuple(args)
 
 
 def mask(text: str) -> str:

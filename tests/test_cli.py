@@ -26,7 +26,18 @@ from hrcplan.errors import (
     Unsolvable,
 )
 from hrcplan.scenario import load_scenario
-from tests.conftest import PAPER, SCENARIOS, mask
+from tests.conftest import (
+    NOMINAL,
+    PAPER,
+    SCENARIOS,
+    by_agent,
+    golden_json,
+    golden_text,
+    json_actions,
+    mask,
+    table_actions,
+    val_value_on_paper,
+)
 from tests.test_planners import fake
 
 Cli = Callable[..., Any]
@@ -54,6 +65,12 @@ def test_plan_table_golden(cli: Cli, golden: Callable[[str, str], None]) -> None
     result = cli("plan", PAPER)
     assert result.exit_code == 0, result.output
     golden("plan-paper.txt", mask(result.stdout))
+    frozen = golden_text("plan-paper.txt")
+    actions = table_actions(frozen)
+    assert by_agent(actions) == NOMINAL  # the paper's plan: both agents act
+    assert val_value_on_paper(actions) == 25.0  # VAL accepts it, at the cost it shows
+    assert "valid (VAL): yes   cost: 25   makespan: 120   actions: 7" in frozen
+    assert max(start + duration for start, _, duration in actions) == 120.0
 
 
 def test_plan_json_golden(cli: Cli, golden: Callable[[str, str], None]) -> None:
@@ -64,6 +81,12 @@ def test_plan_json_golden(cli: Cli, golden: Callable[[str, str], None]) -> None:
     assert data["assigned"]["human"] > 0 and data["assigned"]["robot"] > 0
     assert [a["start"] for a in data["actions"]] == sorted(a["start"] for a in data["actions"])
     golden("plan-paper.json", mask(result.stdout))
+    frozen = golden_json("plan-paper.json")
+    actions = json_actions(frozen["actions"])
+    assert by_agent(actions) == NOMINAL  # the paper's plan: both agents act
+    assert val_value_on_paper(actions) == frozen["cost"] == 25.0  # VAL accepts it
+    assert (frozen["status"], frozen["valid"], frozen["makespan"]) == ("solved", True, 120.0)
+    assert frozen["assigned"] == {"robot": 4, "human": 3}
 
 
 @pytest.mark.parametrize("planner", ["lpg", "fast-downward"])

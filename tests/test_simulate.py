@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -26,7 +27,18 @@ from hrcplan.simulate import (
 )
 from hrcplan.timeline import After, Change, Event, Timeline, load_timeline
 from hrcplan.worlds.simulated import SimulatedWorld
-from tests.conftest import PAPER, PROBLEMS, mask
+from tests.conftest import (
+    NOMINAL,
+    PAPER,
+    PROBLEMS,
+    by_agent,
+    golden_json,
+    golden_text,
+    json_actions,
+    mask,
+    table_actions,
+    val_value_on_paper,
+)
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
 ASSEMBLY = PROBLEMS / "assembly.yaml"
@@ -204,6 +216,47 @@ def test_simulate_story_golden(cli: Cli, golden: Callable[[str, str], None]) -> 
         result = cli("simulate", PAPER, "--timeline", DISTRACTED, *extra)
         assert result.exit_code == 0, result.output
         golden(f"simulate-paper-distracted-{name}.txt", mask(result.stdout))
+    model = _Story(golden_text("simulate-paper-distracted-with-model.txt"))
+    baseline = _Story(golden_text("simulate-paper-distracted-no-model.txt"))
+    for story in (model, baseline):
+        assert by_agent(table_actions(story.first_plan)) == NOMINAL
+    # With the model: the sensed distraction is a replan before any failure, then success.
+    assert "SUCCESS: goal reached" in model.text and model.failures == []
+    assert model.replans == [(50.0, "state-change")]
+    assert model.replans[0][0] < baseline.failures[0][0]  # before the baseline's first
+    assert model.counts("failed") == {"robot": 0, "human": 0, "all": 0}
+    assert model.counts("assigned") == model.counts("succeeded") == {
+        "robot": 8, "human": 2, "all": 10}
+    assert model.last_line.startswith("replans 1   makespan 240")
+    # Without it: the human's move fails again and again until the replans run out.
+    assert "FAILURE: replan limit reached (5 replans)" in baseline.text
+    assert baseline.failures == [(t, "(move human wp4 wp5)") for t in (60, 110, 160, 210, 260, 310)]
+    assert baseline.replans == [(t, "failure") for t in (60, 110, 160, 210, 260)]
+    assert baseline.counts("failed") == {"robot": 0, "human": 6, "all": 6}
+    assert baseline.counts("assigned") == {"robot": 4, "human": 7, "all": 11}
+    assert baseline.counts("succeeded") == {"robot": 4, "human": 1, "all": 5}
+    assert baseline.last_line.startswith("replans 5   makespan 310")
+
+
+class _Story:
+    """What a golden simulation story shows: its first plan, failures, replans, counts."""
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+        self.first_plan = text.split("Plan 0 (initial)\n", 1)[1].split("\ncost ", 1)[0]
+        self.failures = [(float(t), action) for t, action in re.findall(
+            r"^  t=\s*([\d.]+)  FAILED  (\([^()]+\))", text, re.MULTILINE)]
+        self.replans = [(float(t), reason) for t, reason in re.findall(
+            r"^Replan \d+ at t=([\d.]+) \(([a-z-]+):", text, re.MULTILINE)]
+        self.last_line = text.rstrip("\n").rsplit("\n", 1)[1]
+
+    def counts(self, row: str) -> dict[str, int]:
+        """A row of the closing table of actions, by agent and in all."""
+        header = re.search(r"^┃\s+┃ (.*) ┃$", self.text, re.MULTILINE)
+        values = re.search(rf"^│ {row}\s+│(.*)│$", self.text, re.MULTILINE)
+        assert header is not None and values is not None, row
+        columns = [c.strip() for c in header.group(1).split("┃")]
+        return dict(zip(columns, (int(v) for v in values.group(1).split("│")), strict=True))
 
 
 def test_simulate_json_golden(cli: Cli, golden: Callable[[str, str], None],
@@ -216,6 +269,15 @@ def test_simulate_json_golden(cli: Cli, golden: Callable[[str, str], None],
     assert [a for a in data["actions"] if a["agent"] == "human"][-1]["name"] == "place"
     assert [p["reason"] for p in data["plans"]] == ["initial", "state-change"]
     golden("simulate-paper-distracted.json", mask(result.stdout))
+    frozen = golden_json("simulate-paper-distracted.json")
+    assert (frozen["success"], frozen["replans"], frozen["failed"]) == (True, 1, 0)
+    assert {a["outcome"] for a in frozen["actions"]} == {"succeeded"}
+    assert frozen["assigned"] == frozen["succeeded"] == {"robot": 8, "human": 2}
+    first, replan = frozen["plans"]
+    assert (replan["reason"], replan["time"]) == ("state-change", 50.0)
+    actions = json_actions(first["actions"])
+    assert by_agent(actions) == NOMINAL
+    assert val_value_on_paper(actions) == first["cost"] == 25.0  # VAL accepts the first plan
     assert (tmp_path / "run.png").read_bytes().startswith(b"\x89PNG")
     assert json.loads((tmp_path / "out" / "run.json").read_text()) == data
     assert (tmp_path / "out" / "plan-1" / "problem.pddl").exists()
