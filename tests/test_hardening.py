@@ -312,8 +312,8 @@ def _children(pid: int) -> list[int]:
     return found
 
 
-def _sweep_process(out: Path) -> subprocess.Popen[bytes]:
-    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "40",
+def _sweep_process(out: Path, runs: int = 40) -> subprocess.Popen[bytes]:
+    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", str(runs),
                "--workers", "2", "--no-cache", "--scenario", str(PAPER), "--out", str(out)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     for _ in range(600):
@@ -344,15 +344,17 @@ def test_sweep_workers_end_with_the_main_process(tmp_path: Path, how: signal.Sig
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
 def test_a_killed_worker_is_a_one_line_error_and_resume_completes(cli: Cli,
                                                                    tmp_path: Path) -> None:
-    process = _sweep_process(tmp_path)
+    process = _sweep_process(tmp_path, runs=5)  # 20 runs, a worker killed after the first
     os.kill(_children(process.pid)[0], signal.SIGKILL)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 11, stderr
     assert b"a sweep worker process died" in stderr and b"Traceback" not in stderr
-    result = cli("sweep", "table1", "--runs", "40", "--workers", "1", "--scenario", PAPER,
+    kept = (tmp_path / "runs.jsonl").read_text().splitlines()
+    result = cli("sweep", "table1", "--runs", "5", "--workers", "1", "--scenario", PAPER,
                  "--out", tmp_path, "--resume", "--json")
     assert result.exit_code == 0, result.output
-    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 160
+    rows = (tmp_path / "runs.jsonl").read_text().splitlines()
+    assert 1 <= len(kept) < len(rows) == 20 and rows[:len(kept)] == kept
 
 
 # -- 3. unbounded memory and output ----------------------------------------------------
