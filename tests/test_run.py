@@ -14,6 +14,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -22,11 +23,11 @@ import pytest
 
 from hrcplan.cache import PlanCache
 from hrcplan.controller import Controller
+from hrcplan.domain import load_domain
 from hrcplan.errors import WorldError
 from hrcplan.experiments import table1_specs
 from hrcplan.live import drive
 from hrcplan.messages import Error
-from hrcplan.pipeline import scenario_domain
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.report import run_json
 from hrcplan.scenario import Scenario, load_scenario
@@ -227,30 +228,42 @@ def _timeline_file(path: Path, events: tuple[Event, ...]) -> Path:
     return path
 
 
-PROCESS_DRAWS = 1
-"""Draws of each Table I case whose world is ``hrcplan world`` as its own process; the
-other draws' worlds are the same world served in a thread, over pipes as well."""
+class _ThreadWorld:
+    """What ``hrcplan world SCENARIO --timeline TIMELINE --seed SEED`` does, served in a
+    thread over pipes: ``stdin``, ``stdout`` and ``wait`` as the world's process has them."""
 
+    def __init__(self, scenario: Scenario, timeline: Path, seed: int) -> None:
+        source, stdin = os.pipe()
+        stdout, sink = os.pipe()
+        self.stdin = os.fdopen(stdin, "wb", buffering=0)
+        self.stdout = os.fdopen(stdout, "rb", buffering=0)
+        self.failed: list[str] = []  # what the world could not use, or why it stopped
+        events = load_timeline(timeline, scenario, load_domain(scenario.domain_dir).actions)
+        world = SimulatedWorld(scenario, events, seed)
+        self.thread = threading.Thread(target=self._serve, args=(world, source, sink),
+                                       daemon=True)
+        self.thread.start()
 
-def _world_thread(scenario: Scenario, timeline: Path, seed: int,
-                  notes: list[str]) -> tuple[threading.Thread, int, int]:
-    """What ``hrcplan world SCENARIO --timeline TIMELINE --seed SEED`` does, in a thread:
-    returns it, and the ends of its pipes for the controller (to read, to write)."""
-    to_world, from_controller = os.pipe()
-    to_controller, from_world = os.pipe()
-    world = SimulatedWorld(scenario, load_timeline(timeline, scenario,
-                                                   scenario_domain(scenario).actions), seed)
-
-    def run() -> None:
+    def _serve(self, world: SimulatedWorld, source: int, sink: int) -> None:
         try:
-            serve(world, to_world, from_world, notes.append)
+            serve(world, source, sink, self.failed.append)
+        except WorldError as e:
+            self.failed.append(str(e))
         finally:
-            os.close(to_world)
-            os.close(from_world)
+            os.close(source)
+            os.close(sink)
 
-    thread = threading.Thread(target=run, daemon=True)
-    thread.start()
-    return thread, to_controller, from_controller
+    def wait(self, timeout: float) -> int:
+        """0 once the world has ended having used every line, as the process would exit."""
+        self.thread.join(timeout)
+        assert not self.thread.is_alive() and not self.failed, self.failed
+        return 0
+
+
+PROCESS_DRAWS = 1
+"""Draws of each Table I case whose world is ``hrcplan world`` as its own process: the
+process start-ups were most of the test's time. The other draws' world is the same world
+in a thread, over pipes as well."""
 
 
 def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
@@ -259,41 +272,33 @@ def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
     specs = table1_specs(PAPER, 20, 1, "kairos", 30.0)
     assert len(specs) == 80
     cache = PlanCache(tmp_path / "cache")  # each problem is planned once, for both runs
-    processes = [i for i, spec in enumerate(specs) if int(spec.key[-4:]) < PROCESS_DRAWS]
-    assert len(processes) == 4 * PROCESS_DRAWS
+    assert sum(int(spec.key[-4:]) < PROCESS_DRAWS for spec in specs) == 4 * PROCESS_DRAWS
 
-    def start(i: int) -> subprocess.Popen[bytes]:
+    def start(i: int) -> subprocess.Popen[bytes] | _ThreadWorld:
         timeline = _timeline_file(tmp_path / f"timeline-{i}.yaml", specs[i].events)
+        if int(specs[i].key[-4:]) >= PROCESS_DRAWS:
+            return _ThreadWorld(scenario, timeline, specs[i].seed)
         return subprocess.Popen([*HRCPLAN, "world", str(PAPER), "--timeline", str(timeline),
                                  "--seed", str(specs[i].seed)], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, cwd=ROOT)
 
-    # The worlds that are processes all start ahead: their start-up overlaps the runs.
-    worlds = {i: start(i) for i in processes}
-    notes: list[str] = []
+    # A few worlds start ahead: their start-up overlaps the runs before them.
+    ahead = deque(start(i) for i in range(min(4, len(specs))))
     for i, spec in enumerate(specs):
+        world = ahead.popleft()
+        if i + len(ahead) + 1 < len(specs):
+            ahead.append(start(i + len(ahead) + 1))
         settings = Settings(model=spec.model, max_replans=spec.max_replans, seed=spec.seed,
                             options=Options(timeout_s=spec.timeout_s, seed=spec.planner_seed))
         expected = simulate(scenario, Timeline(spec.events), PLANNERS["kairos"], settings,
                             cache=cache)
+        assert world.stdin is not None and world.stdout is not None
         controller = Controller(scenario, PLANNERS["kairos"], settings, cache=cache)
-        if i in worlds:
-            world = worlds.pop(i)
-            assert world.stdin is not None and world.stdout is not None
-            drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin.fileno()))
-            world.stdin.close()
-            assert world.wait(LIMIT_S) == 0
-            world.stdout.close()
-        else:
-            timeline = _timeline_file(tmp_path / f"timeline-{i}.yaml", spec.events)
-            thread, source, sink = _world_thread(scenario, timeline, spec.seed, notes)
-            drive(controller, RemoteWorld(source, sink))
-            os.close(sink)
-            thread.join(LIMIT_S)
-            assert not thread.is_alive(), spec.key
-            os.close(source)
+        drive(controller, RemoteWorld(world.stdout.fileno(), world.stdin.fileno()))
+        world.stdin.close()
+        assert world.wait(LIMIT_S) == 0
+        world.stdout.close()
         assert _masked(run_json(controller.result())) == _masked(run_json(expected)), spec.key
-    assert notes == []  # the worlds in threads could use every line the controllers sent
 
 
 # -- protocol faults: an error line for each, nothing changed, bounded exits ----------------
