@@ -104,14 +104,14 @@ def by_agent(actions: Iterable[tuple[float, str, float]]) -> dict[str, list[str]
 def val_value_on_paper(actions: Iterable[tuple[float, str, float]]) -> float:
     """VAL's metric value of the timed plan on the paper's problem, as hrcplan renders and
     validates it; InvalidPlan if VAL rejects the plan."""
-    from hrcplan.pipeline import scenario_domain
+    from hrcplan.domain import load_domain
     from hrcplan.plan import Plan, PlanAction, in_start_order
     from hrcplan.render import render_problem
     from hrcplan.scenario import load_scenario
     from hrcplan.validate import validate
 
     scenario = load_scenario(PAPER)
-    domain = scenario_domain(scenario)
+    domain = load_domain(scenario.domain_dir)
     plan = Plan(in_start_order(PlanAction(start, duration, *_name_args(action))
                                for start, action, duration in actions))
     return validate(domain.text(False), render_problem(scenario, domain), plan.to_val()).value
