@@ -30,7 +30,7 @@ from hrcplan.live import drive
 from hrcplan.messages import Error
 from hrcplan.planners import PLANNERS, Options
 from hrcplan.report import run_json
-from hrcplan.scenario import Scenario, load_scenario
+from hrcplan.scenario import load_scenario
 from hrcplan.simulate import Settings, simulate
 from hrcplan.timeline import Event, Timeline, load_timeline
 from hrcplan.worlds.remote import RemoteWorld, serve
@@ -232,7 +232,8 @@ class _ThreadWorld:
     """What ``hrcplan world SCENARIO --timeline TIMELINE --seed SEED`` does, served in a
     thread over pipes: ``stdin``, ``stdout`` and ``wait`` as the world's process has them."""
 
-    def __init__(self, scenario: Scenario, timeline: Path, seed: int) -> None:
+    def __init__(self, path: Path, timeline: Path, seed: int) -> None:
+        scenario = load_scenario(path)
         source, stdin = os.pipe()
         stdout, sink = os.pipe()
         self.stdin = os.fdopen(stdin, "wb", buffering=0)
@@ -277,7 +278,7 @@ def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
     def start(i: int) -> subprocess.Popen[bytes] | _ThreadWorld:
         timeline = _timeline_file(tmp_path / f"timeline-{i}.yaml", specs[i].events)
         if int(specs[i].key[-4:]) >= PROCESS_DRAWS:
-            return _ThreadWorld(scenario, timeline, specs[i].seed)
+            return _ThreadWorld(PAPER, timeline, specs[i].seed)
         return subprocess.Popen([*HRCPLAN, "world", str(PAPER), "--timeline", str(timeline),
                                  "--seed", str(specs[i].seed)], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, cwd=ROOT)
