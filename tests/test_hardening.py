@@ -60,6 +60,18 @@ def _scenario(tmp_path: Path, **changes: object) -> Path:
     return path
 
 
+def _scenario_text(tmp_path: Path, **fields: str) -> Path:
+    """The paper's scenario with each field's value given as YAML text: a long value is
+    written in milliseconds this way, where yaml.safe_dump takes seconds."""
+    path = _scenario(tmp_path, **{name: name.upper() for name in fields})
+    text = path.read_text()
+    for name, value in fields.items():
+        assert f"\n{name}: {name.upper()}\n" in text
+        text = text.replace(f"\n{name}: {name.upper()}\n", f"\n{name}: {value}\n")
+    path.write_text(text)
+    return path
+
+
 def _gone(pid: int) -> bool:
     """The process ended (a zombie waiting for its parent has ended too)."""
     for _ in range(100):
@@ -306,8 +318,8 @@ def _children(pid: int) -> list[int]:
     return found
 
 
-def _sweep_process(out: Path) -> subprocess.Popen[bytes]:
-    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "40",
+def _sweep_process(out: Path, runs: int = 40) -> subprocess.Popen[bytes]:
+    command = [sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", str(runs),
                "--workers", "2", "--no-cache", "--scenario", str(PAPER), "--out", str(out)]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     for _ in range(600):
@@ -338,15 +350,17 @@ def test_sweep_workers_end_with_the_main_process(tmp_path: Path, how: signal.Sig
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
 def test_a_killed_worker_is_a_one_line_error_and_resume_completes(cli: Cli,
                                                                    tmp_path: Path) -> None:
-    process = _sweep_process(tmp_path)
+    process = _sweep_process(tmp_path, runs=5)  # 20 runs, a worker killed after the first
     os.kill(_children(process.pid)[0], signal.SIGKILL)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 11, stderr
     assert b"a sweep worker process died" in stderr and b"Traceback" not in stderr
-    result = cli("sweep", "table1", "--runs", "40", "--workers", "1", "--scenario", PAPER,
+    kept = (tmp_path / "runs.jsonl").read_text().splitlines()
+    result = cli("sweep", "table1", "--runs", "5", "--workers", "1", "--scenario", PAPER,
                  "--out", tmp_path, "--resume", "--json")
     assert result.exit_code == 0, result.output
-    assert len((tmp_path / "runs.jsonl").read_text().splitlines()) == 160
+    rows = (tmp_path / "runs.jsonl").read_text().splitlines()
+    assert 1 <= len(kept) < len(rows) == 20 and rows[:len(kept)] == kept
 
 
 # -- 3. unbounded memory and output ----------------------------------------------------
@@ -373,16 +387,19 @@ def test_yaml_alias_bombs_huge_files_and_long_lists_are_refused_briefly(tmp_path
     huge.write_bytes(b"#" * (MAX_INPUT_BYTES + 1))
     with pytest.raises(InputError, match="larger than 4 MiB"):
         load_scenario(huge)
-    many = _scenario(tmp_path, init={f"k{i}": i for i in range(10**5)},
-                     locations=list(range(10**5)))
+    # Values whose quoting would take tens of kilobytes (a list of the wrong items, a
+    # mapping where a list belongs): the error quotes a cut of one of them at most.
+    n = 10**4
+    many = _scenario_text(tmp_path, init="{" + ", ".join(f"k{i}: {i}" for i in range(n)) + "}",
+                          locations="[" + ", ".join(map(str, range(n))) + "]")
     with pytest.raises(InputError) as raised:
         load_scenario(many)
     assert len(str(raised.value)) < 300
 
 
 def test_the_duplicate_name_check_names_a_few(tmp_path: Path) -> None:
-    names = [f"wp{i}" for i in range(40_000)]
-    path = _scenario(tmp_path, locations=names + names[:30])
+    names = [f"wp{i}" for i in range(40_000)]  # many: a check quadratic in them would hang
+    path = _scenario_text(tmp_path, locations="[" + ", ".join(names + names[:30]) + "]")
     with pytest.raises(InputError, match=r"names used twice: wp0, wp1, .* \(20 more\)") as raised:
         load_scenario(path)
     assert len(str(raised.value)) < 400

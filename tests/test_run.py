@@ -12,6 +12,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Iterator
@@ -22,6 +23,7 @@ import pytest
 
 from hrcplan.cache import PlanCache
 from hrcplan.controller import Controller
+from hrcplan.domain import load_domain
 from hrcplan.errors import WorldError
 from hrcplan.experiments import table1_specs
 from hrcplan.live import drive
@@ -32,8 +34,9 @@ from hrcplan.report import run_json
 from hrcplan.scenario import load_scenario
 from hrcplan.sensing import sensing_of
 from hrcplan.simulate import Settings, simulate
-from hrcplan.timeline import Event, Timeline
-from hrcplan.worlds.remote import RemoteWorld
+from hrcplan.timeline import Event, Timeline, load_timeline
+from hrcplan.worlds.remote import RemoteWorld, serve
+from hrcplan.worlds.simulated import SimulatedWorld
 from tests.conftest import PAPER, PROBLEMS, ROOT
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
@@ -227,15 +230,57 @@ def _timeline_file(path: Path, events: tuple[Event, ...]) -> Path:
     return path
 
 
+class _ThreadWorld:
+    """What ``hrcplan world SCENARIO --timeline TIMELINE --seed SEED`` does, served in a
+    thread over pipes: ``stdin``, ``stdout`` and ``wait`` as the world's process has them."""
+
+    def __init__(self, path: Path, timeline: Path, seed: int) -> None:
+        scenario = load_scenario(path)
+        source, stdin = os.pipe()
+        stdout, sink = os.pipe()
+        self.stdin = os.fdopen(stdin, "wb", buffering=0)
+        self.stdout = os.fdopen(stdout, "rb", buffering=0)
+        self.failed: list[str] = []  # what the world could not use, or why it stopped
+        events = load_timeline(timeline, scenario, load_domain(scenario.domain_dir).actions)
+        world = SimulatedWorld(scenario, events, seed)
+        self.thread = threading.Thread(target=self._serve, args=(world, source, sink),
+                                       daemon=True)
+        self.thread.start()
+
+    def _serve(self, world: SimulatedWorld, source: int, sink: int) -> None:
+        try:
+            serve(world, source, sink, self.failed.append)
+        except WorldError as e:
+            self.failed.append(str(e))
+        finally:
+            os.close(source)
+            os.close(sink)
+
+    def wait(self, timeout: float) -> int:
+        """0 once the world has ended having used every line, as the process would exit."""
+        self.thread.join(timeout)
+        assert not self.thread.is_alive() and not self.failed, self.failed
+        return 0
+
+
+PROCESS_DRAWS = 1
+"""Draws of each Table I case whose world is ``hrcplan world`` as its own process: the
+process start-ups were most of the test's time. The other draws' world is the same world
+in a thread, over pipes as well."""
+
+
 def test_twenty_table1_runs_of_each_case_are_the_same_through_the_protocol(
         tmp_path: Path) -> None:
     scenario = load_scenario(PAPER)
     specs = table1_specs(PAPER, 20, 1, "kairos", 30.0)
     assert len(specs) == 80
     cache = PlanCache(tmp_path / "cache")  # each problem is planned once, for both runs
+    assert sum(int(spec.key[-4:]) < PROCESS_DRAWS for spec in specs) == 4 * PROCESS_DRAWS
 
-    def start(i: int) -> subprocess.Popen[bytes]:
+    def start(i: int) -> subprocess.Popen[bytes] | _ThreadWorld:
         timeline = _timeline_file(tmp_path / f"timeline-{i}.yaml", specs[i].events)
+        if int(specs[i].key[-4:]) >= PROCESS_DRAWS:
+            return _ThreadWorld(PAPER, timeline, specs[i].seed)
         return subprocess.Popen([*HRCPLAN, "world", str(PAPER), "--timeline", str(timeline),
                                  "--seed", str(specs[i].seed)], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, cwd=ROOT)
