@@ -12,8 +12,9 @@ import signal
 from enum import Enum
 
 
-class PlanStatus(str, Enum):
-    """The outcome of asking a planner for a plan."""
+class JsonStatus(str, Enum):
+    """The ``status`` an error's JSON object reports (``--json``); a plan result's own
+    status is hrcplan.pipeline.PlanStatus."""
 
     SOLVED = "solved"
     UNSOLVABLE = "unsolvable"
@@ -25,7 +26,7 @@ class HrcplanError(Exception):
     """Root of hrcplan's errors."""
 
     exit_code = 1
-    status = PlanStatus.ERROR
+    status = JsonStatus.ERROR
 
 
 class InputError(HrcplanError):
@@ -50,7 +51,7 @@ class PlannerTimeout(HrcplanError):
     """The planner did not finish within its time limit."""
 
     exit_code = 5
-    status = PlanStatus.TIMEOUT
+    status = JsonStatus.TIMEOUT
 
 
 class PlannerCrashed(HrcplanError):
@@ -69,7 +70,7 @@ class Unsolvable(HrcplanError):
     """The planner found no plan (proved unsolvable or gave up)."""
 
     exit_code = 8
-    status = PlanStatus.UNSOLVABLE
+    status = JsonStatus.UNSOLVABLE
 
 
 class InvalidPlan(HrcplanError):

@@ -21,7 +21,8 @@ from hrcplan.errors import (
     Unsolvable,
 )
 from hrcplan.pipeline import PlanResult, PlanStatus, planner_named, solve
-from hrcplan.planners import CommandTemplate, Lpg, Options, PlannerFlaked
+from hrcplan.plan import Plan
+from hrcplan.planners import CommandTemplate, Lpg, Options, PlannerFlaked, PlannerRun
 from hrcplan.process import Finished, run_process
 from hrcplan.scenario import load_scenario
 from tests.conftest import PAPER
@@ -147,3 +148,10 @@ def test_a_result_is_solved_exactly_when_it_has_a_plan() -> None:
         PlanResult(PlanStatus.SOLVED, "kairos", "(problem)")
     with pytest.raises(ValueError, match="exactly when"):
         PlanResult(PlanStatus.TIMEOUT, "kairos", "(problem)")
+
+
+def test_a_planner_run_has_a_plan_or_an_error() -> None:
+    with pytest.raises(ValueError, match="a plan or an error"):
+        PlannerRun("kairos", "(domain)", "(problem)", "", 0.1)
+    with pytest.raises(ValueError, match="a plan or an error"):
+        PlannerRun("kairos", "(domain)", "(problem)", "", 0.1, Plan(()), Unsolvable("none"))
