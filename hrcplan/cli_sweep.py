@@ -3,7 +3,7 @@
 
 Every sweep takes the same options for where its runs go (--workers, --executor,
 --scheduler) and for its results (--no-cache, --cache-dir, --resume, --json,
---out); they are declared once here and added to each command by ``command``.
+-v, --out); they are declared once here and added to each command by ``command``.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from hrcplan.command_line import (
     SeedOpt,
     Terminated,
     TimeoutOpt,
+    VerboseOpt,
     check_planner,
     console,
     held,
@@ -88,7 +89,8 @@ PAPER = Path("problems/paper.yaml")
 
 @dataclass(frozen=True)
 class Common:
-    """The options every sweep takes: where its runs go, and its results."""
+    """The options every sweep takes: where its runs go, its results, and what it says
+    on stderr (-v)."""
 
     workers: int
     executor: str
@@ -97,6 +99,7 @@ class Common:
     cache_dir: Path | None
     resume: bool
     json_output: bool
+    verbose: int
     out: Path
 
 
@@ -109,7 +112,8 @@ EXECUTION = (("workers", WorkersOpt, CPUS), ("executor", ExecutorOpt, "local"),
              ("scheduler", SchedulerOpt, None))
 """The options for where runs go, in their place in each command's options."""
 RESULTS = (("no_cache", NoCacheOpt, False), ("cache_dir", CacheDirOpt, None),
-           ("resume", ResumeOpt, False), ("json_output", JsonOpt, False))
+           ("resume", ResumeOpt, False), ("json_output", JsonOpt, False),
+           ("verbose", VerboseOpt, 0))
 """The options for the results, last (with --out)."""
 
 
@@ -165,7 +169,7 @@ def sweep_table1(
     from hrcplan.report import table1_csv, table1_json, table1_table
     from hrcplan.sweep import grouped, summarize
 
-    with reported(common.json_output, planner):
+    with reported(common.json_output, planner, common.verbose):
         check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
@@ -205,7 +209,7 @@ def sweep_fig5(
     from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
     from hrcplan.report import fig5_table, points_csv
 
-    with reported(common.json_output, planner):
+    with reported(common.json_output, planner, common.verbose):
         check_planner(planner)
         values = parse_costs(costs)
         loaded = _experiment_scenario(scenario, "--scenario")
@@ -242,7 +246,7 @@ def sweep_sensing(
         sensor_specs,
     )
 
-    with reported(common.json_output, planner):
+    with reported(common.json_output, planner, common.verbose):
         check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
@@ -280,7 +284,7 @@ def sweep_interaction(
     from hrcplan.report import interaction_table, points_csv
     from hrcplan.sensing_experiments import interaction_points, interaction_specs
 
-    with reported(common.json_output, planner):
+    with reported(common.json_output, planner, common.verbose):
         check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         _experiment_scenario(interact, "--interact")
@@ -308,7 +312,7 @@ def sweep_grid(
     from hrcplan.report import points_csv, points_table
     from hrcplan.sweep.stats import Point
 
-    with reported(common.json_output):
+    with reported(common.json_output, verbose=common.verbose):
         how = _execution(common)
         specs, config = grid_specs(config_file, _plan_cache(how))
         rows = _run_specs(specs, common, how, config)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 from tests.conftest import PAPER, ROOT
 
@@ -34,3 +36,16 @@ def test_verbose_shows_the_plans_a_simulation_makes() -> None:
     plans = [line for line in done.stderr.splitlines() if line.startswith("hrcplan: plan ")]
     assert plans == ["hrcplan: plan 0 (initial) at t=0: 7 actions, cost 25",
                      "hrcplan: plan 1 (state-change) at t=50: 8 actions, cost 32.75"]
+
+
+def test_every_sweep_takes_verbose_and_its_json_stays_pure(tmp_path: Path) -> None:
+    for name in ("table1", "fig5", "sensing", "interaction", "grid"):
+        shown = subprocess.run([sys.executable, "-m", "hrcplan", "sweep", name, "--help"],
+                               capture_output=True, text=True, cwd=ROOT, check=True).stdout
+        assert "--verbose" in shown, name
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "sweep", "table1", "--runs", "1",
+                           "--workers", "1", "-p", "kairos", "--out", str(tmp_path), "--json",
+                           "-v"], capture_output=True, text=True, cwd=ROOT, check=True)
+    assert isinstance(json.loads(done.stdout), dict)  # nothing else on stdout
+    assert any(line.startswith("hrcplan: kairos: a plan after ") for line in
+               done.stderr.splitlines()), done.stderr
