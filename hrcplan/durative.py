@@ -41,6 +41,9 @@ _KEYS = {":durative-action": (":parameters", ":duration", ":condition", ":effect
 _TIMED = {("at", "start"): "start", ("over", "all"): "over", ("at", "end"): "end"}
 _COMPARISONS = ("<", ">", "<=", ">=", "=")
 _NUMERIC_EFFECTS = ("assign", "increase", "decrease", "scale-up", "scale-down")
+MAX_DEPTH = 64
+"""Deepest nesting of parentheses read: what reads the lists recurses (this module, the
+twin's rewrites, the ``pddl`` package), and a domain needs a dozen levels at most."""
 
 
 class Located(list[SExpr]):
@@ -67,6 +70,10 @@ def _read(text: str, path: Path) -> tuple[list[SExpr], list[Located]]:
     for number, line in enumerate(text.splitlines(), 1):
         for token in _TOKEN.finditer(line.split(";", 1)[0]):
             if token[0] == "(":
+                if len(opened) == MAX_DEPTH:
+                    raise DomainError(f"{path}: line {number}, column {token.start() + 1}: "
+                                      f"parentheses nested more than {MAX_DEPTH} deep; "
+                                      "write the expression flatter")
                 opened.append(Located(number, token.start() + 1))
                 stack.append(opened[-1])
             elif token[0] == ")":
