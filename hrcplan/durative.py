@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
 from hrcplan.errors import DomainError
+from hrcplan.inputs import MAX_VALUE
 
 if TYPE_CHECKING:
     from hrcplan.scenario import Atom
@@ -34,6 +35,9 @@ SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the st
 CONDITION_POINTS = ("start", "over", "end")
 EFFECT_POINTS = ("start", "end")
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
+_NUMBER = re.compile(r"-?[0-9]+(\.[0-9]*)?")
+"""A number as PDDL writes it (planners read no exponent, ``_``, ``nan`` or ``inf``)."""
+NUMBERS = f"a number like 50 or 2.5, at most {MAX_VALUE:g}"
 _SECTIONS = ("domain", ":requirements", ":types", ":constants", ":predicates", ":functions",
              ":durative-action", ":action")
 _KEYS = {":durative-action": (":parameters", ":duration", ":condition", ":effect"),
@@ -97,6 +101,15 @@ def read_sexprs(text: str, path: Path) -> list[SExpr]:
     if opened:
         raise at(path, opened[0], "this '(' is never closed; check the parentheses")
     return top
+
+
+def number(expr: SExpr | None) -> float | None:
+    """The number ``expr`` is, if it is one PDDL and the planners read (at most MAX_VALUE
+    in size, as for every number hrcplan gives a planner); None otherwise."""
+    if not isinstance(expr, str) or not _NUMBER.fullmatch(expr) or len(expr) > 40:
+        return None
+    value = float(expr)
+    return value if abs(value) <= MAX_VALUE else None
 
 
 def show(expr: SExpr) -> str:
@@ -317,15 +330,13 @@ def action_schemas(source: DurativeSource, path: Path) -> dict[str, ActionSchema
 
 def _duration(action: list[SExpr], path: Path) -> float:
     value = keyword(action, ":duration")
-    if isinstance(value, list) and len(value) == 3 and value[:2] == ["=", "?duration"] \
-            and isinstance(value[2], str):
-        try:
-            return float(value[2])
-        except ValueError:
-            pass
+    if isinstance(value, list) and len(value) == 3 and value[:2] == ["=", "?duration"]:
+        duration = number(value[2])
+        if duration is not None and duration >= 0:
+            return duration
     raise at(path, value if value is not None else action,
-             f"action {action[1]}: its duration must be (= ?duration NUMBER); the simulator "
-             "runs each action for a fixed time")
+             f"action {action[1]}: its duration must be (= ?duration NUMBER), NUMBER not "
+             f"negative, {NUMBERS}; the simulator runs each action for a fixed time")
 
 
 Parts = dict[str, frozenset["Atom"]]

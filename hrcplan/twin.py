@@ -25,10 +25,12 @@ from pathlib import Path
 from typing import Protocol
 
 from hrcplan.durative import (
+    NUMBERS,
     DurativeSource,
     SExpr,
     conjuncts,
     keyword,
+    number,
     parameters,
     show,
     untimed,
@@ -152,10 +154,8 @@ def _walk(e: SExpr, reading: _Reading, seen: set[str], found: dict[str, int]) ->
     capacity's location parameter (its name and index) in ``found``."""
     fail = reading.fail
     if isinstance(e, str):
-        try:
-            float(e)
-        except ValueError:
-            raise fail(f"{e!r} is not a number") from None
+        if number(e) is None:
+            raise fail(f"{e!r} is not a number; give {NUMBERS}")
         return
     if not e:
         raise fail("an empty ()")
@@ -310,11 +310,10 @@ def state_effects(source: DurativeSource, path: Path) -> dict[str, tuple[StateEf
                     len(args) != STATE_TERMS[str(function)]:
                 raise DomainError(f"{path}: action {name}: {show(effect)}: the function's "
                                   "arguments must be parameters of the action")
-            try:
-                value = float(str(effect[2]))
-            except ValueError:
+            value = number(effect[2])
+            if value is None:
                 raise DomainError(f"{path}: action {name}: {show(effect)}: the simulator "
-                                  "applies numeric effects by a number; give one") from None
+                                  f"applies numeric effects by a number; give {NUMBERS}")
             effects.append(StateEffect(name, str(effect[0]), str(function),
                                        tuple(variables.index(str(a)) for a in args), value))
         if effects:

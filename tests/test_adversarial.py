@@ -12,6 +12,7 @@ import pytest
 
 from hrcplan.domain import load_domain
 from hrcplan.durative import MAX_DEPTH
+from hrcplan.errors import DomainError
 from tests.conftest import PAPER, ROOT
 
 PAPER_DOMAIN = ROOT / "domains" / "paper"
@@ -63,3 +64,37 @@ def test_deep_nesting_is_a_domain_error_not_a_recursion_error(tmp_path: Path, ol
     assert f"domain.pddl: {where}" in done.stderr
     assert f"nested more than {MAX_DEPTH} deep" in done.stderr
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-5", "1e400", "1e3", "5_0", "0x10", "1" * 50])
+def test_a_duration_is_a_pddl_number(tmp_path: Path, value: str) -> None:
+    # nan and inf were internal errors; -5 sent the portfolio into Kairos for its whole
+    # time limit; 5_0 (which Python reads) a planner refused, naming a temporary copy.
+    directory = _domain(tmp_path, "(= ?duration 50)", f"(= ?duration {value})")
+    with pytest.raises(DomainError, match=r"domain\.pddl: line 23, column 15: action move: "
+                       r"its duration must be \(= \?duration NUMBER\), NUMBER not negative"):
+        load_domain(directory)
+
+
+@pytest.mark.parametrize("value", ["0", "2.5", "1000000", "7."])
+def test_durations_pddl_reads(tmp_path: Path, value: str) -> None:
+    directory = _domain(tmp_path, "(= ?duration 50)", f"(= ?duration {value})")
+    assert load_domain(directory).actions["move"].duration == float(value)
+
+
+@pytest.mark.parametrize("value", ["nan", "1e400", "1_0"])
+def test_a_cost_term_and_a_state_effect_hold_pddl_numbers(tmp_path: Path, value: str) -> None:
+    from hrcplan.twin import read_durative, state_effects
+
+    directory = _domain(tmp_path, "(+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) "
+                        "(capacity ?a ?to)))", f"(+ (* {value} (base-cost)) (+ (+ (knowledge ?a) "
+                        "(motivation ?a)) (capacity ?a ?to)))")
+    with pytest.raises(DomainError, match=rf"action move's cost term .*: '{value}' is not a "
+                       "number; give a number like 50"):
+        load_domain(directory)
+    text = (ROOT / "domains" / "paper-interact" / "domain.pddl").read_text()
+    assert "(assign (motivation ?h) 0)" in text
+    text = text.replace("(assign (motivation ?h) 0)", f"(assign (motivation ?h) {value})")
+    with pytest.raises(DomainError, match=r"action encourage: .*: the simulator applies "
+                       "numeric effects by a number; give a number like 50"):
+        state_effects(read_durative(text, Path("domain.pddl")), Path("domain.pddl"))
