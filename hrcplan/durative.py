@@ -142,7 +142,8 @@ def read_durative(text: str, path: Path) -> DurativeSource:
                      f"unexpected {_brief(part)} in the domain; expected one of "
                      f"({') ('.join(_SECTIONS)} ...); check the parentheses and keywords there")
         head = part[0]
-        if head == "domain" and len(part) == 2:
+        _check_declaration(part, path)
+        if head == "domain":
             name = str(part[1])
         elif head == ":requirements":
             requirements = tuple(str(r) for r in part[1:])
@@ -152,10 +153,54 @@ def read_durative(text: str, path: Path) -> DurativeSource:
             functions = part
         elif head in _KEYS:
             _check_action(part, path)
+            if any(a[1] == part[1] for a in actions):
+                raise at(path, part, f"a second action named {part[1]}; name each once")
             actions.append(part)
     if opened:
         raise at(path, opened[0], "this '(' is never closed; check the parentheses")
-    return DurativeSource(name, requirements, tuple(blocks), functions, tuple(actions))
+    if not name:
+        raise at(path, top[0], "the domain has no name: begin it with (define (domain NAME)")
+    source = DurativeSource(name, requirements, tuple(blocks), functions, tuple(actions))
+    _check_types(source, path)
+    return source
+
+
+def _check_declaration(part: list[SExpr], path: Path) -> None:
+    """``(domain NAME)``, ``(:requirements :R ...)``, and each entry of ``:predicates``
+    and ``:functions`` a ``(NAME ?x ...)``, as the classical twin copies them."""
+    head = part[0]
+    if head == "domain" and (len(part) != 2 or not _is_name(part[1])):
+        raise at(path, part, "expected (domain NAME), NAME a word")
+    if head == ":requirements" and not all(isinstance(r, str) and r.startswith(":")
+                                           for r in part[1:]):
+        raise at(path, part, "expected (:requirements :strips :typing ...), each a keyword")
+    if head in (":types", ":constants") and any(
+            isinstance(item, list) and part[i - 1] != "-" for i, item in enumerate(part)):
+        raise at(path, part, f"({head} ...) lists names, each group followed by - TYPE")
+    if head in (":predicates", ":functions"):
+        for entry in part[1:]:
+            if not (isinstance(entry, list) and entry and _is_name(entry[0])) and \
+                    not (head == ":functions" and entry in ("-", "number")):
+                raise at(path, entry if isinstance(entry, list) else part,
+                         f"{_brief(entry)} in {head}: expected (NAME ?x - TYPE ...)")
+
+
+def _is_name(expr: SExpr) -> bool:
+    return isinstance(expr, str) and not expr.startswith(("?", ":", "-")) and expr != ""
+
+
+def _check_types(source: DurativeSource, path: Path) -> None:
+    """No type is its own ancestor: what walks up the hierarchy would never end."""
+    types = types_of(source)
+    for kind in types:
+        seen = [kind]
+        while (kind := types.get(kind, "object")) != "object":
+            if kind in seen:
+                block = next(b for b in source.blocks if isinstance(b, list) and
+                             b[0] == ":types")
+                raise at(path, block, f"the types {' - '.join([*seen, kind])} go round in a "
+                         "circle; give each type a parent above it")
+            seen.append(kind)
 
 
 def _brief(expr: SExpr) -> str:

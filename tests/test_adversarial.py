@@ -3,6 +3,7 @@ file and where in it, with the error's exit code, never a traceback or a hang.""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -98,3 +99,38 @@ def test_a_cost_term_and_a_state_effect_hold_pddl_numbers(tmp_path: Path, value:
     with pytest.raises(DomainError, match=r"action encourage: .*: the simulator applies "
                        "numeric effects by a number; give a number like 50"):
         state_effects(read_durative(text, Path("domain.pddl")), Path("domain.pddl"))
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    # Each of these went on to the generated twin, whose parser named neither the file
+    # the mistake is in nor its line ("'NumericFunction' object is not iterable").
+    ("(domain hrc-boxes)", "(domain)", r"line 5, column 9: expected \(domain NAME\)"),
+    ("(domain hrc-boxes)", "(domain (x))", r"line 5, column 9: expected \(domain NAME\)"),
+    ("(define (domain hrc-boxes)", "(define", r"line 5, column 1: the domain has no name"),
+    (":strips", "(x)", r"line 6, column 3: expected \(:requirements :strips"),
+    ("(hand-free ?a - agent))", "(hand-free ?a - agent) ())",
+     r"line 13, column 28: '\(\)' in :predicates: expected \(NAME"),
+    ("(base-cost)", "(?base-cost)", r"line 18, column 5: '\(\?base-cost\)' in :functions"),
+    ("          location)", "          (location))", r"line 7, column 3: \(:types \.\.\.\) lists"),
+    ("(:durative-action grasp", "(:durative-action move",
+     r"line 30, column 3: a second action named move"),
+])
+def test_declarations_are_checked_where_they_are_written(tmp_path: Path, old: str, new: str,
+                                                         message: str) -> None:
+    with pytest.raises(DomainError, match=rf"domain\.pddl: {message}"):
+        load_domain(_domain(tmp_path, old, new))
+
+
+@pytest.mark.parametrize("twin", [False, True])
+@pytest.mark.parametrize(("old", "new"), [
+    ("          location)", "          location - place place - location)"),
+    ("agent box - locatable", "agent box - locatable locatable - locatable"),
+])
+def test_types_in_a_circle_are_an_error_not_a_hang(tmp_path: Path, old: str, new: str,
+                                                   twin: bool) -> None:
+    # With a hand-written twin nothing else noticed: walking up the types never ended
+    # (a subprocess, so that a hang fails the test).
+    done = _render(tmp_path, _domain(tmp_path, old, new, twin))
+    assert done.returncode == 3
+    assert re.search(r"domain\.pddl: line 7, column 3: the types .* go round in a circle",
+                     done.stderr), done.stderr
