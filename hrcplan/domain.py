@@ -36,6 +36,7 @@ from hrcplan.durative import (
     DurativeSource,
     GroundAction,
     action_schemas,
+    check_literals,
     read_durative,
     signatures_of,
     types_of,
@@ -163,6 +164,7 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     path = directory / DOMAIN_FILE
     source = read_durative(durative_text, path)
     schemas = action_schemas(source, path)
+    check_literals(source, path)
     types, agent_type, location_type = _agent_types(source, path)
     terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
                        lambda t: _is_subtype(types, t, agent_type))

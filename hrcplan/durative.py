@@ -423,6 +423,32 @@ def _each_literal(action: str, expr: SExpr, path: Path) -> Iterator[tuple[list[S
                      "over all and at end")
 
 
+def check_literals(source: DurativeSource, path: Path) -> None:
+    """Each literal of an action names a declared predicate, with its number of
+    arguments, and only the action's parameters as variables: planners report such a
+    slip each their own way (Kairos as "unsolvable"), and about a temporary copy."""
+    predicates = signatures_of(source, ":predicates")
+    for action in source.actions:
+        name, variables = str(action[1]), {v for v, _ in parameters(action)}
+        parts = [p for key in (":condition", ":precondition", ":effect")
+                 for p in conjuncts(keyword(action, key))]
+        for literal, _ in (each for part in parts
+                           for each in _each_literal(name, _timed(part)[1], path)):
+            head = str(literal[0])
+            if head == "=":  # (not (= ?a ?b)): equality, PDDL's own
+                continue
+            if head not in predicates:
+                raise at(path, literal, f"action {name}: {head} is not declared in "
+                         f":predicates; declare it, or check its spelling")
+            if len(literal) - 1 != len(predicates[head]):
+                raise at(path, literal, f"action {name}: {head} takes "
+                         f"{len(predicates[head])} argument(s), here {len(literal) - 1}")
+            for arg in literal[1:]:
+                if str(arg).startswith("?") and arg not in variables:
+                    raise at(path, literal, f"action {name}: {arg} is not a parameter of "
+                             f"{name}")
+
+
 def _is_atom(expr: SExpr | None) -> bool:
     return isinstance(expr, list) and bool(expr) and all(isinstance(e, str) for e in expr) \
         and expr[0] not in ("and", "not", "or", "imply", "exists", "forall", "when")

@@ -134,3 +134,23 @@ def test_types_in_a_circle_are_an_error_not_a_hang(tmp_path: Path, old: str, new
     assert done.returncode == 3
     assert re.search(r"domain\.pddl: line 7, column 3: the types .* go round in a circle",
                      done.stderr), done.stderr
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    # Kairos called the first "unsolvable", LPG crashed, Fast Downward refused it.
+    (CONDITION, "(at start (flies ?a))", "flies is not declared in :predicates"),
+    (CONDITION, "(at start (at ?a))", r"at takes 2 argument\(s\), here 1"),
+    (CONDITION, "(at start (at ?zz ?from))", r"\?zz is not a parameter of move"),
+    (CONDITION, "(at start (not (hand-fre ?a)))", "hand-fre is not declared"),
+])
+def test_literals_use_declared_predicates_and_parameters(tmp_path: Path, old: str, new: str,
+                                                         message: str) -> None:
+    with pytest.raises(DomainError, match=rf"domain\.pddl: line 24, column \d+: action move: "
+                       f"{message}"):
+        load_domain(_domain(tmp_path, old, new))
+
+
+def test_equality_is_no_predicate_to_declare(tmp_path: Path) -> None:
+    directory = _domain(tmp_path, CONDITION, "(at start (and (at ?a ?from) (not (= ?from ?to))))",
+                        twin=True)
+    assert "move" in load_domain(directory).actions
