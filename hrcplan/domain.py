@@ -43,6 +43,7 @@ from hrcplan.durative import (
 )
 from hrcplan.errors import DomainError, HrcplanError, InputError
 from hrcplan.files import user_cache_dir, write_whole
+from hrcplan.inputs import MAX_INPUT_BYTES, not_utf8
 from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
 from hrcplan.twin import CostTerm, classical_twin, cost_terms
 
@@ -150,12 +151,17 @@ def _read(path: Path) -> str:
     if not path.is_file():
         return ""
     try:
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise DomainError(f"{path}: byte {e.start + 1} is not UTF-8 text; save it as UTF-8"
-                          ) from None
+        with path.open("rb") as f:
+            raw = f.read(MAX_INPUT_BYTES + 1)
     except OSError as e:
         raise DomainError(f"{path}: cannot read: {e.strerror}") from None
+    if len(raw) > MAX_INPUT_BYTES:  # every planner call would copy it
+        raise DomainError(f"{path}: larger than {MAX_INPUT_BYTES // 2**20} MiB; is this the "
+                          "right file?")
+    try:  # as read_text reads it: "\r\n" and "\r" are line ends
+        return raw.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{path}: {not_utf8(raw, e)}; save it as UTF-8") from None
 
 
 def _parse(directory: Path, durative_text: str, classical_text: str, roles_text: str,

@@ -71,7 +71,9 @@ def _read(text: str, path: Path) -> tuple[list[SExpr], list[Located]]:
     where a parenthesis went astray)."""
     stack: list[list[SExpr]] = [[]]
     opened: list[Located] = []
-    for number, line in enumerate(text.splitlines(), 1):
+    # Lines end at "\n" alone, as in an editor and in the planners' readers (splitlines
+    # would end them at a form feed too, and miscount every line after one).
+    for number, line in enumerate(text.split("\n"), 1):
         for token in _TOKEN.finditer(line.split(";", 1)[0]):
             if token[0] == "(":
                 if len(opened) == MAX_DEPTH:

@@ -163,8 +163,17 @@ def read_text(path: Path, what: str = "file") -> str:
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise InputError(f"{path}: byte {e.start + 1} is not UTF-8 text; save the {what} "
-                         "as UTF-8") from None
+        raise InputError(f"{path}: {not_utf8(raw, e)}; save the {what} as UTF-8") from None
+
+
+def not_utf8(raw: bytes, error: UnicodeDecodeError) -> str:
+    """Where ``raw`` stops being UTF-8 text, as a message says it: the byte, and the line
+    and column an editor shows it at."""
+    start = error.start
+    line_start = raw.rfind(b"\n", 0, start) + 1
+    line = raw.count(b"\n", 0, start) + 1
+    column = len(raw[line_start:start].decode("utf-8", "replace")) + 1
+    return f"byte {start + 1} is not UTF-8 text (line {line}, column {column})"
 
 
 def read_document(path: Path) -> Document:

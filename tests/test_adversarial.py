@@ -154,3 +154,37 @@ def test_equality_is_no_predicate_to_declare(tmp_path: Path) -> None:
     directory = _domain(tmp_path, CONDITION, "(at start (and (at ?a ?from) (not (= ?from ?to))))",
                         twin=True)
     assert "move" in load_domain(directory).actions
+
+
+def test_lines_are_counted_as_an_editor_counts_them(tmp_path: Path) -> None:
+    # A form feed was a line end too: every line after it was named one too far.
+    directory = _domain(tmp_path, "(:requirements", "\f\n(:requirements")
+    text = (directory / "domain.pddl").read_text().replace("(at ?a ?from))\n    :effect",
+                                                          "(at ?a ?from)\n    :effect", 1)
+    (directory / "domain.pddl").write_text(text)
+    with pytest.raises(DomainError, match=r"line 31, column 3: action move: unexpected"):
+        load_domain(directory)
+
+
+def test_bytes_that_are_not_utf8_are_named_by_line_and_column(tmp_path: Path) -> None:
+    directory = _domain(tmp_path, "(domain hrc-boxes)", "(domain hrc-boxes)")
+    text = (directory / "domain.pddl").read_bytes()
+    (directory / "domain.pddl").write_bytes(text.replace(b"hrc-boxes", b"hrc-b\xe9xes", 1))
+    with pytest.raises(DomainError, match=r"domain\.pddl: byte \d+ is not UTF-8 text \(line 5, "
+                       r"column 22\); save it as UTF-8"):
+        load_domain(directory)
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_bytes(PAPER.read_bytes().replace(b"name: paper", b"name: p\xc3\xa9p\xff"))
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "plan", str(scenario)],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert done.returncode == 2
+    assert "scenario.yaml: byte" in done.stderr
+    assert "is not UTF-8 text (line 3, column 10); save the file as UTF-8" in done.stderr
+
+
+def test_a_domain_file_is_as_large_as_an_input_file_at_most(tmp_path: Path) -> None:
+    from hrcplan.inputs import MAX_INPUT_BYTES
+
+    directory = _domain(tmp_path, "(define", "; " + "x" * MAX_INPUT_BYTES + "\n(define")
+    with pytest.raises(DomainError, match=r"domain\.pddl: larger than 4 MiB"):
+        load_domain(directory)
