@@ -80,9 +80,12 @@ def locate(given: str | Path, kind: Kind) -> Path:
     """The file (or domain folder) a command is given: the path if it exists, otherwise
     the shipped example of that name; an InputError listing the names if neither."""
     given = Path(given)
-    if exists(given):
-        return given
     found = shipped(given, kind)
+    if exists(given):
+        if found is not None and given.is_dir():  # an output directory named like one
+            raise InputError(f"{given}: is a directory here, not a {kind.value} file; for "
+                             f"the shipped {kind.value} of that name give its path, {found}")
+        return given
     if found is None:
         raise InputError(f"{given}: no such file; check the path, or name a shipped "
                          f"{kind.value}: {names(kind)} (hrcplan examples)")

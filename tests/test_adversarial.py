@@ -188,3 +188,13 @@ def test_a_domain_file_is_as_large_as_an_input_file_at_most(tmp_path: Path) -> N
     directory = _domain(tmp_path, "(define", "; " + "x" * MAX_INPUT_BYTES + "\n(define")
     with pytest.raises(DomainError, match=r"domain\.pddl: larger than 4 MiB"):
         load_domain(directory)
+
+
+def test_a_directory_named_like_a_shipped_example_says_which_is_meant(tmp_path: Path) -> None:
+    (tmp_path / "paper").mkdir()  # e.g. an --out directory
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "plan", "paper"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=60)
+    assert done.returncode == 2
+    assert "paper: is a directory here, not a scenario file; for the shipped scenario of " \
+        "that name give its path, " in done.stderr
+    assert str(PAPER.resolve()) in done.stderr.replace("\n", "")
