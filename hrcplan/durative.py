@@ -136,7 +136,8 @@ def read_durative(text: str, path: Path) -> DurativeSource:
     top, opened = _read(text, path)
     if len(top) != 1 or not isinstance(top[0], list) or not top[0] or top[0][0] != "define":
         raise DomainError(f"{path}: expected one (define (domain NAME) ...)")
-    name, blocks, functions, actions = "", [], [], []
+    name, blocks, functions = "", [], []
+    actions: list[list[SExpr]] = []
     requirements: tuple[str, ...] = ()
     for part in top[0][1:]:
         if not isinstance(part, list) or not part or part[0] not in _SECTIONS:
