@@ -36,12 +36,14 @@ from hrcplan.durative import (
     DurativeSource,
     GroundAction,
     action_schemas,
+    check_literals,
     read_durative,
     signatures_of,
     types_of,
 )
 from hrcplan.errors import DomainError, HrcplanError, InputError
 from hrcplan.files import user_cache_dir, write_whole
+from hrcplan.inputs import MAX_INPUT_BYTES, not_utf8
 from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
 from hrcplan.twin import CostTerm, classical_twin, cost_terms
 
@@ -149,12 +151,17 @@ def _read(path: Path) -> str:
     if not path.is_file():
         return ""
     try:
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise DomainError(f"{path}: byte {e.start + 1} is not UTF-8 text; save it as UTF-8"
-                          ) from None
+        with path.open("rb") as f:
+            raw = f.read(MAX_INPUT_BYTES + 1)
     except OSError as e:
         raise DomainError(f"{path}: cannot read: {e.strerror}") from None
+    if len(raw) > MAX_INPUT_BYTES:  # every planner call would copy it
+        raise DomainError(f"{path}: larger than {MAX_INPUT_BYTES // 2**20} MiB; is this the "
+                          "right file?")
+    try:  # as read_text reads it: "\r\n" and "\r" are line ends
+        return raw.decode("utf-8").replace("\r\n", "\n").replace("\r", "\n")
+    except UnicodeDecodeError as e:
+        raise DomainError(f"{path}: {not_utf8(raw, e)}; save it as UTF-8") from None
 
 
 def _parse(directory: Path, durative_text: str, classical_text: str, roles_text: str,
@@ -163,6 +170,7 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     path = directory / DOMAIN_FILE
     source = read_durative(durative_text, path)
     schemas = action_schemas(source, path)
+    check_literals(source, path)
     types, agent_type, location_type = _agent_types(source, path)
     terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
                        lambda t: _is_subtype(types, t, agent_type))

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
 from hrcplan.errors import DomainError
+from hrcplan.inputs import MAX_VALUE
 
 if TYPE_CHECKING:
     from hrcplan.scenario import Atom
@@ -34,6 +35,9 @@ SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the st
 CONDITION_POINTS = ("start", "over", "end")
 EFFECT_POINTS = ("start", "end")
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
+_NUMBER = re.compile(r"-?[0-9]+(\.[0-9]*)?")
+"""A number as PDDL writes it (planners read no exponent, ``_``, ``nan`` or ``inf``)."""
+NUMBERS = f"a number like 50 or 2.5, at most {MAX_VALUE:g}"
 _SECTIONS = ("domain", ":requirements", ":types", ":constants", ":predicates", ":functions",
              ":durative-action", ":action")
 _KEYS = {":durative-action": (":parameters", ":duration", ":condition", ":effect"),
@@ -41,6 +45,9 @@ _KEYS = {":durative-action": (":parameters", ":duration", ":condition", ":effect
 _TIMED = {("at", "start"): "start", ("over", "all"): "over", ("at", "end"): "end"}
 _COMPARISONS = ("<", ">", "<=", ">=", "=")
 _NUMERIC_EFFECTS = ("assign", "increase", "decrease", "scale-up", "scale-down")
+MAX_DEPTH = 64
+"""Deepest nesting of parentheses read: what reads the lists recurses (this module, the
+twin's rewrites, the ``pddl`` package), and a domain needs a dozen levels at most."""
 
 
 class Located(list[SExpr]):
@@ -64,9 +71,15 @@ def _read(text: str, path: Path) -> tuple[list[SExpr], list[Located]]:
     where a parenthesis went astray)."""
     stack: list[list[SExpr]] = [[]]
     opened: list[Located] = []
-    for number, line in enumerate(text.splitlines(), 1):
+    # Lines end at "\n" alone, as in an editor and in the planners' readers (splitlines
+    # would end them at a form feed too, and miscount every line after one).
+    for number, line in enumerate(text.split("\n"), 1):
         for token in _TOKEN.finditer(line.split(";", 1)[0]):
             if token[0] == "(":
+                if len(opened) == MAX_DEPTH:
+                    raise DomainError(f"{path}: line {number}, column {token.start() + 1}: "
+                                      f"parentheses nested more than {MAX_DEPTH} deep; "
+                                      "write the expression flatter")
                 opened.append(Located(number, token.start() + 1))
                 stack.append(opened[-1])
             elif token[0] == ")":
@@ -92,6 +105,15 @@ def read_sexprs(text: str, path: Path) -> list[SExpr]:
     return top
 
 
+def number(expr: SExpr | None) -> float | None:
+    """The number ``expr`` is, if it is one PDDL and the planners read (at most MAX_VALUE
+    in size, as for every number hrcplan gives a planner); None otherwise."""
+    if not isinstance(expr, str) or not _NUMBER.fullmatch(expr) or len(expr) > 40:
+        return None
+    value = float(expr)
+    return value if abs(value) <= MAX_VALUE else None
+
+
 def show(expr: SExpr) -> str:
     """The s-expression as PDDL text."""
     return expr if isinstance(expr, str) else f"({' '.join(show(e) for e in expr)})"
@@ -114,7 +136,8 @@ def read_durative(text: str, path: Path) -> DurativeSource:
     top, opened = _read(text, path)
     if len(top) != 1 or not isinstance(top[0], list) or not top[0] or top[0][0] != "define":
         raise DomainError(f"{path}: expected one (define (domain NAME) ...)")
-    name, blocks, functions, actions = "", [], [], []
+    name, blocks, functions = "", [], []
+    actions: list[list[SExpr]] = []
     requirements: tuple[str, ...] = ()
     for part in top[0][1:]:
         if not isinstance(part, list) or not part or part[0] not in _SECTIONS:
@@ -122,7 +145,8 @@ def read_durative(text: str, path: Path) -> DurativeSource:
                      f"unexpected {_brief(part)} in the domain; expected one of "
                      f"({') ('.join(_SECTIONS)} ...); check the parentheses and keywords there")
         head = part[0]
-        if head == "domain" and len(part) == 2:
+        _check_declaration(part, path)
+        if head == "domain":
             name = str(part[1])
         elif head == ":requirements":
             requirements = tuple(str(r) for r in part[1:])
@@ -132,10 +156,54 @@ def read_durative(text: str, path: Path) -> DurativeSource:
             functions = part
         elif head in _KEYS:
             _check_action(part, path)
+            if any(a[1] == part[1] for a in actions):
+                raise at(path, part, f"a second action named {part[1]}; name each once")
             actions.append(part)
     if opened:
         raise at(path, opened[0], "this '(' is never closed; check the parentheses")
-    return DurativeSource(name, requirements, tuple(blocks), functions, tuple(actions))
+    if not name:
+        raise at(path, top[0], "the domain has no name: begin it with (define (domain NAME)")
+    source = DurativeSource(name, requirements, tuple(blocks), functions, tuple(actions))
+    _check_types(source, path)
+    return source
+
+
+def _check_declaration(part: list[SExpr], path: Path) -> None:
+    """``(domain NAME)``, ``(:requirements :R ...)``, and each entry of ``:predicates``
+    and ``:functions`` a ``(NAME ?x ...)``, as the classical twin copies them."""
+    head = part[0]
+    if head == "domain" and (len(part) != 2 or not _is_name(part[1])):
+        raise at(path, part, "expected (domain NAME), NAME a word")
+    if head == ":requirements" and not all(isinstance(r, str) and r.startswith(":")
+                                           for r in part[1:]):
+        raise at(path, part, "expected (:requirements :strips :typing ...), each a keyword")
+    if head in (":types", ":constants") and any(
+            isinstance(item, list) and part[i - 1] != "-" for i, item in enumerate(part)):
+        raise at(path, part, f"({head} ...) lists names, each group followed by - TYPE")
+    if head in (":predicates", ":functions"):
+        for entry in part[1:]:
+            if not (isinstance(entry, list) and entry and _is_name(entry[0])) and \
+                    not (head == ":functions" and entry in ("-", "number")):
+                raise at(path, entry if isinstance(entry, list) else part,
+                         f"{_brief(entry)} in {head}: expected (NAME ?x - TYPE ...)")
+
+
+def _is_name(expr: SExpr) -> bool:
+    return isinstance(expr, str) and not expr.startswith(("?", ":", "-")) and expr != ""
+
+
+def _check_types(source: DurativeSource, path: Path) -> None:
+    """No type is its own ancestor: what walks up the hierarchy would never end."""
+    types = types_of(source)
+    for kind in types:
+        seen = [kind]
+        while (kind := types.get(kind, "object")) != "object":
+            if kind in seen:
+                block = next(b for b in source.blocks if isinstance(b, list) and
+                             b[0] == ":types")
+                raise at(path, block, f"the types {' - '.join([*seen, kind])} go round in a "
+                         "circle; give each type a parent above it")
+            seen.append(kind)
 
 
 def _brief(expr: SExpr) -> str:
@@ -310,15 +378,13 @@ def action_schemas(source: DurativeSource, path: Path) -> dict[str, ActionSchema
 
 def _duration(action: list[SExpr], path: Path) -> float:
     value = keyword(action, ":duration")
-    if isinstance(value, list) and len(value) == 3 and value[:2] == ["=", "?duration"] \
-            and isinstance(value[2], str):
-        try:
-            return float(value[2])
-        except ValueError:
-            pass
+    if isinstance(value, list) and len(value) == 3 and value[:2] == ["=", "?duration"]:
+        duration = number(value[2])
+        if duration is not None and duration >= 0:
+            return duration
     raise at(path, value if value is not None else action,
-             f"action {action[1]}: its duration must be (= ?duration NUMBER); the simulator "
-             "runs each action for a fixed time")
+             f"action {action[1]}: its duration must be (= ?duration NUMBER), NUMBER not "
+             f"negative, {NUMBERS}; the simulator runs each action for a fixed time")
 
 
 Parts = dict[str, frozenset["Atom"]]
@@ -358,6 +424,32 @@ def _each_literal(action: str, expr: SExpr, path: Path) -> Iterator[tuple[list[S
             raise at(path, part, f"action {action}: {_brief(part)} is not a literal; hrcplan "
                      "reads conjunctions of literals, (P ...) and (not (P ...)), at start, "
                      "over all and at end")
+
+
+def check_literals(source: DurativeSource, path: Path) -> None:
+    """Each literal of an action names a declared predicate, with its number of
+    arguments, and only the action's parameters as variables: planners report such a
+    slip each their own way (Kairos as "unsolvable"), and about a temporary copy."""
+    predicates = signatures_of(source, ":predicates")
+    for action in source.actions:
+        name, variables = str(action[1]), {v for v, _ in parameters(action)}
+        parts = [p for key in (":condition", ":precondition", ":effect")
+                 for p in conjuncts(keyword(action, key))]
+        for literal, _ in (each for part in parts
+                           for each in _each_literal(name, _timed(part)[1], path)):
+            head = str(literal[0])
+            if head == "=":  # (not (= ?a ?b)): equality, PDDL's own
+                continue
+            if head not in predicates:
+                raise at(path, literal, f"action {name}: {head} is not declared in "
+                         f":predicates; declare it, or check its spelling")
+            if len(literal) - 1 != len(predicates[head]):
+                raise at(path, literal, f"action {name}: {head} takes "
+                         f"{len(predicates[head])} argument(s), here {len(literal) - 1}")
+            for arg in literal[1:]:
+                if str(arg).startswith("?") and arg not in variables:
+                    raise at(path, literal, f"action {name}: {arg} is not a parameter of "
+                             f"{name}")
 
 
 def _is_atom(expr: SExpr | None) -> bool:
