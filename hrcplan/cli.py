@@ -42,6 +42,7 @@ from hrcplan.command_line import (
     WorldOpt,
     check_planner,
     console,
+    log_to_stderr,
     number,
     print_json,
     reported,
@@ -82,8 +83,10 @@ def _version(value: bool) -> None:
 def main_options(
     version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
                                           help="Show the version and exit.")] = False,
+    verbose: VerboseOpt = 0,
 ) -> None:
     """Plan and simulate human-robot collaboration with agent-state action costs."""
+    log_to_stderr(verbose)
 
 
 def _planner(planner: str, planner_cmd: str | None, timeout: float, seed: int,

@@ -122,13 +122,18 @@ held = ExitStack()
 
 def log_to_stderr(verbose: int) -> None:
     """-v: what hrcplan does (planner calls and their times, VAL, the plan cache, plans
-    made); -vv: each program it runs as well. Quiet by default."""
-    if verbose:
+    made); -vv: each program it runs as well. Quiet by default. Given before the command
+    and after it, the more verbose wins (one handler)."""
+    if not verbose:
+        return
+    logger = logging.getLogger("hrcplan")
+    if not logger.handlers:
         handler = logging.StreamHandler(sys.stderr)
         handler.setFormatter(logging.Formatter("hrcplan: %(message)s"))
-        logger = logging.getLogger("hrcplan")
         logger.addHandler(handler)
-        logger.setLevel(logging.INFO if verbose == 1 else logging.DEBUG)
+    level = logging.INFO if verbose == 1 else logging.DEBUG
+    if logger.level in (logging.NOTSET, 0) or level < logger.level:
+        logger.setLevel(level)
 
 
 @contextmanager

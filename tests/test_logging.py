@@ -49,3 +49,11 @@ def test_every_sweep_takes_verbose_and_its_json_stays_pure(tmp_path: Path) -> No
     assert isinstance(json.loads(done.stdout), dict)  # nothing else on stdout
     assert any(line.startswith("hrcplan: kairos: a plan after ") for line in
                done.stderr.splitlines()), done.stderr
+
+
+def test_verbose_before_the_command_too_and_once() -> None:
+    done = subprocess.run([sys.executable, "-m", "hrcplan", "-v", "plan", str(PAPER), "-p",
+                           "kairos", "--json", "-v"], capture_output=True, text=True, cwd=ROOT,
+                          check=True)
+    said = done.stderr.splitlines()
+    assert len([line for line in said if line.startswith("hrcplan: VAL: valid")]) == 1, said
