@@ -43,7 +43,7 @@ from hrcplan.durative import (
 )
 from hrcplan.errors import DomainError, HrcplanError, InputError
 from hrcplan.files import user_cache_dir, write_whole
-from hrcplan.inputs import MAX_INPUT_BYTES, not_utf8
+from hrcplan.reading import MAX_INPUT_BYTES, not_utf8
 from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
 from hrcplan.twin import CostTerm, classical_twin, cost_terms
 

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Union
 
 from hrcplan.errors import DomainError
-from hrcplan.inputs import MAX_VALUE
+from hrcplan.reading import MAX_VALUE
 
 if TYPE_CHECKING:
     from hrcplan.scenario import Atom

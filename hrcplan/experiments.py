@@ -22,26 +22,14 @@ from hrcplan.domain import scenario_domain
 from hrcplan.errors import InputError
 from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
-from hrcplan.inputs import (
-    MIN_MAGNITUDE,
-    Document,
-    FilePath,
-    Flag,
-    Shape,
-    between,
-    cut,
-    listing,
-    non_empty,
-    read_document,
-    valid,
-    whole,
-)
+from hrcplan.inputs import FilePath, Flag, Level, Shape, between, non_empty, valid, whole
 from hrcplan.pipeline import DEFAULT_PLANNER, PLANNER_NAMES, planner_named, solve
 from hrcplan.planners import Options
+from hrcplan.reading import MIN_MAGNITUDE, Document, cut, listing, read_document
 from hrcplan.scenario import AgentKind, Scenario, load_scenario
 from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
-from hrcplan.state import COMPONENTS, Change, Level
+from hrcplan.state import COMPONENTS, Change
 from hrcplan.sweep import Inputs, Row, RunSpec, aggregate, grouped, pct, summarize
 from hrcplan.sweep.stats import Interval
 from hrcplan.timeline import Event, load_timeline

@@ -17,7 +17,8 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
-from hrcplan.state import Change, StateValues
+from hrcplan.inputs import StateValues
+from hrcplan.state import Change
 
 Time = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 Value = Annotated[float, Field(ge=0, allow_inf_nan=False)]

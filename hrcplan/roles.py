@@ -15,12 +15,9 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
-
-from pydantic import PlainValidator
 
 from hrcplan.errors import DomainError, InputError
-from hrcplan.inputs import Shape, parse_document, problem
+from hrcplan.reading import parse_document
 
 ROLES_FILE = "domain.yaml"
 ROLE_NAMES = ("location", "agent_at", "object_at", "holds", "hands_free")
@@ -44,30 +41,15 @@ class Roles:
     hands_free: str | None = None
 
 
-def _role(value: Any) -> str:
-    if value not in ROLE_NAMES:
-        raise problem(f"unknown role; the roles are {', '.join(ROLE_NAMES)}")
-    return str(value)
-
-
-def _role_name(value: Any) -> str:
-    if not isinstance(value, str):
-        raise problem(f"expected a type or predicate name, got {type(value).__name__}")
-    return value.lower()
-
-
-class RolesFile(Shape):
-    """A domain's ``domain.yaml``: ``roles: {ROLE: NAME, ...}``."""
-
-    roles: dict[Annotated[str, PlainValidator(_role)],
-                Annotated[str, PlainValidator(_role_name)]] | None = None
-
-
 def declared_roles(directory: Path, text: str) -> dict[str, str]:
     """The ``roles:`` of a domain's domain.yaml (its ``text``; empty: none declared)."""
+    from hrcplan.roles_file import RolesFile  # pydantic: only when a domain is parsed
+
     try:
         doc = parse_document(text, directory / ROLES_FILE)
-        return dict(doc.validate(RolesFile).roles or {}) if doc.data is not None else {}
+        if doc.data is None:
+            return {}
+        return dict(doc.validate(RolesFile, context={"roles": ROLE_NAMES}).roles or {})
     except InputError as e:  # a domain's file: a domain error
         raise DomainError(str(e)) from None
 

@@ -1,4 +1,5 @@
-"""Scenario files: YAML in, checked against ``ScenarioFile``, a frozen ``Scenario`` out.
+"""Scenario files: YAML in, checked against its shape (hrcplan.scenario_file), a frozen
+``Scenario`` out.
 
 A scenario names its domain (a directory, relative to the scenario file), the
 agents, locations, objects and their locations, other initial facts, the goal
@@ -7,46 +8,41 @@ and the agents' state (see hrcplan.state; an agent-state file may replace it).
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 import re
 from collections import Counter
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING
 
-from pydantic import Field, PlainValidator
-
-from hrcplan.errors import InputError
+from hrcplan import __version__
+from hrcplan.errors import HrcplanError, InputError
 from hrcplan.examples import Kind, locate, names, shipped
-from hrcplan.inputs import MAX_ALIASES as MAX_ALIASES
-from hrcplan.inputs import MAX_INPUT_BYTES as MAX_INPUT_BYTES
-from hrcplan.inputs import (
+from hrcplan.files import user_cache_dir, write_whole
+from hrcplan.reading import (
     MAX_NAME,
-    MAX_VALUE,
     NAME,
     RESERVED,
     Document,
-    Fact,
-    Name,
-    Shape,
-    Word,
-    between,
-    is_text,
-    non_empty,
-    problem,
+    parse_document,
     read_document,
-    valid,
+    read_text,
 )
-from hrcplan.inputs import Atom as Atom
-from hrcplan.inputs import cut as cut
-from hrcplan.inputs import listing as listing
+from hrcplan.reading import Atom as Atom
+from hrcplan.reading import cut as cut
+from hrcplan.reading import listing as listing
 from hrcplan.state import COMPONENTS as COMPONENTS
 from hrcplan.state import AgentState as AgentState
 from hrcplan.state import StateModel as StateModel
-from hrcplan.state import read_state
 
 if TYPE_CHECKING:
     from hrcplan.roles import Roles
+
+CACHE_FORMAT = 1
 
 
 class AgentKind(str, Enum):
@@ -107,62 +103,46 @@ class Scenario:
         return replace(self, state=state)
 
 
-def _agent_kind(value: Any) -> AgentKind:
-    if not isinstance(value, str) or value not in {k.value for k in AgentKind}:
-        raise problem(f"{cut(value)} is not an agent type; use robot or human")
-    return AgentKind(value)
-
-
-class AgentEntry(Shape):
-    """An agent as a scenario file gives it: ``{name: robot, type: robot, at: wp1}``."""
-
-    name: Name
-    type: Annotated[AgentKind, PlainValidator(_agent_kind)]
-    at: Name
-
-
-class ObjectEntry(Shape):
-    """An object as a scenario file gives it; without ``at`` it starts nowhere (held,
-    say, as ``init`` tells)."""
-
-    name: Name
-    type: Word
-    at: Name | None = None
-
-
-class ScenarioFile(Shape):
-    """A scenario file's shape. What its names refer to is checked after: locations and
-    fact arguments here (``load_scenario``), predicates and types against the domain."""
-
-    name: Name | None = None
-    domain: Annotated[str, valid(is_text, "expected the path of a domain directory, e.g. "
-                                          "../domains/paper")]
-    base_cost: Annotated[float, between(0, MAX_VALUE)] = 1.0
-    time_weight: Annotated[float, between(0, MAX_VALUE)] = 0.1
-    locations: tuple[Name, ...]
-    agents: Annotated[tuple[AgentEntry, ...], non_empty("a scenario needs at least one agent")]
-    objects: tuple[ObjectEntry, ...] = ()
-    init: tuple[Fact, ...] = ()
-    goal: tuple[Fact, ...]
-    state: dict[str, Any] = Field(default_factory=dict)
-    """Read by ``read_state`` (against the agents and locations), unless an agent-state
-    file replaces it."""
-
-
 def load_scenario(path: str | Path, state_path: Path | None = None) -> Scenario:
     """Load and check a scenario (a path, or a shipped scenario's name); ``state_path``
-    replaces its ``state`` section."""
+    replaces its ``state`` section.
+
+    A scenario checked once is kept in the user cache, named by a hash of its path,
+    its text and hrcplan's reading code: the next command reads it back without
+    checking it again (pydantic's start-up alone is longer than a plan of the paper's
+    scenario). Its domain directory is found anew each time.
+    """
     path = locate(path, Kind.SCENARIO)
-    doc = read_document(path)
+    text = read_text(path)
+    kept = None if state_path is not None else _cache_path(path, text)
+    if kept is not None and (scenario := _read_cached(kept, path)) is not None:
+        return scenario
+    scenario, domain = _checked(path, text, state_path)
+    if kept is not None:
+        _write_cached(kept, scenario, domain)
+    return scenario
+
+
+def _checked(path: Path, text: str, state_path: Path | None) -> tuple[Scenario, str]:
+    """The scenario ``text`` holds, checked against its shape, and its ``domain`` as
+    written."""
+    from hrcplan.inputs import read_state
+    from hrcplan.scenario_file import ScenarioFile, check_locations
+
+    doc = parse_document(text, path)
     shape = doc.validate(ScenarioFile)
-    domain_dir = _domain_dir(doc, shape.domain)
-    _check_locations(doc, shape)
-    agents = tuple(Agent(a.name, a.type, a.at) for a in shape.agents)
-    names = [a.name for a in agents]
+    domain_dir = _domain_dir(path, shape.domain)
+    if domain_dir is None:
+        raise doc.fail(("domain",), f"{path.parent / shape.domain} is not a directory; give "
+                       "the domain directory's path relative to this file, e.g. "
+                       f"../domains/paper, or name a shipped domain: {names(Kind.DOMAIN)}")
+    check_locations(doc, shape)
+    agents = tuple(Agent(a.name, AgentKind(a.type), a.at) for a in shape.agents)
+    agent_names = [a.name for a in agents]
     if state_path is not None:
-        state = read_state(read_document(state_path), (), names, shape.locations)
+        state = read_state(read_document(state_path), (), agent_names, shape.locations)
     else:
-        state = read_state(doc, ("state",), names, shape.locations) \
+        state = read_state(doc, ("state",), agent_names, shape.locations) \
             if "state" in doc.data else StateModel()
     scenario = Scenario(
         name=shape.name or _default_name(path), path=path, domain_dir=domain_dir,
@@ -171,29 +151,81 @@ def load_scenario(path: str | Path, state_path: Path | None = None) -> Scenario:
         init=shape.init, goal=shape.goal, state=state,
         base_cost=shape.base_cost, time_weight=shape.time_weight)
     _check_references(scenario, doc)
-    return scenario
+    return scenario, shape.domain
 
 
-def _check_locations(doc: Document, shape: ScenarioFile) -> None:
-    """Agents and objects are at locations of the scenario."""
-    placed = [(("agents", i, "at"), a.at) for i, a in enumerate(shape.agents)]
-    placed += [(("objects", i, "at"), o.at) for i, o in enumerate(shape.objects) if o.at]
-    for at, location in placed:
-        if location not in shape.locations:
-            raise doc.fail(at, f"unknown location {location!r}; known: "
-                           f"{listing(shape.locations)}")
-
-def _domain_dir(doc: Document, domain: str) -> Path:
+def _domain_dir(path: Path, domain: str) -> Path | None:
     """The domain directory a scenario's ``domain`` names: a path relative to the
-    scenario's file, or a shipped domain's name."""
-    found = doc.path.parent / domain
+    scenario's file, or a shipped domain's name (None: neither is a directory)."""
+    found = path.parent / domain
     if not found.is_dir():
         found = shipped(Path(domain), Kind.DOMAIN) or found
-    if not found.is_dir():
-        raise doc.fail(("domain",), f"{found} is not a directory; give the domain directory's "
-                       "path relative to this file, e.g. ../domains/paper, or name a shipped "
-                       f"domain: {names(Kind.DOMAIN)}")
-    return found
+    return found if found.is_dir() else None
+
+
+# -- checked scenarios across processes ---------------------------------------------
+
+
+@cache
+def _code_digest() -> str:
+    # A change to the reading code invalidates what it kept, even within a version.
+    here = Path(__file__).parent
+    digest = hashlib.sha256()
+    for name in ("scenario.py", "scenario_file.py", "inputs.py", "reading.py", "state.py"):
+        digest.update((here / name).read_bytes())
+    return digest.hexdigest()
+
+
+def _cache_path(path: Path, text: str) -> Path | None:
+    root = user_cache_dir()
+    if root is None:
+        return None
+    key = hashlib.sha256(json.dumps([CACHE_FORMAT, __version__, _code_digest(), str(path),
+                                     text]).encode("utf-8"))
+    return root / "scenarios" / f"{key.hexdigest()}.json"
+
+
+def _write_cached(kept: Path, scenario: Scenario, domain: str) -> None:
+    state = scenario.state
+    data = {
+        "key": kept.stem, "domain": domain, "name": scenario.name,
+        "agents": [[a.name, a.kind.value, a.location] for a in scenario.agents],
+        "locations": scenario.locations,
+        "objects": [[o.name, o.type, o.location] for o in scenario.objects],
+        "init": scenario.init, "goal": scenario.goal,
+        "base_cost": scenario.base_cost, "time_weight": scenario.time_weight,
+        "max_cost": state.max_cost,
+        "state": [[agent, s.knowledge, s.motivation, s.capacity_default, s.capacity]
+                  for agent, s in state.agents],
+    }
+    with contextlib.suppress(HrcplanError):  # an unwritable cache costs time, never a command
+        write_whole(kept, json.dumps(data))
+
+
+def _read_cached(kept: Path, path: Path) -> Scenario | None:
+    """The scenario kept in ``kept``, or None if there is none, it is damaged, or its
+    domain directory is not found (checking it again says why)."""
+    try:
+        data = json.loads(kept.read_text(encoding="utf-8"))
+        domain_dir = _domain_dir(path, str(data["domain"]))
+        if data["key"] != kept.stem or domain_dir is None:
+            return None
+        state = StateModel(tuple(
+            (str(agent), AgentState(float(k), float(m), float(c),
+                                    tuple((str(loc), float(v)) for loc, v in per)))
+            for agent, k, m, c, per in data["state"]), float(data["max_cost"]))
+        return Scenario(
+            name=str(data["name"]), path=path, domain_dir=domain_dir,
+            agents=tuple(Agent(str(n), AgentKind(k), str(at)) for n, k, at in data["agents"]),
+            locations=tuple(map(str, data["locations"])),
+            objects=tuple(Thing(str(n), str(t), None if at is None else str(at))
+                          for n, t, at in data["objects"]),
+            init=tuple(tuple(map(str, fact)) for fact in data["init"]),
+            goal=tuple(tuple(map(str, fact)) for fact in data["goal"]),
+            state=state, base_cost=float(data["base_cost"]),
+            time_weight=float(data["time_weight"]))
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
+        return None  # json.JSONDecodeError and UnicodeDecodeError are ValueErrors
 
 
 def _default_name(path: Path) -> str:

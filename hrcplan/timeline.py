@@ -15,21 +15,10 @@ from pathlib import Path
 from typing import Annotated
 
 from hrcplan.examples import Kind, locate
-from hrcplan.inputs import (
-    MAX_VALUE,
-    Document,
-    Flag,
-    Loc,
-    Name,
-    Shape,
-    Word,
-    between,
-    listing,
-    read_document,
-    whole,
-)
+from hrcplan.inputs import Flag, Name, Shape, StateValues, Word, between, whole
+from hrcplan.reading import MAX_VALUE, Document, Loc, listing, read_document
 from hrcplan.scenario import Scenario
-from hrcplan.state import AgentState, StateValues
+from hrcplan.state import AgentState
 from hrcplan.state import Change as Change
 
 

@@ -183,7 +183,7 @@ def test_bytes_that_are_not_utf8_are_named_by_line_and_column(tmp_path: Path) ->
 
 
 def test_a_domain_file_is_as_large_as_an_input_file_at_most(tmp_path: Path) -> None:
-    from hrcplan.inputs import MAX_INPUT_BYTES
+    from hrcplan.reading import MAX_INPUT_BYTES
 
     directory = _domain(tmp_path, "(define", "; " + "x" * MAX_INPUT_BYTES + "\n(define")
     with pytest.raises(DomainError, match=r"domain\.pddl: larger than 4 MiB"):

@@ -174,6 +174,7 @@ def test_plan_imports_neither_sweeps_nor_plots_nor_parsers() -> None:
     assert {"hrcplan.pipeline", "jinja2"} <= modules
     assert not modules & (PLOTS_AND_SWEEPS | PARSERS - {"jinja2"})
     assert not modules & {"hrcplan.controller", "hrcplan.messages", "hrcplan.simulate"}
+    assert "pydantic" not in modules, "a scenario checked before is read from the user cache"
     assert "rich" not in modules, "a JSON answer is written without rich"
 
 

@@ -38,8 +38,9 @@ from hrcplan.pipeline import PLANNER_NAMES, planner_named, solve
 from hrcplan.plan import Plan
 from hrcplan.planners import ADAPTERS, FastDownward, Kairos, Options, run_planner
 from hrcplan.process import Finished
+from hrcplan.reading import MAX_ALIASES, MAX_INPUT_BYTES
 from hrcplan.render import pddl_number, render_problem
-from hrcplan.scenario import MAX_ALIASES, MAX_INPUT_BYTES, load_scenario
+from hrcplan.scenario import load_scenario
 from hrcplan.sweep import results_lock
 from hrcplan.sweep.store import _append
 from hrcplan.validate import FINAL_VALUE, Validation, _write_over, check_cost

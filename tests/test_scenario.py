@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
 import yaml
 
+from hrcplan import scenario as scenario_module
 from hrcplan.domain import check_scenario, load_domain, scenario_domain
 from hrcplan.errors import InputError
 from hrcplan.scenario import AgentKind, AgentState, Scenario, load_scenario
@@ -178,3 +180,28 @@ def test_bad_state_file_names_that_file(tmp_path: Path) -> None:
     state = _state_file(tmp_path, "max_cost: 5\nagents:\n  human: {knowledge: 6}\n")
     with pytest.raises(InputError, match=r"state\.yaml: agents\.human\.knowledge: 6 is outside"):
         load_scenario(PAPER, state)
+
+
+def test_a_checked_scenario_is_read_back_from_the_user_cache(tmp_path: Path) -> None:
+    source = tmp_path / "s.yaml"
+    source.write_text(PAPER.read_text().replace("../domains/paper", str(PAPER.parent.parent
+                                                                          / "domains" / "paper")))
+    first = load_scenario(source)
+    kept = scenario_module._cache_path(source, source.read_text())
+    assert kept is not None and kept.is_file()
+    assert load_scenario(source) == first  # read back, whole
+    kept.write_text("{damaged")
+    assert load_scenario(source) == first  # a damaged entry is a miss, checked anew
+    source.write_text(source.read_text().replace("base_cost: 1", "base_cost: 2"))
+    assert load_scenario(source).base_cost == 2.0  # another text, another entry
+
+
+def test_a_kept_scenario_whose_domain_went_away_is_checked_again(tmp_path: Path) -> None:
+    domain = tmp_path / "d"
+    shutil.copytree(PAPER.parent.parent / "domains" / "paper", domain)
+    source = tmp_path / "s.yaml"
+    source.write_text(PAPER.read_text().replace("../domains/paper", "d"))
+    load_scenario(source)
+    shutil.rmtree(domain)
+    with pytest.raises(InputError, match=r"s\.yaml: domain: .* is not a directory"):
+        load_scenario(source)
