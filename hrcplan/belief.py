@@ -80,6 +80,20 @@ class Belief:
         """More of the belief about ``human`` than its values, for a plan's record."""
         return ""
 
+    def record(self, state: StateModel) -> str:
+        """What a plan's record shows of the humans' state it was made with: nothing
+        unless that state is estimated or filtered."""
+        if not self.estimates:
+            return ""
+        parts = []
+        for human in (a.name for a in self.scenario.agents if a.kind is AgentKind.HUMAN):
+            s = state.of(human)
+            capacity = ", ".join(f"{loc} {v:g}" for loc, v in s.capacities(
+                self.scenario.locations))
+            parts.append(f"{human}: knowledge {s.knowledge:g}, motivation {s.motivation:g}, "
+                         f"capacity {capacity}{self.describe(human)}")
+        return "; ".join(parts)
+
 
 class Perfect(Belief):
     """The state the world reports is the state (the paper's assumption)."""

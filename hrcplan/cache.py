@@ -1,8 +1,8 @@
 """A plan cache on disk: identical planning problems are solved once.
 
-The key is a hash of the planner's whole command line (binary, options, time
-limit, seed, with placeholder file names), the domain text it reads and the
-problem texts, so any change to any of them is a miss. Entries are written
+The key is a hash of the planner's whole command line (binary, options, seed,
+with placeholder file names) and its time limit, the domain text it reads and
+the problem texts, so any change to any of them is a miss. Entries are written
 whole (a temporary file renamed into place), so processes that share the
 directory never read half an entry; two that solve the same problem at once
 both write the same entry. Planners run with fixed seeds and one thread, so
@@ -17,7 +17,9 @@ result.
 A process about to solve a problem holds that key's lock (one of 256 lock
 files, an advisory lock the system releases when the process ends, however it
 ends), so a second process that meets the same problem at the same time waits
-and reads the first one's entry rather than run the planner again.
+and reads the first one's entry rather than run the planner again. A thread
+that holds a lock file already (a cached stage around another) does not wait
+for itself.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import fcntl
 import hashlib
 import json
 import os
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -38,6 +41,8 @@ from hrcplan.files import make_dir, write_whole
 from hrcplan.plan import Plan, PlanAction
 
 FORMAT = 3
+_HELD = threading.local()
+"""The lock files this thread holds."""
 
 
 @dataclass(frozen=True)
@@ -101,17 +106,23 @@ class PlanCache:
         a holder that fails, or is stopped, leaves no entry to wait for). A cache where
         locks cannot be taken (unwritable, or a file system without them) is used
         unlocked: two processes may then both solve a problem, as before."""
+        path = self.directory / "locks" / f"{key[:2]}.lock"
+        held: set[Path] = _HELD.__dict__.setdefault("paths", set())
+        if path in held:  # this thread's own: an outer stage holds it (256 lock files)
+            yield
+            return
         try:
-            make_dir(self.directory / "locks")
-            fd = os.open(self.directory / "locks" / f"{key[:2]}.lock", os.O_RDWR | os.O_CREAT,
-                         0o666)
+            make_dir(path.parent)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
         except (OSError, OutputError):
             fd = None
         try:
             if fd is not None:
                 _lock(fd, time.monotonic() + wait_s)
+                held.add(path)
             yield
         finally:
+            held.discard(path)
             if fd is not None:
                 os.close(fd)  # releases the lock
 

@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Annotated, Optional
 import typer
 
 from hrcplan import __version__
+from hrcplan.cli_sweep import sweep_app
 from hrcplan.clock import Clock, WallClock
 from hrcplan.command_line import (
     DEFAULT_MAX_REPLANS,
@@ -454,10 +455,7 @@ def _terminated(signum: int, frame: object) -> None:
     raise Terminated(128 + signum)  # unwinds: sweep workers are ended on the way out
 
 
-# The sweeps' commands, in a module of their own (which uses this one's helpers).
-from hrcplan.cli_sweep import sweep_app  # noqa: E402
-
-app.add_typer(sweep_app, name="sweep")
+app.add_typer(sweep_app, name="sweep")  # the sweeps' commands: hrcplan.cli_sweep
 
 
 def main() -> None:

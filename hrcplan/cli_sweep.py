@@ -1,5 +1,5 @@
 """The command line's sweeps: ``hrcplan sweep table1 | fig5 | sensing | interaction | grid``
-(hrcplan.cli registers them, after the helpers of its own they use).
+(hrcplan.cli registers them; the options every command shares are in hrcplan.command_line).
 
 Every sweep takes the same options for where its runs go (--workers, --executor,
 --scheduler) and for its results (--no-cache, --cache-dir, --resume, --json,

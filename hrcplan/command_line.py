@@ -27,12 +27,12 @@ if TYPE_CHECKING:
     from rich.console import Console
 
 MAX_TIMEOUT_S = 7 * 24 * 3600.0
+# The planners' names and the defaults --help shows, here so that it need not import the
+# planning stage and the controller; a test holds them equal to hrcplan.pipeline's and
+# hrcplan.controller's.
 PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward")
 DEFAULT_PLANNER = "portfolio"
 DEFAULT_MAX_REPLANS = 5
-"""The registry's names and the defaults --help shows, here so that it need not import
-the planners and the simulator; a test holds them equal to hrcplan.planners' and
-hrcplan.simulate's."""
 UNCUT_WIDTH = 1000
 """The width of what is printed into a file or a pipe: rich's 80 columns would wrap."""
 

@@ -56,7 +56,7 @@ from hrcplan.messages import (
 )
 from hrcplan.pipeline import Planner, PlanRequest, PlanStatus
 from hrcplan.plan import PlanAction
-from hrcplan.scenario import AgentKind, Atom, Scenario, StateModel
+from hrcplan.scenario import Atom, Scenario, StateModel
 from hrcplan.sensing import Sensing, SensorModel
 from hrcplan.sensor import component_value
 from hrcplan.twin import StateEffect, domain_state_effects
@@ -90,9 +90,9 @@ class Executed:
 class StateChange:
     """A reported change of an agent's state, or of the world (facts observed).
 
-    ``sensed``: the controller saw it (a state change with the model on, or
-    any world change); ``replan``: it made the controller replan (a sensed
-    change while no replan was already due).
+    ``sensed``: the controller took it in (its sensing, hrcplan.belief, took a
+    state report in; any world change); ``replan``: it made the controller replan
+    (a sensed change while no replan was already due).
     """
 
     time: float
@@ -245,7 +245,6 @@ class Controller:
         self.end: End | None = None
         self.ending: Ending | None = None
         self.effects = domain_state_effects(self.domain)
-        self.humans = tuple(a.name for a in scenario.agents if a.kind is AgentKind.HUMAN)
         self.state_belief: Belief = belief_for(settings.sensing, scenario, settings.estimator,
                                                settings.sensor, observed_states)
 
@@ -419,7 +418,8 @@ class Controller:
         state = self.state_belief.state()
         result = self.planner.solve(PlanRequest(self.scenario, self.domain,
                                                 frozenset(self.belief), state))
-        if result.status is PlanStatus.REFUSED and result.error is not None:
+        if result.status is PlanStatus.REFUSED:
+            assert result.error is not None  # a result without a plan says why
             raise result.error  # a configuration error: it stops the command, not the run
         if result.found is None:
             self._finish(Ending.NO_PLAN, f"{Ending.NO_PLAN.value} at t={self.time:g}: "
@@ -432,7 +432,7 @@ class Controller:
                  len(result.plan.actions), result.cost)
         actions = tuple(PlanAction(a.start + self.time, a.duration, a.name, a.args)
                         for a in result.plan.actions)
-        belief = self._belief(state)
+        belief = self.state_belief.record(state)
         self.plans.append(PlanRecord(index, reason, self.time, why, actions, result.cost,
                                      result.planner_time_s, belief))
         self.state_belief.plan_made(state, self.time)
@@ -445,20 +445,6 @@ class Controller:
                                              start=a.start, duration=a.duration)
                                       for i, a in zip(ids, actions, strict=True))))
         return True
-
-    def _belief(self, state: StateModel) -> str:
-        """What a plan's record shows of the humans' state it was made with."""
-        if not self.settings.estimates:
-            return ""
-        parts = []
-        for human in self.humans:
-            s = state.of(human)
-            capacity = ", ".join(f"{loc} {v:g}" for loc, v in s.capacities(
-                self.scenario.locations))
-            text = f"{human}: knowledge {s.knowledge:g}, motivation {s.motivation:g}, " \
-                   f"capacity {capacity}"
-            parts.append(text + self.state_belief.describe(human))
-        return "; ".join(parts)
 
     def _dispatch(self, out: list[Command]) -> None:
         """Start each idle agent's next action if it is due, in the scenario's agent order."""

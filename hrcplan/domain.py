@@ -267,7 +267,8 @@ def _code_digest() -> str:
     # invalidates the cache even within a version.
     here = Path(__file__).parent
     digest = hashlib.sha256()
-    for name in ("domain.py", "durative.py", "twin.py", "roles.py"):
+    for name in ("domain.py", "durative.py", "twin.py", "roles.py", "roles_file.py",
+                 "reading.py", "inputs.py"):
         digest.update((here / name).read_bytes())
     return digest.hexdigest()
 

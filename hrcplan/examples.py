@@ -12,6 +12,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from enum import Enum
+from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -47,8 +48,10 @@ class Example:
     description: str
 
 
+@cache
 def examples(kind: Kind | None = None) -> tuple[Example, ...]:
-    """The shipped examples (of one kind, or all), by kind then name."""
+    """The shipped examples (of one kind, or all), by kind then name; read once a
+    process (they are the installed package's)."""
     found = []
     for each in Kind if kind is None else (kind,):
         folder = SHIPPED / _FOLDERS[each]

@@ -111,12 +111,21 @@ class Found:
 
 
 @dataclass(frozen=True)
+class Attempt:
+    """A planner run made for a request: where its files are kept (a subdirectory of
+    the request's, "" for the request's own), and whether VAL accepted its plan."""
+
+    where: str
+    run: PlannerRun
+    accepted: bool
+
+
+@dataclass(frozen=True)
 class PlanResult:
     """How a request ended: a plan VAL accepted (``found``), or why there is none.
 
     ``problem`` is the problem as stated (durative); ``runs`` are the planner runs
-    made for it, each with the subdirectory its files are kept in ("" for the
-    request's own); ``complete`` is False when a portfolio passed over a variant
+    made for it; ``complete`` is False when a portfolio passed over a variant
     that got no plan (its choice is then not kept in a cache).
     """
 
@@ -127,7 +136,7 @@ class PlanResult:
     found: Found | None = None
     error: HrcplanError | None = None
     stopped_at_limit: bool = False
-    runs: tuple[tuple[str, PlannerRun], ...] = ()
+    runs: tuple[Attempt, ...] = ()
     complete: bool = True
 
     def __post_init__(self) -> None:
@@ -185,7 +194,10 @@ class Solver:
     def key(self, request: PlanRequest) -> tuple[object, ...]:
         classical = self.adapter.classical
         placeholder = self.adapter.command(Path("DOMAIN"), Path("PROBLEM"), self.options)
-        return (placeholder, request.domain.text(classical), request.domain.text(False),
+        # The time limit too: not every planner's command line carries it (LPG's does not,
+        # a template's need not), and a plan found in 30 s may not come in 1.
+        return (placeholder, self.options.timeout_s, self.options.patience_s,
+                request.domain.text(classical), request.domain.text(False),
                 request.problem(classical), request.problem())
 
     def solve(self, request: PlanRequest) -> PlanResult:
@@ -203,9 +215,9 @@ class Solver:
         if isinstance(found, HrcplanError):
             return PlanResult(PlanStatus.of(found), run.planner, problem, run.wall_time_s,
                               error=found, stopped_at_limit=run.stopped_at_limit,
-                              runs=(("", run),))
+                              runs=(Attempt("", run, False),))
         return PlanResult(PlanStatus.SOLVED, run.planner, problem, run.wall_time_s, found,
-                          stopped_at_limit=run.stopped_at_limit, runs=(("", run),))
+                          stopped_at_limit=run.stopped_at_limit, runs=(Attempt("", run, True),))
 
     def _validated(self, request: PlanRequest, plan: Plan, given: str) -> Found | InvalidPlan:
         try:
@@ -239,8 +251,8 @@ class Portfolio:
 
     A variant that gets no plan (a timeout, a crash, a plan VAL rejects) is
     passed over: the problem as stated decides whether there is a plan. Each
-    run has the planner's whole time limit; the planner time is the variants'
-    total.
+    run has the planner's whole time limit; the planner time is the total of
+    the variants that got a plan.
     """
 
     planner: Planner
@@ -275,9 +287,11 @@ class Portfolio:
         spent, runs, complete = best.planner_time_s, list(best.runs), True
         for factor, variant in variants:
             result = self.planner.solve(variant)
-            runs += [(f"time-x{factor:g}/{where}".rstrip("/"), run) for where, run in result.runs]
+            runs += [replace(a, where=f"time-x{factor:g}/{a.where}".rstrip("/"))
+                     for a in result.runs]
             if result.status is PlanStatus.REFUSED:
-                return replace(result, planner=f"{self.name}/{result.planner}")
+                return replace(result, planner=f"{self.name}/{result.planner}",
+                               runs=tuple(runs))
             if result.found is None:
                 complete = False
                 continue
@@ -319,8 +333,7 @@ class Cached(Around):
     cache: PlanCache
     wait_s: float | None = 30.0
     """At most how long to wait for another process solving the same request; None:
-    take no lock (a portfolio: its members hold their own, and locks are shared by key
-    prefix, so one held around them could wait on itself)."""
+    take no lock (a portfolio's: its members hold their own while they solve)."""
 
     def solve(self, request: PlanRequest) -> PlanResult:
         if request.goal_holds:  # the empty plan costs no planner run: nothing to keep
@@ -367,14 +380,14 @@ class Keeping(Around):
         where = self.directory / f"plan-{next(self._count)}" if self.numbered \
             else self.directory
         result = self.planner.solve(request)
-        for sub, run in result.runs:
-            here = where / sub if sub else where
-            write_whole(here / "domain.pddl", run.domain)
-            write_whole(here / "problem.pddl", run.problem)
-            write_whole(here / "planner-output.txt", run.output)
-            if sub and run.plan is not None:
-                write_whole(here / "plan.txt", run.plan.to_val())
-        if result.found is not None:
+        for attempt in result.runs:
+            here = where / attempt.where if attempt.where else where
+            write_whole(here / "domain.pddl", attempt.run.domain)
+            write_whole(here / "problem.pddl", attempt.run.problem)
+            write_whole(here / "planner-output.txt", attempt.run.output)
+            if attempt.where and attempt.accepted and attempt.run.plan is not None:
+                write_whole(here / "plan.txt", attempt.run.plan.to_val())
+        if result.found is not None and result.runs:  # no run: the goal held, no files
             write_whole(where / "plan.txt", result.plan.to_val())  # the plan chosen
         return result
 

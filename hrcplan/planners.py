@@ -289,7 +289,8 @@ ADAPTERS: dict[str, Adapter] = {
 @dataclass(frozen=True)
 class PlannerRun:
     """What one planner run was given and what it said: its plan, if it gave one
-    (``error`` says why not: a timeout, unsolvable, a crash, unreadable output)."""
+    (``error`` says why not: a timeout, unsolvable, a crash, unreadable output, a
+    refusal)."""
 
     planner: str
     domain: str
@@ -306,8 +307,9 @@ class PlannerRun:
 
 
 def run_planner(adapter: Adapter, domain: Domain, problem: str, options: Options) -> PlannerRun:
-    """Solve one problem. A run that ends without a plan says why in its ``error``;
-    a planner that cannot be run at all (not installed, refused its input) raises."""
+    """Solve one problem. A run that ends without a plan says why in its ``error`` (a
+    timeout, unsolvable, a crash, unreadable output, a refusal of its input); a planner
+    that cannot be run at all (not installed, not executable) raises PlannerNotFound."""
     domain_text = adapter.prepare_domain(domain.text(adapter.classical))
     attempt = 1
     while isinstance((run := _attempt(adapter, domain, domain_text, problem, options)).error,

@@ -44,7 +44,7 @@ def _printable(line: str, width: int) -> str:
 
 @dataclass(frozen=True)
 class Finished:
-    """What a planner process left behind."""
+    """What a supervised process (a planner, VAL) left behind."""
 
     returncode: int | None  # None: killed at the time limit
     output: str

@@ -7,7 +7,6 @@ from collections.abc import Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING
 
 from hrcplan.errors import HrcplanError
-from hrcplan.pipeline import PlanResult
 from hrcplan.plan import Plan
 from hrcplan.scenario import Scenario
 
@@ -17,6 +16,7 @@ if TYPE_CHECKING:
 
     from hrcplan.experiments import Fig5Point, PaperRow
     from hrcplan.messages import Command
+    from hrcplan.pipeline import PlanResult
     from hrcplan.sensing_experiments import InteractionPoint
     from hrcplan.simulate import Run
     from hrcplan.sweep.stats import Aggregate, Point

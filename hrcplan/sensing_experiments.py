@@ -27,7 +27,6 @@ from hrcplan.sweep.stats import Interval, Point, Ratio, bootstrap
 SIGMAS = (0.0, 0.5, 1.0, 2.0, 3.0)
 DELAYS = (0.0, 5.0, 10.0, 20.0, 40.0)
 INTERACTION_SEED = "hrcplan/bootstrap/interaction"
-INTERACTIONS = ("encourage", "explain")
 
 
 def sensor_specs(scenario_path: Path, runs: int, seed: int, planner: str,

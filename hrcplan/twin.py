@@ -32,10 +32,10 @@ from hrcplan.durative import (
     keyword,
     number,
     parameters,
+    read_durative,
     show,
     untimed,
 )
-from hrcplan.durative import read_durative as read_durative  # what state_effects reads
 from hrcplan.errors import DomainError
 
 TypeCheck = Callable[[str], bool]

@@ -85,7 +85,8 @@ def test_durations_pddl_reads(tmp_path: Path, value: str) -> None:
 
 @pytest.mark.parametrize("value", ["nan", "1e400", "1_0"])
 def test_a_cost_term_and_a_state_effect_hold_pddl_numbers(tmp_path: Path, value: str) -> None:
-    from hrcplan.twin import read_durative, state_effects
+    from hrcplan.durative import read_durative
+    from hrcplan.twin import state_effects
 
     directory = _domain(tmp_path, "(+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) "
                         "(capacity ?a ?to)))", f"(+ (* {value} (base-cost)) (+ (+ (knowledge ?a) "

@@ -263,10 +263,21 @@ def test_a_hold_is_waited_for_no_longer_than_the_time_limit(tmp_path: Path) -> N
     solve(scenario, planner_named(kairos, options, cache=PlanCache(tmp_path / "first")))
     [entry] = (tmp_path / "first").rglob("*.json")
     cache = PlanCache(tmp_path / "shared")
-    with cache.solving(entry.stem, 30):  # held by a process that is stopped, or failing
-        began = time.monotonic()
-        result = solve(scenario, planner_named(kairos, options, cache=cache))
-        assert 1 <= time.monotonic() - began < 10
+    held, done = threading.Event(), threading.Event()
+
+    def hold() -> None:  # another holder, stopped or failing (its own file description)
+        with cache.solving(entry.stem, 30):
+            held.set()
+            done.wait(30)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    held.wait(10)
+    began = time.monotonic()
+    result = solve(scenario, planner_named(kairos, options, cache=cache))
+    assert 1 <= time.monotonic() - began < 10
+    done.set()
+    holder.join(10)
     assert result.validation.report != "(from the plan cache)", "solved after the wait"
 
 
@@ -774,3 +785,15 @@ def test_no_planner_or_validator_directory_is_left_behind(tmp_path: Path) -> Non
                               capture_output=True, text=True, timeout=300, env=env)
         assert done.returncode == 0, done.stderr
         assert list(temp.iterdir()) == [], args
+
+
+def test_a_thread_holding_a_lock_file_does_not_wait_for_itself(tmp_path: Path) -> None:
+    """Locks are shared by key prefix: a cached stage around another cached stage may
+    meet the lock file it holds already."""
+    cache = PlanCache(tmp_path)
+    began = time.monotonic()
+    with cache.solving("ab" + "0" * 62, 30), cache.solving("ab" + "1" * 62, 30):
+        pass
+    assert time.monotonic() - began < 10, "it waited for its own lock"
+    with cache.solving("ab" + "1" * 62, 30):  # released: taken again at once
+        pass

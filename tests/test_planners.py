@@ -141,6 +141,15 @@ def test_out_dir_keeps_the_planner_files(tmp_path: Path) -> None:
     assert ";;;; Solution Found" in (tmp_path / "planner-output.txt").read_text()
 
 
+@pytest.mark.parametrize("planner", [DEFAULT_PLANNER, "kairos"])
+def test_no_planner_run_no_files(tmp_path: Path, planner: str) -> None:
+    """A goal that holds is the empty plan, no planner run: nothing to keep."""
+    scenario = load_scenario(PAPER)
+    holds = replace(scenario, goal=scenario.init[:1])  # a fact of the initial world
+    result = solve(holds, planner_named(planner, OPTIONS, keep=tmp_path / "kept"))
+    assert result.plan.actions == () and not (tmp_path / "kept").exists()
+
+
 def fake(mode: str, *extra: str) -> CommandTemplate:
     script = Path(__file__).parent / "fakes" / "planner.py"
     words = [sys.executable, str(script), mode, "DOMAIN", "PROBLEM", *extra]

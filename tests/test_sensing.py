@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 from hrcplan.domain import scenario_domain
+from hrcplan.durative import read_durative
 from hrcplan.errors import DomainError
 from hrcplan.estimator import Belief, Estimator, EstimatorSettings
 from hrcplan.pipeline import planner_named
@@ -21,7 +22,7 @@ from hrcplan.sensing import SensorModel
 from hrcplan.sensor import Reading, ReadingFilter, Sensor
 from hrcplan.simulate import Outcome, Reason, Run, Sensing, Settings, simulate
 from hrcplan.timeline import Change, Event, Timeline, load_timeline
-from hrcplan.twin import StateEffect, read_durative, state_effects
+from hrcplan.twin import StateEffect, state_effects
 from tests.conftest import PAPER, PROBLEMS
 
 DISTRACTED = PROBLEMS / "timelines" / "paper-distracted.yaml"
