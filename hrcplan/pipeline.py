@@ -219,7 +219,8 @@ class Solver:
         return PlanResult(PlanStatus.SOLVED, run.planner, problem, run.wall_time_s, found,
                           stopped_at_limit=run.stopped_at_limit, runs=(Attempt("", run, True),))
 
-    def _validated(self, request: PlanRequest, plan: Plan, given: str) -> Found | InvalidPlan:
+    def _validated(self, request: PlanRequest, plan: Plan,
+                   given: str) -> Found | InvalidPlan | PlannerTimeout:
         try:
             if self.adapter.classical:
                 validate(request.domain.text(True), given, "".join(
@@ -227,7 +228,7 @@ class Solver:
             verdict = validate(request.domain.text(False), request.problem(), plan.to_val())
             if not self.adapter.classical and self.adapter.reports_metric:
                 check_cost(verdict, plan.planner_cost, self.name)
-        except InvalidPlan as rejected:
+        except (InvalidPlan, PlannerTimeout) as rejected:  # or VAL ran out of time
             return rejected
         return Found(plan, verdict)
 
@@ -299,7 +300,7 @@ class Portfolio:
             try:
                 verdict = validate(request.domain.text(False), best.problem,
                                    result.plan.to_val())
-            except InvalidPlan:
+            except (InvalidPlan, PlannerTimeout):
                 complete = False
                 continue
             if verdict.value < best.cost - self.tolerance:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-from hrcplan.errors import InvalidPlan
+from hrcplan.errors import InvalidPlan, PlannerTimeout
 from hrcplan.files import at_exit
 from hrcplan.process import package_file, run_process
 
@@ -50,6 +50,9 @@ def validate(domain_text: str, problem_text: str, plan_text: str) -> Validation:
     _write_over(workdir / "plan.txt", plan_text)
     finished = run_process([str(validate_bin), "-t", TOLERANCE, "domain.pddl", "problem.pddl",
                             "plan.txt"], workdir, VALIDATE_TIMEOUT_S)
+    if finished.returncode is None:
+        raise PlannerTimeout(f"VAL did not finish checking the plan in {VALIDATE_TIMEOUT_S:g} s; "
+                             "is the plan or the problem very large?")
     value = FINAL_VALUE.search(finished.output)
     if finished.returncode != 0 or "Plan valid" not in finished.output or value is None:
         log.info("VAL rejected the plan (%.3f s)", finished.wall_time_s)
