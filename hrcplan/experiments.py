@@ -18,7 +18,6 @@ from typing import Annotated, Any
 from pydantic import Field, TypeAdapter
 
 from hrcplan.cache import PlanCache
-from hrcplan.domain import scenario_domain
 from hrcplan.errors import InputError
 from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
@@ -26,7 +25,7 @@ from hrcplan.inputs import FilePath, Flag, Level, Shape, between, non_empty, val
 from hrcplan.pipeline import DEFAULT_PLANNER, PLANNER_NAMES, planner_named, solve
 from hrcplan.planners import Options
 from hrcplan.reading import MIN_MAGNITUDE, Document, cut, listing, read_document
-from hrcplan.scenario import AgentKind, Scenario, load_scenario
+from hrcplan.scenario import AgentKind, Scenario
 from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.state import COMPONENTS, Change
@@ -324,55 +323,57 @@ def grid_specs(config_path: Path, cache: PlanCache | None = None
     ``config_path`` is a path or a shipped grid's name."""
     doc = read_document(locate(config_path, Kind.GRID))
     grid = doc.validate(GridFile)
-    scenarios = _grid_scenarios(doc, grid)
-    timeline = _grid_timeline(doc, grid, scenarios)
+    loaded = _grid_scenarios(doc, grid)
+    timeline = _grid_timeline(doc, grid, loaded)
     for name, values in grid.vary.items():
-        _check_parameter(doc, name, values, scenarios)
+        _check_parameter(doc, name, values, [inputs.scenario for inputs in loaded])
         if len({(type(v) is bool, v) for v in values}) < len(values):  # 1 and 1.0 are one
             raise doc.fail(("vary", name), f"a value is listed twice in {cut(values)}")
-    total = len(scenarios) * math.prod(len(values) for values in grid.vary.values()) * grid.runs
+    total = len(loaded) * math.prod(len(values) for values in grid.vary.values()) * grid.runs
     if total > MAX_SWEEP_RUNS:
         raise doc.fail(("vary",), f"{total} runs (scenarios x combinations x runs), more than "
                        f"{MAX_SWEEP_RUNS}; vary fewer values, or lower runs")
-    specs = [spec for name, scenario in zip(grid.scenarios, scenarios, strict=True)
-             for spec in _grid_runs(name, scenario, grid, timeline, cache)]
+    specs = [spec for name, inputs in zip(grid.scenarios, loaded, strict=True)
+             for spec in _grid_runs(name, inputs, grid, timeline, cache)]
     config = {"kind": "grid", "scenarios": list(grid.scenarios), "timeline": timeline,
               "runs": grid.runs, "seed": grid.seed, "timeout": grid.timeout,
               "vary": dict(grid.vary)}
     return specs, config
 
 
-def _grid_scenarios(doc: Document, grid: GridFile) -> list[Scenario]:
-    loaded: list[Scenario] = []
+def _grid_scenarios(doc: Document, grid: GridFile) -> list[Inputs]:
+    """The grid's scenarios with their domains, read once here for every run."""
+    loaded: list[Inputs] = []
     for i, name in enumerate(grid.scenarios):
         path = doc.path.parent / name
         if not path.is_file():
             raise doc.fail(("scenarios", i), f"{path}: no such file; paths are relative to "
                            "this config file")
-        if path.resolve() in {s.path.resolve() for s in loaded}:
+        if path.resolve() in {inputs.scenario.path.resolve() for inputs in loaded}:
             raise doc.fail(("scenarios", i), f"{name} is listed twice")
-        loaded.append(load_scenario(path))
+        loaded.append(Inputs.load(path))
     return loaded
 
 
-def _grid_timeline(doc: Document, grid: GridFile, scenarios: Sequence[Scenario]) -> str | None:
+def _grid_timeline(doc: Document, grid: GridFile, loaded: Sequence[Inputs]) -> str | None:
     """The grid's timeline, resolved (workers, Dask's too, may run in another directory),
     checked up front against every scenario."""
     if grid.timeline is None:
         return None
     timeline = (doc.path.parent / grid.timeline).resolve()
-    for i, scenario in enumerate(scenarios):
+    for i, inputs in enumerate(loaded):
         try:
-            load_timeline(timeline, scenario, scenario_domain(scenario).actions)
+            load_timeline(timeline, inputs.scenario, inputs.domain.actions)
         except InputError as e:  # its own file and line are in the message
             raise InputError(f"{doc.path}: timeline: does not fit scenarios[{i}] "
                              f"({grid.scenarios[i]}): {e}") from None
     return str(timeline)
 
 
-def _grid_runs(name: str, scenario: Scenario, grid: GridFile, timeline: str | None,
+def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
                cache: PlanCache | None) -> list[RunSpec]:
     """The runs of one scenario of a grid: ``grid.runs`` at each point."""
+    scenario = inputs.scenario
     path = str(scenario.path.resolve())
     window = None
     if "case" in grid.vary:  # case 1's change times: over the nominal plan of the scenario
@@ -403,7 +404,7 @@ def _grid_runs(name: str, scenario: Scenario, grid: GridFile, timeline: str | No
                 max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
                 planner_seed=grid.seed, timeout_s=grid.timeout, events=events,
                 timeline=timeline, scenario_fields=fields,
-                params=(("scenario", name), *params)))
+                params=(("scenario", name), *params), inputs=inputs))
     return specs
 
 

@@ -52,7 +52,7 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
                        time_weight=fields.get("time_weight", inputs.scenario.time_weight))
     events = spec.events
     if spec.timeline is not None:
-        events = _timeline(spec.timeline, spec.scenario).events + events
+        events = _timeline(spec.timeline, inputs).events + events
     settings = Settings(sensing=sensing_of(spec.model, spec.sensing),
                         max_replans=spec.max_replans, seed=spec.seed,
                         sensor=SensorModel(**dict(spec.sensor)))
@@ -87,7 +87,7 @@ def run_row(run: Run, spec: RunSpec, parameters: tuple[tuple[str, Scalar], ...] 
 _INPUTS: dict[str, Inputs] = {}
 """The inputs specs carried, one per digest in this process."""
 _LOADED: dict[tuple[str, bytes | None], Inputs] = {}
-_TIMELINES: dict[tuple[str, bytes | None, str, bytes | None], Timeline] = {}
+_TIMELINES: dict[tuple[str, str, bytes | None], Timeline] = {}
 
 
 def _contents(path: str) -> bytes | None:
@@ -107,11 +107,11 @@ def _load(path: str) -> Inputs:
     return _LOADED[key]
 
 
-def _timeline(path: str, scenario_path: str) -> Timeline:
-    """The timeline in ``path`` for that scenario, loaded once per process the same way."""
-    key = (scenario_path, _contents(scenario_path), path, _contents(path))
+def _timeline(path: str, inputs: Inputs) -> Timeline:
+    """The timeline in ``path`` for the run's scenario, loaded once per process for the
+    same files' contents."""
+    key = (inputs.digest, path, _contents(path))
     if key not in _TIMELINES:
-        inputs = _load(scenario_path)
         _TIMELINES[key] = load_timeline(Path(path), inputs.scenario, inputs.domain.actions)
     return _TIMELINES[key]
 

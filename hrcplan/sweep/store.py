@@ -37,14 +37,15 @@ def spec_hashes(specs: Sequence[RunSpec]) -> dict[str, str]:
     for spec in specs:
         files = (spec.scenario, spec.timeline)
         if files not in inputs:
-            inputs[files] = _input_digest(*files)
+            domain = spec.inputs.scenario.domain_dir if spec.inputs else \
+                load_scenario(Path(spec.scenario)).domain_dir
+            inputs[files] = _input_digest(*files, domain)
         digest = hashlib.sha256(repr(spec).encode("utf-8") + inputs[files])
         hashes[spec.key] = digest.hexdigest()[:16]
     return hashes
 
 
-def _input_digest(scenario: str, timeline: str | None) -> bytes:
-    domain = load_scenario(Path(scenario)).domain_dir
+def _input_digest(scenario: str, timeline: str | None, domain: Path) -> bytes:
     paths = [Path(scenario), *([Path(timeline)] if timeline else []),
              *sorted(p for p in domain.iterdir() if p.is_file())]
     return hashlib.sha256(b"".join(p.read_bytes() for p in paths)).digest()
