@@ -7,9 +7,13 @@ succeeded, undone if it failed), and the changes a world reports (``facts``).
 It reacts to events with commands (hrcplan.messages):
 
 - Each agent runs its actions of the current plan in order, concurrently with
-  the others, each at its planned time (or, if the agent is still busy, as
-  soon as it is free). An action whose conditions (at start, over all) do not
-  hold in the believed world when it is due fails at once, taking no time.
+  the others. By default (``dispatch`` links, hrcplan.dispatch) an action
+  starts once the actions it depends on have started or ended and its
+  earliest consistent time has come: a late action delays its dependants, it
+  does not fail them. With ``dispatch`` time, each starts at its planned time
+  (or, if its agent is still busy, as soon as it is free), the paper's
+  timetable. An action whose conditions (at start, over all) do not hold in
+  the believed world when it is due fails at once, taking no time.
 - A replan is due after a failed action, a sensed change of an agent's state,
   an observed change of the world, or a plan that ended without the goal. Then
   nothing more is dispatched, and the controller replans, from the world as
@@ -22,18 +26,20 @@ It reacts to events with commands (hrcplan.messages):
   ``max_replans`` replans, or no plan exists.
 - On the wall clock, planning takes the time it takes (a plan starts when it
   is ready), and a running action whose ``done`` has not come by its planned
-  end plus the overdue margin counts as failed.
+  end plus the overdue margin counts as failed; by links the margin is larger
+  (hrcplan.dispatch.LATE_LIMIT_FRACTION): a late person is waited for.
 """
 
 from __future__ import annotations
 
 import logging
 from collections import Counter, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import Enum
 
 from hrcplan.belief import Belief, belief_for
 from hrcplan.clock import WallClock
+from hrcplan.dispatch import END, START, DispatchMode, Timetable, schedule
 from hrcplan.domain import Domain, scenario_domain
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.estimator import EstimatorSettings
@@ -63,12 +69,12 @@ from hrcplan.twin import StateEffect, domain_state_effects
 
 log = logging.getLogger(__name__)
 DEFAULT_MAX_REPLANS = 5
-OVERDUE_FRACTION = 0.5
 OVERDUE_MIN = 5.0
-"""Wall clock: an action is overdue once half its duration, and at least the
-controller's ``overdue`` margin, have passed after its planned end without its
-``done``. The margin is 5 time units and 2 s of wall time, whichever is longer: a
-loaded computer or a slow bridge must not turn a late message into a failure."""
+"""Wall clock: an action is overdue once a share of its duration (half by timetable,
+hrcplan.dispatch), and at least the controller's ``overdue`` margin, have passed after
+its planned end without its ``done``. The margin is 5 time units and 2 s of wall time,
+whichever is longer: a loaded computer or a slow bridge must not turn a late message
+into a failure."""
 OVERDUE_WALL_S = 2.0
 
 
@@ -114,6 +120,8 @@ class PlanRecord:
     planner_time_s: float
     belief: str = ""
     """With estimated or noisy sensing: the humans' state the plan was made with."""
+    dispatch: str = ""
+    """Why the plan was dispatched by its timetable although links were asked for."""
 
 
 @dataclass(frozen=True)
@@ -127,11 +135,13 @@ class Settings:
     seed: int = 1
     sensor: SensorModel = field(default_factory=SensorModel)
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
+    dispatch: DispatchMode = DispatchMode.LINKS
 
     def __post_init__(self) -> None:
         if self.max_replans < 0:
             raise ValueError("max_replans must be 0 or more")
         object.__setattr__(self, "sensing", Sensing(self.sensing))
+        object.__setattr__(self, "dispatch", DispatchMode(self.dispatch))
 
     @property
     def model(self) -> bool:
@@ -242,6 +252,7 @@ class Controller:
         self.queues: dict[str, deque[tuple[str, PlanAction]]] = {a: deque() for a in self.order}
         self.running: dict[str, _Running] = {}
         self.closed: dict[str, str] = {}  # action id -> why it is not running
+        self.schedule = Timetable((), ())  # how the current plan's actions are dispatched
         self.end: End | None = None
         self.ending: Ending | None = None
         self.effects = domain_state_effects(self.domain)
@@ -302,6 +313,8 @@ class Controller:
                out: list[Command]) -> None:
         success = outcome is Outcome.SUCCEEDED
         finish(running.started, self.belief, success)
+        if success and running.plan == len(self.plans) - 1:
+            self.schedule.happened(running.id, END, self.time)
         self.closed[running.id] = f"it ended at t={self.time:g}"
         self.executed.append(Executed(running.plan, action, outcome, why))
         location = action.args[self.domain.cost_location[action.name]]
@@ -438,6 +451,11 @@ class Controller:
         self.state_belief.plan_made(state, self.time)
         self.pending = None
         ids = [f"p{index}-{i}" for i in range(len(actions))]
+        self.schedule = schedule(self.settings.dispatch, ids, actions, self.domain,
+                                 self.belief)
+        if self.schedule.note:
+            log.warning("plan %d: %s", index, self.schedule.note)
+            self.plans[-1] = replace(self.plans[-1], dispatch=self.schedule.note)
         for action_id, action in zip(ids, actions, strict=True):
             self.queues[action.agent].append((action_id, action))
         out.append(Plan(index=index, reason=reason, why=why, time=self.time, cost=result.cost,
@@ -452,7 +470,10 @@ class Controller:
             queue = self.queues[agent]
             if self.pending is not None:
                 return
-            if agent in self.running or not queue or queue[0][1].start > self.time:
+            if agent in self.running or not queue:
+                continue
+            due = self.schedule.due(queue[0][0])
+            if due is None or due > self.time:
                 continue
             action_id, planned = queue.popleft()
             action = PlanAction(self.time, planned.duration, planned.name, planned.args)
@@ -469,7 +490,8 @@ class Controller:
             deadline = None
             if self.clock is not None:
                 deadline = action.end + max(self.clock.least_margin(OVERDUE_MIN, OVERDUE_WALL_S),
-                                            OVERDUE_FRACTION * action.duration)
+                                            self.schedule.overdue_fraction * action.duration)
+            self.schedule.happened(action_id, START, self.time)
             self.running[agent] = _Running(action_id, len(self.plans) - 1, action,
                                            start(ground, self.belief), deadline)
             out.append(Dispatch(id=action_id, agent=agent, name=action.name, args=action.args,
@@ -491,8 +513,9 @@ class Controller:
 
     def _next(self) -> float | None:
         """When the controller next needs the world, if not at its next event."""
-        times = [] if self.pending else [q[0][1].start for a, q in self.queues.items()
-                                         if q and a not in self.running]
+        dues = [] if self.pending else [self.schedule.due(q[0][0]) for a, q in
+                                        self.queues.items() if q and a not in self.running]
+        times = [t for t in dues if t is not None]
         times += [r.deadline for r in self.running.values() if r.deadline is not None]
         return min(times, default=None)
 

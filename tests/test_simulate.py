@@ -11,6 +11,7 @@ from typing import Any
 import pytest
 
 from hrcplan.controller import Controller
+from hrcplan.dispatch import DispatchMode
 from hrcplan.domain import scenario_domain
 from hrcplan.errors import InputError
 from hrcplan.messages import Advance, Cancel, Dispatch, Done
@@ -166,8 +167,10 @@ def test_robot_actions_always_succeed() -> None:
 
 
 def test_an_action_whose_conditions_do_not_hold_is_a_failure() -> None:
-    """The controller does not dispatch it: it fails at once, taking no time."""
-    controller = Controller(load_scenario(PAPER), planner_named("kairos"), Settings())
+    """The controller does not dispatch it: it fails at once, taking no time. (The action
+    is put before the plan's own, so it is due by the timetable: it has no links.)"""
+    controller = Controller(load_scenario(PAPER), planner_named("kairos"),
+                            Settings(dispatch=DispatchMode.TIME))
     controller.queues["robot"].append(("x", PlanAction(0, 10, "grasp", ("robot", "blue",
                                                                          "wp4"))))
     commands = controller.handle(Advance(time=0.0))
