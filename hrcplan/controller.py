@@ -472,7 +472,7 @@ class Controller:
                 return
             if agent in self.running or not queue:
                 continue
-            due = self.schedule.due(queue[0][0])
+            due = self.schedule.due(*queue[0])
             if due is None or due > self.time:
                 continue
             action_id, planned = queue.popleft()
@@ -513,7 +513,7 @@ class Controller:
 
     def _next(self) -> float | None:
         """When the controller next needs the world, if not at its next event."""
-        dues = [] if self.pending else [self.schedule.due(q[0][0]) for a, q in
+        dues = [] if self.pending else [self.schedule.due(*q[0]) for a, q in
                                         self.queues.items() if q and a not in self.running]
         times = [t for t in dues if t is not None]
         times += [r.deadline for r in self.running.values() if r.deadline is not None]

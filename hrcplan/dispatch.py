@@ -322,13 +322,15 @@ class Timetable:
         """Why a plan is dispatched by its timetable although links were asked for."""
         self.times: dict[Node, float] = {}
 
-    def due(self, action_id: str) -> float | None:
-        """When the action may start; None: not before a predecessor's next happening."""
-        return self.actions[self.index[action_id]].start
+    def due(self, action_id: str, planned: PlanAction) -> float | None:
+        """When the ``planned`` action may start; None: not before a predecessor's next
+        happening."""
+        return planned.start
 
     def happened(self, action_id: str, point: int, time: float) -> None:
         """The action started (START) or ended successfully (END) at ``time``."""
-        self.times[(self.index[action_id], point)] = time
+        if action_id in self.index:
+            self.times[(self.index[action_id], point)] = time
 
     def forecast(self, now: float) -> float:
         """When the plan's last action is forecast to end."""
@@ -350,7 +352,7 @@ class ByLinks(Timetable):
         super().__init__(ids, links.actions)
         self.links = links
 
-    def due(self, action_id: str) -> float | None:
+    def due(self, action_id: str, planned: PlanAction) -> float | None:
         return self.links.earliest(self.index[action_id], self.times)
 
     def forecast(self, now: float) -> float:
