@@ -16,14 +16,16 @@ import typer
 
 from hrcplan import __version__
 from hrcplan.cli_sweep import sweep_app
-from hrcplan.clock import Clock, WallClock
+from hrcplan.clock import Clock, DispatchMode, WallClock
 from hrcplan.command_line import (
     DEFAULT_MAX_REPLANS,
     DEFAULT_PLANNER,
     Answers,
     ClockOpt,
     DelayOpt,
+    DispatchOpt,
     DropOpt,
+    DurationNoiseOpt,
     FilterSigmaOpt,
     JsonOpt,
     MaxReplansOpt,
@@ -31,6 +33,7 @@ from hrcplan.command_line import (
     PlannerCmdOpt,
     PlannerOpt,
     PlannerSeedOpt,
+    RobotDurationNoiseOpt,
     RunOutOpt,
     ScenarioArg,
     SeedOpt,
@@ -104,7 +107,8 @@ def _planner(planner: str, planner_cmd: str | None, timeout: float, seed: int,
 
 
 def _settings(no_model: bool, sensing: Sensing | None, max_replans: int, seed: int,
-              sensor: SensorModel | None = None) -> Settings:
+              sensor: SensorModel | None = None,
+              dispatch: DispatchMode = DispatchMode.LINKS) -> Settings:
     """A run's settings from its options; ``--no-model`` is ``--sensing none``."""
     from hrcplan.controller import Settings
 
@@ -112,7 +116,8 @@ def _settings(no_model: bool, sensing: Sensing | None, max_replans: int, seed: i
         raise InputError(f"--no-model is --sensing none; it contradicts --sensing "
                          f"{sensing.value}: give one of them")
     return Settings(sensing=Sensing.NONE if no_model else sensing or Sensing.PERFECT,
-                    max_replans=max_replans, seed=seed, sensor=sensor or SensorModel())
+                    max_replans=max_replans, seed=seed, sensor=sensor or SensorModel(),
+                    dispatch=dispatch)
 
 
 def _save_run(out: Path | None, run: Run | None) -> dict[str, object]:
@@ -205,6 +210,9 @@ def simulate(
     delay: DelayOpt = SensorModel.delay,
     drop: DropOpt = SensorModel.drop,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
+    dispatch: DispatchOpt = DispatchMode.LINKS,
+    duration_noise: DurationNoiseOpt = 0.0,
+    robot_duration_noise: RobotDurationNoiseOpt = 0.0,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
@@ -218,6 +226,7 @@ def simulate(
     from hrcplan.files import check_chart_path
     from hrcplan.report import print_run
     from hrcplan.scenario import load_scenario
+    from hrcplan.simulate import DurationNoise
     from hrcplan.simulate import simulate as run_simulation
 
     with reported(json_output, planner_cmd or planner, verbose=verbose):
@@ -226,8 +235,9 @@ def simulate(
         events = _timeline(timeline, loaded)
         chosen = _planner(planner, planner_cmd, timeout, seed, out)
         settings = _settings(no_model, sensing, max_replans, seed,
-                             SensorModel(sigma=sigma, delay=delay, drop=drop))
-        run = run_simulation(loaded, events, chosen, settings)
+                             SensorModel(sigma=sigma, delay=delay, drop=drop), dispatch)
+        run = run_simulation(loaded, events, chosen, settings,
+                             durations=DurationNoise(duration_noise, robot_duration_noise))
         data = _save_run(out, run)
         if gantt is not None:
             from hrcplan.gantt import draw_run
@@ -264,6 +274,7 @@ def run(
     sensing: SensingOpt = None,
     sigma: FilterSigmaOpt = SensorModel.sigma,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
+    dispatch: DispatchOpt = DispatchMode.LINKS,
     clock: ClockOpt = Clock.VIRTUAL,
     time_scale: Annotated[float, typer.Option(
         "--time-scale", min=1e-3, max=1e6, callback=number,
@@ -282,7 +293,8 @@ def run(
     from hrcplan.scenario import load_scenario
 
     with reported(verbose=verbose):
-        settings = _settings(no_model, sensing, max_replans, seed, SensorModel(sigma=sigma))
+        settings = _settings(no_model, sensing, max_replans, seed, SensorModel(sigma=sigma),
+                             dispatch)
         loaded = load_scenario(scenario, state)
         wall = WallClock(time_scale) if clock is Clock.WALL else None
         controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
@@ -332,6 +344,8 @@ def world_command(
     sigma: SigmaOpt = SensorModel.sigma,
     delay: DelayOpt = SensorModel.delay,
     drop: DropOpt = SensorModel.drop,
+    duration_noise: DurationNoiseOpt = 0.0,
+    robot_duration_noise: RobotDurationNoiseOpt = 0.0,
     verbose: VerboseOpt = 0,
 ) -> None:
     """Be the simulated world of hrcplan run: the protocol on stdin/stdout, virtual clock.
@@ -341,7 +355,7 @@ def world_command(
     """
     from hrcplan.scenario import load_scenario
     from hrcplan.worlds.remote import serve
-    from hrcplan.worlds.simulated import SimulatedWorld
+    from hrcplan.worlds.simulated import DurationNoise, SimulatedWorld
 
     errors = console(stderr=True)
     with reported(verbose=verbose):
@@ -349,7 +363,9 @@ def world_command(
         events = _timeline(timeline, loaded)
         model = SensorModel(sigma=sigma, delay=delay, drop=drop) if sensor else None
         try:
-            serve(SimulatedWorld(loaded, events, seed, model), sys.stdin.fileno(),
+            serve(SimulatedWorld(loaded, events, seed, model,
+                                 durations=DurationNoise(duration_noise, robot_duration_noise)),
+                  sys.stdin.fileno(),
                   sys.stdout.fileno(),
                   lambda text: errors.print(f"hrcplan world: {text}", markup=False,
                                              soft_wrap=True))
@@ -378,6 +394,7 @@ def serve(
         "estimated (observations for a belief that also learns from outcomes) or noisy "
         "(readings of a noisy sensor, filtered).")] = None,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
+    dispatch: DispatchOpt = DispatchMode.LINKS,
     robot: Annotated[str, typer.Option(
         "--robot", help="simulated: each robot action succeeds after its duration; bridge: a "
         "robot bridge connected to /ws sends the robots' done messages.")] = "simulated",
@@ -402,7 +419,7 @@ def serve(
     with reported(verbose=verbose):
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
-        settings = _settings(no_model, sensing, max_replans, seed)
+        settings = _settings(no_model, sensing, max_replans, seed, dispatch=dispatch)
         loaded = load_scenario(scenario, state)
         controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
                                 settings, clock=OperatorClock(time_scale))

@@ -1,5 +1,5 @@
-"""The clocks the live plan controller can run on (a module of its own, so that the
-command line can offer them without loading the controller)."""
+"""The clocks the live plan controller can run on, and its ways of dispatching (a module
+of its own, so that the command line can offer them without loading the controller)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,15 @@ class Clock(str, Enum):
     """Time moves only through the world's messages: runs are deterministic and fast."""
     WALL = "wall"
     """Seconds since the start, scaled; the controller dispatches on its own timers."""
+
+
+class DispatchMode(str, Enum):
+    """When the controller starts a plan's action (hrcplan.dispatch)."""
+
+    LINKS = "links"
+    """When its predecessors are done and its earliest consistent time has come."""
+    TIME = "time"
+    """At its planned time, or once its agent is free (the paper's literal timetable)."""
 
 
 class WallClock:

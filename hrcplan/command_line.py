@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Optional, TextIO
 
 import typer
 
-from hrcplan.clock import Clock
+from hrcplan.clock import Clock, DispatchMode
 from hrcplan.errors import CLOSED, HrcplanError, InputError, StdoutLost
 from hrcplan.sensing import Sensing
 
@@ -239,6 +239,17 @@ WorldOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
 VerboseOpt = Annotated[int, typer.Option(
     "--verbose", "-v", count=True, help="Say on stderr what runs: each planner call and its "
     "time, VAL, plan cache hits, plans made (-vv: each program's command line too).")]
+DispatchOpt = Annotated[DispatchMode, typer.Option(
+    "--dispatch", help="links: an action starts once the actions it depends on are done and "
+    "its earliest consistent time has come; time: at its planned time (the paper's "
+    "timetable).")]
+DurationNoiseOpt = Annotated[float, typer.Option(
+    "--duration-noise", min=0.0, max=2.0, callback=number,
+    help="Each human action takes a lognormal time with its planned duration as mean and "
+    "this coefficient of variation (0: exactly as planned).")]
+RobotDurationNoiseOpt = Annotated[float, typer.Option(
+    "--robot-duration-noise", min=0.0, max=2.0, callback=number,
+    help="The same for robot actions (default: exactly as planned).")]
 MaxReplansOpt = Annotated[int, typer.Option(
     "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
 

@@ -38,8 +38,8 @@ from dataclasses import dataclass, field, replace
 from enum import Enum
 
 from hrcplan.belief import Belief, belief_for
-from hrcplan.clock import WallClock
-from hrcplan.dispatch import END, START, DispatchMode, Timetable, schedule
+from hrcplan.clock import DispatchMode, WallClock
+from hrcplan.dispatch import END, START, Timetable, schedule
 from hrcplan.domain import Domain, scenario_domain
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.estimator import EstimatorSettings

@@ -44,6 +44,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
 
+from hrcplan.clock import DispatchMode
 from hrcplan.domain import Domain
 from hrcplan.durative import GroundAction
 from hrcplan.plan import SEPARATION, PlanAction
@@ -290,15 +291,6 @@ def _topological(actions: Sequence[PlanAction], links: Sequence[Link]) -> tuple[
         for before in waiting.values():
             before.difference_update(ready)
     return tuple(order)
-
-
-class DispatchMode(str, Enum):
-    """When the controller starts a plan's action."""
-
-    LINKS = "links"
-    """When its predecessors are done and its earliest consistent time has come."""
-    TIME = "time"
-    """At its planned time, or once its agent is free (the paper's literal timetable)."""
 
 
 OVERDUE_FRACTION = 0.5

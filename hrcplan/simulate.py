@@ -27,18 +27,18 @@ from hrcplan.pipeline import Planner
 from hrcplan.scenario import Scenario
 from hrcplan.sensing import Sensing
 from hrcplan.timeline import Timeline
-from hrcplan.worlds.simulated import Cause, SimulatedWorld, success_probability
+from hrcplan.worlds.simulated import Cause, DurationNoise, SimulatedWorld, success_probability
 
-__all__ = ["DEFAULT_MAX_REPLANS", "Cause", "Executed", "Outcome", "PlanRecord",
+__all__ = ["DEFAULT_MAX_REPLANS", "Cause", "DurationNoise", "Executed", "Outcome", "PlanRecord",
            "Reason", "Run", "Sensing", "Settings", "StateChange", "simulate",
            "success_probability"]
 
 
 def simulate(scenario: Scenario, timeline: Timeline, planner: Planner, settings: Settings,
-             domain: Domain | None = None) -> Run:
+             domain: Domain | None = None, durations: DurationNoise | None = None) -> Run:
     """Simulate executing the scenario's task under the plan controller, which asks
     ``planner`` for its plans; ``domain`` is the scenario's, read and checked (default:
-    read now).
+    read now); ``durations``: how the actions' durations vary (default: as planned).
     """
     # The simulated world's events are checked where they are made (timeline files, the
     # experiments), and Figure 5 raises a cost beyond max_cost on purpose.
@@ -48,5 +48,5 @@ def simulate(scenario: Scenario, timeline: Timeline, planner: Planner, settings:
                             observed_states=False, domain=domain)
     sensor = settings.sensor if settings.sensing is Sensing.NOISY else None
     drive(controller, SimulatedWorld(scenario, timeline, settings.seed, sensor,
-                                     domain=controller.domain))
+                                     domain=controller.domain, durations=durations))
     return controller.result()

@@ -10,8 +10,8 @@ from typing import Any
 
 import pytest
 
+from hrcplan.clock import DispatchMode
 from hrcplan.controller import Controller
-from hrcplan.dispatch import DispatchMode
 from hrcplan.domain import scenario_domain
 from hrcplan.errors import InputError
 from hrcplan.messages import Advance, Cancel, Dispatch, Done

@@ -19,6 +19,13 @@ probability exactly L/M. An action whose conditions do not hold fails too. A
 failed action changes nothing in the world. All randomness comes from one
 generator seeded with the run's seed.
 
+**Durations** (DurationNoise): a human action takes its planned duration, or,
+with a coefficient of variation CV > 0, a draw from the lognormal whose mean is
+the planned duration and whose CV is CV (robot actions exactly theirs unless
+their own CV is given). The draws come from a generator of their own, seeded
+from the run's seed, so with CV 0 nothing changes and with any CV the outcome
+draws are the same.
+
 An action whose domain effects set an agent's state (an **interaction**:
 encourage, explain) succeeds with probability INTERACTION_SUCCESS, drawn from
 the same generator; only then do its numeric effects (read from the domain)
@@ -36,9 +43,11 @@ change's description.
 from __future__ import annotations
 
 import heapq
+import math
 import random
 from collections import Counter, deque
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 from hrcplan.domain import Domain, scenario_domain
 from hrcplan.effects import Started, finish, start, unmet
@@ -70,6 +79,35 @@ INTERACTION_SUCCESS = 0.8
 state) succeeds; a failed one changes nothing."""
 
 
+MAX_DURATION_CV = 2.0
+"""The largest coefficient of variation of a duration the simulated world draws with."""
+
+
+@dataclass(frozen=True)
+class DurationNoise:
+    """How much the actions' durations vary: each agent kind's coefficient of variation
+    (0: exactly the planned duration); ``scale``: every human duration times this
+    (1: as planned), a person who is always that much slower."""
+
+    human: float = 0.0
+    robot: float = 0.0
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name, cv in (("human", self.human), ("robot", self.robot)):
+            if not 0.0 <= cv <= MAX_DURATION_CV:
+                raise ValueError(f"the {name} duration noise {cv:g} is outside "
+                                 f"[0, {MAX_DURATION_CV:g}]")
+        if not 0.0 < self.scale <= 100.0:
+            raise ValueError(f"the human duration scale {self.scale:g} is outside (0, 100]")
+
+
+def lognormal(rng: random.Random, mean: float, cv: float) -> float:
+    """A draw from the lognormal with this ``mean`` and coefficient of variation ``cv``."""
+    sigma2 = math.log1p(cv * cv)
+    return rng.lognormvariate(math.log(mean) - sigma2 / 2, math.sqrt(sigma2))
+
+
 def success_probability(state: AgentState, location: str, max_cost: float,
                         causes: Iterable[Cause]) -> float:
     """The paper's outcome model for a human action at ``location``.
@@ -90,13 +128,16 @@ class SimulatedWorld:
     """One run's simulated world; a World (hrcplan.worlds)."""
 
     def __init__(self, scenario: Scenario, timeline: Timeline, seed: int,
-                 sensor: SensorModel | None = None, domain: Domain | None = None) -> None:
+                 sensor: SensorModel | None = None, domain: Domain | None = None,
+                 durations: DurationNoise | None = None) -> None:
         self.domain = scenario_domain(scenario) if domain is None else domain
         self.order = [a.name for a in scenario.agents]
         self.humans = {a.name for a in scenario.agents if a.kind is AgentKind.HUMAN}
         self.facts: set[Atom] = set(scenario.initial_facts(self.domain.roles))
         self.true = scenario.state
         self.rng = random.Random(seed)
+        self.durations = durations or DurationNoise()
+        self.duration_rng = random.Random(f"durations:{seed}")
         self.time = 0.0
         self.successes: Counter[tuple[str, str]] = Counter()
         self.causes: dict[str, set[Cause]] = {a: set() for a in self.order}
@@ -178,8 +219,15 @@ class SimulatedWorld:
                                      why=why))
             return
         self.running[agent] = (dispatch, start(ground, self.facts))
-        heapq.heappush(self.heap, (dispatch.time + dispatch.duration, _END,
-                                   self.order.index(agent)))
+        heapq.heappush(self.heap, (dispatch.time + self._duration(agent, dispatch.duration),
+                                   _END, self.order.index(agent)))
+
+    def _duration(self, agent: str, planned: float) -> float:
+        """How long an action planned to take ``planned`` takes ``agent`` this time."""
+        human = agent in self.humans
+        cv = self.durations.human if human else self.durations.robot
+        took = planned * self.durations.scale if human else planned
+        return lognormal(self.duration_rng, took, cv) if cv > 0 and took > 0 else took
 
     def _end(self, agent: str) -> None:
         """An action ends: its outcome, then its effects (or the undoing of its start)."""
