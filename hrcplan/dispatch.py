@@ -67,6 +67,9 @@ class LinkKind(str, Enum):
     STATE = "state"
 
 
+TOLERANCE = 1e-6
+"""Planned times this close are the same instant: a plan's times are sums of decimals
+(25.001 + 30 is not 55.001 in floating point); VAL's own tolerance is far coarser."""
 _Require = Callable[[Node, Node, LinkKind, str], None]
 """Records that one happening must come before another, of what kind and why."""
 _When = Callable[[Node], float]
@@ -213,7 +216,8 @@ def _condition(actions: Sequence[PlanAction],
     fact = _fact(atom, positive)
     makes = [(when(n), n) for n, add, delete in happenings
              if atom in (add if positive else delete) and (n[0] != j or n < first)
-             and (when(n) < start or (open_interval and when(n) == start))]
+             and (when(n) < start - TOLERANCE
+                  or (open_interval and when(n) <= start + TOLERANCE))]
     achiever = max(makes)[1] if makes else None
     action = actions[j].pddl()
     if achiever is None and (atom in facts) != positive:
@@ -225,10 +229,10 @@ def _condition(actions: Sequence[PlanAction],
         if node[0] == j or atom not in (delete if positive else add):
             continue
         t = when(node)
-        if achiever is not None and t < when(achiever):
+        if achiever is not None and t < when(achiever) - TOLERANCE:
             require(node, achiever, LinkKind.THREAT, f"would undo {fact}, which "
                     f"{actions[achiever[0]].pddl()} makes true")
-        elif t > end or (open_interval and t == end):
+        elif t > end + TOLERANCE or (open_interval and t >= end - TOLERANCE):
             require(last, node, LinkKind.THREAT, f"would undo {fact}, which {action} needs")
         else:
             raise Underivable(f"{actions[node[0]].pddl()} undoes {fact} at t={t:g} while "
@@ -247,7 +251,7 @@ def _interference(actions: Sequence[PlanAction], ground: Sequence[GroundAction],
             if not clash:
                 continue
             fact = _fact(min(clash))
-            if when(u) == when(v):
+            if abs(when(u) - when(v)) <= TOLERANCE:
                 raise Underivable(f"{actions[u[0]].pddl()} and {actions[v[0]].pddl()} change "
                                   f"{fact} at the same time t={when(u):g}: their order is "
                                   "not in the plan")
