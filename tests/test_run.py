@@ -98,10 +98,13 @@ class Session:
 
 
 class PerfectWorld:
-    """A virtual-clock world in which every action succeeds at its planned end."""
+    """A virtual-clock world in which every action succeeds at its planned end (the
+    ``slow`` agents' after ``pace`` times their planned durations)."""
 
-    def __init__(self, session: Session) -> None:
+    def __init__(self, session: Session, slow: frozenset[str] = frozenset(),
+                 pace: float = 1.0) -> None:
         self.session = session
+        self.slow, self.pace = slow, pace
         self.running: dict[str, Message] = {}
         self.dispatched: list[Message] = []
 
@@ -113,6 +116,8 @@ class PerfectWorld:
         got = self.session.read_until("waiting", "end")
         for message in got:
             if message["type"] == "dispatch":
+                if message["agent"] in self.slow:
+                    message = {**message, "duration": message["duration"] * self.pace}
                 self.running[message["id"]] = message
                 self.dispatched.append(message)
         return got
@@ -194,6 +199,20 @@ def test_a_reported_state_change_replans_and_the_human_keeps_away_from_wp5(
     assert code == 0, err
 
 
+@pytest.mark.parametrize("dispatch", ["links", "time"])
+def test_a_chef_slower_than_planned_is_waited_for_by_links(session: Start, dispatch: str
+                                                          ) -> None:
+    run = session(PROBLEMS / "kitchen.yaml", "--dispatch", dispatch)
+    world = PerfectWorld(run, frozenset({"chef"}), 1.5)
+    end = _run_to_end(world, world.advance(0.0))
+    code, _ = run.finish()
+    assert code == 0 and end["success"] is True
+    if dispatch == "links":
+        assert (end["failed"], end["replans"]) == (0, 0)
+    else:  # the robot's chop is due before the chef has put the carrot on the board
+        assert end["failed"] >= 1
+
+
 # -- the same controller: run + the simulated world as a process == simulate ------------
 
 
@@ -218,6 +237,23 @@ def test_run_with_the_simulated_world_is_simulate(tmp_path: Path, extra: list[st
     assert lines[-1]["type"] == "end" and lines[-1]["replans"] == live["replans"]
     assert [m["reason"] for m in lines if m["type"] == "plan"] == [p["reason"] for p in
                                                                    live["plans"]]
+
+
+@pytest.mark.parametrize("dispatch", ["links", "time"])
+def test_run_with_a_noisy_simulated_world_is_simulate(tmp_path: Path, dispatch: str) -> None:
+    kitchen, noise = PROBLEMS / "kitchen.yaml", ["--duration-noise", "0.4", "--seed", "4"]
+    world = f"{sys.executable} -m hrcplan world {kitchen} {' '.join(noise)}"
+    ran = subprocess.run([*HRCPLAN, "run", str(kitchen), "--seed", "4", "--dispatch", dispatch,
+                          "--world", world, "--out", str(tmp_path / "run")],
+                         capture_output=True, timeout=120, cwd=ROOT)
+    assert ran.returncode == 0, ran.stderr.decode()
+    simulated = subprocess.run([*HRCPLAN, "simulate", str(kitchen), *noise, "--dispatch",
+                                dispatch, "--out", str(tmp_path / "sim")],
+                               capture_output=True, timeout=120, cwd=ROOT)
+    assert simulated.returncode == 0, simulated.stderr.decode()
+    live = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert _masked(live) == _masked(json.loads((tmp_path / "sim" / "run.json").read_text()))
+    assert live["failed"] == (0 if dispatch == "links" else 1)
 
 
 def _timeline_file(path: Path, events: tuple[Event, ...]) -> Path:
