@@ -19,8 +19,11 @@ from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
 
+from hrcplan.clock import DispatchMode
 from hrcplan.command_line import (
     DEFAULT_PLANNER,
+    DispatchOpt,
+    DurationNoiseOpt,
     JsonOpt,
     PlannerOpt,
     SeedOpt,
@@ -162,6 +165,8 @@ def sweep_table1(
     extended: Annotated[bool, typer.Option(
         "--extended", help="Add cases 1c/2c (the state estimated from action outcomes) and "
         "1d/2d (a noisy sensor), on the same draws.")] = False,
+    dispatch: DispatchOpt = DispatchMode.LINKS,
+    duration_noise: DurationNoiseOpt = 0.0,
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
@@ -177,12 +182,15 @@ def sweep_table1(
         who = human_of(loaded, human)
         how = _execution(common)
         specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
-                             who, _plan_cache(how))
+                             who, _plan_cache(how), duration_noise, dispatch.value)
         config = {"kind": "table1", "scenario": str(scenario.resolve()), "human": who,
                   "runs": runs,
                   "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
                   "change_window": list(window) if window else None,
-                  **({"extended": True} if extended else {})}
+                  **({"extended": True} if extended else {}),
+                  **({"duration_noise": duration_noise} if duration_noise else {}),
+                  **({"dispatch": dispatch.value} if dispatch is not DispatchMode.LINKS
+                     else {})}
         rows = _run_specs(specs, common, how, config)
         groups = grouped(rows)
         table = {case: summarize([r.tally for r in groups[case]], agents)

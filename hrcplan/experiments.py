@@ -90,7 +90,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  timeout_s: float, drop: bool = True,
                  change_window: tuple[float, float] | None = None,
                  extended: bool = False, human: str | None = None,
-                 cache: PlanCache | None = None) -> list[RunSpec]:
+                 cache: PlanCache | None = None, duration_noise: float = 0.0,
+                 dispatch: str = "links") -> list[RunSpec]:
     """The paper's four cases for ``human`` (default: the scenario's only human);
     ``a`` without the model, ``b`` with it, on the same draws;
     ``extended`` adds ``c`` (estimated sensing) and ``d`` (noisy sensing), on them too.
@@ -106,12 +107,17 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     Each run's outcome seed is drawn too; all draws come from the sweep's seed.
     ``change_window`` (start, end), in simulated time, replaces the window of
     case 1's change times (default: 0 to the nominal plan's makespan).
+    ``duration_noise`` and ``dispatch``: how long human actions take, and how the
+    controller dispatches (hrcplan.dispatch); each is a parameter of the runs when it is
+    not the default.
     """
     inputs = Inputs.load(scenario_path)
     scenario = inputs.scenario
     window = change_window or \
         (0.0, nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed), cache))
     specs = []
+    execution = ((("duration_noise", duration_noise),) if duration_noise else ()) + \
+        ((("dispatch", dispatch),) if dispatch != "links" else ())
     for i in range(runs):
         for case in CASE_DRAWS:
             event, run_seed = case_draw(case, scenario, seed, i, window, drop, human)
@@ -121,7 +127,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                     key=f"{case}{suffix}/{i:04d}", group=f"{case}{suffix}",
                     scenario=str(scenario_path.resolve()), seed=run_seed,
                     model=suffix != "a", planner=planner, planner_seed=seed,
-                    timeout_s=timeout_s, events=(event,), sensing=sensing, inputs=inputs))
+                    timeout_s=timeout_s, events=(event,), sensing=sensing, inputs=inputs,
+                    duration_noise=duration_noise, dispatch=dispatch, params=execution))
     return sorted(specs, key=lambda s: s.key)
 
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from hrcplan.cache import PlanCache
+from hrcplan.clock import DispatchMode
 from hrcplan.controller import Ending
 from hrcplan.errors import ExecutorError, InputError, OutputError
 from hrcplan.pipeline import planner_named
@@ -29,6 +30,7 @@ from hrcplan.sweep.specs import Inputs, RunSpec
 from hrcplan.sweep.store import RUNS_FILE, append, spec_hashes
 from hrcplan.timeline import Timeline, load_timeline
 from hrcplan.twin import domain_state_effects
+from hrcplan.worlds.simulated import DurationNoise
 
 DASK_CONNECT_S = 10
 SYNC_S = 1.0
@@ -55,11 +57,13 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
         events = _timeline(spec.timeline, inputs).events + events
     settings = Settings(sensing=sensing_of(spec.model, spec.sensing),
                         max_replans=spec.max_replans, seed=spec.seed,
-                        sensor=SensorModel(**dict(spec.sensor)))
+                        sensor=SensorModel(**dict(spec.sensor)),
+                        dispatch=DispatchMode(spec.dispatch))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
     planner = planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
                                                   seed=spec.planner_seed), cache=cache)
-    run = simulate(scenario, Timeline(events), planner, settings, domain=inputs.domain)
+    run = simulate(scenario, Timeline(events), planner, settings, domain=inputs.domain,
+                   durations=DurationNoise(spec.duration_noise))
     # Interactions are the actions with effects on an agent's state, in a domain with any.
     effects = domain_state_effects(inputs.domain)
     interactions = sum(e.action.name in effects for e in run.executed

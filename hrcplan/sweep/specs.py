@@ -63,6 +63,11 @@ class RunSpec:
     """A Sensing value; None: perfect with ``model``, none without."""
     sensor: tuple[tuple[str, float], ...] = ()
     """Noisy sensing: the SensorModel fields that differ from its defaults."""
+    duration_noise: float = field(default=0.0, repr=False)
+    """The human actions' durations' coefficient of variation (hrcplan.worlds.simulated);
+    a run with noise has it among its ``params`` too, which its digest covers."""
+    dispatch: str = field(default="links", repr=False)
+    """A DispatchMode value; other than links, it is among the ``params`` as well."""
     inputs: Inputs | None = field(default=None, repr=False, compare=False)
     """The ``scenario`` file as read (None: the worker reads it). Not part of what the run
     is: a spec's digest is of its fields and its files' contents."""
