@@ -39,7 +39,7 @@ from enum import Enum
 
 from hrcplan.belief import Belief, belief_for
 from hrcplan.clock import DispatchMode, WallClock
-from hrcplan.dispatch import END, START, Timetable, schedule
+from hrcplan.dispatch import END, START, TOLERANCE, Timetable, schedule
 from hrcplan.domain import Domain, scenario_domain
 from hrcplan.effects import Started, finish, start, unmet
 from hrcplan.estimator import EstimatorSettings
@@ -86,6 +86,8 @@ class Executed:
     action: PlanAction  # in the world's time, as it ran
     outcome: Outcome
     why: str
+    forecast: float | None = None
+    """An action that ended later than planned: when its plan is then forecast to end."""
 
     @property
     def agent(self) -> str:
@@ -313,10 +315,13 @@ class Controller:
                out: list[Command]) -> None:
         success = outcome is Outcome.SUCCEEDED
         finish(running.started, self.belief, success)
+        forecast = None
         if success and running.plan == len(self.plans) - 1:
             self.schedule.happened(running.id, END, self.time)
+            if action.duration > running.action.duration + TOLERANCE:
+                forecast = self.schedule.forecast(self.time)
         self.closed[running.id] = f"it ended at t={self.time:g}"
-        self.executed.append(Executed(running.plan, action, outcome, why))
+        self.executed.append(Executed(running.plan, action, outcome, why, forecast))
         location = action.args[self.domain.cost_location[action.name]]
         self.state_belief.outcome(action.agent, location, success, self.time)
         if not success:

@@ -128,11 +128,16 @@ def print_run(console: Console, run: Run, scenario: Scenario) -> None:
                           soft_wrap=True)
             if item.belief:
                 console.print(escape(f"planned with {item.belief}"), soft_wrap=True)
+            if item.dispatch:
+                console.print(escape(f"warning: {item.dispatch}"), soft_wrap=True)
         elif isinstance(item, Executed):
             mark = "ok    " if item.outcome is Outcome.SUCCEEDED else "FAILED"
             a = item.action
+            late = "" if item.forecast is None else f"; late: forecast makespan " \
+                f"{_num(item.forecast)}"
             console.print(escape(f"  {_at(a.end)}  {mark}  {a.pddl()} "
-                                 f"[{a.start:.2f}-{a.end:.2f}]  ({item.why})"), soft_wrap=True)
+                                 f"[{a.start:.2f}-{a.end:.2f}]  ({item.why}{late})"),
+                          soft_wrap=True)
         elif isinstance(item, StateChange):
             if item.replan:
                 seen = "sensed: replan when the running actions end"
