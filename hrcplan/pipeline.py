@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -35,6 +36,7 @@ from hrcplan.errors import (
     Unsolvable,
 )
 from hrcplan.files import write_whole
+from hrcplan.improve import ITERATIONS, improve
 from hrcplan.plan import Plan
 from hrcplan.planners import ADAPTERS, Adapter, Kairos, Options, PlannerRun, run_planner
 from hrcplan.render import render_problem
@@ -391,6 +393,43 @@ class Keeping(Around):
         if result.found is not None and result.runs:  # no run: the goal held, no files
             write_whole(where / "plan.txt", result.plan.to_val())  # the plan chosen
         return result
+
+
+@dataclass(frozen=True)
+class Improving(Around):
+    """A planner whose plan is improved by giving chains of work to other agents (see the
+    module's docstring); ``iterations``: at most this many candidates evaluated."""
+
+    planner: Planner
+    iterations: int = ITERATIONS
+    tolerance: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.iterations < 0:
+            raise ValueError("an improvement's budget is a number of candidates, 0 or more")
+
+    def key(self, request: PlanRequest) -> tuple[object, ...]:
+        return ("improving", self.iterations, self.tolerance, *self.planner.key(request))
+
+    def solve(self, request: PlanRequest) -> PlanResult:
+        result = self.planner.solve(request)
+        if result.found is None or not result.plan.actions or not self.iterations:
+            return result
+        began = time.perf_counter()
+        better = improve(request, result.plan, self.iterations, self.tolerance)
+        spent = result.planner_time_s + time.perf_counter() - began
+        if better is None:
+            return replace(result, planner_time_s=spent)
+        try:
+            verdict = validate(request.domain.text(False), result.problem, better.to_val())
+        except (InvalidPlan, PlannerTimeout) as rejected:  # the in-process model missed it
+            log.info("improving: VAL did not accept the improved plan: %s", rejected)
+            return replace(result, planner_time_s=spent)
+        if verdict.value >= result.cost - self.tolerance:
+            return replace(result, planner_time_s=spent)
+        log.info("improving: %s's plan %g -> %g", result.planner, result.cost, verdict.value)
+        return replace(result, planner=f"{result.planner}+improved", planner_time_s=spent,
+                       found=Found(better, verdict))
 
 
 PORTFOLIO = "portfolio"

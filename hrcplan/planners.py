@@ -241,6 +241,14 @@ class FastDownward(Adapter):
         return None
 
 
+class FastDownwardLama(FastDownward):
+    """Fast Downward's greedy LAMA (``lama-first``): the first plan its landmark search
+    finds, with no proof of optimality; seconds where the optimal search takes minutes."""
+
+    name = "fast-downward-lama"
+    alias = "lama-first"
+
+
 class CommandTemplate(Adapter):
     """A user's POPF/OPTIC-compatible planner, ROSPlan-style: ``"optic-clp DOMAIN PROBLEM"``."""
 
@@ -282,6 +290,7 @@ ADAPTERS: dict[str, Adapter] = {
     "kairos": Kairos(),
     "lpg": Lpg(),
     "fast-downward": FastDownward(),
+    "fast-downward-lama": FastDownwardLama(),
 }
 """The planners hrcplan installs; hrcplan.pipeline adds the portfolio of them."""
 
