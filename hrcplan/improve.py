@@ -310,62 +310,110 @@ def _split(atoms: frozenset[Atom], agent_at: str,
 
 
 class _Search:
-    """First-improvement local search over who does each chain."""
+    """First-improvement local search over who does each chain, and in which order.
+
+    A solution is the chains in an order, each with its agent; the sequence is
+    each chain's work in turn (the scheduler puts the agents' chains side by
+    side again). The candidates, in this fixed order: a chain given to another
+    agent; a chain put right after another, done by that one's agent; two
+    chains' agents swapped.
+    """
 
     def __init__(self, model: _Model, work: list[tuple[int, Step]], owners: list[str]) -> None:
         self.model = model
-        self.work = work
-        self.agents = list(model.agent_types)
-        chain_actions = [{name for c, (name, _) in work if c == i} for i in range(len(owners))]
-        self.able = [tuple(a for a in self.agents
-                           if all(model.admits(n, a) for n in names)) for names in chain_actions]
-        self.candidates = [(c, a) for c in range(len(owners)) for a in self.able[c]] + \
-            [(c, d) for c in range(len(owners)) for d in range(c + 1, len(owners))]
-        self.moves = sum(len(a) for a in self.able)
-        self.assignment = list(owners)
+        count = len(owners)
+        self.steps: list[list[Step]] = [[s for c, s in work if c == i] for i in range(count)]
+        self.able = [tuple(a for a in model.agent_types
+                           if all(model.admits(n, a) for n, _ in self.steps[i]))
+                     for i in range(count)]
+        self.phases = (
+            [("give", c, a) for c in range(count) for a in self.able[c]]
+            + [("swap", c, d) for c in range(count) for d in range(c + 1, count)],
+            [("after", c, d) for c in range(count) for d in range(count) if c != d])
+        self.candidates = self.phases[0]
+        self.solution: list[tuple[int, str]] = list(enumerate(owners))
         self.evaluated = 0
 
-    def rebuild(self, assignment: Sequence[str]) -> list[Step] | None:
-        """The sequence with each chain done by its agent in ``assignment``, the travel
-        each needs put in; None if it does not reach the goal."""
+    def rebuild(self, solution: Sequence[tuple[int, str]],
+                complete: bool = True) -> list[Step] | None:
+        """The sequence of ``solution``, the travel each work action needs put before it;
+        None if an action cannot be done or (``complete``) the goal is not reached."""
         model = self.model
         facts = set(model.request.facts)
         steps: list[Step] = []
-        for chain, (name, rest) in self.work:
-            agent = assignment[chain]
-            ground = model.domain.ground(name, (agent, *rest))
-            if not model.apply(ground, facts):
-                path = model.travel_to(agent, facts, ground)
-                if path is None or not all(model.apply(t.ground, facts) for t in path) or \
-                        not model.apply(ground, facts):
-                    return None
-                steps += [(t.ground.name, t.ground.args) for t in path]
-            steps.append((name, ground.args))
-        return steps if set(model.request.scenario.goal) <= facts else None
+        for chain, agent in solution:
+            for name, rest in self.steps[chain]:
+                ground = model.domain.ground(name, (agent, *rest))
+                if not model.apply(ground, facts):
+                    path = model.travel_to(agent, facts, ground)
+                    if path is None or not all(model.apply(t.ground, facts) for t in path) \
+                            or not model.apply(ground, facts):
+                        return None
+                    steps += [(t.ground.name, t.ground.args) for t in path]
+                steps.append((name, ground.args))
+        return steps if not complete or set(model.request.scenario.goal) <= facts else None
 
-    def _neighbour(self, index: int) -> list[str] | None:
-        """Candidate ``index`` applied to the current assignment (None: not a change)."""
-        first, second = self.candidates[index]
-        changed = list(self.assignment)
-        if index < self.moves:
-            assert isinstance(second, str)
-            if changed[first] == second:
+    def _neighbour(self, index: int) -> list[tuple[int, str]] | None:
+        """Candidate ``index`` applied to the current solution (None: no change)."""
+        kind, c, other = self.candidates[index]
+        changed = list(self.solution)
+        where = {chain: i for i, (chain, _) in enumerate(changed)}
+        agent = changed[where[c]][1]
+        if kind == "give":
+            assert isinstance(other, str)
+            if agent == other:
                 return None
-            changed[first] = second
+            changed[where[c]] = (c, other)
             return changed
-        assert isinstance(second, int)
-        a, b = changed[first], changed[second]
-        if a == b or a not in self.able[second] or b not in self.able[first]:
+        assert isinstance(other, int)
+        theirs = changed[where[other]][1]
+        if kind == "swap":
+            if agent == theirs or agent not in self.able[other] or theirs not in self.able[c]:
+                return None
+            changed[where[c]], changed[where[other]] = (c, theirs), (other, agent)
+            return changed
+        if theirs not in self.able[c] or where[c] == where[other] + 1 and agent == theirs:
             return None
-        changed[first], changed[second] = b, a
+        del changed[where[c]]
+        changed.insert(changed.index(self.solution[where[other]]) + 1, (c, theirs))
         return changed
 
+    def greedy(self) -> list[tuple[int, str]] | None:
+        """The chains in the plan's order, each given to the agent with which the
+        sequence so far is cheapest (the first such, in the scenario's order)."""
+        solution: list[tuple[int, str]] = []
+        for chain in range(len(self.steps)):
+            options = []
+            for agent in self.able[chain]:
+                steps = self.rebuild([*solution, (chain, agent)], complete=False)
+                if steps is not None:
+                    options.append((self.model.value_of_steps(steps), agent))
+            if not options:
+                return None
+            solution.append((chain, min(options, key=lambda o: o[0])[1]))
+        return solution
+
     def run(self, iterations: int) -> tuple[list[Step] | None, float]:
-        """The best sequence found and its value (None, inf: the plan cannot be rebuilt)."""
-        best = self.rebuild(self.assignment)
-        if best is None:
-            return None, float("inf")
-        value = self.model.value_of_steps(best)
+        """The best sequence found and its value (None, inf: the plan cannot be rebuilt):
+        the search from the plan's own allocation, then from the greedy one; on a tie
+        the first."""
+        found: tuple[list[Step] | None, float] = (None, float("inf"))
+        for start in (list(self.solution), self.greedy()):
+            if start is None or (steps := self.rebuild(start)) is None:
+                continue
+            self.solution = start
+            value = self.model.value_of_steps(steps)
+            for phase in (self.phases[0], self.phases[0] + self.phases[1]):
+                self.candidates = phase
+                steps, value = self._descend(steps, value, iterations)
+            if value < found[1] - 1e-9:
+                found = (steps, value)
+        return found
+
+    def _descend(self, best: list[Step], value: float,
+                 iterations: int) -> tuple[list[Step], float]:
+        """From ``best``: the candidates in turn, cyclically, each one that is cheaper
+        taken, until a whole round is not or the budget is spent."""
         index, unchanged = 0, 0
         while unchanged < len(self.candidates) and self.evaluated < iterations:
             neighbour = self._neighbour(index)
@@ -377,5 +425,5 @@ class _Search:
             if steps is None:
                 continue
             if (candidate := self.model.value_of_steps(steps)) < value - 1e-9:
-                best, value, self.assignment, unchanged = steps, candidate, neighbour, 0
+                best, value, self.solution, unchanged = steps, candidate, neighbour, 0
         return best, value

@@ -452,7 +452,7 @@ def planner_named(name: str | Adapter, options: Options | None = None, *,
 
     planner: Planner
     if name == PORTFOLIO:
-        planner = Portfolio(one(Kairos()))
+        planner = Improving(Portfolio(one(Kairos())))
         if cache is not None:
             planner = Cached(planner, cache, None)
     else:
