@@ -46,6 +46,7 @@ test: lint browser docs ## Lint, build the docs, then run the whole test suite w
 
 bench: $(STAMP) ## Benchmarks (bench/): plan quality, the speed goals before/after, overheads, sweeps
 	$(BIN)/python bench/planner_quality.py
+	cd bench && ../$(BIN)/python planner_quality.py --team
 	$(BIN)/python bench/compare.py
 	$(BIN)/python bench/plan_overhead.py
 	$(BIN)/python bench/simulator_overhead.py

@@ -24,11 +24,44 @@ from pathlib import Path
 
 import yaml
 
-from hrcplan.pipeline import Planner, Solver, planner_named, solve
-from hrcplan.planners import FastDownward, Options
+from hrcplan.pipeline import Planner, Portfolio, Solver, planner_named, solve
+from hrcplan.planners import FastDownward, Kairos, Options
 from hrcplan.scenario import load_scenario
 
 SIZES = ((2, 2), (4, 2), (6, 3), (10, 4), (14, 5), (20, 6))
+MIXED = ({"knowledge": 0}, {"knowledge": 3}, {"motivation": 6}, {"knowledge": 1})
+"""Humans in different states: one as good as the robot, one slow to learn, one unwilling."""
+SHIPPED = ("assembly", "kitchen")
+"""Shipped scenarios of other domains in the reference."""
+
+
+@dataclass(frozen=True)
+class Shape:
+    """An instance of the reference: a family member, or a shipped scenario (``shipped``)."""
+
+    boxes: int = 0
+    agents: int = 0
+    robots: int = 1
+    human_state: tuple[dict[str, float], ...] = ({"knowledge": 1},)
+    shipped: str = ""
+
+    @property
+    def name(self) -> str:
+        return self.shipped or shape_name(self.boxes, self.agents, robots=self.robots,
+                                          human_state=self.human_state)
+
+    def path(self, directory: Path) -> Path:
+        if self.shipped:
+            return Path(__file__).resolve().parent.parent / "problems" / f"{self.shipped}.yaml"
+        return write_scenario(directory, self.boxes, self.agents, robots=self.robots,
+                              human_state=self.human_state)
+
+
+SHAPES = (*(Shape(b, a) for b, a in SIZES), Shape(10, 4, robots=2), Shape(14, 5, robots=2),
+          Shape(10, 5, human_state=MIXED), Shape(20, 6, robots=2, human_state=MIXED),
+          *(Shape(shipped=name) for name in SHIPPED))
+"""The instances of bench/best_known.json: the family 2x2 to 20x6, two robots, humans in
+mixed states, and the shipped scenarios of the other domains."""
 
 
 def write_scenario(directory: Path, boxes: int, agents: int, *, robots: int = 1,
@@ -81,6 +114,8 @@ def planner_for(name: str, options: Options) -> Planner:
     """A named planner, or a bench-only configuration (``fast-downward-anytime``)."""
     if name == FastDownwardAnytime.name:
         return Solver(FastDownwardAnytime(), options)
+    if name == "portfolio-unimproved":  # the default before hrcplan.improve
+        return Portfolio(Solver(Kairos(), options))
     return planner_named(name, options)
 
 

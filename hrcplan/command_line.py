@@ -30,7 +30,7 @@ MAX_TIMEOUT_S = 7 * 24 * 3600.0
 # The planners' names and the defaults --help shows, here so that it need not import the
 # planning stage and the controller; a test holds them equal to hrcplan.pipeline's and
 # hrcplan.controller's.
-PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward")
+PLANNER_NAMES = ("portfolio", "kairos", "lpg", "fast-downward", "fast-downward-lama")
 DEFAULT_PLANNER = "portfolio"
 DEFAULT_MAX_REPLANS = 5
 UNCUT_WIDTH = 1000

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from itertools import product
 from typing import Protocol
 
@@ -372,7 +372,7 @@ class _Search:
                 return None
             changed[where[c]], changed[where[other]] = (c, theirs), (other, agent)
             return changed
-        if theirs not in self.able[c] or where[c] == where[other] + 1 and agent == theirs:
+        if theirs not in self.able[c] or (where[c] == where[other] + 1 and agent == theirs):
             return None
         del changed[where[c]]
         changed.insert(changed.index(self.solution[where[other]]) + 1, (c, theirs))

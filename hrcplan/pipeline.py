@@ -433,6 +433,9 @@ class Improving(Around):
 
 
 PORTFOLIO = "portfolio"
+IMPROVED = ("fast-downward-lama",)
+"""Planners whose plans the command line's name gives improved (hrcplan.improve): LAMA's
+first plan is far from the cheapest allocation, and what the optimal search would find."""
 PLANNER_NAMES = (PORTFOLIO, *ADAPTERS)
 DEFAULT_PLANNER = PORTFOLIO
 
@@ -455,6 +458,8 @@ def planner_named(name: str | Adapter, options: Options | None = None, *,
         planner = Improving(Portfolio(one(Kairos())))
         if cache is not None:
             planner = Cached(planner, cache, None)
+    elif name in IMPROVED:
+        planner = Improving(one(ADAPTERS[name]))
     else:
         planner = one(name if isinstance(name, Adapter) else ADAPTERS[name])
     return planner if keep is None else Keeping(planner, keep, numbered)
