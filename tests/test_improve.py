@@ -39,11 +39,11 @@ def _team(tmp_path: Path) -> Path:
     return path
 
 
-def test_the_default_gives_the_idle_robot_work_and_val_agrees(tmp_path: Path) -> None:
+def test_the_search_gives_the_idle_robot_work_and_val_agrees(tmp_path: Path) -> None:
     scenario = load_scenario(_team(tmp_path))
     alone = solve(scenario, Portfolio(Solver(Kairos(), OPTIONS)))
     assert not alone.plan.for_agent("robot")  # what the search is for
-    better = solve(scenario, planner_named("portfolio", OPTIONS))
+    better = solve(scenario, Improving(Portfolio(Solver(Kairos(), OPTIONS))))
     assert better.planner == "portfolio/kairos+improved"
     assert better.cost < alone.cost - 1
     assert better.plan.for_agent("robot") and better.plan.for_agent("human1")
@@ -63,8 +63,7 @@ def test_the_search_is_deterministic(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("level", [0, 2, 5, 10])
 def test_the_papers_plans_are_the_portfolios(level: int) -> None:
-    """On the paper's two agents the portfolio finds the cheapest plan already: the
-    default's plans, and so Table I, are the portfolio's."""
+    """On two agents the default keeps the portfolio's plans: the paper's, and Table I."""
     scenario = load_scenario(PAPER)
     state = scenario.state.with_agent("human", scenario.state.of("human").with_component(
         "knowledge", float(level), None))
@@ -99,3 +98,17 @@ def test_a_budget_is_a_number_of_candidates(tmp_path: Path) -> None:
     assert solve(scenario, Improving(kairos, iterations=0)).plan == solve(scenario, kairos).plan
     with pytest.raises(ValueError, match="number of candidates"):
         Improving(kairos, iterations=-1)
+
+
+def test_the_default_improves_a_teams_plan(tmp_path: Path) -> None:
+    """Three agents: the default's plan is the search's, cheaper than the portfolio's."""
+    path = _team(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["agents"].append({"name": "human2", "type": "human", "at": "wp2"})
+    data["init"].append("hand-free human2")
+    data["state"]["agents"]["human2"] = {"knowledge": 1}
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    scenario = load_scenario(path)
+    alone = solve(scenario, Portfolio(Solver(Kairos(), OPTIONS)))
+    default = solve(scenario, planner_named("portfolio", OPTIONS))
+    assert default.planner.endswith("+improved") and default.cost < alone.cost - 1
