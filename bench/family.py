@@ -29,7 +29,8 @@ from hrcplan.planners import FastDownward, Kairos, Options
 from hrcplan.scenario import load_scenario
 
 SIZES = ((2, 2), (4, 2), (6, 3), (10, 4), (14, 5), (20, 6))
-MIXED = ({"knowledge": 0}, {"knowledge": 3}, {"motivation": 6}, {"knowledge": 1})
+MIXED: tuple[dict[str, float], ...] = (
+    {"knowledge": 0}, {"knowledge": 3}, {"motivation": 6}, {"knowledge": 1})
 """Humans in different states: one as good as the robot, one slow to learn, one unwilling."""
 SHIPPED = ("assembly", "kitchen")
 """Shipped scenarios of other domains in the reference."""
