@@ -1,7 +1,8 @@
 """Best-known costs of team instances: the cheapest plan (VAL's value) any configuration
 found with generous time, and how it was found. Writes bench/best_known.json.
 
-Configurations: the default planner; Kairos with a patience of 1 s and of 10 s; LPG with
+Configurations: the default planner; the portfolio improved on any number of agents;
+Kairos with a patience of 1 s and of 10 s; LPG with
 seeds 1 to --lpg-seeds; Fast Downward's lama-first; and each of those plans improved
 by hrcplan.improve with a budget of 50 000 candidates. Instances: bench/family.py's
 SHAPES. Takes about 15 minutes on two busy cores.
@@ -22,7 +23,15 @@ from pathlib import Path
 from family import SHAPES, Shape
 
 from hrcplan.files import write_whole
-from hrcplan.pipeline import Improving, Planner, PlanResult, Solver, planner_named, solve
+from hrcplan.pipeline import (
+    Improving,
+    Planner,
+    PlanResult,
+    Portfolio,
+    Solver,
+    planner_named,
+    solve,
+)
 from hrcplan.planners import ADAPTERS, Kairos, Options
 from hrcplan.scenario import load_scenario
 
@@ -33,6 +42,8 @@ GENEROUS = 50_000
 def configurations(seeds: int) -> Iterator[tuple[str, int, Planner]]:
     """Each configuration's name, seed and planner."""
     yield "portfolio (the default)", 1, planner_named("portfolio", Options(timeout_s=60))
+    yield "portfolio, improved", 1, Improving(Portfolio(Solver(Kairos(), Options(timeout_s=60))),
+                                              GENEROUS)
     for patience in (1.0, 10.0):
         options = Options(timeout_s=120, patience_s=patience)
         for improved in (False, True):
