@@ -48,6 +48,7 @@ from hrcplan.command_line import (
     print_json,
     reported,
     say_error,
+    untrusted_note,
 )
 from hrcplan.errors import InputError, StdoutLost
 from hrcplan.sensing import Sensing, SensorModel
@@ -298,19 +299,17 @@ def _drive_live(controller: Controller, world: str | None, wall: WallClock | Non
     from hrcplan.report import command_note
     from hrcplan.worlds.remote import connect
 
-    errors = console(stderr=True)
-
     def note(command: Command) -> None:
         text = command_note(command)
         if text is not None:
-            errors.print(text, markup=False, soft_wrap=True)
+            untrusted_note(text)
 
     previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         with connect(world, note) as remote:
             drive(controller, remote, wall)
     except KeyboardInterrupt:
-        errors.print("interrupted: the run ended as a failure", soft_wrap=True)
+        console(stderr=True).print("interrupted: the run ended as a failure", soft_wrap=True)
         raise typer.Exit(130) from None
     finally:
         signal.signal(signal.SIGTERM, previous)
@@ -343,16 +342,13 @@ def world_command(
     from hrcplan.worlds.remote import serve
     from hrcplan.worlds.simulated import SimulatedWorld
 
-    errors = console(stderr=True)
     with reported(verbose=verbose):
         loaded = load_scenario(scenario, state)
         events = _timeline(timeline, loaded)
         model = SensorModel(sigma=sigma, delay=delay, drop=drop) if sensor else None
         try:
             serve(SimulatedWorld(loaded, events, seed, model), sys.stdin.fileno(),
-                  sys.stdout.fileno(),
-                  lambda text: errors.print(f"hrcplan world: {text}", markup=False,
-                                             soft_wrap=True))
+                  sys.stdout.fileno(), lambda text: untrusted_note(f"hrcplan world: {text}"))
         except KeyboardInterrupt:
             raise typer.Exit(130) from None
 
@@ -367,6 +363,9 @@ def serve(
     port: Annotated[int, typer.Option(
         "--port", min=0, max=65535, help="The port (0: any free one; the URL printed says "
         "which).")] = 8765,
+    allow_host: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+        "--allow-host", help="Another name (or address) of this machine the console answers "
+        "to, as browsers reach it (repeatable); it always answers to its own names.")] = None,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     timeout: TimeoutOpt = 30.0,
@@ -406,18 +405,18 @@ def serve(
         loaded = load_scenario(scenario, state)
         controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
                                 settings, clock=OperatorClock(time_scale))
-        _serve_console(controller, Robots(robot), host, port, out)
+        _serve_console(controller, Robots(robot), (host, port, allow_host or []), out)
 
 
-def _serve_console(controller: Controller, robots: Robots, host: str, port: int,
+def _serve_console(controller: Controller, robots: Robots, where: tuple[str, int, list[str]],
                    out: Path | None) -> None:
-    """``serve``'s server, until Ctrl-C; the run is kept in ``out``."""
+    """``serve``'s server on (host, port, other names), until Ctrl-C; the run is kept in
+    ``out``."""
     from hrcplan.serve import Address, ConsoleWorld, bind
     from hrcplan.serve import serve as serve_console
 
-    world = ConsoleWorld(controller, robots,
-                         lambda text: console(stderr=True).print(text, markup=False,
-                                                                   soft_wrap=True))
+    host, port, names = where
+    world = ConsoleWorld(controller, robots, untrusted_note)
     sock = bind(Address(host, port))
 
     def started(address: Address) -> None:
@@ -425,7 +424,7 @@ def _serve_console(controller: Controller, robots: Robots, host: str, port: int,
                          "(Ctrl-C stops it)", soft_wrap=True)
 
     try:
-        serve_console(world, sock, host, started)
+        serve_console(world, sock, host, started, names)
     except KeyboardInterrupt:
         raise typer.Exit(130) from None
     finally:

@@ -174,6 +174,15 @@ def fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
     raise typer.Exit(error.exit_code) from None
 
 
+def untrusted_note(text: str) -> None:
+    """A line on stderr that holds text a world, a tab or a controller sent: its control
+    characters are shown as escapes (hrcplan.messages.visible), not obeyed."""
+    from hrcplan.messages import visible
+
+    with contextlib.suppress(OSError):  # a stderr that cannot take it: the run goes on
+        console(stderr=True).print(visible(text), markup=False, soft_wrap=True)
+
+
 def say_error(error: HrcplanError) -> None:
     from rich.markup import escape
 

@@ -53,6 +53,7 @@ from hrcplan.messages import (
     State,
     Stop,
     Waiting,
+    keep,
 )
 from hrcplan.pipeline import Planner, PlanRequest, PlanStatus
 from hrcplan.plan import PlanAction
@@ -367,8 +368,8 @@ class Controller:
         before = frozenset(self.belief)
         self.belief -= set(event.delete)
         self.belief |= set(event.add)
-        why = event.why or " ".join([*(f"+({' '.join(f)})" for f in event.add),
-                                     *(f"-({' '.join(f)})" for f in event.delete)])
+        why = event.why or keep(" ".join([*(f"+({' '.join(f)})" for f in event.add),
+                                          *(f"-({' '.join(f)})" for f in event.delete)]))
         changed = self.belief != before
         replan = changed and self._due(Reason.WORLD_CHANGE, why, out)
         self.changes.append(StateChange(time, why, True, replan))

@@ -7,29 +7,86 @@ its own timers (planned starts, overdue deadlines) and on each message,
 stamped with the time it was read; ``advance`` and ``waiting`` are not used.
 Either way the run ends with the controller's ``end``; a world that closes,
 or an interrupt, ends it at once as a failure (the ``end`` is still sent).
+
+A world's facts are checked as strictly as the scenario's own (``Gate``): a
+fact the planner would refuse is answered with an error, not planned with.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from contextlib import suppress
 
 from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Rejected
 from hrcplan.errors import HrcplanError
-from hrcplan.messages import Advance, Command, Waiting
+from hrcplan.messages import Advance, Command, Event, Facts, Waiting
+from hrcplan.reading import ECHO_CHARS, Atom, listing
 from hrcplan.worlds import World
+
+
+class Gate:
+    """What a world may say of the world: facts of the domain's predicates, with the
+    scenario's agents, locations and objects as arguments of the types the predicate
+    takes (as hrcplan.domain.check_scenario checks the scenario's own facts)."""
+
+    def __init__(self, controller: Controller) -> None:
+        scenario, self.domain = controller.scenario, controller.domain
+        self.kinds: dict[str, str] = {a.name: a.kind.value for a in scenario.agents}
+        self.kinds |= {loc: self.domain.roles.location for loc in scenario.locations}
+        self.kinds |= {o.name: o.type for o in scenario.objects}
+
+    def admit(self, event: Event) -> Event:
+        """``event`` if the controller may take it; Rejected says why not."""
+        if isinstance(event, Facts):
+            for side, facts in (("add", event.add), ("delete", event.delete)):
+                for i, fact in enumerate(facts):
+                    why = self._wrong(fact)
+                    if why:
+                        raise Rejected(f"facts.{side}[{i}]: {why}")
+        return event
+
+    def _wrong(self, fact: Atom) -> str | None:
+        """What is wrong with ``fact`` (None: nothing)."""
+        domain = self.domain
+        text = " ".join(fact)
+        shown = text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS - 3] + "..."
+        arity = domain.predicates.get(fact[0])
+        if arity is None or arity != len(fact) - 1:
+            return (f"({shown}) is not a fact of domain {domain.name}: its predicates are "
+                    + listing(f"{p}/{n}" for p, n in sorted(domain.predicates.items())))
+        unknown = [a for a in fact[1:] if a not in self.kinds]
+        if unknown:
+            return f"{unknown[0]!r} is not an agent, location or object of the scenario"
+        for n, (arg, allowed) in enumerate(zip(fact[1:], domain.signatures.get(fact[0], ()),
+                                               strict=False), 1):
+            kind = self.kinds[arg]
+            if allowed and "object" not in allowed and \
+                    not any(_is_a(domain.types, kind, t) for t in allowed):
+                return (f"({shown}): argument {n} of {fact[0]} must be a "
+                        f"{' or '.join(sorted(allowed))}; {arg} is a {kind}")
+        return None
+
+
+def _is_a(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
+    """Whether type ``kind`` is ``ancestor`` or below it (``types``: each one's parent)."""
+    while kind != ancestor:
+        if kind not in types:
+            return False
+        kind = types[kind]
+    return True
 
 
 def drive(controller: Controller, world: World, wall: WallClock | None = None) -> None:
     """Run until the controller ends. A closed world, a planner or input error that
     stops the program, or an interrupt ends the run too (the world still gets the
     ``end``), and the error goes on."""
+    gate = Gate(controller)
     try:
         if wall is None:
-            _virtual(controller, world)
+            _virtual(controller, world, gate)
         else:
-            _wall(controller, world, wall)
+            _wall(controller, world, wall, gate)
     except (HrcplanError, KeyboardInterrupt) as e:
         out: list[Command] = []
         why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e)
@@ -45,20 +102,20 @@ def _send(world: World, commands: Iterable[Command]) -> None:
         world.send(command)
 
 
-def _virtual(controller: Controller, world: World) -> None:
+def _virtual(controller: Controller, world: World, gate: Gate) -> None:
     while controller.end is None:
         event = world.receive(None)
         if event is None:
             continue
         try:
-            commands = controller.handle(event)
+            commands = controller.handle(gate.admit(event))
         except Rejected as e:
             world.reject(str(e))
             continue
         _send(world, commands)
 
 
-def _wall(controller: Controller, world: World, clock: WallClock) -> None:
+def _wall(controller: Controller, world: World, clock: WallClock, gate: Gate) -> None:
     def now() -> float:
         return max(clock(), controller.time)
 
@@ -79,7 +136,7 @@ def _wall(controller: Controller, world: World, clock: WallClock) -> None:
             if event.type != "stop":
                 event = event.model_copy(update={"time": now()})
             try:
-                _send(world, controller.handle(event))
+                _send(world, controller.handle(gate.admit(event)))
             except Rejected as e:
                 world.reject(str(e))
                 continue

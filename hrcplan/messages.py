@@ -7,23 +7,88 @@ error for a message it could not use). The same models serve in process
 (``hrcplan simulate``) and on the wire (``hrcplan run``: one JSON object per
 line, UTF-8, the fields named as here). World messages are checked strictly:
 an unknown field, a number given as a string, a negative or non-finite time is
-an error. Times are in the world's time units (the domain's durations).
+an error, and numbers follow the input files' rules (hrcplan.reading: at most
+MAX_VALUE, 0 or at least MIN_MAGNITUDE). Times are in the world's time units
+(the domain's durations). Names are at most MAX_NAME characters; free text
+(``why``) is kept cut to MAX_WHY characters. ``visible`` is how such text
+reaches a terminal.
 """
 
 from __future__ import annotations
 
+import re
 from enum import Enum
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    TypeAdapter,
+    ValidationError,
+)
 
-from hrcplan.inputs import StateValues
+from hrcplan.inputs import StateValues, problem
+from hrcplan.reading import MAX_NAME, MAX_VALUE, MIN_MAGNITUDE, cut
 from hrcplan.state import Change
 
-Time = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Value = Annotated[float, Field(ge=0, allow_inf_nan=False)]
-Text = Annotated[str, Field(max_length=10_000)]
-Fact = Annotated[tuple[str, ...], Field(min_length=1)]
+MAX_TIME = 1e12
+"""The latest time a world's message may give. Times reach no planner (a plan starts
+at 0), so they may pass MAX_VALUE, as a clock's seconds since 1970 do (the wall
+clock ignores them); a float this large still counts milliseconds exactly."""
+MAX_STAMP = 1e15
+"""The latest time or duration of a controller's message a world takes: a sum of two
+stays finite."""
+MAX_WHY = 1000
+"""Characters of a message's free text (``why``) kept; the rest is cut, and counted."""
+
+
+def _at_most(high: float) -> AfterValidator:
+    """A number (already finite, at least 0) of at most ``high``, and 0 or at least
+    MIN_MAGNITUDE: a planner reads a bounded number of digits."""
+
+    def check(value: float) -> float:
+        if value > high:
+            raise problem(f"{cut(value)} is outside [0, {high:g}]")
+        if 0 < value < MIN_MAGNITUDE:
+            raise problem(f"{value!r} is too small: give 0 or at least {MIN_MAGNITUDE:g}")
+        return value
+
+    return AfterValidator(check)
+
+
+def keep(text: str) -> str:
+    """Free text as a run keeps it: at most MAX_WHY characters, and how many were cut."""
+    if len(text) <= MAX_WHY:
+        return text
+    return f"{text[:MAX_WHY]}... [{len(text) - MAX_WHY} more characters cut]"
+
+
+_HIDDEN = re.compile("[\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
+def visible(text: str) -> str:
+    """Text a world or a tab sent, as it may reach a terminal: control characters (ESC
+    and OSC sequences, BEL, newlines) and bidirectional overrides as escapes (``\\x1b``),
+    so that it cannot move the cursor, retitle the window or fake a line."""
+    return _HIDDEN.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
+
+
+Time = Annotated[float, Field(ge=0, allow_inf_nan=False), _at_most(MAX_TIME)]
+Value = Annotated[float, Field(ge=0, allow_inf_nan=False), _at_most(MAX_VALUE)]
+Text = Annotated[str, Field(max_length=MAX_NAME)]
+"""A name: an action's id, an agent, a location, a fact's predicate or argument."""
+Why = Annotated[str, AfterValidator(keep)]
+Fact = Annotated[tuple[Text, ...], Field(min_length=1)]
+Capacity = Annotated[
+    Annotated[Value, Tag("everywhere")] | Annotated[dict[Text, Value], Tag("per location")],
+    Discriminator(lambda v: "per location" if isinstance(v, dict) else "everywhere")]
+"""One number for everywhere, or a number per location (``default``: the others)."""
+Stamp = Annotated[float, Field(ge=0, le=MAX_STAMP, allow_inf_nan=False)]
+"""A time or duration of a controller's message."""
 
 
 class Reason(str, Enum):
@@ -54,7 +119,7 @@ class Done(Message):
     id: Text
     outcome: Outcome
     time: Time | None = None
-    why: Text | None = None
+    why: Why | None = None
 
 
 class State(Message):
@@ -67,8 +132,8 @@ class State(Message):
     time: Time | None = None
     knowledge: Value | None = None
     motivation: Value | None = None
-    capacity: Value | dict[str, Value] | None = None
-    why: Text | None = None
+    capacity: Capacity | None = None
+    why: Why | None = None
 
     def changes(self) -> tuple[Change, ...]:
         """The message as changes of the state, in the order they apply."""
@@ -90,7 +155,7 @@ class Facts(Message):
     time: Time | None = None
     add: tuple[Fact, ...] = ()
     delete: tuple[Fact, ...] = ()
-    why: Text | None = None
+    why: Why | None = None
 
 
 class Advance(Message):
@@ -102,7 +167,7 @@ class Advance(Message):
 
 class Stop(Message):
     type: Literal["stop"] = "stop"
-    why: Text | None = None
+    why: Why | None = None
 
 
 Event = Annotated[Union[Done, State, Facts, Advance, Stop], Field(discriminator="type")]  # noqa: UP007
@@ -118,8 +183,8 @@ class Action(Message):
     agent: str
     name: str
     args: tuple[str, ...]
-    start: float
-    duration: float
+    start: Stamp
+    duration: Stamp
 
 
 class Plan(Message):
@@ -127,7 +192,7 @@ class Plan(Message):
     index: int
     reason: Reason
     why: str
-    time: float
+    time: Stamp
     cost: float
     actions: tuple[Action, ...]
 
@@ -140,8 +205,8 @@ class Dispatch(Message):
     agent: str
     name: str
     args: tuple[str, ...]
-    time: float
-    duration: float
+    time: Stamp
+    duration: Stamp
 
 
 class Cancel(Message):
@@ -149,7 +214,7 @@ class Cancel(Message):
 
     type: Literal["cancel"] = "cancel"
     ids: tuple[str, ...]
-    time: float
+    time: Stamp
     why: str
 
 
@@ -158,13 +223,13 @@ class Waiting(Message):
     ``until`` (a planned start, an overdue deadline), or only on the world's next event."""
 
     type: Literal["waiting"] = "waiting"
-    time: float
-    until: float | None
+    time: Stamp
+    until: Stamp | None
 
 
 class End(Message):
     type: Literal["end"] = "end"
-    time: float
+    time: Stamp
     success: bool
     why: str
     replans: int

@@ -23,19 +23,20 @@ import asyncio
 import contextlib
 import errno
 import heapq
+import logging
 import math
 import queue
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from enum import Enum
 from importlib import resources
 from typing import TYPE_CHECKING, Any
 
 from hrcplan.clock import WallClock
-from hrcplan.controller import Controller
+from hrcplan.controller import Controller, Run
 from hrcplan.errors import HrcplanError, WorldError
 from hrcplan.live import drive
 from hrcplan.messages import (
@@ -51,6 +52,7 @@ from hrcplan.messages import (
     dump,
     parse_event,
 )
+from hrcplan.netguard import HostCheck, Once, guarded_http, loop_errors, own_names
 from hrcplan.report import run_json
 from hrcplan.scenario import AgentKind, Scenario
 
@@ -61,7 +63,6 @@ MAX_MESSAGE = 64 * 1024
 """The largest WebSocket message read, in bytes (a protocol message is far smaller)."""
 MAX_QUEUED = 1000
 """World messages waiting for the controller at most; more are answered with an error."""
-LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
 class Robots(str, Enum):
@@ -124,7 +125,10 @@ class ConsoleWorld:
         self.clients: set[_Client] = set()
         self.log: list[str] = []  # every message sent to the clients so far, in order
         self.thread: threading.Thread | None = None
-        self.snapshot: dict[str, object] = run_json(controller.so_far())
+        # The run as of the controller's last step, built into run.json only when asked for:
+        # building it on every message would make each message cost more than the last.
+        self.view: Run = controller.so_far()
+        self._json: tuple[Run, dict[str, object]] | None = None
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
         self._completions: list[tuple[float, str]] = []  # (time.monotonic() it ends, action id)
@@ -208,7 +212,7 @@ class ConsoleWorld:
                 self.send(command)
         finally:
             self._accepted()
-            self.snapshot = run_json(self.controller.so_far())
+            self.view = self.controller.so_far()
         end = self.controller.end
         if end is not None:
             how = "success" if end.success else "failure"
@@ -216,7 +220,7 @@ class ConsoleWorld:
 
     def receive(self, timeout: float | None) -> Event | None:
         self._accepted()
-        self.snapshot = run_json(self.controller.so_far())
+        self.view = self.controller.so_far()
         if timeout is not None and not math.isfinite(timeout):
             timeout = None  # waiting for an action that is never overdue
         deadline = None if timeout is None else time.monotonic() + timeout
@@ -243,7 +247,7 @@ class ConsoleWorld:
 
     def send(self, command: Command) -> None:
         self._accepted()
-        self.snapshot = run_json(self.controller.so_far())
+        self.view = self.controller.so_far()
         if isinstance(command, Dispatch) and self.robots is Robots.SIMULATED and \
                 command.agent in self.robot_agents:
             # The robot starts it as it gets it: after the planning that preceded it.
@@ -278,6 +282,13 @@ class ConsoleWorld:
             self.loop.call_soon_threadsafe(function, *args)
 
     # -- what the page reads -------------------------------------------------------------------
+
+    def snapshot(self) -> dict[str, object]:
+        """The run so far as ``hrcplan simulate --json`` writes it (``/run.json``)."""
+        view, built = self.view, self._json
+        if built is None or built[0] is not view:
+            built = self._json = (view, run_json(view))
+        return built[1]
 
     def info(self) -> dict[str, object]:
         """The scenario and settings the page is built from, and the run's time now."""
@@ -326,11 +337,11 @@ async def _hear(websocket: WebSocket, world: ConsoleWorld, client: _Client) -> N
         world.hear(client, text)
 
 
-def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
-    """The console's ASGI application: ``/``, ``/api/console``, ``/run.json``, ``/ws``."""
+def app(world: ConsoleWorld, names: frozenset[str]) -> Any:
+    """The console's ASGI application: ``/``, ``/api/console``, ``/run.json``, ``/ws``,
+    for requests to ``names`` only (hrcplan.netguard)."""
     from starlette.applications import Starlette
     from starlette.middleware import Middleware
-    from starlette.middleware.trustedhost import TrustedHostMiddleware
     from starlette.requests import Request
     from starlette.responses import HTMLResponse, JSONResponse, Response
     from starlette.routing import Route, WebSocketRoute
@@ -345,16 +356,10 @@ def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
         return JSONResponse(world.info(), headers={"Cache-Control": "no-store"})
 
     async def run(request: Request) -> Response:
-        return JSONResponse(world.snapshot, headers={"Cache-Control": "no-store"})
+        return JSONResponse(world.snapshot(), headers={"Cache-Control": "no-store"})
 
     async def ws(websocket: WebSocket) -> None:
-        origin = websocket.headers.get("origin")
-        host = websocket.headers.get("host", "")
-        # A page of another site open in the operator's browser must not drive the run.
-        if origin is not None and origin.split("://", 1)[-1] != host:
-            await websocket.close(code=1008, reason="another site's page may not connect")
-            return
-        await websocket.accept()
+        await websocket.accept()  # its Host and Origin checked (hrcplan.netguard)
         client = world.join()
 
         async def forward() -> None:
@@ -376,7 +381,7 @@ def app(world: ConsoleWorld, trusted_hosts: list[str]) -> Any:
     return Starlette(
         routes=[Route("/", index), Route("/api/console", console), Route("/run.json", run),
                 WebSocketRoute("/ws", ws)],
-        middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=trusted_hosts)],
+        middleware=[Middleware(HostCheck, names=names)],
     )
 
 
@@ -406,19 +411,26 @@ def bind(address: Address) -> socket.socket:
 
 
 def serve(world: ConsoleWorld, sock: socket.socket, host: str,
-          started: Callable[[Address], None]) -> None:
-    """Serve the console on ``sock`` until interrupted; the run is stopped on the way out."""
+          started: Callable[[Address], None], allowed: Iterable[str] = ()) -> None:
+    """Serve the console on ``sock`` (listening on ``host``) until interrupted, to this
+    machine's names and ``allowed``; the run is stopped on the way out."""
     import uvicorn
 
     port = sock.getsockname()[1]
-    # Only this machine's names: a page cannot reach the console by rebinding its own.
-    hosts = ["*"] if host not in LOOPBACK else ["127.0.0.1", "localhost", "[::1]", "::1"]
-    config = uvicorn.Config(app(world, hosts), log_level="warning", lifespan="off",
-                            ws="websockets-sansio", ws_max_size=MAX_MESSAGE, access_log=False)
+    config = uvicorn.Config(app(world, own_names(host, allowed)), log_level="warning",
+                            lifespan="off", http=guarded_http(), ws="websockets-sansio",
+                            ws_max_size=MAX_MESSAGE, access_log=False,
+                            timeout_keep_alive=5)
+    logging.getLogger("uvicorn.error").addFilter(Once())
     server = uvicorn.Server(config)
+
+    async def main() -> None:
+        asyncio.get_running_loop().set_exception_handler(loop_errors(world.note))
+        await server.serve(sockets=[sock])
+
     started(Address(host, port))
     try:
-        server.run(sockets=[sock])
+        asyncio.run(main())
     finally:
         world.stop("the console server stopped", wait_s=5.0)
         sock.close()

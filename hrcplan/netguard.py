@@ -1,0 +1,196 @@
+"""The console's edge on the network: who may connect, how many, for how long.
+
+- **Names.** The console answers only requests whose ``Host`` is one of this
+  machine's own names or addresses (its host name, its fully qualified name,
+  what they resolve to, the address it listens on, loopback) or a name the
+  operator allowed (``--allow-host``), whatever address it listens on: a page
+  of another site cannot rebind its own name to the console's address and
+  read or drive the run (DNS rebinding). A WebSocket's ``Origin``, if it has
+  one, must be the page the console served: the same host and port as its
+  ``Host``, and an allowed name.
+- **Connections.** At most MAX_CONNECTIONS at once (those above are closed as
+  they come), and a request must arrive whole within REQUEST_S seconds of the
+  connection opening (or of the previous response): connections that send
+  nothing, or trickle, cannot hold the console.
+- **Errors** of the server (a refused connection, a request that is not HTTP,
+  an accept that fails) are told once each, never as tracebacks.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import socket
+from collections.abc import Callable, Iterable
+from contextlib import suppress
+from typing import Any
+from urllib.parse import urlsplit
+
+from hrcplan.reading import cut
+
+MAX_CONNECTIONS = 64
+"""Connections at once: a console has a few tabs and a bridge, each with one WebSocket."""
+REQUEST_S = 10.0
+"""Seconds a connection has to send a whole request (head and body)."""
+LOOPBACK = ("127.0.0.1", "localhost", "::1")
+ANY_ADDRESS = ("0.0.0.0", "::", "")
+
+
+def own_names(bind: str, allowed: Iterable[str] = ()) -> frozenset[str]:
+    """The names and addresses the console answers to, listening on ``bind``, with the
+    names ``allowed`` besides."""
+    names = {*LOOPBACK, *allowed}
+    if bind not in ANY_ADDRESS:
+        names.add(bind)
+    for name in {socket.gethostname(), socket.getfqdn()}:
+        names.add(name)
+        with suppress(OSError, UnicodeError):
+            names.update(str(info[4][0]) for info in socket.getaddrinfo(name, None))
+    return frozenset(n.lower().rstrip(".") for n in names if n)
+
+
+def host_of(value: str) -> str | None:
+    """The host a ``Host`` header (or an origin's ``host:port``) names, lowercase, without
+    its port; None if it is not one."""
+    value = value.strip().lower()
+    if value.startswith("["):  # an IPv6 address, [::1]:8765
+        name, bracket, rest = value[1:].partition("]")
+        if not bracket or (rest and not (rest[:1] == ":" and rest[1:].isdigit())):
+            return None
+        return name
+    name, colon, port = value.partition(":")
+    if colon and not port.isdigit():
+        return None
+    return name.rstrip(".") or None
+
+
+def refusal(headers: list[tuple[bytes, bytes]], names: frozenset[str],
+            websocket: bool) -> str | None:
+    """Why a request with ``headers`` is not answered (None: it is)."""
+    hosts = [v.decode("latin-1") for k, v in headers if k == b"host"]
+    if len(hosts) != 1:
+        return "a request needs one Host header"
+    host = host_of(hosts[0])
+    if host is None or host not in names:
+        shown = cut(hosts[0])
+        return (f"this console does not answer to the name {shown}; if that is a name of "
+                "this machine, start it with --allow-host NAME")
+    origins = [v.decode("latin-1") for k, v in headers if k == b"origin"]
+    if websocket and origins:
+        origin = urlsplit(origins[0])
+        if len(origins) > 1 or origin.scheme not in ("http", "https") or \
+                origin.netloc.lower() != hosts[0].strip().lower():
+            return "another site's page may not connect"
+    return None
+
+
+class HostCheck:
+    """ASGI middleware: requests (HTTP and WebSocket) to a name the console does not
+    answer to are refused (400; a WebSocket is closed before it opens)."""
+
+    def __init__(self, app: Any, names: frozenset[str]) -> None:
+        self.app, self.names = app, names
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        if scope["type"] in ("http", "websocket"):
+            why = refusal(scope["headers"], self.names, scope["type"] == "websocket")
+            if why is not None:
+                await _refuse(scope, receive, send, why)
+                return
+        await self.app(scope, receive, send)
+
+
+async def _refuse(scope: Any, receive: Any, send: Any, why: str) -> None:
+    from starlette.responses import PlainTextResponse
+    from starlette.websockets import WebSocket
+
+    if scope["type"] == "websocket":
+        await WebSocket(scope, receive, send).close(code=1008, reason=why[:120])
+    else:
+        await PlainTextResponse(why, status_code=400)(scope, receive, send)
+
+
+def guarded_http() -> type[asyncio.Protocol]:
+    """uvicorn's HTTP/1.1 protocol with the console's bounds on connections and time."""
+    import h11
+    from uvicorn.protocols.http.h11_impl import H11Protocol
+
+    waiting = (h11.IDLE, h11.SEND_BODY)  # the client's request is not in yet
+
+    class Guarded(H11Protocol):
+        """At most MAX_CONNECTIONS at once; a request in within REQUEST_S seconds."""
+
+        timer: asyncio.TimerHandle | None = None
+
+        def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
+            super().connection_made(transport)
+            if len(self.connections) > MAX_CONNECTIONS:
+                self.logger.warning("more than %d connections at once: the others are closed "
+                                    "as they come", MAX_CONNECTIONS)
+                transport.abort()
+                return
+            self.watch()
+
+        def data_received(self, data: bytes) -> None:
+            super().data_received(data)
+            self.watch()
+
+        def on_response_complete(self) -> None:
+            super().on_response_complete()
+            self.watch()
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            if self.timer is not None:
+                self.timer.cancel()
+                self.timer = None
+            super().connection_lost(exc)
+
+        def watch(self) -> None:
+            """Start the clock for a request that has not come in whole, or stop it."""
+            expecting = self.conn.their_state in waiting and not self.transport.is_closing()
+            if expecting and self.timer is None:
+                self.timer = self.loop.call_later(REQUEST_S, self.too_slow)
+            elif not expecting and self.timer is not None:
+                self.timer.cancel()
+                self.timer = None
+
+        def too_slow(self) -> None:
+            self.timer = None
+            if self.conn.their_state in waiting and not self.transport.is_closing():
+                self.transport.close()
+
+    return Guarded
+
+
+class Once(logging.Filter):
+    """Each message of a logger once: a flood of bad connections is one line each kind."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.seen: set[str] = set()
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        key = str(record.msg)
+        if key in self.seen:
+            return False
+        self.seen.add(key)
+        record.exc_info = record.exc_text = None  # the line, not a traceback
+        return True
+
+
+def loop_errors(note: Callable[[str], None]) -> Callable[[asyncio.AbstractEventLoop,
+                                                            dict[str, Any]], None]:
+    """An event loop's exception handler that tells ``note`` each kind of error once
+    (an accept that fails for want of file descriptors repeats every second)."""
+    seen: set[str] = set()
+
+    def handle(loop: asyncio.AbstractEventLoop, context: dict[str, Any]) -> None:
+        error = context.get("exception")
+        what = str(context.get("message", "an error"))
+        key = f"{what} {type(error).__name__}"
+        if key not in seen:
+            seen.add(key)
+            note(f"hrcplan serve: {what}" + (f": {error}" if error is not None else "")
+                 + " (said once)")
+
+    return handle
