@@ -224,7 +224,8 @@ class Waiting(Message):
 
     type: Literal["waiting"] = "waiting"
     time: Stamp
-    until: Stamp | None
+    until: Annotated[float, Field(ge=0)] | None
+    """Infinite on the wall clock when nothing can be overdue (the console's clock)."""
 
 
 class End(Message):

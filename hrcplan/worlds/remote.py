@@ -11,6 +11,7 @@ simulated one: ``hrcplan world``) speak the protocol on stdin/stdout.
 from __future__ import annotations
 
 import errno
+import math
 import os
 import select
 import shlex
@@ -31,6 +32,7 @@ from hrcplan.messages import (
     Stop,
     Waiting,
     dump,
+    keep,
     parse_command,
     parse_event,
 )
@@ -270,8 +272,11 @@ def serve(world: World, source: int, sink: int, note: Callable[[str], None]) -> 
                 note(f"controller line {line}: {e}; ignored")
                 continue
             if isinstance(command, Error):
-                note(f"the controller could not use line {command.line}: {command.error}")
+                note(f"the controller could not use line {command.line}: "
+                     f"{keep(command.error)}")
                 continue
+            if isinstance(command, Waiting) and not math.isfinite(command.until or 0.0):
+                command = Waiting(time=command.time, until=None)  # no time it is due by
             world.send(command)
             if isinstance(command, End):
                 return
