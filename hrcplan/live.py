@@ -63,7 +63,7 @@ class Gate:
             kind = self.kinds[arg]
             if allowed and "object" not in allowed and \
                     not any(_is_a(domain.types, kind, t) for t in allowed):
-                return (f"({shown}): argument {n} of {fact[0]} must be a "
+                return (f"({shown}): argument {n} of {fact[0]} must be of type "
                         f"{' or '.join(sorted(allowed))}; {arg} is a {kind}")
         return None
 

@@ -33,15 +33,13 @@ MAX_CONNECTIONS = 64
 REQUEST_S = 10.0
 """Seconds a connection has to send a whole request (head and body)."""
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
-ANY_ADDRESS = ("0.0.0.0", "::", "")
 
 
 def own_names(bind: str, allowed: Iterable[str] = ()) -> frozenset[str]:
     """The names and addresses the console answers to, listening on ``bind``, with the
     names ``allowed`` besides."""
-    names = {*LOOPBACK, *allowed}
-    if bind not in ANY_ADDRESS:
-        names.add(bind)
+    # The address listened on itself too, 0.0.0.0 included: it is the URL printed.
+    names = {*LOOPBACK, *allowed, bind}
     for name in {socket.gethostname(), socket.getfqdn()}:
         names.add(name)
         with suppress(OSError, UnicodeError):

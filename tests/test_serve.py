@@ -62,7 +62,7 @@ def served(*args: str | Path, scenario: Path = PAPER) -> Iterator[Server]:
     if selector.select(START_S):
         line = process.stdout.readline()
     selector.close()
-    found = re.search(r"http://127\.0\.0\.1:\d+/", line)
+    found = re.search(r"http://[0-9.]+:\d+/", line)
     if found is None:
         process.kill()
         _, err = process.communicate(timeout=10)
@@ -143,6 +143,9 @@ def test_bad_messages_are_answered_to_their_sender_only() -> None:
         json.dumps({"type": "advance", "time": 5}),
         json.dumps({"type": "facts", "add": [["at", "blue", "mars"]]}),
         json.dumps([1, 2]),
+        # Each would end the run for every tab if the planner got it.
+        json.dumps({"type": "facts", "add": [["at", "wp1", "wp2"]]}),
+        json.dumps({"type": "state", "agent": "human", "knowledge": 1e-300}),
     ]
     with served("--time-scale", "10") as server, connect(server.ws) as a, \
             connect(server.ws) as b:
@@ -157,7 +160,7 @@ def test_bad_messages_are_answered_to_their_sender_only() -> None:
         assert sorted(e["line"] for e in errors) == list(range(1, len(bad) + 2))
         text = " | ".join(e["error"] for e in errors)
         for expected in ("nobody", "outside", "wp9", "valid number", "p7-1", "outcome", "advance",
-                         "mars", "UTF-8"):
+                         "mars", "UTF-8", "argument 1 of at", "too small"):
             assert expected in text
         time.sleep(0.3)
         others = []
@@ -239,6 +242,34 @@ def test_only_this_site_and_this_machine() -> None:
         assert refused.value.code == 400
         with connect(server.ws, origin=Origin(server.url.rstrip("/"))) as ws:
             assert json.loads(ws.recv(timeout=10))["type"] == "plan"
+
+
+def _handshake(port: int, host: str) -> bytes:
+    """The status line of a WebSocket handshake to /ws with ``host`` as its Host."""
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as conn:
+        conn.sendall(f"GET /ws HTTP/1.1\r\nHost: {host}\r\nUpgrade: websocket\r\n"
+                     "Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                     "Sec-WebSocket-Version: 13\r\n\r\n".encode())
+        return conn.recv(200).split(b"\r\n", 1)[0]
+
+
+def test_on_every_address_only_this_machines_names() -> None:
+    """Listening on all addresses, the console still answers only its own names (and those
+    allowed): a page cannot rebind its name to the console's address."""
+    with served("--host", "0.0.0.0", "--allow-host", "console.test") as server:
+        port = int(server.url.rstrip("/").rsplit(":", 1)[1])
+        for host in ("evil.example", "evil.example.", "127.0.0.1.evil.example"):
+            with pytest.raises(urllib.error.HTTPError) as refused:
+                server.get("/api/console", Host=f"{host}:{port}")
+            assert refused.value.code == 400
+            assert "--allow-host" in refused.value.read().decode()
+            assert _handshake(port, f"{host}:{port}") == b"HTTP/1.1 403 Forbidden"
+        for host in ("console.test", "localhost", "127.0.0.1", socket.gethostname()):
+            assert server.get("/api/console", Host=f"{host}:{port}")["scenario"] == "paper"
+        assert _handshake(port, f"localhost:{port}") == b"HTTP/1.1 101 Switching Protocols"
+        with pytest.raises(InvalidStatus):  # this machine, another port: another site
+            connect(f"ws://127.0.0.1:{port}/ws", origin=Origin("http://127.0.0.1:1"),
+                    open_timeout=5)
 
 
 def test_a_port_in_use_is_a_clear_error() -> None:
