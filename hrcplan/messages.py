@@ -179,7 +179,7 @@ Event = Annotated[Union[Done, State, Facts, Advance, Stop], Field(discriminator=
 class Action(Message):
     """A planned action, in the world's time."""
 
-    id: str
+    id: Text
     agent: str
     name: str
     args: tuple[str, ...]
@@ -201,7 +201,7 @@ class Dispatch(Message):
     """Start this action now."""
 
     type: Literal["dispatch"] = "dispatch"
-    id: str
+    id: Text  # a world answers with a done of this id
     agent: str
     name: str
     args: tuple[str, ...]
@@ -277,13 +277,23 @@ def dump(message: Message) -> str:
 
 
 def _explain(error: ValidationError) -> str:
+    """The first three failures; what they quote of the line (a field's name, a ``type``)
+    cut, so that an answer is never much longer than this."""
     parts = []
-    for item in error.errors()[:3]:
-        where = ".".join(str(p) for p in item["loc"])
-        message = item["msg"]
+    for item in error.errors(include_input=False)[:3]:
+        where = ".".join(_short(str(p)) for p in item["loc"])
+        message = _short(item["msg"], 200)
         if item["type"] == "union_tag_not_found":
             message = "no 'type' field: every message is a JSON object with a 'type'"
+        elif item["type"] == "union_tag_invalid":
+            ctx = item.get("ctx", {})
+            message = (f"type {_short(str(ctx.get('tag')))!r} does not match any of the "
+                       f"expected tags: {ctx.get('expected_tags')}")
         elif item["type"] == "model_type" or item["type"] == "dict_type":
             message = "expected a JSON object"
         parts.append(f"{where}: {message}" if where else message)
     return "; ".join(parts)
+
+
+def _short(text: str, most: int = MAX_NAME) -> str:
+    return text if len(text) <= most else f"{text[:most - 3]}..."
