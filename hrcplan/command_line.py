@@ -179,8 +179,11 @@ def untrusted_note(text: str) -> None:
     characters are shown as escapes (hrcplan.messages.visible), not obeyed."""
     from hrcplan.messages import visible
 
-    with contextlib.suppress(OSError):  # a stderr that cannot take it: the run goes on
-        console(stderr=True).print(visible(text), markup=False, soft_wrap=True)
+    # Plainly written: it must get out whole even when the process is out of file
+    # descriptors (the console's accept errors), where rich's printing can stop midway.
+    with contextlib.suppress(OSError, ValueError):  # a stderr that cannot take it: go on
+        sys.stderr.write(visible(text) + "\n")
+        sys.stderr.flush()
 
 
 def say_error(error: HrcplanError) -> None:

@@ -8,10 +8,12 @@
   read or drive the run (DNS rebinding). A WebSocket's ``Origin``, if it has
   one, must be the page the console served: the same host and port as its
   ``Host``, and an allowed name.
-- **Connections.** At most MAX_CONNECTIONS at once (those above are closed as
-  they come), and a request must arrive whole within REQUEST_S seconds of the
-  connection opening (or of the previous response): connections that send
-  nothing, or trickle, cannot hold the console.
+- **Connections.** At most MAX_CONNECTIONS at once (and half the process's
+  file descriptors, so that accepting never fails): one more closes the
+  oldest that has not sent its request yet (or, if all have, itself). A
+  request must arrive whole within REQUEST_S seconds of the connection opening
+  (or of the previous response). Connections that send nothing, or trickle,
+  cannot hold the console.
 - **Errors** of the server (a refused connection, a request that is not HTTP,
   an accept that fails) are told once each, never as tracebacks.
 """
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import resource
 import socket
 from collections.abc import Callable, Iterable
 from contextlib import suppress
@@ -114,6 +117,10 @@ def guarded_http() -> type[asyncio.Protocol]:
     from uvicorn.protocols.http.h11_impl import H11Protocol
 
     waiting = (h11.IDLE, h11.SEND_BODY)  # the client's request is not in yet
+    # Below the process's file descriptors too, so that an accept never fails for want of one.
+    descriptors = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+    spare = descriptors // 2 if descriptors != resource.RLIM_INFINITY else MAX_CONNECTIONS
+    slow: dict[asyncio.Protocol, None] = {}  # connections waiting for a request, oldest first
 
     class Guarded(H11Protocol):
         """At most MAX_CONNECTIONS at once; a request in within REQUEST_S seconds."""
@@ -122,11 +129,17 @@ def guarded_http() -> type[asyncio.Protocol]:
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
             super().connection_made(transport)
-            if len(self.connections) > MAX_CONNECTIONS:
-                self.logger.warning("more than %d connections at once: the others are closed "
-                                    "as they come", MAX_CONNECTIONS)
-                transport.abort()
-                return
+            if len(self.connections) > min(MAX_CONNECTIONS, spare):
+                # The oldest connection still waiting for its request makes room: holding
+                # idle connections cannot lock the console out.
+                oldest = next(iter(slow), None)
+                self.logger.warning("more than %d connections at once: the oldest that has "
+                                    "not sent its request is closed", MAX_CONNECTIONS)
+                if oldest is None:
+                    transport.abort()
+                    return
+                slow.pop(oldest)
+                oldest.transport.abort()  # type: ignore[attr-defined]
             self.watch()
 
         def data_received(self, data: bytes) -> None:
@@ -138,9 +151,7 @@ def guarded_http() -> type[asyncio.Protocol]:
             self.watch()
 
         def connection_lost(self, exc: Exception | None) -> None:
-            if self.timer is not None:
-                self.timer.cancel()
-                self.timer = None
+            self.stop_clock()
             super().connection_lost(exc)
 
         def watch(self) -> None:
@@ -148,12 +159,19 @@ def guarded_http() -> type[asyncio.Protocol]:
             expecting = self.conn.their_state in waiting and not self.transport.is_closing()
             if expecting and self.timer is None:
                 self.timer = self.loop.call_later(REQUEST_S, self.too_slow)
-            elif not expecting and self.timer is not None:
+                slow[self] = None
+            elif not expecting:
+                self.stop_clock()
+
+        def stop_clock(self) -> None:
+            if self.timer is not None:
                 self.timer.cancel()
                 self.timer = None
+            slow.pop(self, None)
 
         def too_slow(self) -> None:
             self.timer = None
+            slow.pop(self, None)
             if self.conn.their_state in waiting and not self.transport.is_closing():
                 self.transport.close()
 

@@ -254,16 +254,18 @@ def test_connections_that_send_nothing_or_trickle_are_closed(guarded: int) -> No
     trickle.close()
 
 
-def test_connections_above_the_limit_are_closed_as_they_come(
+def test_one_connection_too_many_closes_the_oldest_idle_one(
         guarded: int, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(netguard, "REQUEST_S", 60.0)
     held = [socket.create_connection(("127.0.0.1", guarded)) for _ in range(4)]
     time.sleep(0.2)  # the server has taken them
-    extra = socket.create_connection(("127.0.0.1", guarded))
-    assert _closed(extra)
+    with socket.create_connection(("127.0.0.1", guarded)) as fine:
+        assert _closed(held[0])  # idle connections cannot lock the others out
+        fine.sendall(b"GET / HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        fine.settimeout(10)
+        assert fine.recv(100).startswith(b"HTTP/1.1 200")
     for conn in held:
         conn.close()
-    extra.close()
 
 
 def test_server_errors_are_told_once() -> None:
