@@ -19,12 +19,13 @@ import pytest
 
 from hrcplan import netguard
 from hrcplan.command_line import untrusted_note
-from hrcplan.controller import Controller, Settings
+from hrcplan.controller import Controller, Run, Settings
 from hrcplan.live import drive
 from hrcplan.messages import (
     MAX_WHY,
     Command,
     Event,
+    Stop,
     Waiting,
     keep,
     parse_event,
@@ -64,7 +65,7 @@ def test_world_numbers_and_names_follow_the_input_files_rules(line: dict[str, An
 def test_free_text_is_kept_cut_with_a_count() -> None:
     why = "é" * (MAX_WHY + 4321)
     event = parse_event(json.dumps({"type": "stop", "why": why}))
-    assert event.why == keep(why) and event.why is not None
+    assert isinstance(event, Stop) and event.why == keep(why) and event.why is not None
     assert event.why.startswith("é" * MAX_WHY) and event.why.endswith(
         "[4321 more characters cut]")
     assert keep("short") == "short"
@@ -164,10 +165,15 @@ def test_world_answers_a_bad_dispatch_as_a_protocol_error() -> None:
 
 def test_the_console_builds_run_json_only_when_asked(monkeypatch: pytest.MonkeyPatch) -> None:
     import hrcplan.serve
+    from hrcplan.report import run_json
 
-    built: list[object] = []
-    real = hrcplan.serve.run_json
-    monkeypatch.setattr(hrcplan.serve, "run_json", lambda run: built.append(run) or real(run))
+    built: list[Run] = []
+
+    def counted(run: Run) -> dict[str, object]:
+        built.append(run)
+        return run_json(run)
+
+    monkeypatch.setattr(hrcplan.serve, "run_json", counted)
     scenario = load_scenario(PAPER)
     controller = Controller(scenario, planner_named("kairos", Options(timeout_s=30)),
                             Settings(), clock=OperatorClock(10.0))
