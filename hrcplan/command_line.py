@@ -174,6 +174,18 @@ def fail(error: HrcplanError, json_output: bool, planner: str | None) -> None:
     raise typer.Exit(error.exit_code) from None
 
 
+def untrusted_note(text: str) -> None:
+    """A line on stderr that holds text a world, a tab or a controller sent: its control
+    characters are shown as escapes (hrcplan.messages.visible), not obeyed."""
+    from hrcplan.messages import visible
+
+    # Plainly written: it must get out whole even when the process is out of file
+    # descriptors (the console's accept errors), where rich's printing can stop midway.
+    with contextlib.suppress(OSError, ValueError):  # a stderr that cannot take it: go on
+        sys.stderr.write(visible(text) + "\n")
+        sys.stderr.flush()
+
+
 def say_error(error: HrcplanError) -> None:
     from rich.markup import escape
 
