@@ -262,10 +262,10 @@ def conjuncts(expr: SExpr | None) -> list[SExpr]:
 
 def untimed(expr: SExpr) -> SExpr:
     """``(at start X)``, ``(over all X)``, ``(at end X)`` -> X."""
-    return _timed(expr)[1]
+    return timed(expr)[1]
 
 
-def _timed(expr: SExpr) -> tuple[str | None, SExpr]:
+def timed(expr: SExpr) -> tuple[str | None, SExpr]:
     """The time point of ``(at start X)``, ``(over all X)``, ``(at end X)``, and X."""
     if isinstance(expr, list) and len(expr) == 3 and isinstance(expr[0], str) and \
             isinstance(expr[1], str) and (expr[0], expr[1]) in _TIMED:
@@ -390,7 +390,7 @@ def _literals(action: str, expr: SExpr | None, point: str | None, points: tuple[
     positive: dict[str, set[Atom]] = {when: set() for when in points}
     negative: dict[str, set[Atom]] = {when: set() for when in points}
     for part in conjuncts(expr):
-        when, body = _timed(part) if point is None else (point, part)
+        when, body = timed(part) if point is None else (point, part)
         if when not in points:
             raise at(path, part, f"action {action}: {_brief(part)} needs a time point: "
                      f"{', '.join(f'at {p}' if p != 'over' else 'over all' for p in points)}")
@@ -428,7 +428,7 @@ def check_literals(source: DurativeSource, path: Path) -> None:
         parts = [p for key in (":condition", ":precondition", ":effect")
                  for p in conjuncts(keyword(action, key))]
         for literal, _ in (each for part in parts
-                           for each in _each_literal(name, _timed(part)[1], path)):
+                           for each in _each_literal(name, timed(part)[1], path)):
             head = str(literal[0])
             if head == "=":  # (not (= ?a ?b)): equality, PDDL's own
                 continue

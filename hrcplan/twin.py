@@ -34,6 +34,8 @@ from hrcplan.durative import (
     parameters,
     read_durative,
     show,
+    timed,
+    types_of,
     untimed,
 )
 from hrcplan.errors import DomainError
@@ -220,32 +222,191 @@ def classical_twin(source: DurativeSource, terms: Mapping[str, CostTerm],
         name = str(action[1])
         lines.append(f"    (cost-{name} ?a - {agent_type} ?l - {location_type}) - number")
     lines.append("    (total-cost) - number)")
+    types = types_of(source)
+    compressed = {str(action[1]): _compressed(action, types, path) for action in source.actions}
+    _check_windows(compressed, path)
     for action in source.actions:
         name = str(action[1])
         params = parameters(action)
         agent, where = params[0][0], params[terms[name].location][0]
-        conditions = [untimed(c) for c in conjuncts(keyword(action, ":condition")
-                                                      or keyword(action, ":precondition"))]
-        unique = list(dict.fromkeys(show(c) for c in conditions))
-        effects = [show(untimed(e)) for e in conjuncts(keyword(action, ":effect"))
-                   if not _is_total_cost(untimed(e))]
-        # A fact taken at the start and given back at the end (an agent's hands
-        # while it works) is unchanged by the instantaneous action.
-        effects = list(dict.fromkeys(e for e in effects
-                                     if not (e.startswith("(not ") and e[5:-1] in effects)))
-        numeric = [e for e in effects if e.split(" ", 1)[0].lstrip("(") in
-                   ("increase", "decrease", "assign", "scale-up", "scale-down")]
-        if numeric:
-            raise DomainError(f"{path}: action {name} has the numeric effect {numeric[0]}, which a "
-                              "classical twin cannot carry; write classical.pddl by hand, or "
-                              "use a temporal planner")
-        effects.append(f"(increase (total-cost) (cost-{name} {agent} {where}))")
+        twin = compressed[name]
+        effects = [*twin.effects, f"(increase (total-cost) (cost-{name} {agent} {where}))"]
         lines += [f"  (:action {name}",
                   f"    :parameters ({' '.join(f'{v} - {t}' for v, t in params)})",
-                  f"    :precondition (and {' '.join(unique)})",
+                  f"    :precondition (and {' '.join(twin.precondition)})",
                   f"    :effect (and {' '.join(effects)}))"]
     lines[-1] += ")"
     return "\n".join(lines) + "\n"
+
+
+@dataclass(frozen=True)
+class _Part:
+    """One part of an action's condition or effect: its time point (an instantaneous
+    action's conditions are at start, its effects at end), the part as written, and,
+    for a literal, its atom and whether it is negated (None: a numeric part)."""
+
+    when: str
+    expr: SExpr
+    atom: list[SExpr] | None
+    negated: bool
+
+
+def _parts(expr: SExpr | None, point: str | None) -> list[_Part]:
+    found = []
+    for part in conjuncts(expr):
+        when, body = timed(part) if point is None else (point, part)
+        for item in conjuncts(body):
+            negated = isinstance(item, list) and len(item) == 2 and item[0] == "not"
+            atom = item[1] if negated and isinstance(item, list) else item
+            literal = isinstance(atom, list) and bool(atom) and atom[0] not in _NOT_FACTS
+            found.append(_Part(str(when), item, atom if literal and isinstance(atom, list)
+                               else None, negated))
+    return found
+
+
+_NOT_FACTS = ("=", "<", ">", "<=", ">=", "assign", "increase", "decrease", "scale-up",
+              "scale-down")
+"""Heads of what no effect of a literal changes: equality, comparisons, numeric effects."""
+
+
+@dataclass(frozen=True)
+class _Aliasing:
+    """Which two atoms of one action may be the same fact once the action is grounded:
+    their arguments pairwise the same term, or variables that one object can bind
+    (of types on one line of the hierarchy, not declared different by a
+    ``(not (= ?x ?y))``), or a variable and a constant."""
+
+    kinds: Mapping[str, str]
+    types: Mapping[str, str]
+    distinct: frozenset[frozenset[str]]
+
+    def may_equal(self, a: list[SExpr], b: list[SExpr]) -> bool:
+        return len(a) == len(b) and a[0] == b[0] and all(
+            self._may_bind(str(x), str(y)) for x, y in zip(a[1:], b[1:], strict=True))
+
+    def _may_bind(self, x: str, y: str) -> bool:
+        if x == y:
+            return True
+        if not (x.startswith("?") or y.startswith("?")) or frozenset((x, y)) in self.distinct:
+            return False
+        if not (x.startswith("?") and y.startswith("?")):
+            return True
+        kx, ky = self.kinds.get(x, "object"), self.kinds.get(y, "object")
+        return self._below(kx, ky) or self._below(ky, kx)
+
+    def _below(self, kind: str, ancestor: str) -> bool:
+        while kind != ancestor and ancestor != "object":  # no circles: checked at reading
+            if kind not in self.types:
+                return False
+            kind = self.types[kind]
+        return True
+
+
+@dataclass(frozen=True)
+class _Compressed:
+    """A durative action as one instant (see _compressed): its precondition and effects
+    as the twin writes them; ``windows``, the predicates of facts it holds true (True)
+    or false (False) only while it runs, from its start to its end; ``needs``, the
+    predicates its precondition needs true (True) or false (False)."""
+
+    precondition: list[str]
+    effects: list[str]
+    windows: frozenset[tuple[str, bool]]
+    needs: frozenset[tuple[str, bool]]
+
+
+def _check_windows(actions: Mapping[str, _Compressed], path: Path) -> None:
+    """No action needs what only holds while another runs: only running them at once
+    (which the twin's one-instant actions cannot) would give it."""
+    for name, action in actions.items():
+        for other, needing in actions.items():
+            for predicate, value in sorted(action.windows & needing.needs):
+                fact = f"({predicate} ...)" if value else f"(not ({predicate} ...))"
+                raise DomainError(
+                    f"{path}: action {name} makes {fact} hold only while it runs, and action "
+                    f"{other} needs {fact}: only concurrent actions can do that, which the "
+                    "generated classical twin cannot carry (a classical planner would give "
+                    "wrong answers); write classical.pddl by hand beside domain.pddl (see "
+                    "docs/formats.md), or use a temporal planner")
+
+
+def _compressed(action: list[SExpr], types: Mapping[str, str], path: Path) -> _Compressed:
+    """The precondition and the effects of ``action`` run as one instant: its start's
+    effects, then its end's, nothing between.
+
+    A classical plan of such actions is what the scheduler (hrcplan.plan.schedule)
+    turns into a parallel one, where an action starts only after every earlier one
+    that touches a fact it touches has ended: so a plan is valid with the durative
+    actions exactly when it is with these. A condition over all or at end that the
+    action's own start makes true is no precondition; a fact its start adds and its
+    end deletes ends deleted. What this cannot say exactly (a condition its own
+    start may change the other way, which another action would have to undo in
+    the meantime; a start effect and an end effect on what may be one fact) is a
+    DomainError that names the action.
+    """
+    name, durative = str(action[1]), action[0] == ":durative-action"
+    conditions = _parts(keyword(action, ":condition" if durative else ":precondition"),
+                        None if durative else "start")
+    effects = [e for e in _parts(keyword(action, ":effect"), None if durative else "end")
+               if not _is_total_cost(e.expr)]
+    params = parameters(action)
+    aliasing = _Aliasing(dict(params), types, frozenset(
+        frozenset(map(str, c.expr[1][1:])) for c in conditions
+        if c.negated and isinstance(c.expr, list) and isinstance(c.expr[1], list)
+        and c.expr[1][0] == "="))
+
+    def refuse(what: str) -> DomainError:
+        return DomainError(f"{path}: action {name}: {what}, which the generated classical "
+                           "twin cannot carry (a classical planner would give wrong "
+                           "answers); write classical.pddl by hand beside domain.pddl "
+                           "(see docs/formats.md), or use a temporal planner")
+
+    def atoms(when: str, negated: bool) -> list[list[SExpr]]:
+        return [e.atom for e in effects if e.when == when and e.negated == negated
+                and e.atom is not None]
+
+    start_add, start_del = atoms("start", False), atoms("start", True)
+    end_add, end_del = atoms("end", False), atoms("end", True)
+    needed = [c for c in conditions if _needed(c, start_add, start_del, aliasing, refuse)]
+    for a in start_add:
+        for b in end_del:
+            if a != b and aliasing.may_equal(a, b):
+                raise refuse(f"it adds {show(a)} at start and deletes {show(b)} at end, "
+                             "which may be one fact")
+    added = {show(a) for a in end_add} | {show(a) for a in start_add if a not in end_del}
+    deleted = {show(a) for a in start_del + end_del} - added
+    kept = []
+    for e in effects:
+        if e.atom is None:
+            raise DomainError(f"{path}: action {name} has the numeric effect {show(e.expr)}, "
+                              "which a classical twin cannot carry; write classical.pddl by "
+                              "hand, or use a temporal planner")
+        if show(e.atom) in (deleted if e.negated else added):
+            kept.append(show(e.expr))
+    windows = {(str(a[0]), True) for a in start_add if a in end_del and a not in end_add}
+    windows |= {(str(a[0]), False) for a in start_del if a in end_add}
+    return _Compressed(list(dict.fromkeys(show(c.expr) for c in needed)),
+                       list(dict.fromkeys(kept)), frozenset(windows),
+                       frozenset((str(c.atom[0]), not c.negated) for c in needed
+                                 if c.atom is not None))
+
+
+def _needed(condition: _Part, start_add: list[list[SExpr]], start_del: list[list[SExpr]],
+            aliasing: _Aliasing, refuse: Callable[[str], DomainError]) -> bool:
+    """Whether a condition is a precondition of the compressed action (see _compressed)."""
+    atom = condition.atom
+    if atom is None or condition.when == "start":
+        return True
+    made = start_del if condition.negated else start_add  # what makes it hold
+    if atom in made and not any(aliasing.may_equal(atom, a) for a in
+                                (start_add if condition.negated else [])):
+        return False  # the action's own start makes it hold
+    changed = [a for a in start_add + start_del if aliasing.may_equal(atom, a)]
+    if changed:
+        when = "over all" if condition.when == "over" else "at end"
+        raise refuse(f"it needs {show(condition.expr)} {when}, and its own start changes "
+                     f"{show(changed[0])}, which may be that fact")
+    return True
 
 
 NUMERIC_OPS = ("assign", "increase", "decrease")
