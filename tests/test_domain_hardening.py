@@ -1,0 +1,97 @@
+"""A domain directory as an attacker or a careless author writes it: durative patterns the
+generated twin cannot carry, numbers planners do not read, templates that reach out of
+their directory or grow without bound."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from hrcplan.domain import load_domain
+from hrcplan.errors import DomainError
+from hrcplan.pipeline import PlanStatus, planner_named, solve
+from hrcplan.planners import Options
+from hrcplan.scenario import load_scenario
+from tests.conftest import FIXTURES
+
+WORKSHOP = FIXTURES / "domains" / "workshop"
+
+
+def _workshop(tmp_path: Path, old: str = "", new: str = "") -> Path:
+    """A copy of the workshop domain, ``old`` replaced by ``new`` (``|`` separates pairs)."""
+    directory = tmp_path / "workshop"
+    shutil.copytree(WORKSHOP, directory)
+    text = (directory / "domain.pddl").read_text()
+    for before, after in zip(old.split("|"), new.split("|"), strict=True):
+        assert before in text
+        text = text.replace(before, after, 1)
+    (directory / "domain.pddl").write_text(text)
+    return directory
+
+
+def test_an_in_progress_marker_is_no_precondition_of_the_twin() -> None:
+    # Once, (welding ?x) was a precondition of the twin's weld: Fast Downward "proved"
+    # the problem unsolvable. Now it plans, and VAL accepts the plan as scheduled.
+    twin = load_domain(WORKSHOP).classical_text
+    weld = twin[twin.index("(:action weld"):]
+    precondition, effect = weld.split(":effect")
+    assert "(welding ?x)" not in precondition.replace("(not (welding ?x))", "")
+    assert "(not (welding ?x))" in effect and "(welded ?x)" in effect
+    assert "(welding ?x)" not in effect.replace("(not (welding ?x))", "")
+    result = solve(load_scenario(FIXTURES / "workshop.yaml"),
+                   planner_named("fast-downward", Options(timeout_s=60, seed=1)))
+    assert result.status is PlanStatus.SOLVED  # VAL accepted it, against domain.pddl
+    assert {a.args[1] for a in result.plan.actions if a.name == "weld"} == {"frame", "bracket"}
+
+
+WINDOW = """  (:durative-action hold
+    :parameters (?a - agent ?x - part ?p - place)
+    :duration (= ?duration 30)
+    :condition (over all (at ?a ?p))
+    :effect (and (at start (steady ?x)) (at end (not (steady ?x)))
+                 (at end (increase (total-cost)
+                   (+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?p)))))))
+
+  (:durative-action weld"""
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    # A fact that holds only while hold runs, needed by weld: the old twin kept
+    # (steady ?x) for good, and its plan failed VAL.
+    ("(welded ?x - part))|  (:durative-action weld|(at start (part-at ?x ?p))",
+     f"(welded ?x - part) (steady ?x - part))|{WINDOW}|(at start (part-at ?x ?p)) "
+     "(at start (steady ?x))",
+     r"action hold makes \(steady \.\.\.\) hold only while it runs, and action weld needs"),
+    # Its own start undoes what it needs: only another action could give it back.
+    ("(at start (welding ?x))|(over all (at ?a ?p))",
+     "(at start (welding ?x)) (at start (not (part-at ?x ?p)))|(over all (at ?a ?p)) "
+     "(over all (part-at ?x ?p))",
+     r"action weld: it needs \(part-at \?x \?p\) over all, and its own start changes "
+     r"\(part-at \?x \?p\)"),
+    ("(at end (welding ?x)))", "(at end (not (welding ?x))))",
+     r"action weld: it needs \(not \(welding \?x\)\) at end, and its own start changes"),
+    # Two parts of one type: an end deleting another part's marker may delete its own.
+    ("(at end (not (welding ?x)))|:parameters (?a - agent ?x - part ?p - place)",
+     "(at end (not (welding ?y)))|:parameters (?a - agent ?x - part ?p - place ?y - part)",
+     r"action weld: it adds \(welding \?x\) at start and deletes \(welding \?y\) at end, "
+     r"which may be one fact"),
+], ids=["concurrency", "start-undoes-over-all", "start-undoes-at-end", "aliasing"])
+def test_what_the_twin_cannot_carry_is_refused_at_load(tmp_path: Path, old: str, new: str,
+                                                      message: str) -> None:
+    directory = _workshop(tmp_path, old, new)
+    with pytest.raises(DomainError, match=message) as error:
+        load_domain(directory)
+    assert "write classical.pddl by hand" in str(error.value)
+    assert str(directory / "domain.pddl") in str(error.value)
+
+
+def test_parameters_declared_different_are_not_one_fact(tmp_path: Path) -> None:
+    directory = _workshop(
+        tmp_path, "(at end (not (welding ?x)))|:parameters (?a - agent ?x - part ?p - place)"
+        "|(at start (part-at ?x ?p))|:negative-preconditions",
+        "(at end (not (welding ?y)))|:parameters (?a - agent ?x - part ?p - place ?y - part)"
+        "|(at start (part-at ?x ?p)) (at start (not (= ?x ?y)))|:negative-preconditions :equality")
+    twin = load_domain(directory).classical_text
+    assert "(not (welding ?y))" in twin and "(welding ?x)" in twin
