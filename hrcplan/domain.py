@@ -37,6 +37,7 @@ from hrcplan.durative import (
     GroundAction,
     action_schemas,
     check_literals,
+    check_numbers,
     read_durative,
     signatures_of,
     types_of,
@@ -174,6 +175,7 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     types, agent_type, location_type = _agent_types(source, path)
     terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
                        lambda t: _is_subtype(types, t, agent_type))
+    check_numbers(source, path)
     generated = not classical_text
     if generated:
         classical_text = classical_twin(source, terms, agent_type, location_type, path)

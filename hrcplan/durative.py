@@ -35,8 +35,11 @@ SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the st
 CONDITION_POINTS = ("start", "over", "end")
 EFFECT_POINTS = ("start", "end")
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
-_NUMBER = re.compile(r"-?[0-9]+(\.[0-9]*)?")
-"""A number as PDDL writes it (planners read no exponent, ``_``, ``nan`` or ``inf``)."""
+_NUMBER = re.compile(r"-?[0-9]+(\.[0-9]+)?")
+"""A number as PDDL writes it: Kairos reads no ``7.``, and planners no exponent, ``+``,
+``_``, ``nan`` or ``inf``."""
+_NUMBER_LIKE = re.compile(r"[-+]?\.?[0-9]")
+"""What begins like a number (a PDDL name begins with a letter)."""
 NUMBERS = f"a number like 50 or 2.5, at most {MAX_VALUE:g}"
 _SECTIONS = ("domain", ":requirements", ":types", ":constants", ":predicates", ":functions",
              ":durative-action", ":action")
@@ -218,6 +221,26 @@ def _check_action(action: list[SExpr], path: Path) -> None:
     missing = [k for k in keys[:2] if k not in action[2::2]]
     if missing:
         raise at(path, action, f"action {action[1]} has no {missing[0]}")
+
+
+def check_numbers(source: DurativeSource, path: Path) -> None:
+    """Every word of an action that begins like a number is one that planners read:
+    Python reads ``.5``, ``1e3``, ``+2`` and ``1_0``, the planners do not, each failing
+    its own way, about a temporary copy of the file. (Durations, cost terms and state
+    effects are checked first, with their own messages.)"""
+    for action in source.actions:
+        _check_numbers(str(action[1]), action, action, path)
+
+
+def _check_numbers(action: str, expr: SExpr, within: SExpr, path: Path) -> None:
+    if isinstance(expr, str):
+        if _NUMBER_LIKE.match(expr) and not _NUMBER.fullmatch(expr):
+            raise at(path, within, f"action {action}: {_brief(expr)} is not a number that "
+                     "planners read; write digits with an optional decimal part, like 50 "
+                     "or 2.5 (no exponent, no '+', no '_', no point without digits after it)")
+        return
+    for part in expr:
+        _check_numbers(action, part, part if isinstance(part, Located) else within, path)
 
 
 def keyword(action: Sequence[SExpr], key: str) -> SExpr | None:

@@ -190,6 +190,16 @@ def _variables(scenario: Scenario, domain: Domain, facts: frozenset[Atom], state
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]
+    if classical:
+        _check_classical_range(scenario, domain)
+    negative = [c for c in action_costs if c[3] < 0] if classical else []
+    if negative:
+        function, who, where, cost = negative[0]
+        raise DomainError(f"{domain.directory / 'domain.pddl'}: the cost term of action "
+                          f"{function[5:]} is negative ({cost / CLASSICAL_COST_SCALE:g}) for "
+                          f"{who} at {where} with {scenario.path}'s base_cost and state; a "
+                          "classical planner takes no negative action costs: write the cost "
+                          "term so that it is never below 0")
     too_high = [c for c in action_costs if c[3] > MAX_CLASSICAL_COST] if classical else []
     if too_high:
         function, who, where, cost = too_high[0]
@@ -203,6 +213,26 @@ def _variables(scenario: Scenario, domain: Domain, facts: frozenset[Atom], state
             "locations": list(scenario.locations), "state": agents,
             "base_cost": scenario.base_cost, "time_weight": scenario.time_weight,
             "classical": classical, "action_costs": action_costs}
+
+
+def _check_classical_range(scenario: Scenario, domain: Domain) -> None:
+    """Every state a run may meet (each component anywhere in [0, max_cost]: a timeline's
+    event, a sensor's reading, the estimator's belief) keeps the classical costs within
+    Fast Downward's limit: refused at the first plan, not when the run gets there."""
+    top = scenario.state.max_cost
+    corners = [(k, m, c) for k in (0.0, top) for m in (0.0, top) for c in (0.0, top)]
+    for action in sorted(domain.actions.values(), key=lambda a: a.name):
+        term = domain.cost_terms[action.name]
+        worst = max(term.evaluate(k, m, c, scenario.base_cost) for k, m, c in corners)
+        cost = round(CLASSICAL_COST_SCALE * (worst + scenario.time_weight * action.duration))
+        if cost > MAX_CLASSICAL_COST:
+            raise InputError(
+                f"{scenario.path}: state.max_cost: {top:g} lets an agent's state (a timeline "
+                "event, a sensor reading, the estimated belief) make action "
+                f"{action.name} cost {cost} for the classical twin, above Fast Downward's limit "
+                f"of {MAX_CLASSICAL_COST}, and the run would stop there; for a classical "
+                "planner, use a smaller max_cost (or base_cost, time_weight), or plan with a "
+                "temporal planner")
 
 
 @contextlib.contextmanager

@@ -28,6 +28,7 @@ from hrcplan.durative import (
     NUMBERS,
     DurativeSource,
     SExpr,
+    at,
     conjuncts,
     keyword,
     number,
@@ -135,8 +136,8 @@ def _check_expression(expr: SExpr, action: str, params: list[tuple[str, str]], p
     """The index of the capacity's location parameter; a DomainError for anything else."""
 
     def fail(what: str) -> DomainError:
-        return DomainError(f"{path}: action {action}'s cost term {show(expr)}: {what}; see "
-                           "the convention in the manual, docs/formats.md")
+        return at(path, expr, f"action {action}'s cost term {show(expr)}: {what}; see the "
+                  "convention in the manual, docs/formats.md")
 
     seen: set[str] = set()
     found: dict[str, int] = {}
@@ -196,6 +197,9 @@ def _check_state_term(head: str, args: list[SExpr], reading: _Reading,
 def _check_growth(term: CostTerm, fail: Callable[[str], DomainError]) -> None:
     """A worse state costs more: the term grows with each component, from all at 0."""
     try:
+        if (least := term.evaluate(0.0, 0.0, 0.0, 0.0)) < 0:
+            raise fail(f"it is {least:g} with the state and base-cost at 0; an action's cost "
+                       "is never negative (a planner could repeat it for ever)")
         low = term.evaluate(0.0, 0.0, 0.0, 1.0)
         for component in range(3):
             k, m, c = (10.0 if i == component else 0.0 for i in range(3))

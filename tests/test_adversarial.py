@@ -67,17 +67,19 @@ def test_deep_nesting_is_a_domain_error_not_a_recursion_error(tmp_path: Path, ol
     assert "Traceback" not in done.stderr
 
 
-@pytest.mark.parametrize("value", ["nan", "inf", "-5", "1e400", "1e3", "5_0", "0x10", "1" * 50])
+@pytest.mark.parametrize("value", ["nan", "inf", "-5", "1e400", "1e3", "5_0", "0x10", "1" * 50,
+                                   "7.", ".5"])
 def test_a_duration_is_a_pddl_number(tmp_path: Path, value: str) -> None:
     # nan and inf were internal errors; -5 sent the portfolio into Kairos for its whole
-    # time limit; 5_0 (which Python reads) a planner refused, naming a temporary copy.
+    # time limit; 5_0 (which Python reads) a planner refused, naming a temporary copy;
+    # so did Kairos 7. (an unknown constant to it).
     directory = _domain(tmp_path, "(= ?duration 50)", f"(= ?duration {value})")
     with pytest.raises(DomainError, match=r"domain\.pddl: line 23, column 15: action move: "
                        r"its duration must be \(= \?duration NUMBER\), NUMBER not negative"):
         load_domain(directory)
 
 
-@pytest.mark.parametrize("value", ["0", "2.5", "1000000", "7."])
+@pytest.mark.parametrize("value", ["0", "2.5", "1000000", "7.25"])
 def test_durations_pddl_reads(tmp_path: Path, value: str) -> None:
     directory = _domain(tmp_path, "(= ?duration 50)", f"(= ?duration {value})")
     assert load_domain(directory).actions["move"].duration == float(value)

@@ -4,15 +4,18 @@ their directory or grow without bound."""
 
 from __future__ import annotations
 
+import re
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
 from hrcplan.domain import load_domain
-from hrcplan.errors import DomainError
+from hrcplan.errors import DomainError, InputError
 from hrcplan.pipeline import PlanStatus, planner_named, solve
 from hrcplan.planners import Options
+from hrcplan.render import render_problem
 from hrcplan.scenario import load_scenario
 from tests.conftest import FIXTURES
 
@@ -95,3 +98,55 @@ def test_parameters_declared_different_are_not_one_fact(tmp_path: Path) -> None:
         "|(at start (part-at ?x ?p)) (at start (not (= ?x ?y)))|:negative-preconditions :equality")
     twin = load_domain(directory).classical_text
     assert "(not (welding ?y))" in twin and "(welding ?x)" in twin
+
+
+COST = "(+ (base-cost) (+ (+ (knowledge ?a) (motivation ?a)) (capacity ?a ?p)))"
+
+
+@pytest.mark.parametrize("value", [".5", "1.", "+2", "1e3", "1_0", "inf", "nan", "-.5"])
+def test_a_cost_term_holds_numbers_planners_read(tmp_path: Path, value: str) -> None:
+    # Python reads each of these; Kairos refused 1. as an unknown constant, mid-run.
+    directory = _workshop(tmp_path, COST, f"(+ {value} {COST})")
+    with pytest.raises(DomainError, match=rf"domain\.pddl: line 42, column 20: action weld's "
+                       rf"cost term .*'{re.escape(value)}' is not a number"):
+        load_domain(directory)
+
+
+@pytest.mark.parametrize("value", [".5", "1.", "+2", "1e3", "1_0"])
+def test_every_number_of_an_action_is_one_planners_read(tmp_path: Path, value: str) -> None:
+    directory = _workshop(tmp_path, "(over all (at ?a ?p))",
+                          f"(over all (at ?a ?p)) (at start (>= (knowledge ?a) {value}))")
+    with pytest.raises(DomainError, match=rf"domain\.pddl: line 35, column 53: action weld: "
+                       rf"'{re.escape(value)}' is not a number that planners read"):
+        load_domain(directory)
+
+
+def test_a_negative_cost_is_refused(tmp_path: Path) -> None:
+    directory = _workshop(tmp_path, COST, f"(+ -5 {COST})")
+    with pytest.raises(DomainError, match=r"action weld's cost term .*: it is -5 with the state "
+                       "and base-cost at 0; an action's cost is never negative"):
+        load_domain(directory)
+    # Not negative at 0, but below 0 with the scenario's base cost: said at rendering,
+    # naming the domain (it was a template's ValueError).
+    directory = _workshop(tmp_path / "b", COST, "(- (+ (+ (knowledge ?a) (motivation ?a)) "
+                          "(capacity ?a ?p)) (base-cost))")
+    scenario = replace(load_scenario(FIXTURES / "workshop.yaml"), domain_dir=directory,
+                       base_cost=1.0, time_weight=0.0)
+    with pytest.raises(DomainError, match=r"workshop/domain\.pddl: the cost term of action "
+                       r"weld is negative \(-1\) for robot at bench"):
+        render_problem(scenario, load_domain(directory), classical=True)
+
+
+def test_a_max_cost_beyond_the_classical_limit_is_refused_at_the_first_plan() -> None:
+    # The estimated belief (or a timeline, or a sensor) can reach max_cost: with it at 1e6,
+    # a run with Fast Downward stopped when the belief got there, blaming the scenario.
+    scenario = load_scenario(FIXTURES / "workshop.yaml")
+    big = replace(scenario, state=replace(scenario.state, max_cost=1e6))
+    domain = load_domain(WORKSHOP)
+    render_problem(big, domain)  # the durative problem: the planners take such costs
+    with pytest.raises(InputError, match=r"workshop\.yaml: state\.max_cost: 1e\+06 lets an "
+                       r"agent's state .* make action walk cost 300000400 for the classical "
+                       "twin, above Fast Downward's limit"):
+        render_problem(big, domain, classical=True)
+    render_problem(replace(scenario, state=replace(scenario.state, max_cost=3e4)), domain,
+                   classical=True)
