@@ -40,6 +40,9 @@ MAX_CLASSICAL_COST = 10**7
 MAX_PROBLEM_CHARS = 64 * 1024 * 1024
 """A template whose output grows past this is stopped."""
 RENDERED_KEPT = 256
+COMPILED_DIR = "templates-sandbox-1"
+"""Where compiled templates are kept in the user cache: named anew when the code
+hrcplan.sandbox generates changes, so no template compiled without it is loaded."""
 _KEEPING = threading.Lock()
 """Held while a domain's rendered problems change: Dask's threads share a domain."""
 
@@ -62,41 +65,21 @@ def pddl_number(value: float) -> str:
 @cache
 def _environment(directory: Path) -> jinja2.Environment:
     """The templates of one domain directory, kept for the process: Jinja compiles each
-    template once and recompiles it only when its file changes."""
+    template once and recompiles it only when its file changes. They render in
+    hrcplan.sandbox's environment: confined to the directory, every value bounded."""
     import jinja2  # imported here: commands that render nothing need not load it
 
-    env = _sandbox()(
-        loader=jinja2.FileSystemLoader([directory, Path(__file__).parent / "templates"]),
+    from hrcplan.sandbox import ConfinedLoader, Sandbox
+
+    env = Sandbox(
+        loader=ConfinedLoader(directory),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,  # PDDL, not HTML
         bytecode_cache=_compiled_cache(),
     )
-    env.filters["pddl_number"] = pddl_number
+    env.add_filter("pddl_number", pddl_number)
     return env
-
-
-@cache
-def _sandbox() -> type[jinja2.Environment]:
-    """Jinja2's sandbox (no attribute escapes to Python), with ``*`` and ``**`` bounded
-    so a template cannot build a huge value in one step."""
-    import jinja2.runtime
-    import jinja2.sandbox
-    from jinja2.exceptions import SecurityError
-
-    class Sandbox(jinja2.sandbox.SandboxedEnvironment):
-        intercepted_binops = frozenset({"*", "**"})
-
-        def call_binop(self, context: jinja2.runtime.Context, operator: str, left: object,
-                       right: object) -> object:
-            if operator == "**" and isinstance(right, (int, float)) and abs(right) > 64:
-                raise SecurityError("an exponent above 64 in a template")
-            if operator == "*" and any(isinstance(x, (str, list, tuple)) for x in (left, right)) \
-                    and any(isinstance(x, int) and x > 10_000 for x in (left, right)):
-                raise SecurityError("repeating text more than 10000 times")
-            return super().call_binop(context, operator, left, right)
-
-    return Sandbox
 
 
 def _compiled_cache() -> jinja2.BytecodeCache | None:
@@ -122,10 +105,10 @@ def _compiled_cache() -> jinja2.BytecodeCache | None:
     if root is None:
         return None
     try:
-        (root / "templates").mkdir(parents=True, exist_ok=True)
+        (root / COMPILED_DIR).mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    return Compiled(str(root / "templates"))
+    return Compiled(str(root / COMPILED_DIR))
 
 
 def render_problem(
@@ -142,6 +125,8 @@ def render_problem(
     and all that goes into it, and forgotten when a template file that Jinja has read
     (the template, one it extends or includes) changes.
     """
+    from hrcplan.sandbox import Deadline  # with Jinja, which only rendering needs
+
     facts = frozenset(scenario.initial_facts(domain.roles) if facts is None else facts)
     state = scenario.state if state is None else state
     template_path = domain.directory / domain.template_name
@@ -157,7 +142,7 @@ def render_problem(
         variables = _variables(scenario, domain, facts, state, classical)
         pieces: list[str] = []
         size = 0
-        with _template_errors(template_path):
+        with _template_errors(template_path), Deadline():
             for piece in template.generate(**variables):
                 size += len(piece)
                 if size > MAX_PROBLEM_CHARS:
