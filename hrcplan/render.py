@@ -17,6 +17,7 @@ whole numbers as action costs.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
 import threading
 from collections import defaultdict
@@ -40,9 +41,7 @@ MAX_CLASSICAL_COST = 10**7
 MAX_PROBLEM_CHARS = 64 * 1024 * 1024
 """A template whose output grows past this is stopped."""
 RENDERED_KEPT = 256
-COMPILED_DIR = "templates-sandbox-1"
-"""Where compiled templates are kept in the user cache: named anew when the code
-hrcplan.sandbox generates changes, so no template compiled without it is loaded."""
+
 _KEEPING = threading.Lock()
 """Held while a domain's rendered problems change: Dask's threads share a domain."""
 
@@ -104,11 +103,15 @@ def _compiled_cache() -> jinja2.BytecodeCache | None:
     root = user_cache_dir()
     if root is None:
         return None
+    # Named by the sandbox's code, which compiles the templates' checks in: a template
+    # compiled by another version of it is never loaded.
+    code = hashlib.sha256((Path(__file__).parent / "sandbox.py").read_bytes()).hexdigest()
+    where = root / f"templates-{code[:16]}"
     try:
-        (root / COMPILED_DIR).mkdir(parents=True, exist_ok=True)
+        where.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    return Compiled(str(root / COMPILED_DIR))
+    return Compiled(str(where))
 
 
 def render_problem(

@@ -23,7 +23,7 @@ from __future__ import annotations
 import re
 import threading
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sized
 from functools import wraps
 from pathlib import Path
 from typing import Any
@@ -59,11 +59,8 @@ _BUDGET = _Budget()
 class Deadline:
     """Held while one problem renders in this thread: the clock of MAX_SECONDS."""
 
-    def __init__(self, seconds: float = MAX_SECONDS) -> None:
-        self.seconds = seconds
-
     def __enter__(self) -> None:
-        _BUDGET.deadline, _BUDGET.steps = time.monotonic() + self.seconds, 0
+        _BUDGET.deadline, _BUDGET.steps = time.monotonic() + MAX_SECONDS, 0
 
     def __exit__(self, *_: object) -> None:
         _BUDGET.deadline = 0.0
@@ -83,7 +80,7 @@ def _size(value: object) -> int:
         return 0
     if isinstance(value, int):
         return value.bit_length() * MAX_VALUE // MAX_INT_BITS
-    if isinstance(value, (str, bytes, list, tuple, dict, set, frozenset)):
+    if isinstance(value, Sized):  # a text, a list, a range, ...
         return len(value)
     return 0
 
@@ -173,7 +170,7 @@ class _Compiler(jinja2.compiler.CodeGenerator):
         super().visit_Template(node, frame)
 
     def visit_Concat(self, node: jinja2.nodes.Concat, frame: jinja2.compiler.Frame) -> None:
-        self.write("environment.concat(")
+        self.write("environment.bounded_concat(")
         super().visit_Concat(node, frame)
         self.write(")")
 
@@ -190,11 +187,17 @@ class Sandbox(jinja2.sandbox.SandboxedEnvironment):
         self.filters = {name: _bounded_filter(f, name) for name, f in self.filters.items()}
 
     @staticmethod
-    def concat(text: str) -> str:
+    def bounded_concat(text: str) -> str:
         return str(_bounded(text, "~"))
 
     def add_filter(self, name: str, function: Callable[..., Any]) -> None:
         self.filters[name] = _bounded_filter(function, name)
+
+    def wrap_str_format(self, value: Any) -> Callable[..., str] | None:
+        text = getattr(value, "__self__", None)
+        if isinstance(text, str) and _WIDE.search(text) and "{" in text:
+            raise SecurityError(f"format(): a format width past {MAX_VALUE}")
+        return super().wrap_str_format(value)
 
     def call_binop(self, context: jinja2.runtime.Context, operator: str, left: Any,
                    right: Any) -> Any:

@@ -150,3 +150,57 @@ def test_a_max_cost_beyond_the_classical_limit_is_refused_at_the_first_plan() ->
         render_problem(big, domain, classical=True)
     render_problem(replace(scenario, state=replace(scenario.state, max_cost=3e4)), domain,
                    classical=True)
+
+
+def _templated(tmp_path: Path, template: str) -> tuple[Path, str]:
+    directory = _workshop(tmp_path)
+    (directory / "problem.pddl.j2").write_text(template)
+    scenario = replace(load_scenario(FIXTURES / "workshop.yaml"), domain_dir=directory)
+    with pytest.raises(DomainError) as error:
+        render_problem(scenario, load_domain(directory))
+    assert str(directory / "problem.pddl.j2") in str(error.value)
+    return directory, str(error.value)
+
+
+def test_a_template_reads_nothing_outside_its_directory(tmp_path: Path) -> None:
+    outside = tmp_path / "secret.txt"
+    outside.write_text("the machine's own file")
+    directory = _workshop(tmp_path)
+    (directory / "notes.j2").symlink_to(outside)
+    (directory / "problem.pddl.j2").write_text('{% include "notes.j2" %}')
+    scenario = replace(load_scenario(FIXTURES / "workshop.yaml"), domain_dir=directory)
+    with pytest.raises(DomainError, match=r"problem\.pddl\.j2: the template 'notes\.j2' is a "
+                       "link to .*secret.txt, outside the domain directory"):
+        render_problem(scenario, load_domain(directory))
+
+
+@pytest.mark.parametrize(("template", "message"), [
+    ('{% set a = "x" * 10000 %}{{ a * 10000 }}', r"\* would build a value larger"),
+    ('{% set a = "x" * 300000 %}{{ (a ~ a ~ a ~ a)|length }}', r"~ builds a value larger"),
+    ('{% set a = ["x"] * 600000 %}{{ (a + a)|length }}', r"\+ would build a value larger"),
+    ('{{ "x"|center(1000000000) }}', r"the filter center: 1000000000 is larger"),
+    ('{{ "x".ljust(1000000000) }}', r"ljust\(\): 1000000000 is larger"),
+    ('{{ "%1000000000d" % 1 }}', r"% with a format width"),
+    ('{{ "{:>1000000000}".format(1) }}', r"format\(\): a format width"),
+    ('{{ range(100000)|join("x" * 100) }}', r"the filter join would build"),
+    ('{{ ("a" * 10000).replace("a", "b" * 1000) }}', r"replace\(\) would build"),
+    ('{{ ((10 ** 64) ** 64) ** 64 }}', r"\*\* would build"),
+])
+def test_no_value_a_template_builds_grows_past_the_bound(tmp_path: Path, template: str,
+                                                        message: str) -> None:
+    # Each once took hundreds of megabytes (a MemoryError traceback) or minutes.
+    _, error = _templated(tmp_path, template)
+    assert re.search(message, error), error
+
+
+def test_a_template_that_renders_for_ever_is_stopped(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    import hrcplan.sandbox
+
+    monkeypatch.setattr(hrcplan.sandbox, "MAX_SECONDS", 0.2)
+    for template in ("{% for i in range(100000) %}{% for j in range(100000) %}{% endfor %}"
+                     "{% endfor %}",
+                     "{% macro f(n) %}{% if n %}{{ f(n - 1) }}{{ f(n - 1) }}{% endif %}"
+                     "{% endmacro %}{{ f(40) }}"):
+        _, error = _templated(tmp_path / str(len(template)), template)
+        assert "renders for more than 0.2 s; check its loops" in error

@@ -72,7 +72,8 @@ def test_compiled_templates_are_kept_and_a_damaged_one_is_a_miss(
     monkeypatch.setattr(render, "_environment", cache(render._environment.__wrapped__))
     _paper_in(tmp_path)
     first = _render(tmp_path)
-    kept = sorted((tmp_path / "user-cache" / "hrcplan" / "templates").iterdir())
+    # Named by the sandbox's code (templates-HASH): its checks are compiled in.
+    kept = sorted(next((tmp_path / "user-cache" / "hrcplan").glob("templates-*")).iterdir())
     assert len(kept) == 2  # the domain's template and the convention's it extends
     for entry in kept:  # cut short, or (-1) the right header and then garbage
         data = entry.read_bytes()
