@@ -9,10 +9,15 @@ both write the same entry. Planners run with fixed seeds and one thread, so
 a hit gives exactly what a new run would, but for the planner time, which is
 the first run's.
 
-An entry carries its own key and a hash of its content; on reading, an entry
-whose key is not the one asked for (a file copied or swapped), whose hash does
-not match (edited, damaged) or that does not read as a plan is a miss, never a
-result.
+The key and each entry's hash are keyed (HMAC-SHA256) with a secret of the
+user's, made once and kept outside any cache directory, readable by the user
+alone (``plan-cache.key`` in the user cache directory, hrcplan.files): someone
+else who can write a shared cache can put files in it, but no entry that a
+process of this user takes for a plan, so results never change behind its back.
+On reading, an entry whose key is not the one asked for (a file copied or
+swapped), whose hash does not match (edited, damaged, or written with another
+secret) or that does not read as a plan is a miss, never a result. Users who
+mean to share their plans share the key file (copied, private).
 
 A process about to solve a problem holds that key's lock (one of 256 lock
 files, an advisory lock the system releases when the process ends, however it
@@ -26,21 +31,26 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
+import hmac
 import json
 import os
+import secrets
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 from hrcplan.errors import OutputError
-from hrcplan.files import make_dir, write_whole
+from hrcplan.files import make_dir, user_cache_dir, write_whole
 from hrcplan.plan import Plan, PlanAction
 
-FORMAT = 3
+FORMAT = 4
+KEY_FILE = "plan-cache.key"
+KEY_BYTES = 32
 _HELD = threading.local()
 """The lock files this thread holds."""
 
@@ -71,19 +81,25 @@ class Entry:
 
 
 class PlanCache:
+    """The plan cache in ``directory``, keyed with the user's secret (see the module)."""
+
     def __init__(self, directory: Path) -> None:
         self.directory = directory
+        self._secret = secret()
 
-    @staticmethod
-    def key(*parts: object) -> str:
-        """The hash of ``parts``, each one's length before it, so that no two lists of
-        parts hash alike but by a collision."""
-        digest = hashlib.sha256(f"hrcplan plan cache {FORMAT}".encode())
+    def key(self, *parts: object) -> str:
+        """The keyed hash of ``parts``, each one's length before it, so that no two lists
+        of parts hash alike but by a collision."""
+        digest = hmac.new(self._secret, f"hrcplan plan cache {FORMAT}".encode(), "sha256")
         for part in parts:
             data = str(part).encode("utf-8")
             digest.update(len(data).to_bytes(8, "big"))
             digest.update(data)
         return digest.hexdigest()
+
+    def _digest(self, key: str, data: object) -> str:
+        text = json.dumps([key, data], sort_keys=True).encode("utf-8")
+        return hmac.new(self._secret, text, "sha256").hexdigest()
 
     def _path(self, key: str) -> Path:
         return self.directory / key[:2] / f"{key}.json"
@@ -93,7 +109,8 @@ class PlanCache:
         try:
             stored = json.loads(self._path(key).read_bytes().decode("utf-8"))
             data = stored["data"]
-            if stored["key"] != key or stored["hash"] != _digest(data):
+            if stored["key"] != key or not isinstance(stored["hash"], str) or \
+                    not hmac.compare_digest(stored["hash"], self._digest(key, data)):
                 return None
             return Entry.from_json(data)
         except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
@@ -130,7 +147,7 @@ class PlanCache:
         """Store an entry; if it cannot be written (a damaged or full cache), the plan
         simply is not cached: the results are the same without it."""
         data = entry.to_json()
-        stored = {"key": key, "hash": _digest(data), "data": data}
+        stored = {"key": key, "hash": self._digest(key, data), "data": data}
         with contextlib.suppress(OutputError):
             write_whole(self._path(key), json.dumps(stored, sort_keys=True))
 
@@ -151,8 +168,54 @@ def _lock(fd: int, until: float) -> None:
         delay = min(2 * delay, 0.002)
 
 
-def _digest(data: object) -> str:
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode("utf-8")).hexdigest()
+def secret() -> bytes:
+    """The user's plan cache key, made on first use (an OutputError if it cannot be had,
+    or if others could read or write it)."""
+    root = user_cache_dir()
+    if root is None:
+        raise OutputError("the plan cache keeps its key in the user cache directory, but "
+                          "XDG_CACHE_HOME is not an absolute path; set it to one, or plan "
+                          "without the cache (--no-cache)")
+    return _secret(root / KEY_FILE)
+
+
+@cache
+def _secret(path: Path) -> bytes:
+    try:
+        if not path.exists():
+            _make_secret(path)
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+        try:
+            status, data = os.fstat(fd), os.read(fd, KEY_BYTES + 1)
+        finally:
+            os.close(fd)
+    except OSError as e:
+        raise OutputError(f"{path}: cannot read or make the plan cache's key: {e.strerror}; "
+                          "check the directory, or plan without the cache (--no-cache)"
+                          ) from None
+    if status.st_uid != os.getuid() or status.st_mode & 0o077:
+        raise OutputError(f"{path}: the plan cache's key is not yours alone (others may "
+                          "read or write it), so entries keyed with it prove nothing; "
+                          "remove it (hrcplan makes a new one) or make it private "
+                          "(chmod 600)")
+    if len(data) != KEY_BYTES:
+        raise OutputError(f"{path}: the plan cache's key is damaged (not {KEY_BYTES} bytes); "
+                          "remove it, hrcplan makes a new one")
+    return data
+
+
+def _make_secret(path: Path) -> None:
+    """A new key, written whole and private, then linked into place: processes that make
+    one at once all end up reading the one that got there first."""
+    make_dir(path.parent)
+    fd, partial = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")  # mode 0600
+    try:
+        os.write(fd, secrets.token_bytes(KEY_BYTES))
+        os.close(fd)
+        with contextlib.suppress(FileExistsError):
+            os.link(partial, path)
+    finally:
+        os.unlink(partial)
 
 
 def _plan_json(plan: Plan) -> dict[str, object]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from hrcplan.domain import load_domain
-from hrcplan.errors import DomainError, InputError
+from hrcplan.errors import DomainError, InputError, OutputError
 from hrcplan.pipeline import PlanStatus, planner_named, solve
 from hrcplan.planners import Options
 from hrcplan.render import render_problem
@@ -204,3 +204,48 @@ def test_a_template_that_renders_for_ever_is_stopped(tmp_path: Path,
                      "{% endmacro %}{{ f(40) }}"):
         _, error = _templated(tmp_path / str(len(template)), template)
         assert "renders for more than 0.2 s; check its loops" in error
+
+
+def test_a_poisoned_plan_cache_entry_is_a_miss(tmp_path: Path) -> None:
+    import hashlib
+    import json
+    import os
+    import stat
+
+    from hrcplan.cache import KEY_FILE, Entry, PlanCache
+    from hrcplan.files import user_cache_dir
+    from hrcplan.plan import Plan, PlanAction
+
+    cache = PlanCache(tmp_path / "shared")
+    key_file = user_cache_dir() / KEY_FILE  # type: ignore[operator]
+    assert stat.S_IMODE(key_file.stat().st_mode) == 0o600
+    assert not key_file.is_relative_to(tmp_path)
+    honest = Entry("kairos", Plan((PlanAction(0.0, 10.0, "weld", ("robot", "frame", "bench")),
+                                   )), 2.0, 0.1, False)
+    key = cache.key("a problem")
+    cache.put(key, honest)
+    assert cache.get(key) == honest
+    # Someone who can write the directory puts another problem's plan under the key,
+    # with its hash recomputed as it was computed before it was keyed.
+    path = next((tmp_path / "shared").rglob(f"{key}.json"))
+    stored = json.loads(path.read_text())
+    stored["data"]["value"] = 0.5
+    for digest in (hashlib.sha256(json.dumps(stored["data"], sort_keys=True).encode()),
+                   hashlib.sha256(json.dumps([key, stored["data"]], sort_keys=True).encode())):
+        stored["hash"] = digest.hexdigest()
+        path.write_text(json.dumps(stored))
+        assert cache.get(key) is None
+    # Nor can they name a problem's entry: the file name is keyed too.
+    assert key != hashlib.sha256(b"a problem").hexdigest()
+    # A key others could read proves nothing: refused, saying what to do.
+    os.chmod(key_file, 0o644)
+    try:
+        from hrcplan.cache import _secret
+
+        _secret.cache_clear()
+        with pytest.raises(OutputError, match=r"plan-cache\.key: the plan cache's key is not "
+                           r"yours alone .*chmod 600"):
+            PlanCache(tmp_path / "other")
+    finally:
+        os.chmod(key_file, 0o600)
+        _secret.cache_clear()

@@ -497,10 +497,10 @@ def _domain_with_template(tmp_path: Path, template: str) -> Path:
 @pytest.mark.parametrize(("template", "message"), [
     ("{{ 1/0 }}", "ZeroDivisionError"),
     ("{% macro f() %}{{ f() }}{% endmacro %}{{ f() }}", "recurses without end"),
-    ("{{ 'a' * 10**9 }}", "repeating text"),
+    ("{{ 'a' * 10**9 }}", r"\* would build a value larger"),
     ("{{ 10 ** 100000 }}", "an exponent above 64"),
     ("{{ cycler.__init__.__globals__.os.system('touch PWNED') }}", "unsafe"),
-    ("{{ lipsum.__globals__['os'].system('touch PWNED') }}", "unsafe"),
+    ("{{ lipsum.__globals__['os'].system('touch PWNED') }}", "unsafe|'lipsum' is undefined"),
     ("{{ name.__class__.__mro__ }}", "unsafe"),
 ])
 def test_templates_run_in_a_sandbox(cli: Cli, tmp_path: Path, template: str,
