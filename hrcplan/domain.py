@@ -91,6 +91,10 @@ class Domain:
         default_factory=dict, init=False, repr=False, compare=False)
     """Problems rendered lately (see render.render_problem): a sweep's runs plan the same
     few problems again and again."""
+    _classical_ranges: set[tuple[float, float, float]] = field(
+        default_factory=set, init=False, repr=False, compare=False)
+    """The (max_cost, base_cost, time_weight) whose states keep every classical cost within
+    Fast Downward's limit (see render._check_classical_range)."""
 
     @property
     def cost_location(self) -> dict[str, int]:

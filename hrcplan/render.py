@@ -77,7 +77,9 @@ def _environment(directory: Path) -> jinja2.Environment:
         autoescape=False,  # PDDL, not HTML
         bytecode_cache=_compiled_cache(),
     )
-    env.add_filter("pddl_number", pddl_number)
+    # Unchecked: hrcplan's own filter, a number's short text (and the one a problem calls
+    # most often).
+    env.filters["pddl_number"] = pddl_number
     return env
 
 
@@ -208,6 +210,8 @@ def _check_classical_range(scenario: Scenario, domain: Domain) -> None:
     event, a sensor's reading, the estimator's belief) keeps the classical costs within
     Fast Downward's limit: refused at the first plan, not when the run gets there."""
     top = scenario.state.max_cost
+    if (top, scenario.base_cost, scenario.time_weight) in domain._classical_ranges:
+        return  # checked already: a run renders many problems of one scenario
     corners = [(k, m, c) for k in (0.0, top) for m in (0.0, top) for c in (0.0, top)]
     for action in sorted(domain.actions.values(), key=lambda a: a.name):
         term = domain.cost_terms[action.name]
@@ -221,6 +225,8 @@ def _check_classical_range(scenario: Scenario, domain: Domain) -> None:
                 f"of {MAX_CLASSICAL_COST}, and the run would stop there; for a classical "
                 "planner, use a smaller max_cost (or base_cost, time_weight), or plan with a "
                 "temporal planner")
+    with _KEEPING:
+        domain._classical_ranges.add((top, scenario.base_cost, scenario.time_weight))
 
 
 @contextlib.contextmanager

@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Sized
 from functools import wraps
 from pathlib import Path
+from types import GeneratorType
 from typing import Any
 
 import jinja2
@@ -68,19 +69,24 @@ class Deadline:
 
 def _step() -> None:
     _BUDGET.steps += 1
-    if _BUDGET.steps % _CHECK_EVERY == 0 and _BUDGET.deadline and \
-            time.monotonic() > _BUDGET.deadline:
+    if _BUDGET.steps % _CHECK_EVERY == 0:
+        _check_time()
+
+
+def _check_time() -> None:
+    if _BUDGET.deadline and time.monotonic() > _BUDGET.deadline:
         raise SecurityError(f"the template renders for more than {MAX_SECONDS:g} s; check "
                             "its loops")
 
 
 def _size(value: object) -> int:
     """How big ``value`` is, in MAX_VALUE's units (0 for what has no size)."""
-    if isinstance(value, bool):
-        return 0
-    if isinstance(value, int):
-        return value.bit_length() * MAX_VALUE // MAX_INT_BITS
-    if isinstance(value, Sized):  # a text, a list, a range, ...
+    kind = type(value)
+    if kind is str or kind is tuple or kind is list:  # the common cases first: this is hot
+        return len(value)  # type: ignore[arg-type]
+    if kind is int:
+        return value.bit_length() * MAX_VALUE // MAX_INT_BITS  # type: ignore[attr-defined]
+    if isinstance(value, Sized) and not isinstance(value, bool):  # a dict, a range, ...
         return len(value)
     return 0
 
@@ -98,7 +104,7 @@ def _check_inputs(value: object, extras: Iterable[object], what: str) -> None:
     format width, or a text to put between or in place of parts whose size times the
     parts' passes MAX_VALUE (``join``, ``replace``, ``indent``, ``wordwrap``)."""
     widest = 0
-    for arg in extras:
+    for arg in extras:  # often none, or one short text
         if isinstance(arg, int) and not isinstance(arg, bool) and abs(arg) > MAX_VALUE:
             raise SecurityError(f"{what}: {arg} is larger than {MAX_VALUE}")
         if isinstance(arg, str):
@@ -138,7 +144,7 @@ def _bounded_filter(function: Callable[..., Any], name: str) -> Callable[..., An
     @wraps(function)  # keeps jinja_pass_arg: Jinja passes what the filter asks for
     def bounded(*args: Any, **kwargs: Any) -> Any:
         _step()
-        if len(args) > first and isinstance(args[first], Iterator):
+        if len(args) > first and isinstance(args[first], GeneratorType):
             # A generator (a map's, a select's) is taken whole, to know its size.
             args = (*args[:first], list(counted(args[first])), *args[first + 1:])
         value = args[first] if len(args) > first else None
@@ -150,12 +156,16 @@ def _bounded_filter(function: Callable[..., Any], name: str) -> Callable[..., An
 
 def counted(items: Iterable[Any]) -> Iterator[Any]:
     """A loop's items, each step counted against the rendering's time."""
+    budget = _BUDGET
     for item in items:
-        _step()
+        budget.steps += 1
+        if budget.steps % _CHECK_EVERY == 0:
+            _check_time()
         yield item
 
 
-_COUNTED = f"{__name__}.counted"
+_COUNTED = "hrcplan counted"
+"""The filter every loop's items pass through (a name no template can write)."""
 
 
 class _Compiler(jinja2.compiler.CodeGenerator):
@@ -163,10 +173,9 @@ class _Compiler(jinja2.compiler.CodeGenerator):
 
     def visit_Template(self, node: jinja2.nodes.Template,
                        frame: jinja2.compiler.Frame | None = None) -> None:
-        # Before Jinja collects the template's imported names, which this adds.
-        for loop in node.find_all(jinja2.nodes.For):
-            loop.iter = jinja2.nodes.Call(jinja2.nodes.ImportedName(_COUNTED), [loop.iter],
-                                          [], None, None, lineno=loop.lineno)
+        for loop in node.find_all(jinja2.nodes.For):  # a filter: called directly, not
+            loop.iter = jinja2.nodes.Filter(loop.iter, _COUNTED, [], [], None, None,  # via call
+                                            lineno=loop.lineno)
         super().visit_Template(node, frame)
 
     def visit_Concat(self, node: jinja2.nodes.Concat, frame: jinja2.compiler.Frame) -> None:
@@ -185,6 +194,7 @@ class Sandbox(jinja2.sandbox.SandboxedEnvironment):
         super().__init__(**options)
         del self.globals["lipsum"]  # paragraphs by the thousand: no use in PDDL
         self.filters = {name: _bounded_filter(f, name) for name, f in self.filters.items()}
+        self.filters[_COUNTED] = counted
 
     @staticmethod
     def bounded_concat(text: str) -> str:
