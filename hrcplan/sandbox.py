@@ -84,9 +84,9 @@ def _size(value: object) -> int:
     kind = type(value)
     if kind is str or kind is tuple or kind is list:  # the common cases first: this is hot
         return len(value)  # type: ignore[arg-type]
-    if kind is int:
-        return value.bit_length() * MAX_VALUE // MAX_INT_BITS  # type: ignore[attr-defined]
-    if isinstance(value, Sized) and not isinstance(value, bool):  # a dict, a range, ...
+    if isinstance(value, int) and kind is not bool:
+        return value.bit_length() * MAX_VALUE // MAX_INT_BITS
+    if isinstance(value, Sized):  # a dict, a range, ...
         return len(value)
     return 0
 
@@ -238,9 +238,9 @@ class ConfinedLoader(jinja2.FileSystemLoader):
         super().__init__(list(self.roots))
 
     def get_source(self, environment: jinja2.Environment,
-                   template: str) -> tuple[str, str | None, Callable[[], bool] | None]:
+                   template: str) -> tuple[str, str, Callable[[], bool]]:
         source, filename, uptodate = super().get_source(environment, template)
-        real = Path(filename or "").resolve()
+        real = Path(filename).resolve()
         if not any(real.is_relative_to(root) for root in self.roots):
             raise SecurityError(f"the template {template!r} is a link to {real}, outside the "
                                 "domain directory; copy the file into the directory instead")
