@@ -130,7 +130,7 @@ class PlanCache:
             return
         try:
             make_dir(path.parent)
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666)  # not a link
         except (OSError, OutputError):
             fd = None
         try:
