@@ -37,6 +37,7 @@ from hrcplan.durative import (
     GroundAction,
     action_schemas,
     check_literals,
+    check_numbers,
     read_durative,
     signatures_of,
     types_of,
@@ -90,6 +91,10 @@ class Domain:
         default_factory=dict, init=False, repr=False, compare=False)
     """Problems rendered lately (see render.render_problem): a sweep's runs plan the same
     few problems again and again."""
+    _classical_ranges: set[tuple[float, float, float]] = field(
+        default_factory=set, init=False, repr=False, compare=False)
+    """The (max_cost, base_cost, time_weight) whose states keep every classical cost within
+    Fast Downward's limit (see render._check_classical_range)."""
 
     @property
     def cost_location(self) -> dict[str, int]:
@@ -174,6 +179,7 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     types, agent_type, location_type = _agent_types(source, path)
     terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
                        lambda t: _is_subtype(types, t, agent_type))
+    check_numbers(source, path)
     generated = not classical_text
     if generated:
         classical_text = classical_twin(source, terms, agent_type, location_type, path)

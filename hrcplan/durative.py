@@ -35,8 +35,11 @@ SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the st
 CONDITION_POINTS = ("start", "over", "end")
 EFFECT_POINTS = ("start", "end")
 _TOKEN = re.compile(r"\(|\)|[^\s()]+")
-_NUMBER = re.compile(r"-?[0-9]+(\.[0-9]*)?")
-"""A number as PDDL writes it (planners read no exponent, ``_``, ``nan`` or ``inf``)."""
+_NUMBER = re.compile(r"-?[0-9]+(\.[0-9]+)?")
+"""A number as PDDL writes it: Kairos reads no ``7.``, and planners no exponent, ``+``,
+``_``, ``nan`` or ``inf``."""
+_NUMBER_LIKE = re.compile(r"[-+]?\.?[0-9]")
+"""What begins like a number (a PDDL name begins with a letter)."""
 NUMBERS = f"a number like 50 or 2.5, at most {MAX_VALUE:g}"
 _SECTIONS = ("domain", ":requirements", ":types", ":constants", ":predicates", ":functions",
              ":durative-action", ":action")
@@ -220,6 +223,26 @@ def _check_action(action: list[SExpr], path: Path) -> None:
         raise at(path, action, f"action {action[1]} has no {missing[0]}")
 
 
+def check_numbers(source: DurativeSource, path: Path) -> None:
+    """Every word of an action that begins like a number is one that planners read:
+    Python reads ``.5``, ``1e3``, ``+2`` and ``1_0``, the planners do not, each failing
+    its own way, about a temporary copy of the file. (Durations, cost terms and state
+    effects are checked first, with their own messages.)"""
+    for action in source.actions:
+        _check_numbers(str(action[1]), action, action, path)
+
+
+def _check_numbers(action: str, expr: SExpr, within: SExpr, path: Path) -> None:
+    if isinstance(expr, str):
+        if _NUMBER_LIKE.match(expr) and not _NUMBER.fullmatch(expr):
+            raise at(path, within, f"action {action}: {_brief(expr)} is not a number that "
+                     "planners read; write digits with an optional decimal part, like 50 "
+                     "or 2.5 (no exponent, no '+', no '_', no point without digits after it)")
+        return
+    for part in expr:
+        _check_numbers(action, part, part if isinstance(part, Located) else within, path)
+
+
 def keyword(action: Sequence[SExpr], key: str) -> SExpr | None:
     """The value of ``key`` in an action (``:parameters``, ``:effect``, ...), if given."""
     for i in range(2, len(action) - 1, 2):
@@ -262,10 +285,10 @@ def conjuncts(expr: SExpr | None) -> list[SExpr]:
 
 def untimed(expr: SExpr) -> SExpr:
     """``(at start X)``, ``(over all X)``, ``(at end X)`` -> X."""
-    return _timed(expr)[1]
+    return timed(expr)[1]
 
 
-def _timed(expr: SExpr) -> tuple[str | None, SExpr]:
+def timed(expr: SExpr) -> tuple[str | None, SExpr]:
     """The time point of ``(at start X)``, ``(over all X)``, ``(at end X)``, and X."""
     if isinstance(expr, list) and len(expr) == 3 and isinstance(expr[0], str) and \
             isinstance(expr[1], str) and (expr[0], expr[1]) in _TIMED:
@@ -390,7 +413,7 @@ def _literals(action: str, expr: SExpr | None, point: str | None, points: tuple[
     positive: dict[str, set[Atom]] = {when: set() for when in points}
     negative: dict[str, set[Atom]] = {when: set() for when in points}
     for part in conjuncts(expr):
-        when, body = _timed(part) if point is None else (point, part)
+        when, body = timed(part) if point is None else (point, part)
         if when not in points:
             raise at(path, part, f"action {action}: {_brief(part)} needs a time point: "
                      f"{', '.join(f'at {p}' if p != 'over' else 'over all' for p in points)}")
@@ -428,7 +451,7 @@ def check_literals(source: DurativeSource, path: Path) -> None:
         parts = [p for key in (":condition", ":precondition", ":effect")
                  for p in conjuncts(keyword(action, key))]
         for literal, _ in (each for part in parts
-                           for each in _each_literal(name, _timed(part)[1], path)):
+                           for each in _each_literal(name, timed(part)[1], path)):
             head = str(literal[0])
             if head == "=":  # (not (= ?a ?b)): equality, PDDL's own
                 continue

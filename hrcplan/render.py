@@ -17,6 +17,7 @@ whole numbers as action costs.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import math
 import threading
 from collections import defaultdict
@@ -40,6 +41,7 @@ MAX_CLASSICAL_COST = 10**7
 MAX_PROBLEM_CHARS = 64 * 1024 * 1024
 """A template whose output grows past this is stopped."""
 RENDERED_KEPT = 256
+
 _KEEPING = threading.Lock()
 """Held while a domain's rendered problems change: Dask's threads share a domain."""
 
@@ -62,41 +64,23 @@ def pddl_number(value: float) -> str:
 @cache
 def _environment(directory: Path) -> jinja2.Environment:
     """The templates of one domain directory, kept for the process: Jinja compiles each
-    template once and recompiles it only when its file changes."""
+    template once and recompiles it only when its file changes. They render in
+    hrcplan.sandbox's environment: confined to the directory, every value bounded."""
     import jinja2  # imported here: commands that render nothing need not load it
 
-    env = _sandbox()(
-        loader=jinja2.FileSystemLoader([directory, Path(__file__).parent / "templates"]),
+    from hrcplan.sandbox import ConfinedLoader, Sandbox
+
+    env = Sandbox(
+        loader=ConfinedLoader(directory),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         autoescape=False,  # PDDL, not HTML
         bytecode_cache=_compiled_cache(),
     )
+    # Unchecked: hrcplan's own filter, a number's short text (and the one a problem calls
+    # most often).
     env.filters["pddl_number"] = pddl_number
     return env
-
-
-@cache
-def _sandbox() -> type[jinja2.Environment]:
-    """Jinja2's sandbox (no attribute escapes to Python), with ``*`` and ``**`` bounded
-    so a template cannot build a huge value in one step."""
-    import jinja2.runtime
-    import jinja2.sandbox
-    from jinja2.exceptions import SecurityError
-
-    class Sandbox(jinja2.sandbox.SandboxedEnvironment):
-        intercepted_binops = frozenset({"*", "**"})
-
-        def call_binop(self, context: jinja2.runtime.Context, operator: str, left: object,
-                       right: object) -> object:
-            if operator == "**" and isinstance(right, (int, float)) and abs(right) > 64:
-                raise SecurityError("an exponent above 64 in a template")
-            if operator == "*" and any(isinstance(x, (str, list, tuple)) for x in (left, right)) \
-                    and any(isinstance(x, int) and x > 10_000 for x in (left, right)):
-                raise SecurityError("repeating text more than 10000 times")
-            return super().call_binop(context, operator, left, right)
-
-    return Sandbox
 
 
 def _compiled_cache() -> jinja2.BytecodeCache | None:
@@ -121,11 +105,15 @@ def _compiled_cache() -> jinja2.BytecodeCache | None:
     root = user_cache_dir()
     if root is None:
         return None
+    # Named by the sandbox's code, which compiles the templates' checks in: a template
+    # compiled by another version of it is never loaded.
+    code = hashlib.sha256((Path(__file__).parent / "sandbox.py").read_bytes()).hexdigest()
+    where = root / f"templates-{code[:16]}"
     try:
-        (root / "templates").mkdir(parents=True, exist_ok=True)
+        where.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    return Compiled(str(root / "templates"))
+    return Compiled(str(where))
 
 
 def render_problem(
@@ -142,6 +130,8 @@ def render_problem(
     and all that goes into it, and forgotten when a template file that Jinja has read
     (the template, one it extends or includes) changes.
     """
+    from hrcplan.sandbox import Deadline  # with Jinja, which only rendering needs
+
     facts = frozenset(scenario.initial_facts(domain.roles) if facts is None else facts)
     state = scenario.state if state is None else state
     template_path = domain.directory / domain.template_name
@@ -157,7 +147,7 @@ def render_problem(
         variables = _variables(scenario, domain, facts, state, classical)
         pieces: list[str] = []
         size = 0
-        with _template_errors(template_path):
+        with _template_errors(template_path), Deadline():
             for piece in template.generate(**variables):
                 size += len(piece)
                 if size > MAX_PROBLEM_CHARS:
@@ -190,6 +180,16 @@ def _variables(scenario: Scenario, domain: Domain, facts: frozenset[Atom], state
         for action in sorted(domain.actions.values(), key=lambda a: a.name)
         for name, s in agents for loc in scenario.locations
     ]
+    if classical:
+        _check_classical_range(scenario, domain)
+    negative = [c for c in action_costs if c[3] < 0] if classical else []
+    if negative:
+        function, who, where, cost = negative[0]
+        raise DomainError(f"{domain.directory / 'domain.pddl'}: the cost term of action "
+                          f"{function[5:]} is negative ({cost / CLASSICAL_COST_SCALE:g}) for "
+                          f"{who} at {where} with {scenario.path}'s base_cost and state; a "
+                          "classical planner takes no negative action costs: write the cost "
+                          "term so that it is never below 0")
     too_high = [c for c in action_costs if c[3] > MAX_CLASSICAL_COST] if classical else []
     if too_high:
         function, who, where, cost = too_high[0]
@@ -203,6 +203,30 @@ def _variables(scenario: Scenario, domain: Domain, facts: frozenset[Atom], state
             "locations": list(scenario.locations), "state": agents,
             "base_cost": scenario.base_cost, "time_weight": scenario.time_weight,
             "classical": classical, "action_costs": action_costs}
+
+
+def _check_classical_range(scenario: Scenario, domain: Domain) -> None:
+    """Every state a run may meet (each component anywhere in [0, max_cost]: a timeline's
+    event, a sensor's reading, the estimator's belief) keeps the classical costs within
+    Fast Downward's limit: refused at the first plan, not when the run gets there."""
+    top = scenario.state.max_cost
+    if (top, scenario.base_cost, scenario.time_weight) in domain._classical_ranges:
+        return  # checked already: a run renders many problems of one scenario
+    corners = [(k, m, c) for k in (0.0, top) for m in (0.0, top) for c in (0.0, top)]
+    for action in sorted(domain.actions.values(), key=lambda a: a.name):
+        term = domain.cost_terms[action.name]
+        worst = max(term.evaluate(k, m, c, scenario.base_cost) for k, m, c in corners)
+        cost = round(CLASSICAL_COST_SCALE * (worst + scenario.time_weight * action.duration))
+        if cost > MAX_CLASSICAL_COST:
+            raise InputError(
+                f"{scenario.path}: state.max_cost: {top:g} lets an agent's state (a timeline "
+                "event, a sensor reading, the estimated belief) make action "
+                f"{action.name} cost {cost} for the classical twin, above Fast Downward's limit "
+                f"of {MAX_CLASSICAL_COST}, and the run would stop there; for a classical "
+                "planner, use a smaller max_cost (or base_cost, time_weight), or plan with a "
+                "temporal planner")
+    with _KEEPING:
+        domain._classical_ranges.add((top, scenario.base_cost, scenario.time_weight))
 
 
 @contextlib.contextmanager
