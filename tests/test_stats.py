@@ -12,7 +12,18 @@ from statsmodels.stats.proportion import proportion_confint
 
 from hrcplan.sweep import Ending, Row, Tally
 from hrcplan.sweep.row import params
-from hrcplan.sweep.stats import Aggregate, Point, Ratio, bootstrap, pct, summarize, wilson
+from hrcplan.sweep.stats import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    Aggregate,
+    Point,
+    Ratio,
+    bootstrap,
+    pct,
+    resampled,
+    summarize,
+    wilson,
+)
 
 RESAMPLES = 20_000
 
@@ -60,6 +71,36 @@ def test_the_bootstrap_is_fixed_by_its_seed_and_empty_without_runs() -> None:
     assert bootstrap(mean, 0) == {"mean": [0.0, 0.0]}
     low, high = bootstrap(mean, 30)["mean"]
     assert low <= sum(data) / 30 <= high
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 40, 127, 128, 200, 255, 256, 257, 600])
+def test_the_bulk_draws_are_randranges_draws(n: int) -> None:
+    expected = random.Random("seed")
+    assert resampled(random.Random("seed"), n, 30) == \
+        [[expected.randrange(n) for _ in range(n)] for _ in range(30)]
+
+
+def _bootstrap_by_definition(ratios: dict[str, Ratio], n: int) -> dict[str, list[float]]:
+    """The bootstrap drawn one index at a time, each statistic from its own sums."""
+    draws = random.Random(BOOTSTRAP_SEED)
+    samples = [[draws.randrange(n) for _ in range(n)] for _ in range(BOOTSTRAP_RESAMPLES)]
+    result = {}
+    for name, ratio in ratios.items():
+        values = sorted(ratio.value(sum(ratio.parts[i] for i in sample),
+                                    sum(ratio.wholes[i] for i in sample)) for sample in samples)
+        result[name] = [round(values[25], 2), round(values[974], 2)]
+    return result
+
+
+@pytest.mark.parametrize("n", [7, 200, 300])
+def test_the_bootstrap_is_the_same_as_drawn_one_index_at_a_time(n: int) -> None:
+    draw = random.Random(n)
+    counts = [draw.randint(0, 9) for _ in range(n)]
+    wholes = [draw.randint(0, 12) for _ in range(n)]
+    ratios = {"mean": Ratio(counts, [1] * n), "share": Ratio(counts, wholes, percent=True),
+              "scaled": Ratio(wholes, counts, 100.0),
+              "float mean": Ratio([c / 3 for c in counts], [1.0] * n)}
+    assert bootstrap(ratios, n) == _bootstrap_by_definition(ratios, n)
 
 
 @pytest.mark.parametrize("n", [1, 2, 5, 10, 40, 163, 1000])

@@ -6,7 +6,9 @@ percentile bootstrap (runs resampled from a fixed seed, so tables are reproducib
 
 from __future__ import annotations
 
+import array
 import random
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Any, TypeVar
@@ -53,30 +55,87 @@ class Ratio:
     percent: bool = False
 
     def of(self, sample: Sequence[int]) -> float:
-        whole = sum(self.wholes[i] for i in sample)
+        return self.value(sum(map(self.parts.__getitem__, sample)),
+                          sum(map(self.wholes.__getitem__, sample)))
+
+    def value(self, part: float, whole: float) -> float:
+        """The statistic of a sample whose parts sum to ``part`` and wholes to ``whole``."""
         if self.percent:
-            return pct(sum(self.parts[i] for i in sample), whole)
-        return self.scale * sum(self.parts[i] for i in sample) / whole if whole else 0.0
+            return pct(part, whole)
+        return self.scale * part / whole if whole else 0.0
 
 
 def bootstrap(ratios: Mapping[str, Ratio], n: int, seed: str = BOOTSTRAP_SEED,
               resamples: int = BOOTSTRAP_RESAMPLES) -> dict[str, Interval]:
     """Percentile bootstrap 95% intervals of each ratio over ``n`` runs, all from the same
-    resamples: each draws n runs with replacement from a generator seeded with ``seed``."""
+    resamples: each draws n runs with replacement from a generator seeded with ``seed``
+    (as ``n`` calls of its ``randrange(n)`` would)."""
     if n == 0:
         return {name: [0.0, 0.0] for name in ratios}
-    draws = random.Random(seed)
-    stats: dict[str, list[float]] = {name: [] for name in ratios}
-    for _ in range(resamples):
-        sample = [draws.randrange(n) for _ in range(n)]
-        for name, ratio in ratios.items():
-            stats[name].append(ratio.of(sample))
+    samples = resampled(random.Random(seed), n, resamples)
+    columns = list({id(c): c for r in ratios.values() for c in (r.parts, r.wholes)}.values())
+    by_column = zip(*_column_sums(columns, samples), strict=True)
+    sums = dict(zip(map(id, columns), by_column, strict=True))
     low, high = int(0.025 * resamples), int(0.975 * resamples) - 1
     result = {}
-    for name, values in stats.items():
-        values.sort()
+    for name, ratio in ratios.items():
+        values = sorted(map(ratio.value, sums[id(ratio.parts)], sums[id(ratio.wholes)]))
         result[name] = [round(values[low], 2), round(values[high], 2)]
     return result
+
+
+def resampled(draws: random.Random, n: int, count: int) -> list[list[int]]:
+    """``count`` samples of ``n`` indices below ``n``: the indices ``count * n`` calls of
+    ``draws.randrange(n)`` give, in their order, drawn in bulk.
+
+    ``randrange(n)`` takes the top ``k = n.bit_length()`` bits of the generator's next
+    32-bit word and draws again while they are ``n`` or more; ``getrandbits(32 * m)``
+    gives the next m words, the first as its lowest 32 bits. The generator's state after
+    the draws differs (a bulk draw takes words past the last one needed), and no caller
+    draws from it after.
+    """
+    k = n.bit_length()
+    if k > 32:  # randrange draws several words a number: no bulk equivalent here
+        return [[draws.randrange(n) for _ in range(n)] for _ in range(count)]
+    need, indices = n * count, []
+    while len(indices) < need:
+        words = ((need - len(indices)) << k) // n + 64  # about what is needed, and a few
+        raw = draws.getrandbits(32 * words).to_bytes(4 * words, "little")
+        indices += _below(raw, n, k)
+    return [indices[i:i + n] for i in range(0, need, n)]
+
+
+def _below(raw: bytes, n: int, k: int) -> list[int]:
+    """The top ``k`` bits of each little-endian 32-bit word of ``raw`` that are below ``n``."""
+    if k <= 8:  # the top bits of each word's last byte: bytes' own methods, at C speed
+        shift = 8 - k
+        table = bytes(b >> shift for b in range(256))
+        return list(raw[3::4].translate(table, bytes(b for b in range(256) if b >> shift >= n)))
+    words = array.array("I", raw)
+    if sys.byteorder == "big":
+        words.byteswap()
+    shift = 32 - k
+    return [r for word in words if (r := word >> shift) < n]
+
+
+def _column_sums(columns: Sequence[Sequence[float]],
+                 samples: Sequence[Sequence[int]]) -> list[tuple[float, ...]]:
+    """Each sample's sum of each column (the column's values at the sample's indices).
+
+    Counts (non-negative integers, as Table I's are) are packed side by side into one
+    integer a run, each in a field wide enough for any sample's sum, so that one sum a
+    sample gives them all: the same integers, in a tenth of the time.
+    """
+    if not all(type(v) is int and v >= 0 for column in columns for v in column):
+        return [tuple(sum(map(column.__getitem__, sample)) for column in columns)
+                for sample in samples]
+    n = len(samples[0]) if samples else 0
+    width = max(1, (max((max(c, default=0) for c in columns), default=0) * n).bit_length())
+    packed = [sum(v << (width * c) for c, v in enumerate(values))
+              for values in zip(*columns, strict=True)]
+    mask, shifts = (1 << width) - 1, [width * c for c in range(len(columns))]
+    return [tuple((total >> s) & mask for s in shifts)
+            for total in (sum(map(packed.__getitem__, sample)) for sample in samples)]
 
 
 @dataclass(frozen=True)
