@@ -8,12 +8,14 @@ in ``ADAPTERS``.
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 import shlex
 import sys
 import tempfile
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 from functools import cache, partial
 from pathlib import Path
 
@@ -46,6 +48,8 @@ from hrcplan.process import (
 )
 from hrcplan.scenario import cut
 
+log = logging.getLogger(__name__)
+
 LPG_UNSOLVABLE = re.compile(r"problem is unsolvable|goals of the planning problem can not be "
                             r"reached", re.IGNORECASE)
 LPG_ACTIONS = re.compile(r"^Actions:\s*(\d+)", re.MULTILINE)
@@ -53,6 +57,8 @@ KAIROS_STATUS = re.compile(r"^kairos: ([a-z]+(?: [a-z]+)*)", re.MULTILINE)
 KAIROS_ERROR = re.compile(r"^\S*:\d+:\d+: error: .*$", re.MULTILINE)
 GRACE_S = 5.0
 """How long past its own time limit a planner that has one may run before it is killed."""
+MIN_ATTEMPT_S = 0.1
+"""A run that flaked is not repeated in less time than this."""
 
 
 @dataclass(frozen=True)
@@ -311,11 +317,19 @@ def run_planner(adapter: Adapter, domain: Domain, problem: str, options: Options
     timeout, unsolvable, a crash, unreadable output, a refusal of its input); a planner
     that cannot be run at all (not installed, not executable) raises PlannerNotFound."""
     domain_text = adapter.prepare_domain(domain.text(adapter.classical))
-    attempt = 1
-    while isinstance((run := _attempt(adapter, domain, domain_text, problem, options)).error,
-                     PlannerFlaked) and attempt < adapter.attempts:
-        attempt += 1
-    return run
+    # The time limit is the request's, whatever the attempts: a run that flaked is
+    # repeated only in the time it left, and an attempt has only what is left.
+    began = time.monotonic()
+    left, spent = options.timeout_s, 0.0
+    for attempt in range(1, adapter.attempts + 1):
+        run = _attempt(adapter, domain, domain_text, problem, replace(options, timeout_s=left))
+        spent += run.wall_time_s
+        left = options.timeout_s - (time.monotonic() - began)
+        if not isinstance(run.error, PlannerFlaked) or left < MIN_ATTEMPT_S:
+            break
+        log.info("%s flaked (attempt %d of %d); %.1f s left to repeat it", adapter.name,
+                 attempt, adapter.attempts, left)
+    return replace(run, wall_time_s=spent)
 
 
 def _attempt(adapter: Adapter, domain: Domain, domain_text: str, problem: str,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from hrcplan.domain import load_domain
+from hrcplan.domain import Domain, load_domain
 from hrcplan.errors import (
     InputError,
     PlannerCrashed,
@@ -22,7 +23,14 @@ from hrcplan.errors import (
 )
 from hrcplan.pipeline import PlanResult, PlanStatus, planner_named, solve
 from hrcplan.plan import Plan
-from hrcplan.planners import CommandTemplate, Lpg, Options, PlannerFlaked, PlannerRun
+from hrcplan.planners import (
+    CommandTemplate,
+    Lpg,
+    Options,
+    PlannerFlaked,
+    PlannerRun,
+    run_planner,
+)
 from hrcplan.process import Finished, run_process
 from hrcplan.scenario import load_scenario
 from tests.conftest import PAPER
@@ -104,6 +112,43 @@ def test_lpg_run_that_reports_a_plan_but_writes_none_is_repeated(tmp_path: Path)
     with pytest.raises(PlannerFlaked, match="reported 7 actions but wrote none"):
         Lpg().outcome(run, domain)
     assert Lpg.attempts > 1
+
+
+class _Flaky(CommandTemplate):
+    """The stand-in planner, each of whose runs counts as a flake (as LPG's that wrote no
+    plan), with the time limit each run was given."""
+
+    attempts = 5
+
+    def __init__(self, mode: str) -> None:
+        super().__init__(shlex.join(fake(mode).words))
+        self.limits: list[float] = []
+
+    def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
+        self.limits.append(options.timeout_s)
+        return super().command(domain, problem, options)
+
+    def outcome(self, run: Finished, domain: Domain) -> Plan | None:
+        raise PlannerFlaked("flaked")
+
+
+def test_a_flaked_run_is_repeated_while_time_is_left() -> None:
+    flaky = _Flaky("crash")
+    run = run_planner(flaky, _paper_domain(), "(define)", Options(timeout_s=30))
+    assert isinstance(run.error, PlannerFlaked)
+    assert len(flaky.limits) == flaky.attempts
+    assert flaky.limits[0] == 30 and sorted(flaky.limits, reverse=True) == flaky.limits
+
+
+def test_the_time_limit_is_the_total_of_the_attempts() -> None:
+    flaky = _Flaky("mute")  # each run takes the whole time it is given
+    run = run_planner(flaky, _paper_domain(), "(define)", Options(timeout_s=1))
+    assert flaky.limits == [1], "no time was left to repeat the run"
+    assert run.stopped_at_limit and isinstance(run.error, PlannerFlaked)
+
+
+def _paper_domain() -> Domain:
+    return load_domain(load_scenario(PAPER).domain_dir)
 
 
 def test_ctrl_c_kills_the_planner_too(tmp_path: Path) -> None:
