@@ -17,6 +17,9 @@ from __future__ import annotations
 
 import itertools
 import logging
+import os
+import re
+import threading
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 from enum import Enum
@@ -37,6 +40,7 @@ from hrcplan.errors import (
 from hrcplan.files import write_whole
 from hrcplan.plan import Plan
 from hrcplan.planners import ADAPTERS, Adapter, Kairos, Options, PlannerRun, run_planner
+from hrcplan.process import end_running_planners
 from hrcplan.render import render_problem
 from hrcplan.scenario import Atom, Scenario, StateModel
 from hrcplan.validate import Validation, check_cost, validate
@@ -253,12 +257,16 @@ class Portfolio:
     A variant that gets no plan (a timeout, a crash, a plan VAL rejects) is
     passed over: the problem as stated decides whether there is a plan. Each
     run has the planner's whole time limit; the planner time is the total of
-    the variants that got a plan.
+    the variants that got a plan. ``at_once``: the variants run at the same time,
+    one thread each (for a single request on a machine with cores to spare; a
+    sweep's workers keep theirs busy already); the choice is made in the variants'
+    order, whichever finished first.
     """
 
     planner: Planner
     time_factors: tuple[float, ...] = (1.0, 10.0)
     tolerance: float = 0.01
+    at_once: bool = False
 
     def __post_init__(self) -> None:
         if not self.time_factors or self.time_factors[0] != 1.0:
@@ -271,23 +279,25 @@ class Portfolio:
     def key(self, request: PlanRequest) -> tuple[object, ...]:
         return (self.name, self.time_factors, self.tolerance, *self.planner.key(request))
 
-    def _variants(self, request: PlanRequest) -> Iterable[tuple[float, PlanRequest]]:
-        tried = set()
+    def _variants(self, request: PlanRequest) -> list[tuple[float, PlanRequest]]:
+        tried, variants = set(), []
         for factor in self.time_factors:
             scenario = replace(request.scenario,
                                time_weight=request.scenario.time_weight * factor)
             if scenario.time_weight not in tried:  # time_weight 0: every factor is the same
                 tried.add(scenario.time_weight)
-                yield factor, replace(request, scenario=scenario)
+                variants.append((factor, replace(request, scenario=scenario)))
+        return variants
 
     def solve(self, request: PlanRequest) -> PlanResult:
-        variants = iter(self._variants(request))
-        best = self.planner.solve(next(variants)[1])
+        variants = self._variants(request)
+        results = iter(self._solved_at_once(variants) if self.at_once and len(variants) > 1
+                       else (self.planner.solve(variant) for _, variant in variants))
+        best = next(results)
         if best.found is None:
             return replace(best, planner=f"{self.name}/{best.planner}")
         spent, runs, complete = best.planner_time_s, list(best.runs), True
-        for factor, variant in variants:
-            result = self.planner.solve(variant)
+        for (factor, _), result in zip(variants[1:], results, strict=False):
             runs += [replace(a, where=f"time-x{factor:g}/{a.where}".rstrip("/"))
                      for a in result.runs]
             if result.status is PlanStatus.REFUSED:
@@ -298,8 +308,7 @@ class Portfolio:
                 continue
             spent += result.planner_time_s
             try:
-                verdict = validate(request.domain.text(False), best.problem,
-                                   result.plan.to_val())
+                verdict = stated_value(request.domain.text(False), best.problem, result)
             except (InvalidPlan, PlannerTimeout):
                 complete = False
                 continue
@@ -307,6 +316,82 @@ class Portfolio:
                 best = replace(result, found=Found(result.plan, verdict), problem=best.problem)
         return replace(best, planner=f"{self.name}/{best.planner}", planner_time_s=spent,
                        runs=tuple(runs), complete=complete)
+
+    def _solved_at_once(self, variants: list[tuple[float, PlanRequest]]) -> list[PlanResult]:
+        """Each variant's result, in the variants' order, the first solved in this thread
+        and each other in a thread of its own at the same time."""
+        for _, variant in variants:
+            variant.problem()  # rendered here: each thread then finds it rendered
+        others = [_Solving(self.planner, variant) for _, variant in variants[1:]]
+        for other in others:
+            other.start()
+        try:
+            first = self.planner.solve(variants[0][1])
+        except BaseException as stopped:
+            if not isinstance(stopped, Exception):  # Ctrl-C: the others' planners too
+                end_running_planners()
+            for other in others:
+                other.join()
+            raise
+        return [first, *(other.result() for other in others)]
+
+
+class _Solving(threading.Thread):
+    """A planner solving one request in a thread of its own."""
+
+    def __init__(self, planner: Planner, request: PlanRequest) -> None:
+        super().__init__(name=f"hrcplan-{planner.name}", daemon=True)
+        self.planner, self.request = planner, request
+        self.outcome: PlanResult | BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            self.outcome = self.planner.solve(self.request)
+        except BaseException as error:  # handed to the thread that waits for the result
+            self.outcome = error
+
+    def result(self) -> PlanResult:
+        self.join()
+        if isinstance(self.outcome, BaseException):
+            raise self.outcome
+        assert self.outcome is not None  # run() ended
+        return self.outcome
+
+
+METRIC = re.compile(r"\(:metric\s+minimize\s+\(\+\s+\(total-cost\)\s+\(\*\s+"
+                    r"(\d+(?:\.\d+)?)\s+\(total-time\)\s*\)\s*\)\s*\)")
+"""The metric the shipped problem templates write: total-cost plus a weighted makespan."""
+SHORT_DIGITS = 8
+"""At most this many significant digits: a value VAL prints (to 10) without rounding."""
+
+
+def stated_value(domain: str, stated: str, result: PlanResult) -> Validation:
+    """VAL's verdict on the plan of ``result`` (solved for a variant of the problem
+    ``stated`` whose metric weighs the makespan differently) under ``stated``.
+
+    When the two problems differ in the metric's time weight alone, the plan is
+    valid for both, and its value under ``stated`` is its value under the
+    variant less the difference of the weights times the makespan, which is
+    computed here: it is VAL's to the digit when both values are short decimals
+    (as the shipped domains' costs and weights make them), where the 10 digits
+    VAL prints round neither. Otherwise VAL is run on ``stated``.
+    """
+    plan, variant = result.plan, result.validation
+    ours, theirs = METRIC.search(stated), METRIC.search(result.problem)
+    if ours is not None and theirs is not None and \
+            stated[:ours.start(1)] + theirs.group(1) + stated[ours.end(1):] == result.problem:
+        makespan = max((float(f"{a.start:.4f}") + float(f"{a.duration:.4f}")
+                        for a in plan.actions), default=0.0)  # as VAL reads the plan
+        value = variant.value - (float(theirs.group(1)) - float(ours.group(1))) * makespan
+        if _short(variant.value) and _short(value):
+            return Validation(float(f"{value:.10g}"), variant.report +
+                              f"\n(value under the metric as stated: {value:.10g})\n")
+    return validate(domain, stated, plan.to_val())
+
+
+def _short(value: float) -> bool:
+    digits = f"{abs(value):.9e}".split("e")[0].replace(".", "").rstrip("0")
+    return len(digits) <= SHORT_DIGITS
 
 
 class Around:
@@ -400,10 +485,11 @@ DEFAULT_PLANNER = PORTFOLIO
 
 def planner_named(name: str | Adapter, options: Options | None = None, *,
                   cache: PlanCache | None = None, keep: Path | None = None,
-                  numbered: bool = False) -> Planner:
+                  numbered: bool = False, at_once: bool = True) -> Planner:
     """The planner the command line names (or an adapter: a user's command template),
     with a plan cache, or keeping its files in ``keep`` (then without the cache: the
-    files come from a planner run)."""
+    files come from a planner run). ``at_once``: a portfolio runs its variants at the
+    same time, on a machine with more than one core (not for a sweep's workers)."""
     options = Options() if options is None else options
     cache = None if keep is not None else cache
 
@@ -413,7 +499,7 @@ def planner_named(name: str | Adapter, options: Options | None = None, *,
 
     planner: Planner
     if name == PORTFOLIO:
-        planner = Portfolio(one(Kairos()))
+        planner = Portfolio(one(Kairos()), at_once=at_once and (os.cpu_count() or 1) > 1)
         if cache is not None:
             planner = Cached(planner, cache, None)
     else:

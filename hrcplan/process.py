@@ -21,6 +21,7 @@ import shutil
 import signal
 import subprocess
 import sysconfig
+import threading
 import time
 from collections import deque
 from collections.abc import Callable
@@ -143,6 +144,9 @@ class _Output:
 
 _RUNNING: set[int] = set()
 """Process groups of the planners running in this process: a termination kills them."""
+_STARTING = threading.Lock()
+"""Held while a program starts and while leftovers are looked for: a thread's program
+is in _RUNNING once it is this process's child."""
 
 
 def _die_with_parent() -> None:  # runs in the planner's process before exec
@@ -182,20 +186,21 @@ def run_process(command: list[str], workdir: Path, timeout_s: float,
     before = _children() if adopting() else set()
     log.debug("run in %s: %s", workdir, shlex.join(command))
     began = time.perf_counter()
-    try:
-        process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
-                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                   start_new_session=True,
-                                   preexec_fn=_die_with_parent if die_with_parent and available()
-                                   else None)
-    except FileNotFoundError:
-        raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
-    except PermissionError:
-        raise PlannerNotFound(f"{command[0]}: not executable") from None
-    except OSError as e:  # e.g. a script without a '#!' line: Exec format error
-        raise PlannerNotFound(f"{command[0]}: cannot be run ({e.strerror}); a script needs "
-                              "a '#!' first line naming its interpreter") from None
-    _RUNNING.add(process.pid)
+    with _STARTING:  # another thread's leftovers check sees it started, or not yet a child
+        try:
+            process = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
+                                       stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                       start_new_session=True,
+                                       preexec_fn=_die_with_parent
+                                       if die_with_parent and available() else None)
+        except FileNotFoundError:
+            raise PlannerNotFound(f"{command[0]}: no such program; run 'make install'") from None
+        except PermissionError:
+            raise PlannerNotFound(f"{command[0]}: not executable") from None
+        except OSError as e:  # e.g. a script without a '#!' line: Exec format error
+            raise PlannerNotFound(f"{command[0]}: cannot be run ({e.strerror}); a script "
+                                  "needs a '#!' first line naming its interpreter") from None
+        _RUNNING.add(process.pid)
     output = _Output()
     try:
         if meanwhile is not None:
@@ -272,8 +277,10 @@ def _exit_code(process: subprocess.Popen[bytes], timeout_s: float) -> int | None
 
 def _end_orphans(known: set[int]) -> None:
     """End the processes a planner left behind that became our children (a subreaper
-    adopts them), and reap them."""
-    for pid in _children() - known:
+    adopts them), and reap them; not the programs other threads run."""
+    with _STARTING:
+        left = _children() - known - _RUNNING
+    for pid in left:
         with contextlib.suppress(ProcessLookupError, PermissionError):
             group = os.getpgid(pid)
             if group == pid:

@@ -26,6 +26,7 @@ from hrcplan.pipeline import (
 from hrcplan.planners import ADAPTERS, CommandTemplate, Kairos, Options, run_planner
 from hrcplan.process import Finished
 from hrcplan.scenario import AgentState, load_scenario
+from hrcplan.validate import validate
 from tests.conftest import PAPER, ROOT, SCENARIOS
 
 OPTIONS = Options(timeout_s=60, seed=1)
@@ -225,3 +226,52 @@ def test_a_choice_with_a_variant_passed_over_is_not_kept(tmp_path: Path) -> None
 def test_a_portfolio_starts_with_the_problem_as_stated() -> None:
     with pytest.raises(ValueError, match="as stated"):
         Portfolio(Solver(Kairos()), time_factors=(10.0,))
+
+
+def _variant_solved(path: Path, motivation: float,
+                    factor: float = 10.0) -> tuple[pipeline.PlanRequest, PlanResult]:
+    """The problem of ``path`` with its human's motivation at ``motivation``, and Kairos's
+    result on its variant whose time term is weighted ``factor`` times."""
+    scenario = load_scenario(path)
+    human = next(a.name for a in scenario.agents if a.kind.value == "human")
+    scenario = scenario.with_state(scenario.state.with_agent(
+        human, replace(scenario.state.of(human), motivation=motivation)))
+    request = pipeline.PlanRequest.of(scenario)
+    variant = replace(request, scenario=replace(
+        scenario, time_weight=scenario.time_weight * factor))
+    return request, Solver(Kairos(), OPTIONS).solve(variant)
+
+
+@pytest.mark.parametrize("motivation", [0.0, 2.0, 7.5])
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_a_variants_value_as_stated_is_vals(path: Path, motivation: float) -> None:
+    """The portfolio computes the value of a variant's plan under the problem as stated
+    from the variant's value and the makespan; VAL, run on the problem as stated, gives
+    the same number."""
+    request, result = _variant_solved(path, motivation)
+    computed = pipeline.stated_value(request.domain.text(False), request.problem(), result)
+    assert "under the metric as stated" in computed.report, "computed, not VAL's"
+    assert computed.value == validate(request.domain.text(False), request.problem(),
+                                      result.plan.to_val()).value
+
+
+def test_a_value_under_another_metric_is_vals() -> None:
+    request, result = _variant_solved(PAPER, 2.0)
+    stated = request.problem().replace("(+ (total-cost) (* ", "(+ (* 2 (total-cost)) (* ")
+    computed = pipeline.stated_value(request.domain.text(False), stated, result)
+    assert "under the metric as stated" not in computed.report, "VAL's, not computed"
+    assert computed.value == validate(request.domain.text(False), stated,
+                                      result.plan.to_val()).value
+
+
+@pytest.mark.parametrize("motivation", [0.0, 3.0])
+def test_a_portfolio_at_once_chooses_as_one_at_a_time(motivation: float) -> None:
+    scenario = load_scenario(PAPER)
+    scenario = scenario.with_state(scenario.state.with_agent(
+        "human", replace(scenario.state.of("human"), motivation=motivation)))
+    at_once, in_turn = (solve(scenario, Portfolio(Solver(Kairos(), OPTIONS), at_once=flag))
+                        for flag in (True, False))
+    assert (at_once.plan, at_once.cost, at_once.planner, at_once.problem) == \
+        (in_turn.plan, in_turn.cost, in_turn.planner, in_turn.problem)
+    assert [a.where for a in at_once.runs] == [a.where for a in in_turn.runs] == \
+        ["", "time-x10"]

@@ -58,7 +58,8 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
                         sensor=SensorModel(**dict(spec.sensor)))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
     planner = planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
-                                                  seed=spec.planner_seed), cache=cache)
+                                                  seed=spec.planner_seed), cache=cache,
+                            at_once=False)  # the other workers have the other cores
     run = simulate(scenario, Timeline(events), planner, settings, domain=inputs.domain)
     # Interactions are the actions with effects on an agent's state, in a domain with any.
     effects = domain_state_effects(inputs.domain)
