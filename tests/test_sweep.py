@@ -30,6 +30,7 @@ def _rows(out: Path) -> list[dict[str, Any]]:
     rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     for row in rows:
         row.pop("planner_time_s")  # wall clock: the one field that may differ
+        row.pop("cached_plans", None)  # what the cache held when it ran
     return sorted(rows, key=lambda r: r["key"])
 
 
@@ -59,6 +60,11 @@ def test_table1_is_the_same_with_one_or_two_workers_and_with_or_without_cache(
     assert len(texts) == 1  # byte for byte
     assert _rows(tmp_path / "one") == _rows(tmp_path / "two") == _rows(tmp_path / "again")
     assert any((tmp_path / "two" / "cache").rglob("*.json"))
+    # A plan from the cache is marked, and costs the run no planner time.
+    fresh, warm = ([json.loads(line) for line in (tmp_path / d / "runs.jsonl").open()]
+                   for d in ("one", "again"))
+    assert all("cached_plans" not in r and r["planner_time_s"] > 0 for r in fresh)
+    assert all(r["cached_plans"] >= 1 and r["planner_time_s"] == 0 for r in warm)
 
 
 def test_table1_draws_are_paired_and_fixed_by_the_seed() -> None:
@@ -468,6 +474,7 @@ def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path
     def row() -> dict[str, Any]:
         done = execute(spec).to_json()
         done.pop("planner_time_s")
+        done.pop("cached_plans", None)
         return done
 
     distracted = row()

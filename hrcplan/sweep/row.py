@@ -65,6 +65,9 @@ class Row:
     """The controller's words for the ending (the JSON's ``ended``)."""
     interactions: int | None = None
     """Successful actions with effects on an agent's state (None: the domain has none)."""
+    cached_plans: int = 0
+    """The run's plans that came from the plan cache: ``planner_time_s`` is the planner
+    time the run spent, and such a plan cost it none."""
 
     def number(self, name: str) -> float:
         """The value of the parameter ``name``, a number."""
@@ -75,13 +78,15 @@ class Row:
 
     def to_json(self) -> dict[str, object]:
         """The row as runs.jsonl holds it, in its order: key, spec, group, the parameters,
-        model, sensing (when set), seed, the tally, ..., ended, interactions (when counted)."""
+        model, sensing (when set), seed, the tally, ..., planner_time_s, cached_plans (when
+        any), ended, interactions (when counted)."""
         return {"key": self.key, "spec": self.spec, "group": self.group, **dict(self.params),
                 "model": self.model, **({"sensing": self.sensing} if self.sensing else {}),
                 "seed": self.seed, **self.tally.to_json(),
                 "first_replan_assigned": (None if self.first_replan_assigned is None
                                           else dict(self.first_replan_assigned)),
                 "makespan": self.makespan, "planner_time_s": self.planner_time_s,
+                **({"cached_plans": self.cached_plans} if self.cached_plans else {}),
                 "ended": self.why,
                 **({} if self.interactions is None else {"interactions": self.interactions})}
 
@@ -100,6 +105,9 @@ class Row:
                 not (interactions is None or _is_count(interactions)):
             raise ValueError("sensing is a name, interactions a count")
         why = _typed(data, "ended", str)
+        cached = data.get("cached_plans", 0)
+        if not _is_count(cached):
+            raise ValueError("cached_plans is a count")
         return cls(_typed(data, "key", str), _typed(data, "spec", str),
                    _typed(data, "group", str),
                    params(list(data.items())[3:names.index("seed")]),
@@ -108,7 +116,7 @@ class Row:
                    None if after is None else _counts(data, "first_replan_assigned"),
                    _typed(data, "makespan", (int, float)),
                    _typed(data, "planner_time_s", (int, float)), Ending.of(why), why,
-                   interactions)
+                   interactions, cached)
 
 
 def params(written: Sequence[tuple[str, Any]]) -> tuple[tuple[str, Scalar], ...]:

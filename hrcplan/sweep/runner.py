@@ -18,7 +18,7 @@ from pathlib import Path
 from hrcplan.cache import PlanCache
 from hrcplan.controller import Ending
 from hrcplan.errors import ExecutorError, InputError, OutputError
-from hrcplan.pipeline import planner_named
+from hrcplan.pipeline import Around, Planner, PlanRequest, PlanResult, planner_named
 from hrcplan.planners import Options
 from hrcplan.prctl import PR_SET_PDEATHSIG, become_subreaper, prctl
 from hrcplan.process import end_running_planners, remove_ended
@@ -57,9 +57,9 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
                         max_replans=spec.max_replans, seed=spec.seed,
                         sensor=SensorModel(**dict(spec.sensor)))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
-    planner = planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
-                                                  seed=spec.planner_seed), cache=cache,
-                            at_once=False)  # the other workers have the other cores
+    planner = _Spending(planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
+                                                            seed=spec.planner_seed),
+                                      cache=cache, at_once=False))  # the others' cores
     run = simulate(scenario, Timeline(events), planner, settings, domain=inputs.domain)
     # Interactions are the actions with effects on an agent's state, in a domain with any.
     effects = domain_state_effects(inputs.domain)
@@ -68,8 +68,27 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
     # The run's own model and sensing replace a parameter of that name, in its place.
     own: dict[str, Scalar] = {"model": spec.model,
                               **({"sensing": spec.sensing} if spec.sensing else {})}
-    return run_row(run, spec, params([(k, own.get(k, v)) for k, v in spec.params]),
-                   interactions)
+    row = run_row(run, spec, params([(k, own.get(k, v)) for k, v in spec.params]),
+                  interactions)
+    return replace(row, planner_time_s=round(planner.seconds, 6), cached_plans=planner.cached)
+
+
+@dataclass
+class _Spending(Around):
+    """A planner whose planner time spent, and plans from the plan cache, are counted."""
+
+    planner: Planner
+    seconds: float = 0.0
+    """The planner time of the results planned now (a plan from the cache costs none)."""
+    cached: int = 0
+
+    def solve(self, request: PlanRequest) -> PlanResult:
+        result = self.planner.solve(request)
+        if result.runs:
+            self.seconds += result.planner_time_s
+        elif result.found is not None and not request.goal_holds:  # no planner run for it
+            self.cached += 1
+        return result
 
 
 def run_row(run: Run, spec: RunSpec, parameters: tuple[tuple[str, Scalar], ...] = (),
