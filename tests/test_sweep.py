@@ -19,7 +19,7 @@ from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.pipeline import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
-from hrcplan.sweep.runner import _in_turn
+from hrcplan.sweep.runner import DASK_CHUNKS_A_THREAD, _in_turn, chunks
 from tests.conftest import CONSOLE_ENV, PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -95,6 +95,15 @@ def test_runs_are_handed_out_a_case_at_a_time_in_turn() -> None:
     order = _in_turn(specs)
     assert sorted(order, key=lambda s: s.key) == specs
     assert [s.group for s in order[:8]] == ["1a", "1b", "2a", "2b"] * 2
+
+
+def test_dask_chunks_hold_the_runs_in_turn() -> None:
+    specs = table1_specs(PAPER, 5, 1, "kairos", 30)
+    for threads in (1, 2, 3, 40):
+        parts = chunks(specs, threads)
+        assert [s for part in parts for s in part] == _in_turn(specs)
+        assert len(parts) <= threads * DASK_CHUNKS_A_THREAD
+    assert [s.group for s in chunks(specs, 2)[0]] == ["1a", "1b", "2a"]
 
 
 @pytest.mark.parametrize("window", ["10:5", "-1:5", "a:b", "5", "0:inf"])

@@ -237,9 +237,30 @@ def _dask_completed(specs: Sequence[RunSpec], how: Execution,
         raise ExecutorError(f"--scheduler {how.scheduler}: cannot reach the Dask scheduler "
                             f"({e}); check the address and that the scheduler runs") from None
     with client:
-        futures = client.map(execute, list(specs), cache_dir=cache, pure=False)
+        threads = sum(client.nthreads().values()) or 1  # type: ignore[no-untyped-call]
+        futures = client.map(execute_chunk, chunks(specs, threads), cache_dir=cache,
+                             pure=False)
         for future in dask_completed(futures):  # type: ignore[no-untyped-call]
-            yield future.result()
+            yield from future.result()
+
+
+DASK_CHUNKS_A_THREAD = 4
+"""How many chunks of runs a Dask sweep gives each worker thread: a task a run cost the
+scheduler more than the run when its plans came from the cache; a few chunks a thread
+still share the runs out evenly when some take longer."""
+
+
+def chunks(specs: Sequence[RunSpec], threads: int) -> list[list[RunSpec]]:
+    """The specs in turn (as local workers take them, see _in_turn), cut into chunks of
+    consecutive ones, about DASK_CHUNKS_A_THREAD a thread."""
+    ordered = _in_turn(specs)
+    size = max(1, -(-len(ordered) // (threads * DASK_CHUNKS_A_THREAD)))
+    return [ordered[i:i + size] for i in range(0, len(ordered), size)]
+
+
+def execute_chunk(specs: Sequence[RunSpec], cache_dir: str | None = None) -> list[Row]:
+    """Each spec's row (see execute), in the chunk's order."""
+    return [execute(spec, cache_dir) for spec in specs]
 
 
 def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution, done: Mapping[str, Row],
