@@ -200,9 +200,10 @@ class Solver:
         placeholder = self.adapter.command(Path("DOMAIN"), Path("PROBLEM"), self.options)
         # The time limit too: not every planner's command line carries it (LPG's does not,
         # a template's need not), and a plan found in 30 s may not come in 1.
+        stated = request.problem()  # looked up once: each lookup checks the template files
         return (placeholder, self.options.timeout_s, self.options.patience_s,
                 request.domain.text(classical), request.domain.text(False),
-                request.problem(classical), request.problem())
+                request.problem(True) if classical else stated, stated)
 
     def solve(self, request: PlanRequest) -> PlanResult:
         problem = request.problem()
