@@ -31,7 +31,7 @@ from hrcplan.pipeline import planner_named
 from hrcplan.planners import Options
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import Settings, simulate
-from hrcplan.sweep import Execution, RunSpec, open_results, run_sweep
+from hrcplan.sweep import Execution, RunSpec, aggregate, open_results, run_sweep
 from hrcplan.timeline import Timeline
 
 if TYPE_CHECKING:
@@ -40,15 +40,25 @@ if TYPE_CHECKING:
 PAPER = Path("problems/paper.yaml")
 
 
-def table1_wall(runs: int, workers: int, cache: Path | None,
-                planner: str = "kairos") -> tuple[float, float]:
-    """Seconds for the whole Table I, and the planner's seconds summed over its runs."""
+def table1_wall(runs: int, workers: int, cache: Path | None, planner: str = "kairos",
+                scheduler: str | None = None) -> tuple[float, float, str]:
+    """Seconds for the whole Table I (on the Dask ``scheduler``, if given), the planner's
+    seconds summed over its runs, and its table (each case's aggregates, as JSON)."""
     with tempfile.TemporaryDirectory() as out:
         began = time.perf_counter()
         specs = _table1_specs(runs, cache, planner)
         done = open_results(Path(out), {"kind": "bench"}, resume=False)
-        rows = run_sweep(specs, Path(out), Execution(workers, cache_dir=cache), done)
-        return time.perf_counter() - began, sum(_planner_s(r) for r in rows)
+        how = Execution(workers, cache_dir=cache) if scheduler is None else \
+            Execution(workers, "dask", scheduler, cache_dir=cache)
+        rows = run_sweep(specs, Path(out), how, done)
+        wall = time.perf_counter() - began
+        by_case: dict[str, list[dict[str, object]]] = {}
+        for row in rows:
+            data = row if isinstance(row, dict) else row.to_json()
+            by_case.setdefault(str(data["group"]), []).append(data)
+        table = json.dumps({case: aggregate(case_rows, ["human", "robot"])
+                            for case, case_rows in by_case.items()}, sort_keys=True)
+        return wall, sum(_planner_s(r) for r in rows), table
 
 
 def _planner_s(row: Row | dict[str, float]) -> float:
@@ -90,7 +100,7 @@ def main() -> None:
             cache_dir = None
             if cache != "none":
                 cache_dir = cache_root / f"w{workers}" if cache == "cold" else cache_root / "w2"
-            wall, planner = table1_wall(args.runs, workers, cache_dir)
+            wall, planner, _ = table1_wall(args.runs, workers, cache_dir)
             base = base or wall
             share = f"{planner / wall:>13.0%}" if workers == 1 and cache == "none" else ""
             floor = ""
