@@ -47,6 +47,7 @@ test: lint browser docs ## Lint, build the docs, then run the whole test suite w
 bench: $(STAMP) ## Benchmarks (bench/): plan quality, the speed goals before/after, overheads, sweeps
 	$(BIN)/python bench/planner_quality.py
 	$(BIN)/python bench/compare.py
+	$(BIN)/python bench/live_replan.py
 	$(BIN)/python bench/plan_overhead.py
 	$(BIN)/python bench/simulator_overhead.py
 	$(BIN)/python bench/sweep_bench.py

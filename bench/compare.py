@@ -281,17 +281,19 @@ def sweep_rows(run: Runner, trees: dict[str, Path], scratch: Path, repeat: int, 
     warm = {name: scratch / f"warm-{name}" for name in trees}
     for name, tree in trees.items():
         run.child(tree, "table1", runs, 2, warm[name], "")
+
+    def cold_table1(tree: Path, scheduler: str) -> dict[str, Any]:
+        return run.child(tree, "table1", runs, 2, next(fresh), scheduler)
+
     with dask_cluster(scratch) if 6 in rows else contextlib.nullcontext("") as scheduler:
         measures: dict[str, Callable[[], Any]] = {}
         for name, tree in trees.items():
-            measures[f"{name}-cold"] = lambda tree=tree: run.child(
-                tree, "table1", runs, 2, next(fresh), "")
+            measures[f"{name}-cold"] = partial(cold_table1, tree, "")
             if 5 in rows:
                 measures[f"{name}-warm"] = partial(run.child, tree, "table1", runs, 2,
                                                    warm[name], "")
             if 6 in rows:
-                measures[f"{name}-dask"] = lambda tree=tree: run.child(
-                    tree, "table1", runs, 2, next(fresh), scheduler)
+                measures[f"{name}-dask"] = partial(cold_table1, tree, scheduler)
         got = interleaved(repeat, measures)
     walls = {k: [r["wall"] for r in v] for k, v in got.items()}
     cold = {n: walls[f"{n}-cold"] for n in trees}
@@ -325,7 +327,7 @@ def dask_cluster(scratch: Path) -> Iterator[str]:
         from distributed import Client
 
         with Client(address, timeout=60) as client:  # type: ignore[no-untyped-call]
-            client.wait_for_workers(2, timeout=60)  # type: ignore[no-untyped-call]
+            client.wait_for_workers(2, timeout=60)
         yield address
     finally:
         for process in (worker, scheduler):

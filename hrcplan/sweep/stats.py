@@ -11,7 +11,7 @@ import random
 import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
-from typing import Any, TypeVar
+from typing import Any, TypeVar, cast
 
 from hrcplan.sweep.row import Row, Scalar, Tally, number
 
@@ -97,7 +97,7 @@ def resampled(draws: random.Random, n: int, count: int) -> list[list[int]]:
     k = n.bit_length()
     if k > 32:  # randrange draws several words a number: no bulk equivalent here
         return [[draws.randrange(n) for _ in range(n)] for _ in range(count)]
-    need, indices = n * count, []
+    need, indices = n * count, list[int]()
     while len(indices) < need:
         words = ((need - len(indices)) << k) // n + 64  # about what is needed, and a few
         raw = draws.getrandbits(32 * words).to_bytes(4 * words, "little")
@@ -129,10 +129,11 @@ def _column_sums(columns: Sequence[Sequence[float]],
     if not all(type(v) is int and v >= 0 for column in columns for v in column):
         return [tuple(sum(map(column.__getitem__, sample)) for column in columns)
                 for sample in samples]
+    counts = cast(Sequence[Sequence[int]], columns)
     n = len(samples[0]) if samples else 0
-    width = max(1, (max((max(c, default=0) for c in columns), default=0) * n).bit_length())
+    width = max(1, (max((max(c, default=0) for c in counts), default=0) * n).bit_length())
     packed = [sum(v << (width * c) for c, v in enumerate(values))
-              for values in zip(*columns, strict=True)]
+              for values in zip(*counts, strict=True)]
     mask, shifts = (1 << width) - 1, [width * c for c in range(len(columns))]
     return [tuple((total >> s) & mask for s in shifts)
             for total in (sum(map(packed.__getitem__, sample)) for sample in samples)]
