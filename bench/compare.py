@@ -321,7 +321,7 @@ def dask_cluster(scratch: Path) -> Iterator[str]:
                                   "--dashboard-address", ":0"], cwd=scratch,
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     worker = subprocess.Popen([dask, "worker", address, "--nworkers", "2", "--nthreads", "1",
-                               "--no-nanny", "--dashboard-address", ":0"], cwd=scratch,
+                               "--no-dashboard"], cwd=scratch,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         from distributed import Client

@@ -79,8 +79,11 @@ def floor_s(cache: Path, workers: int) -> float:
     """The least time a Table I that filled the cache ``cache`` could take with ``workers``:
     each distinct problem solved once, the planners' time spread evenly."""
     entries = [json.loads(p.read_text(encoding="utf-8")) for p in cache.rglob("*.json")]
-    # A verified entry holds the plan's record in "data"; an older one is that record.
-    return sum(float(e.get("data", e)["planner_time_s"]) for e in entries) / workers
+    # A verified entry holds the plan's record in "data"; an older one is that record. A
+    # portfolio's choice is kept beside its members' plans: its time is theirs, counted.
+    records = [e.get("data", e) for e in entries]
+    return sum(float(r["planner_time_s"]) for r in records
+               if not str(r["planner"]).startswith("portfolio/")) / workers
 
 
 def main() -> None:
