@@ -19,7 +19,7 @@ from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.pipeline import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
-from hrcplan.sweep.runner import _in_turn
+from hrcplan.sweep.runner import DASK_CHUNKS_A_THREAD, _in_turn, chunks
 from tests.conftest import CONSOLE_ENV, PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -30,6 +30,7 @@ def _rows(out: Path) -> list[dict[str, Any]]:
     rows = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     for row in rows:
         row.pop("planner_time_s")  # wall clock: the one field that may differ
+        row.pop("cached_plans", None)  # what the cache held when it ran
     return sorted(rows, key=lambda r: r["key"])
 
 
@@ -59,6 +60,11 @@ def test_table1_is_the_same_with_one_or_two_workers_and_with_or_without_cache(
     assert len(texts) == 1  # byte for byte
     assert _rows(tmp_path / "one") == _rows(tmp_path / "two") == _rows(tmp_path / "again")
     assert any((tmp_path / "two" / "cache").rglob("*.json"))
+    # A plan from the cache is marked, and costs the run no planner time.
+    fresh, warm = ([json.loads(line) for line in (tmp_path / d / "runs.jsonl").open()]
+                   for d in ("one", "again"))
+    assert all("cached_plans" not in r and r["planner_time_s"] > 0 for r in fresh)
+    assert all(r["cached_plans"] >= 1 and r["planner_time_s"] == 0 for r in warm)
 
 
 def test_table1_draws_are_paired_and_fixed_by_the_seed() -> None:
@@ -89,6 +95,15 @@ def test_runs_are_handed_out_a_case_at_a_time_in_turn() -> None:
     order = _in_turn(specs)
     assert sorted(order, key=lambda s: s.key) == specs
     assert [s.group for s in order[:8]] == ["1a", "1b", "2a", "2b"] * 2
+
+
+def test_dask_chunks_hold_the_runs_in_turn() -> None:
+    specs = table1_specs(PAPER, 5, 1, "kairos", 30)
+    for threads in (1, 2, 3, 40):
+        parts = chunks(specs, threads)
+        assert [s for part in parts for s in part] == _in_turn(specs)
+        assert len(parts) <= threads * DASK_CHUNKS_A_THREAD
+    assert [s.group for s in chunks(specs, 2)[0]] == ["1a", "1b", "2a"]
 
 
 @pytest.mark.parametrize("window", ["10:5", "-1:5", "a:b", "5", "0:inf"])
@@ -468,6 +483,7 @@ def test_a_worker_sees_edits_to_the_scenario_and_timeline_it_has_loaded(tmp_path
     def row() -> dict[str, Any]:
         done = execute(spec).to_json()
         done.pop("planner_time_s")
+        done.pop("cached_plans", None)
         return done
 
     distracted = row()

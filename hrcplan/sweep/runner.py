@@ -19,7 +19,7 @@ from hrcplan.cache import PlanCache
 from hrcplan.clock import DispatchMode
 from hrcplan.controller import Ending
 from hrcplan.errors import ExecutorError, InputError, OutputError
-from hrcplan.pipeline import planner_named
+from hrcplan.pipeline import Around, Planner, PlanRequest, PlanResult, planner_named
 from hrcplan.planners import Options
 from hrcplan.prctl import PR_SET_PDEATHSIG, become_subreaper, prctl
 from hrcplan.process import end_running_planners, remove_ended
@@ -60,8 +60,9 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
                         sensor=SensorModel(**dict(spec.sensor)),
                         dispatch=DispatchMode(spec.dispatch))
     cache = PlanCache(Path(cache_dir)) if cache_dir else None
-    planner = planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
-                                                  seed=spec.planner_seed), cache=cache)
+    planner = _Spending(planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
+                                                            seed=spec.planner_seed),
+                                      cache=cache, at_once=False))  # the others' cores
     run = simulate(scenario, Timeline(events), planner, settings, domain=inputs.domain,
                    durations=DurationNoise(spec.duration_noise))
     # Interactions are the actions with effects on an agent's state, in a domain with any.
@@ -71,8 +72,27 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
     # The run's own model and sensing replace a parameter of that name, in its place.
     own: dict[str, Scalar] = {"model": spec.model,
                               **({"sensing": spec.sensing} if spec.sensing else {})}
-    return run_row(run, spec, params([(k, own.get(k, v)) for k, v in spec.params]),
-                   interactions)
+    row = run_row(run, spec, params([(k, own.get(k, v)) for k, v in spec.params]),
+                  interactions)
+    return replace(row, planner_time_s=round(planner.seconds, 6), cached_plans=planner.cached)
+
+
+@dataclass
+class _Spending(Around):
+    """A planner whose planner time spent, and plans from the plan cache, are counted."""
+
+    planner: Planner
+    seconds: float = 0.0
+    """The planner time of the results planned now (a plan from the cache costs none)."""
+    cached: int = 0
+
+    def solve(self, request: PlanRequest) -> PlanResult:
+        result = self.planner.solve(request)
+        if result.runs:
+            self.seconds += result.planner_time_s
+        elif result.found is not None and not request.goal_holds:  # no planner run for it
+            self.cached += 1
+        return result
 
 
 def run_row(run: Run, spec: RunSpec, parameters: tuple[tuple[str, Scalar], ...] = (),
@@ -221,9 +241,30 @@ def _dask_completed(specs: Sequence[RunSpec], how: Execution,
         raise ExecutorError(f"--scheduler {how.scheduler}: cannot reach the Dask scheduler "
                             f"({e}); check the address and that the scheduler runs") from None
     with client:
-        futures = client.map(execute, list(specs), cache_dir=cache, pure=False)
+        threads = sum(client.nthreads().values()) or 1  # type: ignore[no-untyped-call]
+        futures = client.map(execute_chunk, chunks(specs, threads), cache_dir=cache,
+                             pure=False)
         for future in dask_completed(futures):  # type: ignore[no-untyped-call]
-            yield future.result()
+            yield from future.result()
+
+
+DASK_CHUNKS_A_THREAD = 4
+"""How many chunks of runs a Dask sweep gives each worker thread: a task a run cost the
+scheduler more than the run when its plans came from the cache; a few chunks a thread
+still share the runs out evenly when some take longer."""
+
+
+def chunks(specs: Sequence[RunSpec], threads: int) -> list[list[RunSpec]]:
+    """The specs in turn (as local workers take them, see _in_turn), cut into chunks of
+    consecutive ones, about DASK_CHUNKS_A_THREAD a thread."""
+    ordered = _in_turn(specs)
+    size = max(1, -(-len(ordered) // (threads * DASK_CHUNKS_A_THREAD)))
+    return [ordered[i:i + size] for i in range(0, len(ordered), size)]
+
+
+def execute_chunk(specs: Sequence[RunSpec], cache_dir: str | None = None) -> list[Row]:
+    """Each spec's row (see execute), in the chunk's order."""
+    return [execute(spec, cache_dir) for spec in specs]
 
 
 def run_sweep(specs: Sequence[RunSpec], out: Path, how: Execution, done: Mapping[str, Row],
