@@ -53,6 +53,7 @@ from hrcplan.messages import (
     End,
     Event,
     Facts,
+    Forecast,
     Outcome,
     Plan,
     Reason,
@@ -323,6 +324,8 @@ class Controller:
                 forecast = self.schedule.forecast(self.time)
         self.closed[running.id] = f"it ended at t={self.time:g}"
         self.executed.append(Executed(running.plan, action, outcome, why, forecast))
+        if forecast is not None:
+            out.append(Forecast(id=running.id, time=self.time, makespan=forecast))
         location = action.args[self.domain.cost_location[action.name]]
         self.state_belief.outcome(action.agent, location, success, self.time)
         if not success:
@@ -465,10 +468,17 @@ class Controller:
         for action_id, action in zip(ids, actions, strict=True):
             self.queues[action.agent].append((action_id, action))
         out.append(Plan(index=index, reason=reason, why=why, time=self.time, cost=result.cost,
-                        actions=tuple(Action(id=i, agent=a.agent, name=a.name, args=a.args,
-                                             start=a.start, duration=a.duration)
-                                      for i, a in zip(ids, actions, strict=True))))
+                        actions=self._announced(ids, actions)))
         return True
+
+    def _announced(self, ids: list[str], actions: tuple[PlanAction, ...]
+                   ) -> tuple[Action, ...]:
+        """The new plan's actions as its message has them, with what each waits for."""
+        points = ("start", "end")
+        return tuple(Action(id=i, agent=a.agent, name=a.name, args=a.args, start=a.start,
+                            duration=a.duration, after={ids[j]: points[p] for j, p in
+                                                        self.schedule.waits_for(n).items()})
+                     for n, (i, a) in enumerate(zip(ids, actions, strict=True)))
 
     def _dispatch(self, out: list[Command]) -> None:
         """Start each idle agent's next action if it is due, in the scenario's agent order."""

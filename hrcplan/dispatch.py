@@ -323,6 +323,13 @@ class Timetable:
         happening."""
         return planned.start
 
+    def waits_for(self, index: int) -> dict[int, int]:
+        """What action ``index`` waits for: each action it follows, and whether its START
+        or its END. By the timetable, only its agent's previous action (to end)."""
+        agent = self.actions[index].agent
+        before = [i for i in range(index) if self.actions[i].agent == agent]
+        return {before[-1]: END} if before else {}
+
     def happened(self, action_id: str, point: int, time: float) -> None:
         """The action started (START) or ended successfully (END) at ``time``."""
         if action_id in self.index:
@@ -350,6 +357,12 @@ class ByLinks(Timetable):
 
     def due(self, action_id: str, planned: PlanAction) -> float | None:
         return self.links.earliest(self.index[action_id], self.times)
+
+    def waits_for(self, index: int) -> dict[int, int]:
+        waits: dict[int, int] = {}
+        for link in self.links.into(index):
+            waits[link.before] = max(waits.get(link.before, START), link.source[1])
+        return dict(sorted(waits.items()))
 
     def forecast(self, now: float) -> float:
         return max(self.links.forecast(self.times, now), default=now)

@@ -185,6 +185,9 @@ class Action(Message):
     args: tuple[str, ...]
     start: Stamp
     duration: Stamp
+    after: dict[Text, Literal["start", "end"]] = {}
+    """What it waits for (hrcplan.dispatch): each action of the plan it follows, and
+    whether that action's start or its end."""
 
 
 class Plan(Message):
@@ -218,6 +221,16 @@ class Cancel(Message):
     why: str
 
 
+class Forecast(Message):
+    """Action ``id`` ended later than planned, at ``time``: the plan in force is now
+    forecast to end at ``makespan``."""
+
+    type: Literal["forecast"] = "forecast"
+    id: Text
+    time: Stamp
+    makespan: Stamp
+
+
 class Waiting(Message):
     """The controller has done all it does at ``time``; it next needs the world at
     ``until`` (a planned start, an overdue deadline), or only on the world's next event."""
@@ -248,7 +261,7 @@ class Error(Message):
     error: str
 
 
-Command = Annotated[Union[Plan, Dispatch, Cancel, Waiting, End, Error],  # noqa: UP007
+Command = Annotated[Union[Plan, Dispatch, Cancel, Forecast, Waiting, End, Error],  # noqa: UP007
                     Field(discriminator="type")]
 
 _EVENTS: TypeAdapter[Event] = TypeAdapter(Event)
