@@ -23,6 +23,12 @@ class DispatchMode(str, Enum):
     """At its planned time, or once its agent is free (the paper's literal timetable)."""
 
 
+ON_TIME_S = 0.05
+"""Wall time by which a ``done`` may come after an action's planned end and still be on
+time: a busy computer wakes up, and a bridge answers, that much late without anyone
+being late."""
+
+
 class WallClock:
     """Time units since the first reading: seconds times ``scale``."""
 
@@ -34,6 +40,11 @@ class WallClock:
         if self.began is None:
             self.began = time.monotonic()
         return (time.monotonic() - self.began) * self.scale
+
+    def on_time(self) -> float:
+        """How much later than planned an action may end and still be on time, in time
+        units (ON_TIME_S of wall time)."""
+        return ON_TIME_S * self.scale
 
     def least_margin(self, units: float, seconds: float) -> float:
         """``units`` of time, or ``seconds`` of the wall, whichever is longer, in time units."""

@@ -89,7 +89,8 @@ class Executed:
     outcome: Outcome
     why: str
     forecast: float | None = None
-    """An action that ended later than planned: when its plan is then forecast to end."""
+    """An action that ended later than planned (on the wall clock, by more than its
+    ``on_time``): when its plan is then forecast to end."""
 
     @property
     def agent(self) -> str:
@@ -320,7 +321,8 @@ class Controller:
         forecast = None
         if success and running.plan == len(self.plans) - 1:
             self.schedule.happened(running.id, END, self.time)
-            if action.duration > running.action.duration + TOLERANCE:
+            on_time = TOLERANCE if self.clock is None else max(TOLERANCE, self.clock.on_time())
+            if action.duration > running.action.duration + on_time:
                 forecast = self.schedule.forecast(self.time)
         self.closed[running.id] = f"it ended at t={self.time:g}"
         self.executed.append(Executed(running.plan, action, outcome, why, forecast))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
 import os
 import re
@@ -323,3 +324,66 @@ def test_a_human_action_waits_for_the_operator_however_late() -> None:
         ws.send(json.dumps({"type": "done", "id": grasp["id"], "outcome": "succeeded"}))
         done = receive(ws, "done", accept=lambda m: m["id"] == grasp["id"])[-1]
         assert done["time"] >= 300
+
+
+# -- in process: the console's world, its controller and a fake operator ------------------
+
+
+async def _console_with_a_slow_chef(dispatch: str, scale: float, until: Any
+                                    ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The kitchen in the console (its robot simulated), with an operator who reports each
+    of the chef's actions done 1.5 times its planned duration after its dispatch; the
+    messages every tab gets up to the first that ``until`` accepts, and the run."""
+    from hrcplan.controller import Controller, Settings
+    from hrcplan.pipeline import planner_named
+    from hrcplan.planners import Options
+    from hrcplan.scenario import load_scenario
+    from hrcplan.serve import ConsoleWorld, OperatorClock, Robots
+
+    controller = Controller(load_scenario(KITCHEN), planner_named("kairos", Options(timeout_s=30)),
+                            Settings(dispatch=dispatch), clock=OperatorClock(scale))
+    world = ConsoleWorld(controller, Robots.SIMULATED)
+    client = world.join()
+    loop = asyncio.get_running_loop()
+    seen: list[dict[str, Any]] = []
+    try:
+        while not seen or not until(seen[-1]):
+            seen.append(json.loads(await asyncio.wait_for(client.outbox.get(), 30)))
+            if seen[-1]["type"] == "dispatch" and seen[-1]["agent"] == "chef":
+                late = seen[-1]["time"] + 1.5 * seen[-1]["duration"] - world.wall()
+                done = json.dumps({"type": "done", "id": seen[-1]["id"], "outcome": "succeeded"})
+                loop.call_later(max(late, 0.0) / scale, world.hear, client, done)
+    finally:
+        world.stop("the test has seen enough", wait_s=10)
+    return seen, world.snapshot()
+
+
+KITCHEN = PAPER.parent / "kitchen.yaml"
+
+
+def test_the_console_waits_for_a_slow_chef_by_links() -> None:
+    seen, run = asyncio.run(_console_with_a_slow_chef("links", 200.0,
+                                                      lambda m: m["type"] == "end"))
+    assert seen[-1]["success"] is True and seen[-1]["failed"] == 0 and run["replans"] == 0
+    plan = {a["id"]: a for a in seen[0]["actions"]}
+    name = {f"({' '.join([a['name'], *a['args']])})": a["id"] for a in plan.values()}
+    chop, put = name["(chop arm carrot board)"], name["(put chef carrot board)"]
+    assert plan[chop]["after"][put] == "end", "the page shows what the chop waits for"
+    times = {m["id"]: m["time"] for m in seen if m["type"] in ("dispatch", "done")
+             and m["id"] in (chop, put) and (m["type"] == "dispatch") == (m["id"] == chop)}
+    assert times[chop] >= times[put], "the robot's chop started after the chef's put was done"
+    # The chef's walk ends 20 late (0.1 s): with the put to come, 24 late, less the chop's
+    # 14 of slack, the plan ends 10 later. (A robot's done may be a busy machine's wake-up
+    # late, which is no lateness below 0.05 s.)
+    walk = name["(walk chef pantry board)"]
+    forecast = next(m for m in seen if m["type"] == "forecast" and m["id"] == walk)
+    assert forecast["makespan"] > max(a["start"] + a["duration"] for a in plan.values()) + 9.9
+
+
+def test_the_console_fails_the_robot_on_a_slow_chef_by_the_timetable() -> None:
+    seen, run = asyncio.run(_console_with_a_slow_chef(
+        "time", 50.0, lambda m: m["type"] == "cancel" and "did not hold" in m["why"]))
+    failed = [a for a in run["actions"] if a["outcome"] == "failed"]
+    assert [f"({' '.join([a['name'], *a['args']])})" for a in failed] == \
+        ["(chop arm carrot board)"]
+    assert failed[0]["why"].startswith("conditions did not hold at its start")
