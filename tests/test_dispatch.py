@@ -10,9 +10,11 @@ from typing import Any
 
 import pytest
 
-from hrcplan.clock import DispatchMode
+from hrcplan.clock import DispatchMode, WallClock
+from hrcplan.controller import Controller
 from hrcplan.dispatch import END, START, ByLinks, LinkKind, Timetable, Underivable, derive, schedule
 from hrcplan.domain import scenario_domain
+from hrcplan.messages import Advance, Cancel, Dispatch, Waiting
 from hrcplan.pipeline import PlanRequest, planner_named
 from hrcplan.plan import PlanAction
 from hrcplan.scenario import load_scenario
@@ -144,3 +146,32 @@ def test_simulate_takes_dispatch_and_noise_and_the_timetable_fails_a_slow_chef(c
                     "--dispatch", "time")
     assert links.exit_code == timetable.exit_code == 0
     assert "FAILED" not in links.stdout and "FAILED" in timetable.stdout
+
+
+class _StoppedWall(WallClock):
+    """A wall clock that stands still: the run's time moves only with ``advance``."""
+
+    def __call__(self) -> float:
+        return 0.0
+
+
+@pytest.mark.parametrize(("mode", "limit"), [(DispatchMode.LINKS, 24.0),
+                                             (DispatchMode.TIME, 13.0)])
+def test_a_late_action_on_the_wall_clock_fails_only_at_its_documented_limit(
+        mode: DispatchMode, limit: float) -> None:
+    """By links the chef's 8-unit take is waited for until it has taken 3 times that; by
+    the timetable until half its duration, at least 5 units, after its planned end."""
+    controller = Controller(load_scenario(KITCHEN), planner_named("kairos"),
+                            Settings(dispatch=mode), clock=_StoppedWall())
+    first = controller.handle(Advance(time=0.0))
+    take = next(c for c in first if isinstance(c, Dispatch) and c.agent == "chef")
+    assert take.name == "take" and take.duration == 8.0
+    assert first[-1] == Waiting(time=0.0, until=limit)
+    late = controller.handle(Advance(time=limit - 0.01))
+    assert not [c for c in late if isinstance(c, Cancel)] and not controller.executed
+    assert late[-1] == Waiting(time=limit - 0.01, until=limit), "its dependants still wait"
+    overdue = controller.handle(Advance(time=limit))
+    cancel = next(c for c in overdue if isinstance(c, Cancel))
+    assert cancel.ids[0] == take.id and "overdue, counted as failed" in cancel.why
+    assert [(e.action.pddl(), e.outcome) for e in controller.executed] == [
+        ("(take chef carrot pantry)", Outcome.FAILED)]

@@ -387,3 +387,6 @@ def test_the_console_fails_the_robot_on_a_slow_chef_by_the_timetable() -> None:
     assert [f"({' '.join([a['name'], *a['args']])})" for a in failed] == \
         ["(chop arm carrot board)"]
     assert failed[0]["why"].startswith("conditions did not hold at its start")
+    chop = next(a["id"] for a in seen[0]["actions"] if a["name"] == "chop" and
+                a["args"][1] == "carrot")
+    assert seen[-1]["ids"] == [chop], "every tab is told"
