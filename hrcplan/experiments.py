@@ -18,6 +18,7 @@ from typing import Annotated, Any
 from pydantic import Field, TypeAdapter
 
 from hrcplan.cache import PlanCache
+from hrcplan.clock import DispatchMode
 from hrcplan.errors import InputError
 from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
@@ -279,11 +280,13 @@ def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str) -> None:
 # -- general grids -------------------------------------------------------------------
 
 RUN_PARAMETERS = ("model", "planner", "max_replans", "sensing", "sensor.sigma",
-                  "sensor.delay", "sensor.drop", "sensor.period", "sensor.resolution")
+                  "sensor.delay", "sensor.drop", "sensor.period", "sensor.resolution",
+                  "duration_noise", "dispatch")
 SCENARIO_PARAMETERS = ("base_cost", "time_weight")
 """Fields of the scenario a grid may set, replacing the file's values."""
 MAX_WEIGHT = 1e6
 _SENSINGS = [s.value for s in Sensing]
+_DISPATCHES = [d.value for d in DispatchMode]
 
 
 def _adapter(check: Any) -> TypeAdapter[Any]:
@@ -297,6 +300,9 @@ PARAMETER_VALUES: dict[str, TypeAdapter[Any]] = {
     "planner": _adapter(valid(lambda v: isinstance(v, str) and v in PLANNER_NAMES,
                               f"unknown planner {{value}}; choose from "
                               f"{', '.join(PLANNER_NAMES)}")),
+    "duration_noise": _adapter(between(0, 2)),
+    "dispatch": _adapter(valid(lambda v: v in _DISPATCHES,
+                               f"{{value}}: choose from {', '.join(_DISPATCHES)}")),
     "max_replans": _adapter(valid(lambda v: type(v) is int and v >= 0,
                                   "{value}: give whole numbers from 0")),
     **{f"sensor.{field}": _adapter(between(0, 0.99 if field == "drop" else 1e6))
@@ -409,6 +415,8 @@ def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
                              if k.startswith("sensor.")),
                 planner=str(settings.get("planner", DEFAULT_PLANNER)),
                 max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
+                duration_noise=float(settings.get("duration_noise", 0.0)),
+                dispatch=str(settings.get("dispatch", DispatchMode.LINKS.value)),
                 planner_seed=grid.seed, timeout_s=grid.timeout, events=events,
                 timeline=timeline, scenario_fields=fields,
                 params=(("scenario", name), *params), inputs=inputs))
@@ -446,7 +454,8 @@ def _check_parameter(doc: Document, name: str, values: list[Any],
     if len(parts) not in (2, 3) or parts[1] not in COMPONENTS or \
             (len(parts) == 3 and parts[1] != "capacity"):
         raise doc.fail(where, "vary model, sensing, sensor.sigma (.delay, .drop, .period, "
-                       ".resolution), planner, max_replans, base_cost, time_weight, case, or a "
+                       ".resolution), planner, max_replans, duration_noise, dispatch, "
+                       "base_cost, time_weight, case, or a "
                        "state component as AGENT.knowledge, AGENT.motivation, AGENT.capacity "
                        "or AGENT.capacity.LOCATION")
     for scenario in scenarios:

@@ -14,11 +14,14 @@ from hrcplan.clock import DispatchMode, WallClock
 from hrcplan.controller import Controller
 from hrcplan.dispatch import END, START, ByLinks, LinkKind, Timetable, Underivable, derive, schedule
 from hrcplan.domain import scenario_domain
+from hrcplan.errors import InputError
+from hrcplan.experiments import grid_specs
 from hrcplan.messages import Advance, Cancel, Dispatch, Waiting
 from hrcplan.pipeline import PlanRequest, planner_named
 from hrcplan.plan import PlanAction
 from hrcplan.scenario import load_scenario
 from hrcplan.simulate import DurationNoise, Outcome, Run, Settings, simulate
+from hrcplan.sweep.runner import execute
 from hrcplan.timeline import Timeline, load_timeline
 from hrcplan.worlds.simulated import lognormal
 from tests.conftest import PAPER, PROBLEMS
@@ -175,3 +178,34 @@ def test_a_late_action_on_the_wall_clock_fails_only_at_its_documented_limit(
     assert cancel.ids[0] == take.id and "overdue, counted as failed" in cancel.why
     assert [(e.action.pddl(), e.outcome) for e in controller.executed] == [
         ("(take chef carrot pantry)", Outcome.FAILED)]
+
+
+def test_a_grid_varies_duration_noise_and_dispatch(tmp_path: Any) -> None:
+    config = tmp_path / "grid.yaml"
+    config.write_text(f"scenarios: [{KITCHEN}]\nruns: 1\nseed: 4\n"
+                      "vary:\n  duration_noise: [0, 0.4]\n  dispatch: [time, links]\n")
+    specs, _ = grid_specs(config)
+    assert sorted((s.duration_noise, s.dispatch) for s in specs) == [
+        (0.0, "links"), (0.0, "time"), (0.4, "links"), (0.4, "time")]
+    noisy = next(s for s in specs if s.duration_noise == 0.4 and s.dispatch == "time")
+    assert dict(noisy.params) == {"scenario": str(KITCHEN), "duration_noise": 0.4,
+                                  "dispatch": "time"}
+    row = execute(noisy)
+    run = simulate(load_scenario(KITCHEN), Timeline(), planner_named("kairos"),
+                   Settings(dispatch=DispatchMode.TIME, seed=noisy.seed),
+                   durations=DurationNoise(0.4))
+    assert (row.tally.failed, row.tally.replans) == (run.failed, run.replans)
+
+
+@pytest.mark.parametrize(("vary", "message"), [
+    ("duration_noise: [2.5]",
+     r"grid\.yaml: vary\.duration_noise: 2\.5 is outside \[0, 2\] \(line 3\)"),
+    ("duration_noise: ['0.3']", r"vary\.duration_noise: expected a"),
+    ("dispatch: [timetable]", r"vary\.dispatch: 'timetable': choose from links, time"),
+])
+def test_a_grid_with_a_bad_duration_noise_or_dispatch_is_an_error(tmp_path: Any, vary: str,
+                                                                   message: str) -> None:
+    config = tmp_path / "grid.yaml"
+    config.write_text(f"scenarios: [{KITCHEN}]\nvary:\n  {vary}\n")
+    with pytest.raises(InputError, match=message):
+        grid_specs(config)
