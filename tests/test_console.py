@@ -122,6 +122,17 @@ def test_slider_and_failed_button_make_replans(browser: Browser,
 def test_a_reloaded_page_shows_the_same_run_and_stop_ends_it(browser: Browser) -> None:
     with served("--time-scale", str(SCALE)) as server:
         page = _open(browser, server.url)
+        # The operator has not reported the grasp by its planned end: it is late, not failed,
+        # and the human's move waits for it, in words.
+        grasp = page.locator(".running-action", has_text="(grasp human blue wp4)")
+        expect(grasp.locator(".since")).to_contain_text("late by", timeout=5000)
+        expect(page.locator("g.bar.late[data-agent=human] title")).to_contain_text("late by")
+        waiting = page.locator("#waiting li")
+        expect(waiting).to_have_count(1)
+        expect(waiting).to_contain_text("(move human wp4 wp5)")
+        expect(waiting).to_contain_text("waits for (grasp human blue wp4) (late)")
+        expect(page.locator("g.bar.waiting[data-agent=human] title")).to_contain_text(
+            "waiting for (grasp human blue wp4)")
         page.locator("input[data-agent=human][data-component=motivation]").fill("4")
         expect(page.locator("#log li.state")).to_contain_text(["motivation = 4"])
         # The queued actions are cancelled; the running ones stay until they end.
