@@ -36,6 +36,7 @@ import logging
 from collections import Counter, deque
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from typing import Literal
 
 from hrcplan.belief import Belief, belief_for
 from hrcplan.clock import DispatchMode, WallClock
@@ -476,7 +477,7 @@ class Controller:
     def _announced(self, ids: list[str], actions: tuple[PlanAction, ...]
                    ) -> tuple[Action, ...]:
         """The new plan's actions as its message has them, with what each waits for."""
-        points = ("start", "end")
+        points: tuple[Literal["start"], Literal["end"]] = ("start", "end")
         return tuple(Action(id=i, agent=a.agent, name=a.name, args=a.args, start=a.start,
                             duration=a.duration, after={ids[j]: points[p] for j, p in
                                                         self.schedule.waits_for(n).items()})

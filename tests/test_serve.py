@@ -334,6 +334,7 @@ async def _console_with_a_slow_chef(dispatch: str, scale: float, until: Any
     """The kitchen in the console (its robot simulated), with an operator who reports each
     of the chef's actions done 1.5 times its planned duration after its dispatch; the
     messages every tab gets up to the first that ``until`` accepts, and the run."""
+    from hrcplan.clock import DispatchMode
     from hrcplan.controller import Controller, Settings
     from hrcplan.pipeline import planner_named
     from hrcplan.planners import Options
@@ -341,7 +342,7 @@ async def _console_with_a_slow_chef(dispatch: str, scale: float, until: Any
     from hrcplan.serve import ConsoleWorld, OperatorClock, Robots
 
     controller = Controller(load_scenario(KITCHEN), planner_named("kairos", Options(timeout_s=30)),
-                            Settings(dispatch=dispatch), clock=OperatorClock(scale))
+                            Settings(dispatch=DispatchMode(dispatch)), clock=OperatorClock(scale))
     world = ConsoleWorld(controller, Robots.SIMULATED)
     client = world.join()
     loop = asyncio.get_running_loop()
