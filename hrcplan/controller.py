@@ -36,6 +36,7 @@ import logging
 from collections import Counter, deque
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from typing import Literal
 
 from hrcplan.belief import Belief, belief_for
 from hrcplan.clock import DispatchMode, WallClock
@@ -53,6 +54,7 @@ from hrcplan.messages import (
     End,
     Event,
     Facts,
+    Forecast,
     Outcome,
     Plan,
     Reason,
@@ -88,7 +90,8 @@ class Executed:
     outcome: Outcome
     why: str
     forecast: float | None = None
-    """An action that ended later than planned: when its plan is then forecast to end."""
+    """An action that ended later than planned (on the wall clock, by more than its
+    ``on_time``): when its plan is then forecast to end."""
 
     @property
     def agent(self) -> str:
@@ -319,10 +322,13 @@ class Controller:
         forecast = None
         if success and running.plan == len(self.plans) - 1:
             self.schedule.happened(running.id, END, self.time)
-            if action.duration > running.action.duration + TOLERANCE:
+            on_time = TOLERANCE if self.clock is None else max(TOLERANCE, self.clock.on_time())
+            if action.duration > running.action.duration + on_time:
                 forecast = self.schedule.forecast(self.time)
         self.closed[running.id] = f"it ended at t={self.time:g}"
         self.executed.append(Executed(running.plan, action, outcome, why, forecast))
+        if forecast is not None:
+            out.append(Forecast(id=running.id, time=self.time, makespan=forecast))
         location = action.args[self.domain.cost_location[action.name]]
         self.state_belief.outcome(action.agent, location, success, self.time)
         if not success:
@@ -465,10 +471,17 @@ class Controller:
         for action_id, action in zip(ids, actions, strict=True):
             self.queues[action.agent].append((action_id, action))
         out.append(Plan(index=index, reason=reason, why=why, time=self.time, cost=result.cost,
-                        actions=tuple(Action(id=i, agent=a.agent, name=a.name, args=a.args,
-                                             start=a.start, duration=a.duration)
-                                      for i, a in zip(ids, actions, strict=True))))
+                        actions=self._announced(ids, actions)))
         return True
+
+    def _announced(self, ids: list[str], actions: tuple[PlanAction, ...]
+                   ) -> tuple[Action, ...]:
+        """The new plan's actions as its message has them, with what each waits for."""
+        points: tuple[Literal["start"], Literal["end"]] = ("start", "end")
+        return tuple(Action(id=i, agent=a.agent, name=a.name, args=a.args, start=a.start,
+                            duration=a.duration, after={ids[j]: points[p] for j, p in
+                                                        self.schedule.waits_for(n).items()})
+                     for n, (i, a) in enumerate(zip(ids, actions, strict=True)))
 
     def _dispatch(self, out: list[Command]) -> None:
         """Start each idle agent's next action if it is due, in the scenario's agent order."""
