@@ -85,8 +85,11 @@ def _shipped_scenario(path: Path) -> Path:
 ScenarioOpt = Annotated[Path, typer.Option(
     "--scenario", callback=_shipped_scenario, help="The scenario of the experiment: a path, "
     "or a shipped scenario's name (hrcplan examples).")]
-HumanOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
-    "--human", help="The human the experiment is about (default: the scenario's only one).")]
+HumanOpt = Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+    "--human", help="The human the experiment is about (default: the scenario's only one); "
+    "repeated: each run's event hits one of them, drawn from the run's seed.")]
+HumansOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--humans", help="all: every human of the scenario, as --human repeated.")]
 PAPER = Path("problems/paper.yaml")
 
 
@@ -156,6 +159,7 @@ def sweep_table1(
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = PAPER,
     human: HumanOpt = None,
+    humans: HumansOpt = None,
     drop: Annotated[bool, typer.Option(
         "--drop/--no-drop", help="In case 1 the human puts down what it holds when it stops "
         "contributing (an addition to the paper).")] = True,
@@ -170,21 +174,22 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.experiments import CASES, EXTENDED, human_of, parse_window, table1_specs
+    from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
     from hrcplan.report import table1_csv, table1_json, table1_table
     from hrcplan.sweep import grouped, summarize
+    from hrcplan.teams import team_shares
 
     with reported(common.json_output, planner, common.verbose):
         check_planner(planner)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
-        who = human_of(loaded, human)
+        who = _humans(loaded, human, humans)
         how = _execution(common)
         specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
                              who, _plan_cache(how), duration_noise, dispatch.value)
-        config = {"kind": "table1", "scenario": str(scenario.resolve()), "human": who,
-                  "runs": runs,
+        config = {"kind": "table1", "scenario": str(scenario.resolve()),
+                  **_humans_config(who), "runs": runs,
                   "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
                   "change_window": list(window) if window else None,
                   **({"extended": True} if extended else {}),
@@ -193,11 +198,13 @@ def sweep_table1(
                      else {})}
         rows = _run_specs(specs, common, how, config)
         groups = grouped(rows)
-        table = {case: summarize([r.tally for r in groups[case]], agents)
-                 for case in (EXTENDED if extended else CASES)}
-        _publish(common, "table1", table1_csv(table, agents, who),
-                 table1_json(table, agents, who), rows, agents,
-                 table1_table(table, agents, who))
+        cases = EXTENDED if extended else CASES
+        table = {case: summarize([r.tally for r in groups[case]], agents) for case in cases}
+        team = {case: team_shares(groups[case], who) for case in cases} if len(who) > 1 \
+            else None
+        _publish(common, "table1", table1_csv(table, agents, who, team),
+                 table1_json(table, agents, who, team), rows, agents,
+                 table1_table(table, agents, who, team))
 
 
 @command("fig5", out=Path("out/fig5"))
@@ -211,10 +218,11 @@ def sweep_fig5(
     timeout: TimeoutOpt = 30.0,
     scenario: ScenarioOpt = PAPER,
     human: HumanOpt = None,
+    humans: HumansOpt = None,
 ) -> None:
     """The paper's Figure 5: the human's motivation cost raised early in the run to each
     value; the share of actions allocated to the human, as data and a PNG plot."""
-    from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
+    from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, parse_costs
     from hrcplan.report import fig5_table, points_csv
 
     with reported(common.json_output, planner, common.verbose):
@@ -222,9 +230,9 @@ def sweep_fig5(
         values = parse_costs(costs)
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
-        who = human_of(loaded, human)
+        who = _humans(loaded, human, humans)
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
-        config = {"kind": "fig5", "scenario": str(scenario.resolve()), "human": who,
+        config = {"kind": "fig5", "scenario": str(scenario.resolve()), **_humans_config(who),
                   "costs": values,
                   "runs": runs, "seed": seed, "planner": planner, "timeout": timeout}
         rows = _run_specs(specs, common, _execution(common), config)
@@ -341,6 +349,20 @@ def _experiment_scenario(path: Path, option: str) -> Scenario:
                          f"the name of a shipped scenario: {names(Kind.SCENARIO)} "
                          "(hrcplan examples)")
     return load_scenario(path)
+
+
+def _humans(scenario: Scenario, names: Sequence[str] | None, every: str | None
+            ) -> tuple[str, ...]:
+    """The humans --human (repeated) or --humans all name."""
+    from hrcplan.teams import humans_of, parse_humans
+
+    return humans_of(scenario, names or (), every is not None and parse_humans(every))
+
+
+def _humans_config(humans: Sequence[str]) -> dict[str, object]:
+    """What a sweep's config records of its humans: ``human``, as before several could be
+    named, or ``humans``."""
+    return {"human": humans[0]} if len(humans) == 1 else {"humans": list(humans)}
 
 
 def _execution(common: Common) -> Execution:

@@ -25,12 +25,13 @@ from hrcplan.inputs import FilePath, Flag, Level, Shape, between, non_empty, val
 from hrcplan.pipeline import DEFAULT_PLANNER, PLANNER_NAMES, planner_named, solve
 from hrcplan.planners import Options
 from hrcplan.reading import MIN_MAGNITUDE, Document, cut, listing, read_document
-from hrcplan.scenario import AgentKind, Scenario
+from hrcplan.scenario import Scenario
 from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.state import COMPONENTS, Change
 from hrcplan.sweep import Inputs, Row, RunSpec, aggregate, grouped, pct, summarize
 from hrcplan.sweep.stats import Interval
+from hrcplan.teams import hit_param, human_of, named, struck, struck_human, team_shares
 from hrcplan.timeline import Event, load_timeline
 
 MAX_COSTS = 1000
@@ -62,23 +63,6 @@ EXTENDED = ("1a", "1b", "1c", "1d", "2a", "2b", "2c", "2d")
 SENSING_OF_CASE = {"a": "none", "b": "perfect", "c": "estimated", "d": "noisy"}
 
 
-def human_of(scenario: Scenario, name: str | None = None) -> str:
-    """The human the paper's experiments are about: ``name`` (``--human``), or the
-    scenario's only human."""
-    humans = [a.name for a in scenario.agents if a.kind is AgentKind.HUMAN]
-    if name is not None:
-        if name not in humans:
-            raise InputError(f"--human: {name!r} is not a human agent of {scenario.path}; its "
-                             f"humans: {', '.join(humans) or 'none'}")
-        return name
-    if not humans:
-        raise InputError(f"{scenario.path}: the paper's experiments need a human agent")
-    if len(humans) > 1:
-        raise InputError(f"{scenario.path} has several humans ({', '.join(humans)}); say which "
-                         "one the experiment is about with --human NAME")
-    return humans[0]
-
-
 def nominal_makespan(scenario: Scenario, planner: str, options: Options,
                      cache: PlanCache | None = None) -> float:
     """The makespan of the scenario's plan as stated; ``cache``: the sweep's plan cache,
@@ -89,10 +73,11 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options,
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  timeout_s: float, drop: bool = True,
                  change_window: tuple[float, float] | None = None,
-                 extended: bool = False, human: str | None = None,
+                 extended: bool = False, human: str | Sequence[str] | None = None,
                  cache: PlanCache | None = None, duration_noise: float = 0.0,
                  dispatch: str = "links") -> list[RunSpec]:
-    """The paper's four cases for ``human`` (default: the scenario's only human);
+    """The paper's four cases for ``human`` (default: the scenario's only human; several:
+    each run's event hits one of them, drawn, and the run's parameter ``human`` says whom);
     ``a`` without the model, ``b`` with it, on the same draws;
     ``extended`` adds ``c`` (estimated sensing) and ``d`` (noisy sensing), on them too.
 
@@ -113,6 +98,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     """
     inputs = Inputs.load(scenario_path)
     scenario = inputs.scenario
+    humans = named(scenario, human)
     window = change_window or \
         (0.0, nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed), cache))
     specs = []
@@ -120,7 +106,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
         ((("dispatch", dispatch),) if dispatch != "links" else ())
     for i in range(runs):
         for case in CASE_DRAWS:
-            event, run_seed = case_draw(case, scenario, seed, i, window, drop, human)
+            event, run_seed = case_draw(case, scenario, seed, i, window, drop, humans)
             for suffix in "abcd" if extended else "ab":
                 sensing = SENSING_OF_CASE[suffix] if suffix in "cd" else None
                 specs.append(RunSpec(
@@ -128,7 +114,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                     scenario=str(scenario_path.resolve()), seed=run_seed,
                     model=suffix != "a", planner=planner, planner_seed=seed,
                     timeout_s=timeout_s, events=(event,), sensing=sensing, inputs=inputs,
-                    duration_noise=duration_noise, dispatch=dispatch, params=execution))
+                    duration_noise=duration_noise, dispatch=dispatch,
+                    params=hit_param(humans, event) + execution))
     return sorted(specs, key=lambda s: s.key)
 
 
@@ -137,12 +124,14 @@ CASE_DRAWS = (1, 2)
 
 def case_draw(case: int, scenario: Scenario, seed: int, i: int,
               window: tuple[float, float] = (0.0, 0.0), drop: bool = True,
-              human: str | None = None) -> tuple[Event, int]:
+              human: str | Sequence[str] | None = None) -> tuple[Event, int]:
     """Run ``i``'s draw of Table I's case 1 (its change time from ``window``) or 2
-    (see table1_specs): the ``human``'s event, and the seed of the run's outcomes.
-    Every experiment that uses a case uses these draws."""
-    human, top = human_of(scenario, human), scenario.state.max_cost
-    draw = random.Random(f"table1/{seed}/case{case}/{i}")
+    (see table1_specs): the event of ``human`` (of one drawn among several: see struck),
+    and the seed of the run's outcomes. Every experiment that uses a case uses these
+    draws."""
+    stream = f"table1/{seed}/case{case}/{i}"
+    human, top = struck(named(scenario, human), stream), scenario.state.max_cost
+    draw = random.Random(stream)
     if case == 1:
         at, component = round(draw.uniform(*window), 3), draw.choice(COMPONENTS)
         return Event(human, (Change(component, top),), at=at, drop=drop), draw.randrange(2**31)
@@ -191,19 +180,22 @@ def parse_costs(text: str) -> list[float]:
 
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
                planner: str, timeout_s: float, at: float = 1.0,
-               human: str | None = None) -> list[RunSpec]:
-    """The ``human``'s motivation raised at ``at`` (early) to each cost, with the model."""
+               human: str | Sequence[str] | None = None) -> list[RunSpec]:
+    """The ``human``'s motivation raised at ``at`` (early) to each cost, with the model
+    (several humans: each run's is drawn, as Table I's)."""
     inputs = Inputs.load(scenario_path)
-    human = human_of(inputs.scenario, human)
+    humans = named(inputs.scenario, human)
     specs = []
     for cost in costs:
         for i in range(runs):
-            run_seed = random.Random(f"fig5/{seed}/{cost:g}/{i}").randrange(2**31)
-            event = Event(human, (Change("motivation", float(cost)),), at=at)
+            stream = f"fig5/{seed}/{cost:g}/{i}"
+            run_seed = random.Random(stream).randrange(2**31)
+            event = Event(struck(humans, stream), (Change("motivation", float(cost)),), at=at)
             specs.append(RunSpec(
                 key=f"{cost!r}/{i:04d}", group=repr(cost), scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
-                events=(event,), params=(("cost", float(cost)),), inputs=inputs))
+                events=(event,), params=(("cost", float(cost)), *hit_param(humans, event)),
+                inputs=inputs))
     return specs
 
 
@@ -222,33 +214,48 @@ class Fig5Point:
     runs_replanned: int
     success_rate: float
     success_ci: Interval
+    team_share_pct: float | None = None
+    """With several humans named: all of them together (the human's share is then that of
+    the one each run's event hit)."""
 
     def to_json(self) -> dict[str, object]:
-        return asdict(self)
+        data = asdict(self)
+        if self.team_share_pct is None:  # one human: the point as before teams
+            del data["team_share_pct"]
+        return data
 
 
-def fig5_points(rows: Sequence[Row], agents: Sequence[str], human: str) -> list[Fig5Point]:
-    """Per cost: the human's share of assigned actions, over the run and in the first replan."""
+def fig5_points(rows: Sequence[Row], agents: Sequence[str],
+                human: str | Sequence[str]) -> list[Fig5Point]:
+    """Per cost: the human's share of assigned actions, over the run and in the first
+    replan (several humans: the share of the one each run's event hit, and the team's)."""
+    humans = [human] if isinstance(human, str) else list(human)
     points = []
     for members in grouped(rows).values():
         summary = summarize([r.tally for r in members], agents)
-        replanned = [r.first_replan_assigned for r in members if r.first_replan_assigned]
-        after_total = sum(sum(a.values()) for a in replanned)
+        replanned = [(r.first_replan_assigned, struck_human(r, humans)) for r in members
+                     if r.first_replan_assigned]
+        after_total = sum(sum(a.values()) for a, _ in replanned)
+        team = team_shares(members, humans) if len(humans) > 1 else None
         points.append(Fig5Point(
             cost=members[0].number("cost"), runs=len(members),
-            human_share_pct=summary.assigned_pct[human],
-            human_share_ci=summary.assigned_pct_ci[human],
+            human_share_pct=team.struck_assigned_pct if team else summary.assigned_pct[humans[0]],
+            human_share_ci=(team.struck_assigned_ci if team
+                            else summary.assigned_pct_ci[humans[0]]),
             assigned_pct=summary.assigned_pct,
             human_share_after_first_replan_pct=(
-                pct(sum(a[human] for a in replanned), after_total) if replanned else None),
+                pct(sum(a[h] for a, h in replanned), after_total) if replanned else None),
             runs_replanned=len(replanned),
             success_rate=summary.success_rate,
             success_ci=summary.success_ci,
+            team_share_pct=team.team_assigned_pct if team else None,
         ))
     return points
 
 
-def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str) -> None:
+def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str | Sequence[str]) -> None:
+    """Figure 5 as a PNG in ``path`` (several humans: the share of the one whose motivation
+    rose, and the team's)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -263,8 +270,13 @@ def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str) -> None:
     if after:
         ax.plot(*zip(*after, strict=True), marker="s", linestyle="--",
                 label="plan after the first replan")
-    ax.set_xlabel(f"{human}'s motivation cost")
-    ax.set_ylabel(f"actions assigned to {human} (%)")
+    team = [(p.cost, p.team_share_pct) for p in points if p.team_share_pct is not None]
+    if team:
+        ax.plot(*zip(*team, strict=True), marker="^", linestyle=":",
+                label=f"all the humans named ({', '.join(human)})")
+    who = human if isinstance(human, str) else "the human hit"
+    ax.set_xlabel(f"{who}'s motivation cost")
+    ax.set_ylabel(f"actions assigned to {who} (%)")
     ax.set_ylim(-2, 100)
     ax.set_title("Share of actions allocated to the human (cf. the paper's Fig. 5)")
     ax.grid(alpha=0.3)

@@ -20,6 +20,7 @@ if TYPE_CHECKING:
     from hrcplan.sensing_experiments import InteractionPoint
     from hrcplan.simulate import Run
     from hrcplan.sweep.stats import Aggregate, Point
+    from hrcplan.teams import TeamShares
 
 # rich (and for the sweeps' tables the experiments and the sweep machinery) is
 # imported when a table is made, so that a JSON answer loads none of it.
@@ -208,16 +209,28 @@ def run_json(run: Run) -> dict[str, object]:
 # -- sweeps -------------------------------------------------------------------------
 
 
-def _pair(values: Mapping[str, float] | tuple[float, float], agents: list[str]) -> str:
+def _pair(values: Mapping[str, float] | tuple[float, ...], agents: list[str]) -> str:
     numbers = list(values) if isinstance(values, tuple) else [values[a] for a in agents]
     return "/".join(f"{v:.2f}" for v in numbers)
 
 
-def paper_agents(agents: list[str], human: str) -> tuple[str, str]:
-    """Whom the paper's human / robot pairs stand for in this scenario: ``human``, and its
-    only other agent (with several, they are just "robot")."""
-    others = [a for a in agents if a != human]
-    return human, others[0] if len(others) == 1 else "robot"
+Humans = str | Sequence[str]
+"""The human an experiment is about, or the humans (a team) its runs' events hit."""
+
+
+def _humans(humans: Humans) -> list[str]:
+    return [humans] if isinstance(humans, str) else list(humans)
+
+
+def paper_agents(agents: list[str], humans: Humans) -> tuple[str, str]:
+    """Whom the paper's human / robot pairs stand for in this scenario: the human, and its
+    only other agent (with several, they are just "robot"); with several humans named,
+    "humans" (all of them) and "others"."""
+    named = _humans(humans)
+    if len(named) > 1:
+        return "humans", "others"
+    others = [a for a in agents if a != named[0]]
+    return named[0], others[0] if len(others) == 1 else "robot"
 
 
 def _paper_success_ci(paper: PaperRow) -> list[float]:
@@ -235,20 +248,22 @@ def _paper_json(paper: PaperRow, pair: tuple[str, str]) -> dict[str, object]:
             "succeeded_pct": dict(zip(pair, paper.succeeded_pct, strict=True))}
 
 
-def table1_json(table: Mapping[str, Aggregate], agents: list[str],
-                human: str) -> dict[str, object]:
+def table1_json(table: Mapping[str, Aggregate], agents: list[str], human: Humans,
+                team: Mapping[str, TeamShares] | None = None) -> dict[str, object]:
     """Ours per case, with the paper's row beside (its pairs, human / robot, keyed by
-    this scenario's ``human`` and its robot)."""
+    this scenario's ``human`` and its robot, or by "humans" and "others"); ``team``: how
+    several humans shared the work, per case."""
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
 
     pair = paper_agents(agents, human)
     out: dict[str, object] = {}
     for case, ours in table.items():
         paper = PAPER_TABLE1.get(case)
+        shares = {"team": team[case].to_json()} if team else {}
         if paper is None:  # the extended cases are ours alone
-            out[case] = {**ours.to_json(), "sensing": SENSING_OF_CASE[case[-1]]}
+            out[case] = {**ours.to_json(), **shares, "sensing": SENSING_OF_CASE[case[-1]]}
         else:
-            out[case] = {**ours.to_json(), "paper": _paper_json(paper, pair)}
+            out[case] = {**ours.to_json(), **shares, "paper": _paper_json(paper, pair)}
     return out
 
 
@@ -257,19 +272,25 @@ def _ci(value: float, interval: Sequence[float]) -> str:
     return f"{value:.2f} [{interval[0]:.1f}-{interval[1]:.1f}]"
 
 
-def table1_table(table: Mapping[str, Aggregate], agents: list[str], human: str) -> Table:
-    """Ours beside the paper's; the shares are ``human``'s first (the paper's H/R)."""
+def table1_table(table: Mapping[str, Aggregate], agents: list[str], human: Humans,
+                 team: Mapping[str, TeamShares] | None = None) -> Table:
+    """Ours beside the paper's; the shares are the humans' first (the paper's H/R); with
+    ``team``, the shares of the human each run's event hit, of the other humans named,
+    and of them all (the paper's H)."""
     from rich.table import Table
 
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
 
-    order = sorted(agents, key=lambda a: a != human)  # the human first, as the paper
+    named = _humans(human)
+    order = sorted(agents, key=lambda a: named.index(a) if a in named else len(named))
     who = "/".join(order)
     runs = sorted({ours.runs for ours in table.values()})
     result = Table(title=f"Table I ({'/'.join(map(str, runs))} runs a case) beside the "
                    f"paper's ({PAPER_RUNS}, H/R); in %, [95% interval]", title_justify="left")
+    shares = ("assigned struck/others/humans", "successful struck/others/humans") if team \
+        else ()
     for column in ("case", "", "success %", "replans", "failed %", f"assigned {who}",
-                   f"successful {who}"):
+                   f"successful {who}", *shares):
         result.add_column(column, justify="left" if column in ("case", "") else "right",
                           overflow="fold")
     for case, ours in table.items():
@@ -279,31 +300,50 @@ def table1_table(table: Mapping[str, Aggregate], agents: list[str], human: str) 
                        _ci(ours.replans, ours.replans_ci),
                        _ci(ours.failed_pct, ours.failed_pct_ci),
                        _pair(ours.assigned_pct, order), _pair(ours.succeeded_pct, order),
+                       *(_team_cells(team[case]) if team else ()),
                        end_section=paper is None)
         if paper is None:
             continue
+        humans = (f"-/-/{paper.assigned_pct[0]:.2f}", f"-/-/{paper.succeeded_pct[0]:.2f}")
         result.add_row("", "paper", _ci(paper.success_rate, _paper_success_ci(paper)),
                        f"{paper.replans:.2f}", f"{paper.failed_pct:.2f}",
                        _pair(paper.assigned_pct, order), _pair(paper.succeeded_pct, order),
-                       style="dim", end_section=True)
+                       *(humans if team else ()), style="dim", end_section=True)
     return result
 
 
-def table1_csv(table: Mapping[str, Aggregate], agents: list[str], human: str) -> str:
-    """Ours and the paper's per case; an interval is two columns, ``_lo`` and ``_hi``."""
+def _team_cells(shares: TeamShares) -> tuple[str, str]:
+    """The struck human's, the other humans' and all the humans' shares, assigned and
+    successful."""
+    return (_pair((shares.struck_assigned_pct, shares.others_assigned_pct,
+                   shares.team_assigned_pct), []),
+            _pair((shares.struck_succeeded_pct, shares.others_succeeded_pct,
+                   shares.team_succeeded_pct), []))
+
+
+def table1_csv(table: Mapping[str, Aggregate], agents: list[str], human: Humans,
+               team: Mapping[str, TeamShares] | None = None) -> str:
+    """Ours and the paper's per case; an interval is two columns, ``_lo`` and ``_hi``;
+    ``team``'s shares are columns ``team_...``."""
     from hrcplan.experiments import PAPER_TABLE1, SENSING_OF_CASE
 
     pair = paper_agents(agents, human)
     records: list[Mapping[str, object]] = []
     for case, ours in table.items():
         paper = PAPER_TABLE1.get(case)
+        shares = {"team": _team_record(team[case])} if team else {}
         if paper is None:
             records.append({"case": case, "source": SENSING_OF_CASE[case[-1]],
-                            **ours.to_json()})
+                            **ours.to_json(), **shares})
             continue
-        records.append({"case": case, "source": "ours", **ours.to_json()})
+        records.append({"case": case, "source": "ours", **ours.to_json(), **shares})
         records.append({"case": case, "source": "paper", **_paper_json(paper, pair)})
     return points_csv(records)
+
+
+def _team_record(shares: TeamShares) -> dict[str, object]:
+    """A team's shares as CSV columns take them (the humans' names are in the hits')."""
+    return {k: v for k, v in shares.to_json().items() if k != "humans"}
 
 
 def points_csv(points: Sequence[Mapping[str, object]]) -> str:
@@ -325,17 +365,24 @@ def _flat(record: Mapping[str, object], prefix: str = "") -> Iterator[tuple[str,
             yield f"{prefix}{key}", value
 
 
-def fig5_table(points: Sequence[Fig5Point], human: str) -> Table:
+def fig5_table(points: Sequence[Fig5Point], human: Humans) -> Table:
+    """Per cost, the human's share (several: that of the human each run's event hit, and
+    all the humans')."""
     from rich.table import Table
 
-    table = Table(title=f"Figure 5: actions allocated to {human}", title_justify="left")
-    for column in ("motivation cost", "runs", f"{human}'s share %", "after 1st replan %",
+    named = _humans(human)
+    team = len(named) > 1
+    who = "the human hit" if team else named[0]
+    table = Table(title=f"Figure 5: actions allocated to {who}", title_justify="left")
+    for column in ("motivation cost", "runs", f"{who}'s share %", "after 1st replan %",
+                   *([f"humans' share % ({', '.join(named)})"] if team else []),
                    "success % [95%]"):
         table.add_column(column, justify="right")
     for p in points:
         after = p.human_share_after_first_replan_pct
+        humans = [f"{p.team_share_pct:.2f}"] if p.team_share_pct is not None else []
         table.add_row(f"{p.cost:g}", str(p.runs), _ci(p.human_share_pct, p.human_share_ci),
-                      "-" if after is None else f"{after:.2f}",
+                      "-" if after is None else f"{after:.2f}", *humans,
                       _ci(p.success_rate, p.success_ci))
     return table
 
