@@ -296,9 +296,9 @@ def sweep_interaction(
     """Reallocation alone against reallocation plus interaction (encourage, explain), on
     Table I's case-2 draws with the model: success, makespan, the human's share. The
     default planner is LPG: Kairos' temporal search counts actions, not costs."""
-    from hrcplan.experiments import human_of
     from hrcplan.report import interaction_table, points_csv
     from hrcplan.sensing_experiments import interaction_points, interaction_specs
+    from hrcplan.teams import human_of
 
     with reported(common.json_output, planner, common.verbose):
         check_planner(planner)
@@ -333,9 +333,12 @@ def sweep_grid(
         specs, config = grid_specs(config_file, _plan_cache(how))
         rows = _run_specs(specs, common, how, config)
         agents = sorted({a for r in rows for a in r.tally.assigned})
-        data = grid_points(specs, [r.to_json() for r in rows], agents)
+        humans = config.get("humans")
+        data = grid_points(specs, [r.to_json() for r in rows], agents, humans)
+        # The table shows each point's agents' shares; the team's are in the files.
         _publish(common, "points", points_csv(data), {"points": data}, rows, agents,
-                 points_table([Point.from_json(p) for p in data]))
+                 points_table([Point.from_json({k: v for k, v in p.items() if k != "team"})
+                               for p in data]))
 
 
 def _experiment_scenario(path: Path, option: str) -> Scenario:

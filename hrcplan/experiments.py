@@ -10,10 +10,10 @@ import io
 import itertools
 import math
 import random
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, TypeAdapter
 
@@ -21,17 +21,19 @@ from hrcplan.cache import PlanCache
 from hrcplan.errors import InputError
 from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
-from hrcplan.inputs import FilePath, Flag, Level, Shape, between, non_empty, valid, whole
+from hrcplan.inputs import FilePath, Flag, Level, Name, Shape, between, non_empty, valid, whole
 from hrcplan.pipeline import DEFAULT_PLANNER, PLANNER_NAMES, planner_named, solve
 from hrcplan.planners import Options
 from hrcplan.reading import MIN_MAGNITUDE, Document, cut, listing, read_document
-from hrcplan.scenario import Scenario
+from hrcplan.scenario import AgentKind, Scenario
 from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.state import COMPONENTS, Change
 from hrcplan.sweep import Inputs, Row, RunSpec, aggregate, grouped, pct, summarize
+from hrcplan.sweep.row import Scalar
 from hrcplan.sweep.stats import Interval
-from hrcplan.teams import hit_param, human_of, named, struck, struck_human, team_shares
+from hrcplan.teams import hit_param, named, struck, struck_human, team_shares
+from hrcplan.teams import human_of as human_of  # the experiments' human, where it was
 from hrcplan.timeline import Event, load_timeline
 
 MAX_COSTS = 1000
@@ -239,7 +241,8 @@ def fig5_points(rows: Sequence[Row], agents: Sequence[str],
         team = team_shares(members, humans) if len(humans) > 1 else None
         points.append(Fig5Point(
             cost=members[0].number("cost"), runs=len(members),
-            human_share_pct=team.struck_assigned_pct if team else summary.assigned_pct[humans[0]],
+            human_share_pct=(team.struck_assigned_pct if team
+                             else summary.assigned_pct[humans[0]]),
             human_share_ci=(team.struck_assigned_ci if team
                             else summary.assigned_pct_ci[humans[0]]),
             assigned_pct=summary.assigned_pct,
@@ -324,7 +327,8 @@ _LEVEL: TypeAdapter[float] = TypeAdapter(Level)
 
 class GridFile(Shape):
     """A grid config (``hrcplan sweep grid``): its scenarios and timeline (paths relative
-    to it), runs per point, and the values each varied parameter takes."""
+    to it), runs per point, the values each varied parameter takes, and the humans Table
+    I's case draws hit (``all``, or names; default: each scenario's only human)."""
 
     scenarios: Annotated[tuple[FilePath, ...], non_empty("give at least one scenario file")]
     timeline: FilePath | None = None
@@ -333,6 +337,8 @@ class GridFile(Shape):
     timeout: Annotated[float, between(0.1, 1e6)] = 30.0
     vary: dict[str, Annotated[list[Any], non_empty("give at least one value")]] = \
         Field(default_factory=dict)
+    humans: Literal["all"] | Annotated[tuple[Name, ...], non_empty(
+        "name at least one human, or give all")] | None = None
 
 
 def grid_specs(config_path: Path, cache: PlanCache | None = None
@@ -344,8 +350,11 @@ def grid_specs(config_path: Path, cache: PlanCache | None = None
     grid = doc.validate(GridFile)
     loaded = _grid_scenarios(doc, grid)
     timeline = _grid_timeline(doc, grid, loaded)
+    humans = {name: _grid_humans(doc, grid, inputs.scenario)
+              for name, inputs in zip(grid.scenarios, loaded, strict=True)}
     for name, values in grid.vary.items():
-        _check_parameter(doc, name, values, [inputs.scenario for inputs in loaded])
+        _check_parameter(doc, name, values, [inputs.scenario for inputs in loaded],
+                         grid.humans is not None)
         if len({(type(v) is bool, v) for v in values}) < len(values):  # 1 and 1.0 are one
             raise doc.fail(("vary", name), f"a value is listed twice in {cut(values)}")
     total = len(loaded) * math.prod(len(values) for values in grid.vary.values()) * grid.runs
@@ -353,11 +362,31 @@ def grid_specs(config_path: Path, cache: PlanCache | None = None
         raise doc.fail(("vary",), f"{total} runs (scenarios x combinations x runs), more than "
                        f"{MAX_SWEEP_RUNS}; vary fewer values, or lower runs")
     specs = [spec for name, inputs in zip(grid.scenarios, loaded, strict=True)
-             for spec in _grid_runs(name, inputs, grid, timeline, cache)]
+             for spec in _grid_runs(name, inputs, grid, timeline, cache, humans[name])]
     config = {"kind": "grid", "scenarios": list(grid.scenarios), "timeline": timeline,
               "runs": grid.runs, "seed": grid.seed, "timeout": grid.timeout,
-              "vary": dict(grid.vary)}
+              "vary": dict(grid.vary),
+              **({"humans": {k: list(v) for k, v in humans.items()}} if grid.humans else {})}
     return specs, config
+
+
+def _grid_humans(doc: Document, grid: GridFile, scenario: Scenario) -> tuple[str, ...]:
+    """The humans ``grid``'s case draws hit in ``scenario`` (none named: its only one,
+    checked where a case is varied)."""
+    people = [a.name for a in scenario.agents if a.kind is AgentKind.HUMAN]
+    if grid.humans is None:
+        return ()
+    if grid.humans == "all":
+        if not people:
+            raise doc.fail(("humans",), f"{scenario.path} has no human")
+        return tuple(people)
+    for i, name in enumerate(grid.humans):
+        if name not in people:
+            raise doc.fail(("humans", i), f"{name!r} is not a human of {scenario.path}; its "
+                           f"humans: {', '.join(people) or 'none'}")
+        if grid.humans.index(name) < i:
+            raise doc.fail(("humans", i), f"{name!r} is listed twice")
+    return grid.humans
 
 
 def _grid_scenarios(doc: Document, grid: GridFile) -> list[Inputs]:
@@ -390,8 +419,9 @@ def _grid_timeline(doc: Document, grid: GridFile, loaded: Sequence[Inputs]) -> s
 
 
 def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
-               cache: PlanCache | None) -> list[RunSpec]:
-    """The runs of one scenario of a grid: ``grid.runs`` at each point."""
+               cache: PlanCache | None, humans: tuple[str, ...] = ()) -> list[RunSpec]:
+    """The runs of one scenario of a grid: ``grid.runs`` at each point (``humans``: whom
+    case draws hit; none: the scenario's only human)."""
     scenario = inputs.scenario
     path = str(scenario.path.resolve())
     window = None
@@ -409,9 +439,11 @@ def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
         for i in range(grid.runs):
             run_seed = random.Random(f"grid/{grid.seed}/{group}/{i}").randrange(2**31)
             events = states
+            hit: tuple[tuple[str, Scalar], ...] = ()
             if window is not None:  # Table I's draws: the same for every point
-                event, run_seed = case_draw(settings["case"], scenario, grid.seed, i, window)
-                events = (*states, event)
+                event, run_seed = case_draw(settings["case"], scenario, grid.seed, i, window,
+                                            human=humans or None)
+                events, hit = (*states, event), hit_param(humans, event)
             sensing = settings.get("sensing")
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=path, seed=run_seed,
@@ -423,16 +455,23 @@ def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
                 max_replans=int(settings.get("max_replans", DEFAULT_MAX_REPLANS)),
                 planner_seed=grid.seed, timeout_s=grid.timeout, events=events,
                 timeline=timeline, scenario_fields=fields,
-                params=(("scenario", name), *params), inputs=inputs))
+                params=(("scenario", name), *params, *hit), inputs=inputs))
     return specs
 
 
 def grid_points(specs: Sequence[RunSpec], rows: Sequence[dict[str, Any]],
-                agents: Sequence[str]) -> list[dict[str, Any]]:
-    """Per point of the grid: what it sets, and Table I's aggregates over its runs."""
-    params = {s.group: dict(s.params) for s in specs}
-    return [{**params[group], **aggregate(members, agents)}
-            for group, members in grouped(rows).items()]
+                agents: Sequence[str], humans: Mapping[str, Sequence[str]] | None = None
+                ) -> list[dict[str, Any]]:
+    """Per point of the grid: what it sets, and Table I's aggregates over its runs; with
+    several ``humans`` for its scenario (by name), their shares (``team``, TeamShares)."""
+    params = {s.group: {k: v for k, v in s.params if k != "human"} for s in specs}
+    points = []
+    for group, members in grouped(rows).items():
+        named = (humans or {}).get(str(params[group]["scenario"]), ())
+        team = {"team": team_shares([Row.from_json(r) for r in members], named).to_json()} \
+            if len(named) > 1 else {}
+        points.append({**params[group], **aggregate(members, agents), **team})
+    return points
 
 
 def _state_event(name: str, value: Any) -> Event:
@@ -444,13 +483,14 @@ def _state_event(name: str, value: Any) -> Event:
 
 
 def _check_parameter(doc: Document, name: str, values: list[Any],
-                     scenarios: Sequence[Scenario]) -> None:
-    """Every value of the varied ``name`` fits it, in every scenario."""
+                     scenarios: Sequence[Scenario], humans_named: bool = False) -> None:
+    """Every value of the varied ``name`` fits it, in every scenario (a case: whom its
+    draws hit, which ``humans_named`` says the grid's humans do)."""
     where = ("vary", name)
     if name in PARAMETER_VALUES:
         for i in range(len(values)):
             doc.validate(PARAMETER_VALUES[name], (*where, i), where=where)
-        if name == "case":
+        if name == "case" and not humans_named:
             for scenario in scenarios:
                 human_of(scenario)
         return
