@@ -59,7 +59,7 @@ def test_a_path_wins_over_a_name(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 
 def test_an_unknown_name_lists_the_shipped_ones() -> None:
     with pytest.raises(InputError, match=r"^nope: no such file; check the path, or name a "
-                       r"shipped scenario: assembly, kitchen, paper, paper-interact "):
+                       r"shipped scenario: assembly, kitchen, paper, paper-interact, team "):
         load_scenario(Path("nope"))
     with pytest.raises(InputError, match=r"shipped timeline: assembly-forgets, paper-distracted"):
         locate(Path("paper"), Kind.TIMELINE)  # a scenario's name is no timeline's

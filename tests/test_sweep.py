@@ -596,5 +596,5 @@ def test_a_sweep_run_away_from_the_project_root_says_where_its_scenario_is(
                           cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert done.returncode == InputError.exit_code, done.stderr
     assert f"missing.yaml: no such file in {tmp_path}; give --scenario a path, or the name " \
-        "of a shipped scenario: assembly, kitchen, paper, paper-interact" in " ".join(
+        "of a shipped scenario: assembly, kitchen, paper, paper-interact, team" in " ".join(
         done.stderr.split())
