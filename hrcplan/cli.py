@@ -30,6 +30,7 @@ from hrcplan.command_line import (
     JsonOpt,
     MaxReplansOpt,
     NoModelOpt,
+    PlanFormatOpt,
     PlannerCmdOpt,
     PlannerOpt,
     PlannerSeedOpt,
@@ -94,16 +95,19 @@ def main_options(
 
 
 def _planner(planner: str, planner_cmd: str | None, timeout: float, seed: int,
-             keep: Path | None = None, numbered: bool = True) -> Planner:
-    """The planner the options name; ``keep``: a directory for its files (a run's
-    plans each in ``plan-N/`` when ``numbered``)."""
+             keep: Path | None = None, numbered: bool = True,
+             plan_format: str = "popf") -> Planner:
+    """The planner the options name (``plan_format``: --planner-cmd's); ``keep``: a
+    directory for its files (a run's plans each in ``plan-N/`` when ``numbered``)."""
     from hrcplan.pipeline import planner_named
-    from hrcplan.planners import CommandTemplate, Options
+    from hrcplan.planners import CommandTemplate, Options, PlanFormat
 
     if planner_cmd is None:
         check_planner(planner)
-    return planner_named(planner if planner_cmd is None else CommandTemplate(planner_cmd),
-                         Options(timeout_s=timeout, seed=seed), keep=keep, numbered=numbered)
+    chosen = planner if planner_cmd is None else \
+        CommandTemplate(planner_cmd, PlanFormat(plan_format))
+    return planner_named(chosen, Options(timeout_s=timeout, seed=seed), keep=keep,
+                         numbered=numbered)
 
 
 def _settings(no_model: bool, sensing: Sensing | None, max_replans: int, seed: int,
@@ -162,6 +166,7 @@ def plan(
     state: StateOpt = None,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
+    plan_format: PlanFormatOpt = "popf",
     timeout: TimeoutOpt = 30.0,
     seed: SeedOpt = 1,
     json_output: JsonOpt = False,
@@ -182,7 +187,8 @@ def plan(
     with reported(json_output, planner_cmd or planner, verbose=verbose):
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
-        result = solve(loaded, _planner(planner, planner_cmd, timeout, seed, out, False))
+        planning = _planner(planner, planner_cmd, timeout, seed, out, False, plan_format)
+        result = solve(loaded, planning)
         result.solved()  # no plan: why, as the command's error
         if gantt is not None:
             from hrcplan.gantt import draw_plan
@@ -215,6 +221,7 @@ def simulate(
     robot_duration_noise: RobotDurationNoiseOpt = 0.0,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
+    plan_format: PlanFormatOpt = "popf",
     timeout: TimeoutOpt = 30.0,
     json_output: JsonOpt = False,
     gantt: Annotated[Optional[Path], typer.Option(  # noqa: UP045
@@ -233,7 +240,7 @@ def simulate(
         check_chart_path(gantt, "--gantt")
         loaded = load_scenario(scenario, state)
         events = _timeline(timeline, loaded)
-        chosen = _planner(planner, planner_cmd, timeout, seed, out)
+        chosen = _planner(planner, planner_cmd, timeout, seed, out, plan_format=plan_format)
         settings = _settings(no_model, sensing, max_replans, seed,
                              SensorModel(sigma=sigma, delay=delay, drop=drop), dispatch)
         run = run_simulation(loaded, events, chosen, settings,
@@ -268,6 +275,7 @@ def run(
     state: StateOpt = None,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
+    plan_format: PlanFormatOpt = "popf",
     timeout: TimeoutOpt = 30.0,
     seed: PlannerSeedOpt = 1,
     no_model: NoModelOpt = False,
@@ -297,7 +305,8 @@ def run(
                              dispatch)
         loaded = load_scenario(scenario, state)
         wall = WallClock(time_scale) if clock is Clock.WALL else None
-        controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
+        controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out,
+                                                    plan_format=plan_format),
                                 settings, clock=wall)
         _drive_live(controller, world, wall, out)
 
@@ -385,6 +394,7 @@ def serve(
         "which).")] = 8765,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
+    plan_format: PlanFormatOpt = "popf",
     timeout: TimeoutOpt = 30.0,
     seed: PlannerSeedOpt = 1,
     no_model: NoModelOpt = False,
@@ -421,7 +431,8 @@ def serve(
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
         settings = _settings(no_model, sensing, max_replans, seed, dispatch=dispatch)
         loaded = load_scenario(scenario, state)
-        controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
+        controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out,
+                                                    plan_format=plan_format),
                                 settings, clock=OperatorClock(time_scale))
         _serve_console(controller, Robots(robot), host, port, out)
 

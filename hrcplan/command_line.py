@@ -200,8 +200,24 @@ PlannerOpt = Annotated[str, typer.Option(
     "--planner", "-p", help=f"Planner: {', '.join(PLANNER_NAMES)}.",
     autocompletion=complete_planner)]
 PlannerCmdOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
-    "--planner-cmd", help="Your own POPF/OPTIC-compatible planner, as a command with the words "
-    "DOMAIN and PROBLEM, e.g. 'optic-clp DOMAIN PROBLEM'. Overrides --planner.")]
+    "--planner-cmd", help="Your own planner, as a command with the words DOMAIN and PROBLEM "
+    "(and PLAN, for a planner that writes its plan to a file), e.g. 'optic-clp DOMAIN "
+    "PROBLEM'. Overrides --planner.")]
+PLAN_FORMATS = ("popf", "ipc")
+"""hrcplan.planners.PlanFormat's values (named here so that --help loads no planner)."""
+
+
+def _plan_format(value: str) -> str:
+    if value not in PLAN_FORMATS:
+        raise typer.BadParameter(f"{value!r}: choose one of {', '.join(PLAN_FORMATS)}")
+    return value
+
+
+PlanFormatOpt = Annotated[str, typer.Option(
+    "--plan-format", callback=_plan_format, metavar="popf|ipc",
+    help="How --planner-cmd's planner writes its plan: popf (POPF/OPTIC's timed lines, on "
+    "the durative domain) or ipc (sequential '(action args)' lines with '; cost = N', on "
+    "the classical twin; scheduled per agent).")]
 TimeoutOpt = Annotated[float, typer.Option("--timeout", min=0.1, max=MAX_TIMEOUT_S,
                                            callback=number,
                                            help="Planner time limit in seconds.")]

@@ -14,6 +14,7 @@ import shlex
 import sys
 import tempfile
 from dataclasses import dataclass
+from enum import Enum
 from functools import cache, partial
 from pathlib import Path
 
@@ -191,6 +192,13 @@ class Lpg(Adapter):
         return plan
 
 
+def _without_numeric_fluents(text: str) -> str:
+    """The classical twin as a classical planner reads it. The twin declares
+    :numeric-fluents for the pddl package; Fast Downward's translator rejects that
+    requirement but reads static cost fluents under :action-costs alone."""
+    return re.sub(r"\s:numeric-fluents\b", "", text, count=1)
+
+
 class FastDownward(Adapter):
     """Fast Downward, classical, on the domain's classical twin; the plan is then scheduled."""
 
@@ -209,10 +217,7 @@ class FastDownward(Adapter):
                 "--alias", self.alias, "--plan-file", self.plan_file, str(domain), str(problem)]
 
     def prepare_domain(self, text: str) -> str:
-        # The twin declares :numeric-fluents for the pddl package; Fast Downward's
-        # translator rejects that requirement but reads static cost fluents
-        # under :action-costs alone.
-        return re.sub(r"\s:numeric-fluents\b", "", text, count=1)
+        return _without_numeric_fluents(text)
 
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
         # Anytime searches write sas_plan.1, sas_plan.2, ...: the last is the best.
@@ -249,10 +254,25 @@ class FastDownwardLama(FastDownward):
     alias = "lama-first"
 
 
-class CommandTemplate(Adapter):
-    """A user's POPF/OPTIC-compatible planner, ROSPlan-style: ``"optic-clp DOMAIN PROBLEM"``."""
+class PlanFormat(str, Enum):
+    """How a user's planner writes its plan."""
 
-    def __init__(self, template: str) -> None:
+    POPF = "popf"
+    """POPF/OPTIC: timed ``t: (action args)  [duration]`` lines, the last complete plan
+    wins; the planner reads the durative domain."""
+    IPC = "ipc"
+    """The IPC's sequential plans: ``(action args)`` lines, ``;`` comments (``; cost = N``);
+    the planner reads the classical twin, and the plan is scheduled per agent."""
+
+
+class CommandTemplate(Adapter):
+    """A user's planner, ROSPlan-style: ``"optic-clp DOMAIN PROBLEM"``; in ``plan_format``,
+    on its standard output, or in the file the word PLAN names."""
+
+    plan_file = "plan.txt"
+    """What PLAN stands for: a file in the run's working directory."""
+
+    def __init__(self, template: str, plan_format: PlanFormat = PlanFormat.POPF) -> None:
         try:
             words = shlex.split(template)
         except ValueError as e:
@@ -263,6 +283,8 @@ class CommandTemplate(Adapter):
                                   "'optic-clp DOMAIN PROBLEM'")
         self.words = words
         self.name = Path(words[0]).name
+        self.plan_format = PlanFormat(plan_format)
+        self.classical = self.plan_format is PlanFormat.IPC
 
     def command(self, domain: Path, problem: Path, options: Options) -> list[str]:
         program = find_program(self.words[0])
@@ -273,17 +295,40 @@ class CommandTemplate(Adapter):
                                       "program; name the planner's (a script needs chmod +x)")
             raise PlannerNotFound(f"{self.words[0]} (from --planner-cmd) is not on PATH; "
                                   "install it or give its full path")
-        values = {"DOMAIN": str(domain), "PROBLEM": str(problem)}
+        values = {"DOMAIN": str(domain), "PROBLEM": str(problem), "PLAN": self.plan_file}
         return [program] + [values.get(w, w) for w in self.words[1:]]
 
+    def prepare_domain(self, text: str) -> str:
+        # A classical planner is given the twin as Fast Downward is: with :action-costs
+        # and without :numeric-fluents, which the IPC's classical planners reject.
+        return _without_numeric_fluents(text) if self.classical else text
+
     def outcome(self, run: Finished, domain: Domain) -> Plan | None:
-        plan = parse_popf(run.output, self.name, finished=run.returncode is not None)
+        plan = self._plan(run, domain)
         if plan is not None:
             return plan
         if re.search(r"unsolvable|no solution|no plan", run.output, re.IGNORECASE):
             raise Unsolvable(f"{self.name} found no plan: {run.excerpt(2)}")
         _no_plan_or_crash(self.name, run)
         return None
+
+    def _plan(self, run: Finished, domain: Domain) -> Plan | None:
+        if self.plan_format is PlanFormat.POPF:
+            return parse_popf(run.output, self.name, finished=run.returncode is not None)
+        if "PLAN" in self.words:
+            # A planner writes its file whole; an anytime one PLAN.1, PLAN.2, ...: the last
+            # is the best (as Fast Downward's), and a run stopped at its limit keeps it.
+            files = sorted(run.workdir.glob(self.plan_file + "*"),
+                           key=lambda p: int(p.suffix[1:]) if p.suffix[1:].isdigit() else 0)
+            if not files:
+                return None
+            text = files[-1].read_text(errors="replace")
+        elif run.returncode is None:  # stopped mid-way: its output may end inside a plan
+            return None
+        else:
+            text = run.output
+        steps, cost = parse_sequential(text, self.name)
+        return schedule(steps, domain, self.name, cost) if steps else None
 
 
 ADAPTERS: dict[str, Adapter] = {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -118,3 +119,52 @@ def test_the_humans_named_are_checked(cli: Cli, tmp_path: Path, extra: tuple[str
                  "--out", tmp_path / "o")
     assert result.exit_code == InputError.exit_code
     assert says in " ".join(result.stderr.split())
+
+
+# -- --planner-cmd with --plan-format ipc ----------------------------------------------
+
+
+def _fast_downward_script(tmp_path: Path, to_stdout: bool) -> Path:
+    """A user's wrapper around the installed Fast Downward: the plan in the file it is
+    given (PLAN), or, with ``to_stdout``, printed as its only output (its log discarded)."""
+    from hrcplan.planners import package_file
+
+    driver = package_file("up_fast_downward", "downward", "fast-downward.py")
+    script = tmp_path / ("fd-stdout.sh" if to_stdout else "fd-file.sh")
+    run = f'"{sys.executable}" "{driver}" --alias seq-opt-lmcut'
+    body = (f'{run} --plan-file sas_plan "$1" "$2" >/dev/null && cat sas_plan' if to_stdout
+            else f'{run} --plan-file "$1" "$2" "$3"')
+    script.write_text(f"#!/bin/sh\n{body}\n")
+    script.chmod(0o755)
+    return script
+
+
+def test_an_ipc_planner_plugged_in_plans_as_its_adapter(cli: Cli, tmp_path: Path) -> None:
+    own = cli("plan", PAPER, "--planner", "fast-downward", "--json")
+    assert own.exit_code == 0, own.output
+    expected = json.loads(own.stdout)
+    for template in (f"{_fast_downward_script(tmp_path, False)} PLAN DOMAIN PROBLEM",
+                     f"{_fast_downward_script(tmp_path, True)} DOMAIN PROBLEM"):
+        result = cli("plan", PAPER, "--planner-cmd", template, "--plan-format", "ipc", "--json")
+        assert result.exit_code == 0, result.output
+        data = json.loads(result.stdout)
+        assert data["valid"] is True and data["planner"].startswith("fd-")
+        assert (data["cost"], data["actions"]) == (expected["cost"], expected["actions"])
+
+
+def test_an_ipc_plan_read_as_popf_or_garbage_read_as_ipc_is_unreadable(
+        cli: Cli, tmp_path: Path) -> None:
+    from hrcplan.errors import PlanParseError
+
+    stdout = f"{_fast_downward_script(tmp_path, True)} DOMAIN PROBLEM"
+    result = cli("plan", PAPER, "--planner-cmd", stdout, "--plan-format", "popf")
+    assert result.exit_code != 0 and "fd-stdout.sh" in result.stderr
+    chatter = tmp_path / "chatter.sh"
+    chatter.write_text("#!/bin/sh\necho 'searching...'\necho '(move robot wp1 wp3)'\n")
+    chatter.chmod(0o755)
+    result = cli("plan", PAPER, "--planner-cmd", f"{chatter} DOMAIN PROBLEM",
+                 "--plan-format", "ipc")
+    assert result.exit_code == PlanParseError.exit_code
+    assert "searching..." in result.stderr
+    result = cli("plan", PAPER, "--planner-cmd", stdout, "--plan-format", "pddl")
+    assert result.exit_code == 2 and "'pddl': choose one of popf, ipc" in result.stderr
