@@ -37,7 +37,7 @@ def test_each_run_of_a_team_hits_a_drawn_human_on_the_cases_own_draws() -> None:
     scenario = load_scenario(TEAM)
     specs = table1_specs(TEAM, 12, 1, "kairos", 30, human=HUMANS)
     alice = {s.key: s for s in table1_specs(TEAM, 12, 1, "kairos", 30, human="alice")}
-    hit = {}
+    hit: dict[str, set[tuple[str, str]]] = {}
     for spec in specs:
         event, = spec.events
         assert dict(spec.params)["human"] == event.agent in HUMANS
@@ -127,7 +127,7 @@ def test_the_humans_named_are_checked(cli: Cli, tmp_path: Path, extra: tuple[str
 def _fast_downward_script(tmp_path: Path, to_stdout: bool) -> Path:
     """A user's wrapper around the installed Fast Downward: the plan in the file it is
     given (PLAN), or, with ``to_stdout``, printed as its only output (its log discarded)."""
-    from hrcplan.planners import package_file
+    from hrcplan.process import package_file
 
     driver = package_file("up_fast_downward", "downward", "fast-downward.py")
     script = tmp_path / ("fd-stdout.sh" if to_stdout else "fd-file.sh")
