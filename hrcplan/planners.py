@@ -9,6 +9,7 @@ in ``ADAPTERS``.
 from __future__ import annotations
 
 import math
+import os
 import re
 import shlex
 import sys
@@ -296,7 +297,9 @@ class CommandTemplate(Adapter):
             raise PlannerNotFound(f"{self.words[0]} (from --planner-cmd) is not on PATH; "
                                   "install it or give its full path")
         values = {"DOMAIN": str(domain), "PROBLEM": str(problem), "PLAN": self.plan_file}
-        return [program] + [values.get(w, w) for w in self.words[1:]]
+        # A relative path is the user's, from where the command runs: the planner runs in
+        # a directory of its own.
+        return [os.path.abspath(program)] + [values.get(w, w) for w in self.words[1:]]
 
     def prepare_domain(self, text: str) -> str:
         # A classical planner is given the twin as Fast Downward is: with :action-costs

@@ -139,11 +139,14 @@ def _fast_downward_script(tmp_path: Path, to_stdout: bool) -> Path:
     return script
 
 
-def test_an_ipc_planner_plugged_in_plans_as_its_adapter(cli: Cli, tmp_path: Path) -> None:
+def test_an_ipc_planner_plugged_in_plans_as_its_adapter(cli: Cli, tmp_path: Path,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     own = cli("plan", PAPER, "--planner", "fast-downward", "--json")
     assert own.exit_code == 0, own.output
     expected = json.loads(own.stdout)
-    for template in (f"{_fast_downward_script(tmp_path, False)} PLAN DOMAIN PROBLEM",
+    _fast_downward_script(tmp_path, False)
+    monkeypatch.chdir(tmp_path)  # a path relative to where the command runs
+    for template in ("./fd-file.sh PLAN DOMAIN PROBLEM",
                      f"{_fast_downward_script(tmp_path, True)} DOMAIN PROBLEM"):
         result = cli("plan", PAPER, "--planner-cmd", template, "--plan-format", "ipc", "--json")
         assert result.exit_code == 0, result.output
