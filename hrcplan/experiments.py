@@ -10,10 +10,10 @@ import io
 import itertools
 import math
 import random
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, TypeAdapter
 
@@ -22,7 +22,7 @@ from hrcplan.clock import DispatchMode
 from hrcplan.errors import InputError
 from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
-from hrcplan.inputs import FilePath, Flag, Level, Shape, between, non_empty, valid, whole
+from hrcplan.inputs import FilePath, Flag, Level, Name, Shape, between, non_empty, valid, whole
 from hrcplan.pipeline import DEFAULT_PLANNER, PLANNER_NAMES, planner_named, solve
 from hrcplan.planners import Options
 from hrcplan.reading import MIN_MAGNITUDE, Document, cut, listing, read_document
@@ -31,7 +31,10 @@ from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.state import COMPONENTS, Change
 from hrcplan.sweep import Inputs, Row, RunSpec, aggregate, grouped, pct, summarize
+from hrcplan.sweep.row import Scalar
 from hrcplan.sweep.stats import Interval
+from hrcplan.teams import hit_param, named, struck, struck_human, team_shares
+from hrcplan.teams import human_of as human_of  # the experiments' human, where it was
 from hrcplan.timeline import Event, load_timeline
 
 MAX_COSTS = 1000
@@ -63,23 +66,6 @@ EXTENDED = ("1a", "1b", "1c", "1d", "2a", "2b", "2c", "2d")
 SENSING_OF_CASE = {"a": "none", "b": "perfect", "c": "estimated", "d": "noisy"}
 
 
-def human_of(scenario: Scenario, name: str | None = None) -> str:
-    """The human the paper's experiments are about: ``name`` (``--human``), or the
-    scenario's only human."""
-    humans = [a.name for a in scenario.agents if a.kind is AgentKind.HUMAN]
-    if name is not None:
-        if name not in humans:
-            raise InputError(f"--human: {name!r} is not a human agent of {scenario.path}; its "
-                             f"humans: {', '.join(humans) or 'none'}")
-        return name
-    if not humans:
-        raise InputError(f"{scenario.path}: the paper's experiments need a human agent")
-    if len(humans) > 1:
-        raise InputError(f"{scenario.path} has several humans ({', '.join(humans)}); say which "
-                         "one the experiment is about with --human NAME")
-    return humans[0]
-
-
 def nominal_makespan(scenario: Scenario, planner: str, options: Options,
                      cache: PlanCache | None = None) -> float:
     """The makespan of the scenario's plan as stated; ``cache``: the sweep's plan cache,
@@ -90,10 +76,11 @@ def nominal_makespan(scenario: Scenario, planner: str, options: Options,
 def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  timeout_s: float, drop: bool = True,
                  change_window: tuple[float, float] | None = None,
-                 extended: bool = False, human: str | None = None,
+                 extended: bool = False, human: str | Sequence[str] | None = None,
                  cache: PlanCache | None = None, duration_noise: float = 0.0,
                  dispatch: str = "links") -> list[RunSpec]:
-    """The paper's four cases for ``human`` (default: the scenario's only human);
+    """The paper's four cases for ``human`` (default: the scenario's only human; several:
+    each run's event hits one of them, drawn, and the run's parameter ``human`` says whom);
     ``a`` without the model, ``b`` with it, on the same draws;
     ``extended`` adds ``c`` (estimated sensing) and ``d`` (noisy sensing), on them too.
 
@@ -114,6 +101,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     """
     inputs = Inputs.load(scenario_path)
     scenario = inputs.scenario
+    humans = named(scenario, human)
     window = change_window or \
         (0.0, nominal_makespan(scenario, planner, Options(timeout_s=timeout_s, seed=seed), cache))
     specs = []
@@ -121,7 +109,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
         ((("dispatch", dispatch),) if dispatch != "links" else ())
     for i in range(runs):
         for case in CASE_DRAWS:
-            event, run_seed = case_draw(case, scenario, seed, i, window, drop, human)
+            event, run_seed = case_draw(case, scenario, seed, i, window, drop, humans)
             for suffix in "abcd" if extended else "ab":
                 sensing = SENSING_OF_CASE[suffix] if suffix in "cd" else None
                 specs.append(RunSpec(
@@ -129,7 +117,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                     scenario=str(scenario_path.resolve()), seed=run_seed,
                     model=suffix != "a", planner=planner, planner_seed=seed,
                     timeout_s=timeout_s, events=(event,), sensing=sensing, inputs=inputs,
-                    duration_noise=duration_noise, dispatch=dispatch, params=execution))
+                    duration_noise=duration_noise, dispatch=dispatch,
+                    params=hit_param(humans, event) + execution))
     return sorted(specs, key=lambda s: s.key)
 
 
@@ -138,12 +127,14 @@ CASE_DRAWS = (1, 2)
 
 def case_draw(case: int, scenario: Scenario, seed: int, i: int,
               window: tuple[float, float] = (0.0, 0.0), drop: bool = True,
-              human: str | None = None) -> tuple[Event, int]:
+              human: str | Sequence[str] | None = None) -> tuple[Event, int]:
     """Run ``i``'s draw of Table I's case 1 (its change time from ``window``) or 2
-    (see table1_specs): the ``human``'s event, and the seed of the run's outcomes.
-    Every experiment that uses a case uses these draws."""
-    human, top = human_of(scenario, human), scenario.state.max_cost
-    draw = random.Random(f"table1/{seed}/case{case}/{i}")
+    (see table1_specs): the event of ``human`` (of one drawn among several: see struck),
+    and the seed of the run's outcomes. Every experiment that uses a case uses these
+    draws."""
+    stream = f"table1/{seed}/case{case}/{i}"
+    human, top = struck(named(scenario, human), stream), scenario.state.max_cost
+    draw = random.Random(stream)
     if case == 1:
         at, component = round(draw.uniform(*window), 3), draw.choice(COMPONENTS)
         return Event(human, (Change(component, top),), at=at, drop=drop), draw.randrange(2**31)
@@ -192,19 +183,22 @@ def parse_costs(text: str) -> list[float]:
 
 def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int,
                planner: str, timeout_s: float, at: float = 1.0,
-               human: str | None = None) -> list[RunSpec]:
-    """The ``human``'s motivation raised at ``at`` (early) to each cost, with the model."""
+               human: str | Sequence[str] | None = None) -> list[RunSpec]:
+    """The ``human``'s motivation raised at ``at`` (early) to each cost, with the model
+    (several humans: each run's is drawn, as Table I's)."""
     inputs = Inputs.load(scenario_path)
-    human = human_of(inputs.scenario, human)
+    humans = named(inputs.scenario, human)
     specs = []
     for cost in costs:
         for i in range(runs):
-            run_seed = random.Random(f"fig5/{seed}/{cost:g}/{i}").randrange(2**31)
-            event = Event(human, (Change("motivation", float(cost)),), at=at)
+            stream = f"fig5/{seed}/{cost:g}/{i}"
+            run_seed = random.Random(stream).randrange(2**31)
+            event = Event(struck(humans, stream), (Change("motivation", float(cost)),), at=at)
             specs.append(RunSpec(
                 key=f"{cost!r}/{i:04d}", group=repr(cost), scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
-                events=(event,), params=(("cost", float(cost)),), inputs=inputs))
+                events=(event,), params=(("cost", float(cost)), *hit_param(humans, event)),
+                inputs=inputs))
     return specs
 
 
@@ -223,33 +217,49 @@ class Fig5Point:
     runs_replanned: int
     success_rate: float
     success_ci: Interval
+    team_share_pct: float | None = None
+    """With several humans named: all of them together (the human's share is then that of
+    the one each run's event hit)."""
 
     def to_json(self) -> dict[str, object]:
-        return asdict(self)
+        data = asdict(self)
+        if self.team_share_pct is None:  # one human: the point as before teams
+            del data["team_share_pct"]
+        return data
 
 
-def fig5_points(rows: Sequence[Row], agents: Sequence[str], human: str) -> list[Fig5Point]:
-    """Per cost: the human's share of assigned actions, over the run and in the first replan."""
+def fig5_points(rows: Sequence[Row], agents: Sequence[str],
+                human: str | Sequence[str]) -> list[Fig5Point]:
+    """Per cost: the human's share of assigned actions, over the run and in the first
+    replan (several humans: the share of the one each run's event hit, and the team's)."""
+    humans = [human] if isinstance(human, str) else list(human)
     points = []
     for members in grouped(rows).values():
         summary = summarize([r.tally for r in members], agents)
-        replanned = [r.first_replan_assigned for r in members if r.first_replan_assigned]
-        after_total = sum(sum(a.values()) for a in replanned)
+        replanned = [(r.first_replan_assigned, struck_human(r, humans)) for r in members
+                     if r.first_replan_assigned]
+        after_total = sum(sum(a.values()) for a, _ in replanned)
+        team = team_shares(members, humans) if len(humans) > 1 else None
         points.append(Fig5Point(
             cost=members[0].number("cost"), runs=len(members),
-            human_share_pct=summary.assigned_pct[human],
-            human_share_ci=summary.assigned_pct_ci[human],
+            human_share_pct=(team.struck_assigned_pct if team
+                             else summary.assigned_pct[humans[0]]),
+            human_share_ci=(team.struck_assigned_ci if team
+                            else summary.assigned_pct_ci[humans[0]]),
             assigned_pct=summary.assigned_pct,
             human_share_after_first_replan_pct=(
-                pct(sum(a[human] for a in replanned), after_total) if replanned else None),
+                pct(sum(a[h] for a, h in replanned), after_total) if replanned else None),
             runs_replanned=len(replanned),
             success_rate=summary.success_rate,
             success_ci=summary.success_ci,
+            team_share_pct=team.team_assigned_pct if team else None,
         ))
     return points
 
 
-def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str) -> None:
+def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str | Sequence[str]) -> None:
+    """Figure 5 as a PNG in ``path`` (several humans: the share of the one whose motivation
+    rose, and the team's)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -264,8 +274,13 @@ def draw_fig5(points: Sequence[Fig5Point], path: Path, human: str) -> None:
     if after:
         ax.plot(*zip(*after, strict=True), marker="s", linestyle="--",
                 label="plan after the first replan")
-    ax.set_xlabel(f"{human}'s motivation cost")
-    ax.set_ylabel(f"actions assigned to {human} (%)")
+    team = [(p.cost, p.team_share_pct) for p in points if p.team_share_pct is not None]
+    if team:
+        ax.plot(*zip(*team, strict=True), marker="^", linestyle=":",
+                label=f"all the humans named ({', '.join(human)})")
+    who = human if isinstance(human, str) else "the human hit"
+    ax.set_xlabel(f"{who}'s motivation cost")
+    ax.set_ylabel(f"actions assigned to {who} (%)")
     ax.set_ylim(-2, 100)
     ax.set_title("Share of actions allocated to the human (cf. the paper's Fig. 5)")
     ax.grid(alpha=0.3)
@@ -318,7 +333,8 @@ _LEVEL: TypeAdapter[float] = TypeAdapter(Level)
 
 class GridFile(Shape):
     """A grid config (``hrcplan sweep grid``): its scenarios and timeline (paths relative
-    to it), runs per point, and the values each varied parameter takes."""
+    to it), runs per point, the values each varied parameter takes, and the humans Table
+    I's case draws hit (``all``, or names; default: each scenario's only human)."""
 
     scenarios: Annotated[tuple[FilePath, ...], non_empty("give at least one scenario file")]
     timeline: FilePath | None = None
@@ -327,6 +343,8 @@ class GridFile(Shape):
     timeout: Annotated[float, between(0.1, 1e6)] = 30.0
     vary: dict[str, Annotated[list[Any], non_empty("give at least one value")]] = \
         Field(default_factory=dict)
+    humans: Literal["all"] | Annotated[tuple[Name, ...], non_empty(
+        "name at least one human, or give all")] | None = None
 
 
 def grid_specs(config_path: Path, cache: PlanCache | None = None
@@ -338,8 +356,11 @@ def grid_specs(config_path: Path, cache: PlanCache | None = None
     grid = doc.validate(GridFile)
     loaded = _grid_scenarios(doc, grid)
     timeline = _grid_timeline(doc, grid, loaded)
+    humans = {name: _grid_humans(doc, grid, inputs.scenario)
+              for name, inputs in zip(grid.scenarios, loaded, strict=True)}
     for name, values in grid.vary.items():
-        _check_parameter(doc, name, values, [inputs.scenario for inputs in loaded])
+        _check_parameter(doc, name, values, [inputs.scenario for inputs in loaded],
+                         grid.humans is not None)
         if len({(type(v) is bool, v) for v in values}) < len(values):  # 1 and 1.0 are one
             raise doc.fail(("vary", name), f"a value is listed twice in {cut(values)}")
     total = len(loaded) * math.prod(len(values) for values in grid.vary.values()) * grid.runs
@@ -347,11 +368,31 @@ def grid_specs(config_path: Path, cache: PlanCache | None = None
         raise doc.fail(("vary",), f"{total} runs (scenarios x combinations x runs), more than "
                        f"{MAX_SWEEP_RUNS}; vary fewer values, or lower runs")
     specs = [spec for name, inputs in zip(grid.scenarios, loaded, strict=True)
-             for spec in _grid_runs(name, inputs, grid, timeline, cache)]
+             for spec in _grid_runs(name, inputs, grid, timeline, cache, humans[name])]
     config = {"kind": "grid", "scenarios": list(grid.scenarios), "timeline": timeline,
               "runs": grid.runs, "seed": grid.seed, "timeout": grid.timeout,
-              "vary": dict(grid.vary)}
+              "vary": dict(grid.vary),
+              **({"humans": {k: list(v) for k, v in humans.items()}} if grid.humans else {})}
     return specs, config
+
+
+def _grid_humans(doc: Document, grid: GridFile, scenario: Scenario) -> tuple[str, ...]:
+    """The humans ``grid``'s case draws hit in ``scenario`` (none named: its only one,
+    checked where a case is varied)."""
+    people = [a.name for a in scenario.agents if a.kind is AgentKind.HUMAN]
+    if grid.humans is None:
+        return ()
+    if grid.humans == "all":
+        if not people:
+            raise doc.fail(("humans",), f"{scenario.path} has no human")
+        return tuple(people)
+    for i, name in enumerate(grid.humans):
+        if name not in people:
+            raise doc.fail(("humans", i), f"{name!r} is not a human of {scenario.path}; its "
+                           f"humans: {', '.join(people) or 'none'}")
+        if grid.humans.index(name) < i:
+            raise doc.fail(("humans", i), f"{name!r} is listed twice")
+    return grid.humans
 
 
 def _grid_scenarios(doc: Document, grid: GridFile) -> list[Inputs]:
@@ -384,8 +425,9 @@ def _grid_timeline(doc: Document, grid: GridFile, loaded: Sequence[Inputs]) -> s
 
 
 def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
-               cache: PlanCache | None) -> list[RunSpec]:
-    """The runs of one scenario of a grid: ``grid.runs`` at each point."""
+               cache: PlanCache | None, humans: tuple[str, ...] = ()) -> list[RunSpec]:
+    """The runs of one scenario of a grid: ``grid.runs`` at each point (``humans``: whom
+    case draws hit; none: the scenario's only human)."""
     scenario = inputs.scenario
     path = str(scenario.path.resolve())
     window = None
@@ -403,9 +445,11 @@ def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
         for i in range(grid.runs):
             run_seed = random.Random(f"grid/{grid.seed}/{group}/{i}").randrange(2**31)
             events = states
+            hit: tuple[tuple[str, Scalar], ...] = ()
             if window is not None:  # Table I's draws: the same for every point
-                event, run_seed = case_draw(settings["case"], scenario, grid.seed, i, window)
-                events = (*states, event)
+                event, run_seed = case_draw(settings["case"], scenario, grid.seed, i, window,
+                                            human=humans or None)
+                events, hit = (*states, event), hit_param(humans, event)
             sensing = settings.get("sensing")
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=path, seed=run_seed,
@@ -419,16 +463,23 @@ def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
                 dispatch=str(settings.get("dispatch", DispatchMode.LINKS.value)),
                 planner_seed=grid.seed, timeout_s=grid.timeout, events=events,
                 timeline=timeline, scenario_fields=fields,
-                params=(("scenario", name), *params), inputs=inputs))
+                params=(("scenario", name), *params, *hit), inputs=inputs))
     return specs
 
 
 def grid_points(specs: Sequence[RunSpec], rows: Sequence[dict[str, Any]],
-                agents: Sequence[str]) -> list[dict[str, Any]]:
-    """Per point of the grid: what it sets, and Table I's aggregates over its runs."""
-    params = {s.group: dict(s.params) for s in specs}
-    return [{**params[group], **aggregate(members, agents)}
-            for group, members in grouped(rows).items()]
+                agents: Sequence[str], humans: Mapping[str, Sequence[str]] | None = None
+                ) -> list[dict[str, Any]]:
+    """Per point of the grid: what it sets, and Table I's aggregates over its runs; with
+    several ``humans`` for its scenario (by name), their shares (``team``, TeamShares)."""
+    params = {s.group: {k: v for k, v in s.params if k != "human"} for s in specs}
+    points = []
+    for group, members in grouped(rows).items():
+        named = (humans or {}).get(str(params[group]["scenario"]), ())
+        team = {"team": team_shares([Row.from_json(r) for r in members], named).to_json()} \
+            if len(named) > 1 else {}
+        points.append({**params[group], **aggregate(members, agents), **team})
+    return points
 
 
 def _state_event(name: str, value: Any) -> Event:
@@ -440,13 +491,14 @@ def _state_event(name: str, value: Any) -> Event:
 
 
 def _check_parameter(doc: Document, name: str, values: list[Any],
-                     scenarios: Sequence[Scenario]) -> None:
-    """Every value of the varied ``name`` fits it, in every scenario."""
+                     scenarios: Sequence[Scenario], humans_named: bool = False) -> None:
+    """Every value of the varied ``name`` fits it, in every scenario (a case: whom its
+    draws hit, which ``humans_named`` says the grid's humans do)."""
     where = ("vary", name)
     if name in PARAMETER_VALUES:
         for i in range(len(values)):
             doc.validate(PARAMETER_VALUES[name], (*where, i), where=where)
-        if name == "case":
+        if name == "case" and not humans_named:
             for scenario in scenarios:
                 human_of(scenario)
         return
