@@ -187,7 +187,7 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
     classical = _parse_twin(classical_text, twin_path)
     declared = declared_roles(directory, roles_text)
     roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
-                        location_type, declared, path)
+                        location_type, declared, path, schemas)
     _check_twin(classical, schemas, terms, twin_path)
     return Domain(
         name=source.name,
@@ -385,6 +385,10 @@ def check_scenario(scenario: Scenario, domain: Domain) -> None:
         if thing.type not in domain.types:
             raise InputError(f"{where}: objects[{i}].type: {thing.type!r} is not a type of "
                              f"domain {domain.name}; its types: {', '.join(sorted(domain.types))}")
+        if thing.location is not None and domain.roles.object_at is None:
+            raise InputError(f"{where}: objects[{i}].at: domain {domain.name} has no predicate "
+                             "saying where an object is (roles.object_at is absent); leave "
+                             "out at, and give the object's facts in init")
     for section, facts in (("init", scenario.init), ("goal", scenario.goal)):
         for i, fact in enumerate(facts):
             arity = domain.predicates.get(fact[0])

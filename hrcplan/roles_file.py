@@ -17,15 +17,19 @@ def _role(value: Any, info: ValidationInfo) -> str:
     return str(value)
 
 
-def _role_name(value: Any) -> str:
-    if not isinstance(value, str):
-        raise problem(f"expected a type or predicate name, got {type(value).__name__}")
+def _role_name(value: Any) -> str | None:
+    if value is None:  # YAML's null (or ~, or nothing): the domain has no such predicate
+        return None
+    if not isinstance(value, str) or not value.strip():
+        got = repr(value) if isinstance(value, str) else type(value).__name__
+        raise problem(f"expected a type or predicate name, got {got}; write null for a "
+                      "role the domain does not have (object_at, holds, hands_free)")
     return value.lower()
 
 
 class RolesFile(Shape):
-    """A domain's ``domain.yaml``: ``roles: {ROLE: NAME, ...}``; validated with the
-    role names as the context's ``roles``."""
+    """A domain's ``domain.yaml``: ``roles: {ROLE: NAME, ...}``, NAME null for a role the
+    domain does not have; validated with the role names as the context's ``roles``."""
 
     roles: dict[Annotated[str, PlainValidator(_role)],
-                Annotated[str, PlainValidator(_role_name)]] | None = None
+                Annotated[str | None, PlainValidator(_role_name)]] | None = None

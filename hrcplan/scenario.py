@@ -96,7 +96,9 @@ class Scenario:
         """The world at time 0: where agents and objects are (in the domain's ``roles``),
         plus ``init``."""
         facts = {(roles.agent_at, a.name, a.location) for a in self.agents}
-        facts |= {(roles.object_at, o.name, o.location) for o in self.objects if o.location}
+        if roles.object_at is not None:  # without it no object has a location (checked)
+            facts |= {(roles.object_at, o.name, o.location) for o in self.objects
+                      if o.location}
         return frozenset(facts | set(self.init))
 
     def with_state(self, state: StateModel) -> Scenario:

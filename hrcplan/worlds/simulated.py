@@ -335,7 +335,7 @@ class SimulatedWorld:
         roles = self.domain.roles
         where = sorted(f[2] for f in self.facts if f[0] == roles.agent_at and f[1] == agent)
         held = sorted(f for f in self.facts if f[0] == roles.holds and f[1] == agent)
-        if not where or not held:
+        if not where or not held or roles.object_at is None:  # none: nothing is held
             return
         added: list[Atom] = [(roles.object_at, fact[2], where[0]) for fact in held]
         if roles.hands_free is not None:
