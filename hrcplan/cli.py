@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Annotated, Optional
 import typer
 
 from hrcplan import __version__
+from hrcplan.cli_domain import register as register_domain_commands
 from hrcplan.cli_sweep import sweep_app
 from hrcplan.clock import Clock, DispatchMode, WallClock
 from hrcplan.command_line import (
@@ -472,6 +473,7 @@ def _terminated(signum: int, frame: object) -> None:
 
 
 app.add_typer(sweep_app, name="sweep")  # the sweeps' commands: hrcplan.cli_sweep
+register_domain_commands(app)  # check, import: hrcplan.cli_domain
 
 
 def main() -> None:

@@ -25,7 +25,7 @@ import contextlib
 import hashlib
 import json
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -36,8 +36,9 @@ from hrcplan.durative import (
     DurativeSource,
     GroundAction,
     action_schemas,
-    check_literals,
-    check_numbers,
+    first_problem,
+    literal_problems,
+    number_problems,
     read_durative,
     signatures_of,
     types_of,
@@ -45,7 +46,7 @@ from hrcplan.durative import (
 from hrcplan.errors import DomainError, HrcplanError, InputError
 from hrcplan.files import user_cache_dir, write_whole
 from hrcplan.reading import MAX_INPUT_BYTES, not_utf8
-from hrcplan.roles import ROLES_FILE, Roles, declared_roles, infer_roles
+from hrcplan.roles import ROLES_FILE, RoleReading, Roles, declared_roles, read_roles
 from hrcplan.twin import CostTerm, classical_twin, cost_terms
 
 if TYPE_CHECKING:
@@ -171,25 +172,77 @@ def _read(path: Path) -> str:
 
 def _parse(directory: Path, durative_text: str, classical_text: str, roles_text: str,
            own_template: bool) -> Domain:
-    """The domain of these texts, checked against the convention."""
+    """The domain of these texts, checked against the convention (a DomainError: the
+    first problem, and how many more there are)."""
+    checked = _check(directory, durative_text, classical_text, roles_text, own_template)
+    if checked.domain is None:
+        raise first_problem(checked.problems, directory)
+    return checked.domain
+
+
+@dataclass(frozen=True)
+class DomainCheck:
+    """A domain directory checked against the convention: every problem found (in the
+    order a load meets them), the domain if there is none, and what was read of it on
+    the way (empty where a problem stopped the reading)."""
+
+    directory: Path
+    problems: tuple[DomainError, ...]
+    domain: Domain | None = None
+    actions: Mapping[str, ActionSchema] = field(default_factory=dict)
+    types: Mapping[str, str] = field(default_factory=dict)
+    agent_type: str | None = None
+    roles: RoleReading | None = None
+
+
+def check_directory(directory: Path) -> DomainCheck:
+    """Check the domain in ``directory`` (see load_domain), listing every problem."""
+    directory = directory.resolve()
+    if not (directory / DOMAIN_FILE).is_file():
+        load_domain(directory)  # its error says what a domain directory needs
+    texts = [_read(directory / name) for name in (DOMAIN_FILE, CLASSICAL_FILE, ROLES_FILE)]
+    return _check(directory, *texts, (directory / TEMPLATE_FILE).is_file())
+
+
+def _check(directory: Path, durative_text: str, classical_text: str, roles_text: str,
+           own_template: bool) -> DomainCheck:
+    """The domain of these texts, or every problem with it; a stage that needs what a
+    problem left unread is passed over."""
     path = directory / DOMAIN_FILE
-    source = read_durative(durative_text, path)
-    schemas = action_schemas(source, path)
-    check_literals(source, path)
-    types, agent_type, location_type = _agent_types(source, path)
-    terms = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
-                       lambda t: _is_subtype(types, t, agent_type))
-    check_numbers(source, path)
+    try:
+        source = read_durative(durative_text, path)
+        schemas = action_schemas(source, path)
+    except DomainError as e:
+        return DomainCheck(directory, (e,))
+    problems = literal_problems(source, path)
+    types, agent_type, location_type, wrong = _agent_types(source, path)
+    problems += wrong
+    if agent_type is None or location_type is None:
+        return DomainCheck(directory, tuple(problems), actions=schemas, types=types)
+    terms, wrong = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
+                              lambda t: _is_subtype(types, t, agent_type))
+    problems += wrong + number_problems(source, path)
+    try:
+        declared = declared_roles(directory, roles_text)
+    except DomainError as e:
+        return DomainCheck(directory, (*problems, e), None, schemas, types, agent_type)
+    roles = read_roles(signatures_of(source, ":predicates"), types, agent_type,
+                       location_type, declared, path, schemas)
+    seen = DomainCheck(directory, (), None, schemas, types, agent_type, roles)
+    if problems:  # the twin is made of every action's cost term
+        return replace(seen, problems=(*problems, *roles.problems))
     generated = not classical_text
-    if generated:
-        classical_text = classical_twin(source, terms, agent_type, location_type, path)
     twin_path = directory / (CLASSICAL_FILE if not generated else f"{CLASSICAL_FILE} (generated)")
-    classical = _parse_twin(classical_text, twin_path)
-    declared = declared_roles(directory, roles_text)
-    roles = infer_roles(signatures_of(source, ":predicates"), types, agent_type,
-                        location_type, declared, path, schemas)
-    _check_twin(classical, schemas, terms, twin_path)
-    return Domain(
+    try:
+        if generated:
+            classical_text = classical_twin(source, terms, agent_type, location_type, path)
+        classical = _parse_twin(classical_text, twin_path)
+        if roles.problems:
+            return replace(seen, problems=roles.problems)
+        _check_twin(classical, schemas, terms, twin_path)
+    except DomainError as e:
+        return replace(seen, problems=(e, *roles.problems))
+    return replace(seen, domain=Domain(
         name=source.name,
         classical_name=str(classical.name),
         directory=directory,
@@ -197,37 +250,41 @@ def _parse(directory: Path, durative_text: str, classical_text: str, roles_text:
         predicates={str(p.name): len(p.terms) for p in classical.predicates},
         actions=schemas,
         cost_terms=terms,
-        roles=roles,
+        roles=roles.roles,
         generated_twin=generated,
         own_template=own_template,
         signatures={str(p.name): tuple(frozenset(map(str, t.type_tags)) for t in p.terms)
                     for p in classical.predicates},
         durative_text=durative_text,
         classical_text=classical_text,
-    )
+    ))
 
 
-def _agent_types(source: DurativeSource, path: Path) -> tuple[dict[str, str], str, str]:
-    """The domain's types, and its agent and location types (capacity's arguments),
-    checked against the convention."""
+def _agent_types(source: DurativeSource, path: Path) -> tuple[
+        dict[str, str], str | None, str | None, list[DomainError]]:
+    """The domain's types, its agent and location types (capacity's arguments; None
+    where the convention's functions or types do not give them), and the problems with
+    them."""
     functions = signatures_of(source, ":functions")
+    types = types_of(source)
     missing = [f for f in STATE_FUNCTIONS if f not in functions]
     if missing:
-        raise DomainError(f"{path}: the agent-state function(s) {', '.join(missing)} not "
-                          "declared in :functions; see the convention in docs/formats.md")
+        return types, None, None, [DomainError(
+            f"{path}: the agent-state function(s) {', '.join(missing)} not declared in "
+            ":functions; see the convention in docs/formats.md")]
     if len(functions["capacity"]) != 2:
-        raise DomainError(f"{path}: declare capacity as (capacity ?a - AGENT ?l - LOCATION)")
+        return types, None, None, [DomainError(
+            f"{path}: declare capacity as (capacity ?a - AGENT ?l - LOCATION)")]
     agent_type, location_type = functions["capacity"]
-    types = types_of(source)
     for kind, what in ((agent_type, "agent"), (location_type, "location")):
         if kind not in types:
-            raise DomainError(f"{path}: the {what} type {kind!r} (capacity's argument) is not "
-                              "declared in :types")
-    for kind in ("robot", "human"):
-        if not _is_subtype(types, kind, agent_type):
-            raise DomainError(f"{path}: declare the agent types as robot human - {agent_type} "
-                              "in :types; scenarios name agents of type robot or human")
-    return types, agent_type, location_type
+            return types, None, None, [DomainError(
+                f"{path}: the {what} type {kind!r} (capacity's argument) is not declared "
+                "in :types")]
+    problems = [DomainError(f"{path}: declare the agent types as robot human - {agent_type} "
+                            "in :types; scenarios name agents of type robot or human")
+                for kind in ("robot", "human") if not _is_subtype(types, kind, agent_type)]
+    return types, agent_type, location_type, problems[:1]
 
 
 def _parse_twin(text: str, path: Path) -> Any:

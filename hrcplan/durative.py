@@ -223,13 +223,18 @@ def _check_action(action: list[SExpr], path: Path) -> None:
         raise at(path, action, f"action {action[1]} has no {missing[0]}")
 
 
-def check_numbers(source: DurativeSource, path: Path) -> None:
-    """Every word of an action that begins like a number is one that planners read:
-    Python reads ``.5``, ``1e3``, ``+2`` and ``1_0``, the planners do not, each failing
-    its own way, about a temporary copy of the file. (Durations, cost terms and state
-    effects are checked first, with their own messages.)"""
+def number_problems(source: DurativeSource, path: Path) -> list[DomainError]:
+    """Per action, the first word that begins like a number but is not one that planners
+    read: Python reads ``.5``, ``1e3``, ``+2`` and ``1_0``, the planners do not, each
+    failing its own way, about a temporary copy of the file. (Durations, cost terms and
+    state effects are checked first, with their own messages.)"""
+    problems = []
     for action in source.actions:
-        _check_numbers(str(action[1]), action, action, path)
+        try:
+            _check_numbers(str(action[1]), action, action, path)
+        except DomainError as e:
+            problems.append(e)
+    return problems
 
 
 def _check_numbers(action: str, expr: SExpr, within: SExpr, path: Path) -> None:
@@ -441,11 +446,12 @@ def _each_literal(action: str, expr: SExpr, path: Path) -> Iterator[tuple[list[S
                      "over all and at end")
 
 
-def check_literals(source: DurativeSource, path: Path) -> None:
-    """Each literal of an action names a declared predicate, with its number of
-    arguments, and only the action's parameters as variables: planners report such a
+def literal_problems(source: DurativeSource, path: Path) -> list[DomainError]:
+    """Each literal of an action that does not name a declared predicate, with its number
+    of arguments, and only the action's parameters as variables: planners report such a
     slip each their own way (Kairos as "unsolvable"), and about a temporary copy."""
     predicates = signatures_of(source, ":predicates")
+    problems = []
     for action in source.actions:
         name, variables = str(action[1]), {v for v, _ in parameters(action)}
         parts = [p for key in (":condition", ":precondition", ":effect")
@@ -456,15 +462,26 @@ def check_literals(source: DurativeSource, path: Path) -> None:
             if head == "=":  # (not (= ?a ?b)): equality, PDDL's own
                 continue
             if head not in predicates:
-                raise at(path, literal, f"action {name}: {head} is not declared in "
-                         f":predicates; declare it, or check its spelling")
-            if len(literal) - 1 != len(predicates[head]):
-                raise at(path, literal, f"action {name}: {head} takes "
-                         f"{len(predicates[head])} argument(s), here {len(literal) - 1}")
-            for arg in literal[1:]:
-                if str(arg).startswith("?") and arg not in variables:
-                    raise at(path, literal, f"action {name}: {arg} is not a parameter of "
-                             f"{name}")
+                problems.append(at(path, literal, f"action {name}: {head} is not declared "
+                                   "in :predicates; declare it, or check its spelling"))
+            elif len(literal) - 1 != len(predicates[head]):
+                problems.append(at(path, literal, f"action {name}: {head} takes "
+                                   f"{len(predicates[head])} argument(s), here "
+                                   f"{len(literal) - 1}"))
+            problems += [at(path, literal, f"action {name}: {arg} is not a parameter of "
+                            f"{name}") for arg in literal[1:]
+                         if str(arg).startswith("?") and arg not in variables]
+    return problems
+
+
+def first_problem(problems: Sequence[DomainError], directory: Path) -> DomainError:
+    """The error a domain's load ends with: its first problem, saying how many more
+    there are and where all of them are listed."""
+    if len(problems) == 1:
+        return problems[0]
+    more = len(problems) - 1
+    return DomainError(f"{problems[0]} ({more} more problem{'s' if more > 1 else ''}: "
+                       f"hrcplan check {directory} lists them all)")
 
 
 def _is_atom(expr: SExpr | None) -> bool:

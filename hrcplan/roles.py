@@ -79,18 +79,6 @@ def declared_roles(directory: Path, text: str) -> dict[str, str | None]:
         raise DomainError(str(e)) from None
 
 
-def infer_roles(predicates: Mapping[str, tuple[str, ...]], types: Mapping[str, str],
-                agent_type: str, location_type: str, declared: Mapping[str, str | None],
-                path: Path, actions: Mapping[str, ActionSchema] | None = None) -> Roles:
-    """Each role: the declared name, checked, or the one predicate whose signature fits;
-    a DomainError for the first problem (hrcplan check lists them all)."""
-    reading = read_roles(predicates, types, agent_type, location_type, declared, path,
-                         actions or {})
-    if reading.problems:
-        raise reading.problems[0]
-    return reading.roles
-
-
 def _fits(types: Mapping[str, str], agent_type: str,
           location_type: str) -> dict[str, Callable[[tuple[str, ...]], bool]]:
     """Per predicate role, whether a signature fits it."""

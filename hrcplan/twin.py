@@ -92,29 +92,39 @@ def _is_total_cost(effect: SExpr) -> bool:
 
 
 def cost_terms(source: DurativeSource, path: Path, is_location: TypeCheck,
-               is_agent: TypeCheck) -> dict[str, CostTerm]:
-    """Each action's cost term, checked against the convention (a DomainError names the
-    action and says what is wrong)."""
-    terms = {}
+               is_agent: TypeCheck) -> tuple[dict[str, CostTerm], list[DomainError]]:
+    """Each action's cost term, checked against the convention, and a DomainError for
+    every action whose term is wrong (naming the action and saying what is wrong)."""
+    terms, problems = {}, []
     for action in source.actions:
-        name = str(action[1]) if len(action) > 1 else "?"
-        params = parameters(action)
-        if not params or not is_agent(params[0][1]):
-            first = f"of type {params[0][1]}" if params else "missing"
-            raise DomainError(f"{path}: action {name}: its first parameter is {first}; it "
-                              "must be the acting agent (of the agent type, capacity's first "
-                              "argument, or a subtype)")
-        effects = [untimed(e) for e in conjuncts(keyword(action, ":effect"))]
-        increases = [e for e in effects if _is_total_cost(e)]
-        if len(increases) != 1:
-            raise DomainError(f"{path}: action {name} has {len(increases)} cost terms; each "
-                              "action adds one (increase (total-cost) ...) of the agent's "
-                              "state, e.g. (+ (base-cost) (+ (+ (knowledge ?a) "
-                              "(motivation ?a)) (capacity ?a ?l)))")
-        expression = increases[0][2]
-        location = _check_expression(expression, name, params, path, is_location)
-        terms[name] = CostTerm(name, expression, location)
-    return terms
+        try:
+            term = _cost_term(action, path, is_location, is_agent)
+        except DomainError as e:
+            problems.append(e)
+            continue
+        terms[term.action] = term
+    return terms, problems
+
+
+def _cost_term(action: list[SExpr], path: Path, is_location: TypeCheck,
+               is_agent: TypeCheck) -> CostTerm:
+    name = str(action[1]) if len(action) > 1 else "?"
+    params = parameters(action)
+    if not params or not is_agent(params[0][1]):
+        first = f"of type {params[0][1]}" if params else "missing"
+        raise DomainError(f"{path}: action {name}: its first parameter is {first}; it "
+                          "must be the acting agent (of the agent type, capacity's first "
+                          "argument, or a subtype)")
+    effects = [untimed(e) for e in conjuncts(keyword(action, ":effect"))]
+    increases = [e for e in effects if _is_total_cost(e)]
+    if len(increases) != 1:
+        raise DomainError(f"{path}: action {name} has {len(increases)} cost terms; each "
+                          "action adds one (increase (total-cost) ...) of the agent's "
+                          "state, e.g. (+ (base-cost) (+ (+ (knowledge ?a) "
+                          "(motivation ?a)) (capacity ?a ?l)))")
+    expression = increases[0][2]
+    location = _check_expression(expression, name, params, path, is_location)
+    return CostTerm(name, expression, location)
 
 
 @dataclass(frozen=True)
