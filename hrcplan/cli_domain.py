@@ -4,6 +4,7 @@ problem). hrcplan.cli registers them with ``register``."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -35,6 +36,32 @@ def check(
         raise typer.Exit(report.exit_code)
 
 
+def import_problem(
+    problem: Annotated[Path, typer.Argument(help="The PDDL problem file.")],
+    domain: Annotated[Path, typer.Option(
+        "--domain", help="The directory of the problem's domain (with the convention's "
+        "additions).")],
+    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "-o", "--out", help="Write the scenario here (whole, or not at all); default: "
+        "print it.")] = None,
+) -> None:
+    """A scenario from an existing PDDL problem: its objects by type through the domain's
+    roles, the agents' start locations, other facts as init, the goal and the agent state.
+    What a scenario cannot carry is reported on stderr, not dropped in silence."""
+    from hrcplan.importer import import_problem as imported_from
+
+    with reported():
+        imported = imported_from(problem, domain, out)
+        errors = console(stderr=True)
+        for note in imported.notes:
+            errors.print(f"note: {note}", soft_wrap=True, markup=False)
+        if out is None:
+            sys.stdout.write(imported.text)
+        else:
+            errors.print(f"scenario in {out}", soft_wrap=True, markup=False)
+
+
 def register(app: typer.Typer) -> None:
     """Add the domain commands to hrcplan's command line."""
     app.command("check")(check)
+    app.command("import")(import_problem)

@@ -100,6 +100,15 @@ def _read(text: str, path: Path) -> tuple[list[SExpr], list[Located]]:
     return stack[0], opened
 
 
+def read_expressions(text: str, path: Path) -> list[SExpr]:
+    """Every top-level s-expression of a PDDL text (names lowercased, comments dropped);
+    a DomainError, with the line and column, for a parenthesis astray."""
+    top, opened = _read(text, path)
+    if opened:
+        raise at(path, opened[0], "this '(' is never closed; check the parentheses")
+    return top
+
+
 def number(expr: SExpr | None) -> float | None:
     """The number ``expr`` is, if it is one PDDL and the planners read (at most MAX_VALUE
     in size, as for every number hrcplan gives a planner); None otherwise."""

@@ -125,6 +125,12 @@ def load_scenario(path: str | Path, state_path: Path | None = None) -> Scenario:
     return scenario
 
 
+def parse_scenario(path: Path, text: str) -> Scenario:
+    """The scenario ``text`` holds, checked as if read from ``path`` (which need not
+    exist; its domain is found relative to it), and not kept in the cache."""
+    return _checked(path, text, None)[0]
+
+
 def _checked(path: Path, text: str, state_path: Path | None) -> tuple[Scenario, str]:
     """The scenario ``text`` holds, checked against its shape, and its ``domain`` as
     written."""
