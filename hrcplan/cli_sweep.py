@@ -71,7 +71,10 @@ CacheDirOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
     "--cache-dir", help="Plan cache directory; default OUT/cache. Several sweeps may share it.")]
 ResumeOpt = Annotated[bool, typer.Option(
     "--resume", help="Complete an interrupted sweep in --out: run only what is missing.")]
-OutOpt = Annotated[Path, typer.Option("--out", help="Results directory.")]
+OutOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
+    "--out", help="Results directory; default out/KIND for the paper's scenario, "
+    "out/KIND-NAME for another (NAME: its file's name, or the grid config's).",
+    show_default=False)]
 
 
 def _shipped_scenario(path: Path) -> Path:
@@ -134,6 +137,9 @@ def command(name: str, out: Path) -> Callable[[Callable[..., None]], Callable[..
 
         @functools.wraps(function)
         def run(**options: object) -> None:
+            if options["out"] is None:
+                options["out"] = default_out(out, options.get("scenario",
+                                                               options.get("config_file")))
             common = Common(**{n: options.pop(n) for n in shared})  # type: ignore[arg-type]
             function(common=common, **options)
 
@@ -145,6 +151,17 @@ def command(name: str, out: Path) -> Callable[[Callable[..., None]], Callable[..
         return function
 
     return register
+
+
+def default_out(kind: Path, source: object) -> Path:
+    """A sweep's results directory when --out is not given: ``kind`` (out/KIND) for the
+    paper's scenario, out/KIND-NAME for another scenario or a grid config, so that two
+    scenarios' sweeps do not meet in one directory."""
+    from hrcplan.examples import Kind, shipped
+
+    if not isinstance(source, Path) or source.resolve() == shipped(PAPER, Kind.SCENARIO):
+        return kind
+    return kind.with_name(f"{kind.name}-{source.stem}")
 
 
 @command("table1", out=Path("out/table1"))
@@ -170,6 +187,7 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
+    from hrcplan.check import refuse_idle
     from hrcplan.experiments import CASES, EXTENDED, human_of, parse_window, table1_specs
     from hrcplan.report import table1_csv, table1_json, table1_table
     from hrcplan.sweep import grouped, summarize
@@ -180,6 +198,7 @@ def sweep_table1(
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
         who = human_of(loaded, human)
+        refuse_idle(loaded, who)
         how = _execution(common)
         specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
                              who, _plan_cache(how), duration_noise, dispatch.value)
@@ -214,6 +233,7 @@ def sweep_fig5(
 ) -> None:
     """The paper's Figure 5: the human's motivation cost raised early in the run to each
     value; the share of actions allocated to the human, as data and a PNG plot."""
+    from hrcplan.check import refuse_idle
     from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, human_of, parse_costs
     from hrcplan.report import fig5_table, points_csv
 
@@ -223,6 +243,7 @@ def sweep_fig5(
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         who = human_of(loaded, human)
+        refuse_idle(loaded, who)
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
         config = {"kind": "fig5", "scenario": str(scenario.resolve()), "human": who,
                   "costs": values,

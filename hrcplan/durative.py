@@ -29,7 +29,7 @@ from hrcplan.errors import DomainError
 from hrcplan.reading import MAX_VALUE
 
 if TYPE_CHECKING:
-    from hrcplan.scenario import Atom
+    from hrcplan.reading import Atom
 
 SExpr = Union[str, list["SExpr"]]  # noqa: UP007 (a recursive alias needs the string)
 CONDITION_POINTS = ("start", "over", "end")

@@ -18,6 +18,7 @@ from typing import Annotated, Any
 from pydantic import Field, TypeAdapter
 
 from hrcplan.cache import PlanCache
+from hrcplan.check import refuse_idle
 from hrcplan.errors import InputError
 from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
@@ -440,7 +441,7 @@ def _check_parameter(doc: Document, name: str, values: list[Any],
             doc.validate(PARAMETER_VALUES[name], (*where, i), where=where)
         if name == "case":
             for scenario in scenarios:
-                human_of(scenario)
+                refuse_idle(scenario, human_of(scenario))
         return
     parts = name.split(".")
     if len(parts) not in (2, 3) or parts[1] not in COMPONENTS or \
@@ -452,6 +453,7 @@ def _check_parameter(doc: Document, name: str, values: list[Any],
     for scenario in scenarios:
         if parts[0] not in {a.name for a in scenario.agents}:
             raise doc.fail(where, f"no agent {parts[0]!r} in {scenario.path}")
+        refuse_idle(scenario, parts[0])
         if len(parts) == 3 and parts[2] not in scenario.locations:
             raise doc.fail(where, f"no location {parts[2]!r} in {scenario.path}")
         for i in range(len(values)):

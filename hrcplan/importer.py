@@ -115,6 +115,14 @@ def _sorted_objects(source: ProblemSource, domain: Domain, path: Path) -> _Parts
                              "human; a scenario's agents are robot or human: type it so")
         else:
             parts.objects.append((name, kind))
+    # :objects is grouped by type; the numbers keep the order a scenario gives its agents
+    # and locations in (hrcplan's renderer writes the state so), which this keeps.
+    mentioned: dict[str, int] = {}
+    for (_, *args), _value in source.numbers:
+        for arg in args:
+            mentioned.setdefault(arg, len(mentioned))
+    parts.agents.sort(key=lambda a: mentioned.get(a[0], len(mentioned)))
+    parts.locations.sort(key=lambda loc: mentioned.get(loc, len(mentioned)))
     return parts
 
 
