@@ -144,7 +144,7 @@ def command(name: str, out: Path) -> Callable[[Callable[..., None]], Callable[..
             function(common=common, **options)
 
         parameters = [*own[:at], *(_option(*o) for o in EXECUTION), *own[at + 1:],
-                      *(_option(*o) for o in RESULTS), _option("out", OutOpt, out)]
+                      *(_option(*o) for o in RESULTS), _option("out", OutOpt, None)]
         run.__signature__ = inspect.Signature(parameters)  # type: ignore[attr-defined]
         run.__annotations__ = {p.name: p.annotation for p in parameters}
         sweep_app.command(name)(run)

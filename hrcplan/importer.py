@@ -72,7 +72,9 @@ def import_problem(problem_path: Path, domain_dir: Path, out: Path | None = None
     parts.notes += [f"not carried: {item} in :init (a scenario's facts hold from time 0)"
                     for item in source.unread]
     where = out if out is not None else Path.cwd() / "imported.yaml"
-    relative = os.path.relpath(domain.directory, where.resolve().parent)
+    folder = where.resolve().parent
+    shared = os.path.commonpath([domain.directory, folder]) != folder.anchor
+    relative = os.path.relpath(domain.directory, folder) if shared else str(domain.directory)
     name = source.name if NAME.fullmatch(source.name) and source.name not in RESERVED else None
     text = _yaml(name, relative, base_cost, time_weight, parts, placed, init, goal, state,
                  problem_path)
@@ -205,7 +207,7 @@ def _time_weight(metric: SExpr | None, notes: list[str]) -> float:
                 weight = number(other[2] if other[1] == ["total-time"] else other[1])
                 if weight is not None and weight >= 0:
                     return weight
-    written = f"the metric ({show(metric)})" if metric is not None else "no metric"
+    written = f"the metric {show(metric)}" if metric is not None else "no metric"
     notes.append(f"not carried: {written}; the scenario's is the convention's, "
                  "(minimize (+ (total-cost) (* 0.1 (total-time)))); set time_weight to change "
                  "the weight")

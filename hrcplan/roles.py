@@ -145,6 +145,7 @@ def read_roles(predicates: Mapping[str, tuple[str, ...]], types: Mapping[str, st
             how[role] = "absent: no predicate fits"
         else:
             found = f"{', '.join(candidates)} all fit" if candidates else "no predicate fits"
+            how[role] = f"not inferred: {found}"
             absent = f", or {{{role}: null}} if none of them means it" \
                 if candidates and role in OPTIONAL else ""
             problems.append(DomainError(
