@@ -36,6 +36,7 @@ nav:
   - Home: index.md
   - Commands: commands.md
   - File formats: formats.md
+  - Bringing a domain from another project: peers.md
   - The controller and sensing: controller.md
   - The live protocol (run, world): live.md
   - The operator console (serve): console.md
