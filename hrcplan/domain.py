@@ -200,8 +200,9 @@ def check_directory(directory: Path) -> DomainCheck:
     directory = directory.resolve()
     if not (directory / DOMAIN_FILE).is_file():
         load_domain(directory)  # its error says what a domain directory needs
-    texts = [_read(directory / name) for name in (DOMAIN_FILE, CLASSICAL_FILE, ROLES_FILE)]
-    return _check(directory, *texts, (directory / TEMPLATE_FILE).is_file())
+    durative, classical, roles = (_read(directory / name)
+                                  for name in (DOMAIN_FILE, CLASSICAL_FILE, ROLES_FILE))
+    return _check(directory, durative, classical, roles, (directory / TEMPLATE_FILE).is_file())
 
 
 def _check(directory: Path, durative_text: str, classical_text: str, roles_text: str,

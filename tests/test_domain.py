@@ -23,6 +23,7 @@ def test_every_domain_follows_the_convention(directory: Path) -> None:
             kind = domain.types[kind]
         assert action.duration > 0
     assert domain.predicates[domain.roles.agent_at] == 2
+    assert domain.roles.object_at is not None  # every shipped domain has objects
     assert domain.predicates[domain.roles.object_at] == 2
 
 
