@@ -60,7 +60,7 @@ def import_problem(problem_path: Path, domain_dir: Path, out: Path | None = None
     directory)."""
     source = read_problem(read_text(problem_path, "problem"), problem_path)
     domain = load_domain(domain_dir)
-    if source.domain != domain.name:
+    if source.domain not in (domain.name, domain.classical_name):
         raise InputError(f"{problem_path}: a problem of domain {source.domain}, but "
                          f"{domain.directory} holds domain {domain.name}; give --domain the "
                          f"directory of {source.domain}")
@@ -157,7 +157,7 @@ def _state(source: ProblemSource, parts: _Parts) -> tuple[dict[str, dict[str, ob
     agents = {a for a, _ in parts.agents}
     values: dict[str, dict[str, float]] = {}
     capacities: dict[str, dict[str, float]] = {}
-    base_cost = 1.0
+    base_cost, twin_costs = 1.0, 0
     for (function, *args), value in source.numbers:
         if function == "base-cost" and not args:
             base_cost = value
@@ -168,9 +168,15 @@ def _state(source: ProblemSource, parts: _Parts) -> tuple[dict[str, dict[str, ob
         elif function == "capacity" and len(args) == 2 and args[0] in agents \
                 and args[1] in parts.locations:
             capacities.setdefault(args[0], {})[args[1]] = value
+        elif function.startswith("cost-") and len(args) == 2:
+            twin_costs += 1
         else:
             parts.notes.append(f"not carried: (= ({' '.join([function, *args])}) "
                                f"{value:g}), not a value of the agent state")
+    if twin_costs:
+        parts.notes.append(f"not carried: {twin_costs} classical cost values (= (cost-ACTION "
+                           "a l) v), which hrcplan renders from the agent state; import the "
+                           "durative problem to carry the state")
     if not values and not capacities:
         parts.notes.append("the problem gives no agent state: every agent's is 0 (fine)")
     state: dict[str, dict[str, object]] = {}
