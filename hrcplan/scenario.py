@@ -96,7 +96,9 @@ class Scenario:
         """The world at time 0: where agents and objects are (in the domain's ``roles``),
         plus ``init``."""
         facts = {(roles.agent_at, a.name, a.location) for a in self.agents}
-        facts |= {(roles.object_at, o.name, o.location) for o in self.objects if o.location}
+        if roles.object_at is not None:  # without it no object has a location (checked)
+            facts |= {(roles.object_at, o.name, o.location) for o in self.objects
+                      if o.location}
         return frozenset(facts | set(self.init))
 
     def with_state(self, state: StateModel) -> Scenario:
@@ -121,6 +123,12 @@ def load_scenario(path: str | Path, state_path: Path | None = None) -> Scenario:
     if kept is not None:
         _write_cached(kept, scenario, domain)
     return scenario
+
+
+def parse_scenario(path: Path, text: str) -> Scenario:
+    """The scenario ``text`` holds, checked as if read from ``path`` (which need not
+    exist; its domain is found relative to it), and not kept in the cache."""
+    return _checked(path, text, None)[0]
 
 
 def _checked(path: Path, text: str, state_path: Path | None) -> tuple[Scenario, str]:
