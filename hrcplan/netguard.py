@@ -12,8 +12,10 @@
   file descriptors, so that accepting never fails): one more closes the
   oldest that has not sent its request yet (or, if all have, itself). A
   request must arrive whole within REQUEST_S seconds of the connection opening
-  (or of the previous response). Connections that send nothing, or trickle,
-  cannot hold the console.
+  (or of the previous response), and its response be taken within RESPONSE_S;
+  a connection the server closes is gone within CLOSE_S, whether or not its
+  peer reads what was left to send. Connections that send nothing, trickle,
+  or never read cannot hold the console.
 - **Errors** of the server (a refused connection, a request that is not HTTP,
   an accept that fails) are told once each, never as tracebacks.
 """
@@ -35,6 +37,13 @@ MAX_CONNECTIONS = 64
 """Connections at once: a console has a few tabs and a bridge, each with one WebSocket."""
 REQUEST_S = 10.0
 """Seconds a connection has to send a whole request (head and body)."""
+RESPONSE_S = 30.0
+"""Seconds a connection has to take a whole response (the console's are at most a few
+MiB, sent at once)."""
+CLOSE_S = 15.0
+"""Seconds a connection the server closed may take to be gone: more than the 10 s a
+WebSocket's closing handshake takes at most, then it is cut (a peer that never reads
+would otherwise keep it open, and count against MAX_CONNECTIONS, for ever)."""
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
 
 
@@ -117,18 +126,24 @@ def guarded_http() -> type[asyncio.Protocol]:
     from uvicorn.protocols.http.h11_impl import H11Protocol
 
     waiting = (h11.IDLE, h11.SEND_BODY)  # the client's request is not in yet
+    answering = (h11.SEND_RESPONSE, h11.SEND_BODY)  # its response is not out yet
     # Below the process's file descriptors too, so that an accept never fails for want of one.
     descriptors = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
     spare = descriptors // 2 if descriptors != resource.RLIM_INFINITY else MAX_CONNECTIONS
     slow: dict[asyncio.Protocol, None] = {}  # connections waiting for a request, oldest first
 
     class Guarded(H11Protocol):
-        """At most MAX_CONNECTIONS at once; a request in within REQUEST_S seconds."""
+        """At most MAX_CONNECTIONS at once; a request in within REQUEST_S seconds, its
+        response taken within RESPONSE_S; closed means gone within CLOSE_S."""
 
         timer: asyncio.TimerHandle | None = None
+        waits_for: str | None = None  # what the timer runs for: "request", "response"
+
+        upgraded = False  # a WebSocket now: its own protocol has the connection
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
             super().connection_made(transport)
+            _cut_when_closed(transport, self.loop)
             if len(self.connections) > min(MAX_CONNECTIONS, spare):
                 # The oldest connection still waiting for its request makes room: holding
                 # idle connections cannot lock the console out.
@@ -154,16 +169,31 @@ def guarded_http() -> type[asyncio.Protocol]:
             self.stop_clock()
             super().connection_lost(exc)
 
+        def handle_websocket_upgrade(self, event: h11.Request) -> None:
+            self.upgraded = True
+            self.stop_clock()
+            super().handle_websocket_upgrade(event)
+
         def watch(self) -> None:
-            """Start the clock for a request that has not come in whole, or stop it."""
-            expecting = self.conn.their_state in waiting and not self.transport.is_closing()
-            if expecting and self.timer is None:
-                self.timer = self.loop.call_later(REQUEST_S, self.too_slow)
-                slow[self] = None
-            elif not expecting:
+            """Run the clock for a request that has not come in whole, or for a response
+            not taken yet; stop it otherwise."""
+            waits_for: str | None = None
+            if not self.upgraded and not self.transport.is_closing():
+                if self.conn.their_state in waiting:
+                    waits_for = "request"
+                elif self.conn.our_state in answering:
+                    waits_for = "response"
+            if waits_for != self.waits_for:
                 self.stop_clock()
+                self.waits_for = waits_for
+                if waits_for == "request":
+                    self.timer = self.loop.call_later(REQUEST_S, self.too_slow)
+                    slow[self] = None
+                elif waits_for == "response":
+                    self.timer = self.loop.call_later(RESPONSE_S, self.transport.abort)
 
         def stop_clock(self) -> None:
+            self.waits_for = None
             if self.timer is not None:
                 self.timer.cancel()
                 self.timer = None
@@ -176,6 +206,23 @@ def guarded_http() -> type[asyncio.Protocol]:
                 self.transport.close()
 
     return Guarded
+
+
+def _cut_when_closed(transport: asyncio.Transport, loop: asyncio.AbstractEventLoop) -> None:
+    """Make ``transport``'s close cut the connection if it has not ended CLOSE_S later.
+
+    asyncio's close waits until the peer has read what is left to send; uvicorn closes
+    that way after a keep-alive wait, a WebSocket's ping timeout or its end, so a peer
+    that never reads would hold its connection for ever. Aborting an ended transport
+    does nothing.
+    """
+    close = transport.close
+
+    def close_then_cut() -> None:
+        close()
+        loop.call_later(CLOSE_S, transport.abort)
+
+    transport.close = close_then_cut  # type: ignore[method-assign]
 
 
 class Once(logging.Filter):

@@ -63,6 +63,9 @@ MAX_MESSAGE = 64 * 1024
 """The largest WebSocket message read, in bytes (a protocol message is far smaller)."""
 MAX_QUEUED = 1000
 """World messages waiting for the controller at most; more are answered with an error."""
+MAX_UNREAD = 1000
+"""Messages a client may leave unread, besides the run so far it is sent on joining; one
+more disconnects it (a tab that never reads would otherwise hold them all)."""
 
 
 class Robots(str, Enum):
@@ -94,11 +97,20 @@ class OperatorClock(WallClock):
 
 
 class _Client:
-    """One connection: its outgoing messages, and how many messages it has sent."""
+    """One connection: its outgoing messages, how many messages it has sent, and
+    whether it left too many unread (``dropped``: it is disconnected)."""
 
     def __init__(self) -> None:
         self.outbox: asyncio.Queue[str] = asyncio.Queue()
         self.lines = 0
+        self.replay = 0  # messages of the run so far, given on joining, not read yet
+        self.dropped = asyncio.Event()
+
+    async def next(self) -> str:
+        """The next message to send it."""
+        line = await self.outbox.get()
+        self.replay = max(self.replay - 1, 0)
+        return line
 
 
 class ConsoleWorld:
@@ -132,6 +144,7 @@ class ConsoleWorld:
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
         self._completions: list[tuple[float, str]] = []  # (time.monotonic() it ends, action id)
+        self._dropped_said = False
 
     # -- the server's side ------------------------------------------------------------------
 
@@ -150,6 +163,7 @@ class ConsoleWorld:
         client = _Client()
         for line in self.log:
             client.outbox.put_nowait(line)
+        client.replay = len(self.log)
         self.clients.add(client)
         if self.thread is None:
             self.thread = threading.Thread(target=self._run, name="hrcplan-controller",
@@ -192,12 +206,27 @@ class ConsoleWorld:
         self.thread.join(wait_s)
 
     def _tell(self, client: _Client, message: Message) -> None:
-        client.outbox.put_nowait(dump(message))
+        self._put(client, dump(message))
 
     def _publish(self, line: str) -> None:
         self.log.append(line)
-        for client in self.clients:
+        for client in list(self.clients):
+            self._put(client, line)
+
+    def _put(self, client: _Client, line: str) -> None:
+        """Queue ``line`` for ``client``, or disconnect it if it leaves too many unread."""
+        if client.dropped.is_set():
+            return
+        if client.outbox.qsize() < MAX_UNREAD + client.replay:
             client.outbox.put_nowait(line)
+            return
+        self.leave(client)
+        client.outbox = asyncio.Queue()  # what it did not read is let go at once
+        client.dropped.set()
+        if not self._dropped_said:
+            self._dropped_said = True
+            self.note(f"a client left more than {MAX_UNREAD} messages unread: it was "
+                      "disconnected (said once)")
 
     # -- the controller's side (hrcplan.worlds.World) ---------------------------------------------
 
@@ -365,18 +394,23 @@ def app(world: ConsoleWorld, names: frozenset[str]) -> Any:
         async def forward() -> None:
             try:
                 while True:
-                    await websocket.send_text(await client.outbox.get())
+                    await websocket.send_text(await client.next())
             except Exception:  # the connection is gone: the receiving loop below ends it
                 return
 
-        sender = asyncio.create_task(forward())
+        tasks = (asyncio.create_task(forward()), asyncio.create_task(client.dropped.wait()),
+                 hearing := asyncio.create_task(_hear(websocket, world, client)))
         try:
-            await _hear(websocket, world, client)
-        except WebSocketDisconnect:
-            pass
+            # Dropped, it is left without a closing handshake: a peer that does not read
+            # would not take one (hrcplan.netguard cuts the connection).
+            await asyncio.wait(tasks[1:], return_when=asyncio.FIRST_COMPLETED)
+            if hearing.done():
+                with contextlib.suppress(WebSocketDisconnect):
+                    hearing.result()
         finally:
             world.leave(client)
-            sender.cancel()
+            for task in tasks:
+                task.cancel()
 
     return Starlette(
         routes=[Route("/", index), Route("/api/console", console), Route("/run.json", run),

@@ -187,6 +187,37 @@ def test_the_console_builds_run_json_only_when_asked(monkeypatch: pytest.MonkeyP
     assert world.snapshot()["success"] is False and len(built) == 2
 
 
+def test_a_client_that_leaves_too_many_messages_unread_is_disconnected(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import hrcplan.serve
+
+    monkeypatch.setattr(hrcplan.serve, "MAX_UNREAD", 3)
+    notes: list[str] = []
+    controller = Controller(load_scenario(PAPER), planner_named("kairos", Options()),
+                            Settings(), clock=OperatorClock(10.0))
+    world = ConsoleWorld(controller, Robots.SIMULATED, note=notes.append)
+    world.thread = threading.Thread(target=lambda: None)  # no run: only its clients
+    world.log = [f"earlier {i}" for i in range(10)]
+
+    async def session() -> None:
+        idle, reader = world.join(), world.join()
+        assert [await reader.next() for _ in range(10)] == world.log  # the run so far
+        for i in range(3):  # three unread are fine, besides the run so far
+            world._publish(f"new {i}")
+        assert not idle.dropped.is_set() and not reader.dropped.is_set()
+        for _ in range(3):
+            await reader.next()
+        world._publish("new 3")
+        world._publish("new 4")
+        assert idle.dropped.is_set() and idle not in world.clients
+        assert idle.outbox.qsize() == 0  # what it left unread is let go
+        assert not reader.dropped.is_set() and reader.outbox.qsize() == 2
+
+    asyncio.run(session())
+    assert notes == ["a client left more than 3 messages unread: it was disconnected "
+                     "(said once)"]
+
+
 def test_host_names_and_origins() -> None:
     names = netguard.own_names("0.0.0.0", ["Console.Test"])
     assert {"127.0.0.1", "localhost", "::1", "0.0.0.0", "console.test",
@@ -272,6 +303,42 @@ def test_one_connection_too_many_closes_the_oldest_idle_one(
         assert fine.recv(100).startswith(b"HTTP/1.1 200")
     for conn in held:
         conn.close()
+
+
+def test_a_peer_that_never_reads_cannot_hold_its_connection(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import uvicorn
+
+    monkeypatch.setattr(netguard, "CLOSE_S", 0.3)
+    body = b"x" * (16 << 20)  # more than the kernel's buffers hold
+
+    async def big(scope: Any, receive: Any, send: Any) -> None:
+        await send({"type": "http.response.start", "status": 200, "headers": []})
+        await send({"type": "http.response.body", "body": body})
+
+    sock = socket.create_server(("127.0.0.1", 0))
+    server = uvicorn.Server(uvicorn.Config(big, http=netguard.guarded_http(),
+                                           lifespan="off", log_level="critical"))
+    thread = threading.Thread(target=lambda: asyncio.run(server.serve(sockets=[sock])))
+    thread.start()
+    try:
+        while not server.started:
+            time.sleep(0.01)
+        conn = socket.socket()
+        conn.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        conn.connect(sock.getsockname())
+        conn.sendall(b"GET / HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        for held in (True, False):  # the server takes it, closes it, and it is gone
+            for _ in range(1000):
+                if bool(server.server_state.connections) == held:
+                    break
+                time.sleep(0.01)
+        assert not server.server_state.connections  # though the peer never read
+        conn.close()
+    finally:
+        server.should_exit = True
+        thread.join(10)
+        sock.close()
 
 
 def test_server_errors_are_told_once() -> None:
