@@ -160,6 +160,34 @@ def test_world_answers_a_bad_dispatch_as_a_protocol_error() -> None:
     assert len(notes) == 5
 
 
+def test_world_refuses_commands_for_an_earlier_time() -> None:
+    scenario = load_scenario(PAPER)
+    move = {"type": "dispatch", "id": "p0-1", "agent": "robot", "name": "move",
+            "args": ["robot", "wp1", "wp3"], "duration": 50}
+    commands = [{**move, "time": 0}, {"type": "waiting", "time": 0, "until": None},
+                {**move, "id": "p0-2", "args": ["robot", "wp3", "wp1"], "time": 10},
+                {"type": "waiting", "time": 50, "until": 20},
+                {"type": "waiting", "time": 40, "until": None},
+                {"type": "end", "time": 50, "success": False, "why": "", "replans": 0,
+                 "executed": 1, "failed": 0, "assigned": {}, "succeeded": {}}]
+    source, feed = os.pipe()
+    out, sink = os.pipe()
+    os.write(feed, ("\n".join(json.dumps(c) for c in commands) + "\n").encode())
+    os.close(feed)
+    notes: list[str] = []
+    try:
+        serve_world(SimulatedWorld(scenario, Timeline(()), 1), source, sink, notes.append)
+        sent = os.read(out, 1 << 16).decode().splitlines()
+    finally:
+        for fd in (source, out, sink):
+            os.close(fd)
+    # After the move's done at 50: a dispatch at 10, a wake at 20, a waiting at 40.
+    assert [n.split(": ")[1] for n in notes] == ["dispatch.time", "waiting.until",
+                                                  "waiting.time"]
+    assert all("before the world's time 50" in n for n in notes)
+    assert [json.loads(line).get("time") for line in sent] == [0.0, 50.0, 50.0]
+
+
 # -- the console --------------------------------------------------------------------------------
 
 

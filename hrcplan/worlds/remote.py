@@ -26,6 +26,7 @@ from hrcplan.errors import CLOSED, StdoutLost, WorldError
 from hrcplan.messages import (
     Advance,
     Command,
+    Dispatch,
     End,
     Error,
     Event,
@@ -233,6 +234,21 @@ def _close(process: subprocess.Popen[bytes]) -> None:
         process.stdout.close()
 
 
+def _backwards(command: Command, now: float) -> str | None:
+    """Why ``command`` (a dispatch or waiting: what a world acts on) would take the world
+    back in time (None: it does not)."""
+    if not isinstance(command, (Dispatch, Waiting)):
+        return None
+    times = [("time", command.time)]
+    if isinstance(command, Waiting):
+        times.append(("until", command.until))
+    for field, value in times:
+        if value is not None and value < now:
+            return (f"{command.type}.{field}: {value:g} is before the world's time "
+                    f"{now:g}; a controller answers for the time the world is at")
+    return None
+
+
 def serve(world: World, source: int, sink: int, note: Callable[[str], None]) -> None:
     """Be ``world`` for a controller on the other end of ``source``/``sink`` (virtual clock).
 
@@ -242,10 +258,12 @@ def serve(world: World, source: int, sink: int, note: Callable[[str], None]) -> 
     """
     reader = LineReader(source)
     line = 0
+    now = 0.0  # the world's time: the controller answers for it, never for an earlier one
     while True:
         event = world.receive(None)
         if event is None:
             continue
+        now = max(now, getattr(event, "time", None) or 0.0)
         try:
             _write(sink, (dump(event) + "\n").encode("utf-8"), WRITE_WAIT_S)
         except (OSError, TimeoutError):
@@ -277,6 +295,10 @@ def serve(world: World, source: int, sink: int, note: Callable[[str], None]) -> 
                 continue
             if isinstance(command, Waiting) and not math.isfinite(command.until or 0.0):
                 command = Waiting(time=command.time, until=None)  # no time it is due by
+            why = _backwards(command, now)
+            if why:
+                note(f"controller line {line}: {why}; ignored")
+                continue
             world.send(command)
             if isinstance(command, End):
                 return
