@@ -44,13 +44,16 @@ class Gate:
                     why = self._wrong(fact)
                     if why:
                         raise Rejected(f"facts.{side}[{i}]: {why}")
+            both = next((f for f in event.delete if f in set(event.add)), None)
+            if both is not None:
+                raise Rejected(f"facts: ({_shown(both)}) is both added and deleted; send "
+                               "the two changes as two messages, in the order they happened")
         return event
 
     def _wrong(self, fact: Atom) -> str | None:
         """What is wrong with ``fact`` (None: nothing)."""
         domain = self.domain
-        text = " ".join(fact)
-        shown = text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS - 3] + "..."
+        shown = _shown(fact)
         arity = domain.predicates.get(fact[0])
         if arity is None or arity != len(fact) - 1:
             return (f"({shown}) is not a fact of domain {domain.name}: its predicates are "
@@ -66,6 +69,11 @@ class Gate:
                 return (f"({shown}): argument {n} of {fact[0]} must be of type "
                         f"{' or '.join(sorted(allowed))}; {arg} is a {kind}")
         return None
+
+
+def _shown(fact: Atom) -> str:
+    text = " ".join(fact)
+    return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS - 3] + "..."
 
 
 def _is_a(types: Mapping[str, str], kind: str, ancestor: str) -> bool:

@@ -16,6 +16,7 @@ reaches a terminal.
 
 from __future__ import annotations
 
+import json
 import re
 from enum import Enum
 from typing import Annotated, Literal, Union
@@ -256,11 +257,22 @@ _COMMANDS: TypeAdapter[Command] = TypeAdapter(Command)
 
 
 def parse_event(line: str | bytes) -> Event:
-    """A world's message; ValueError says what is wrong with it."""
+    """A world's message; ValueError says what is wrong with it (a key given twice too,
+    as in the input files: which one would count is no one's guess)."""
     try:
-        return _EVENTS.validate_json(line)
+        event = _EVENTS.validate_json(line)
     except ValidationError as e:
         raise ValueError(_explain(e)) from None
+    json.loads(line, object_pairs_hook=_once_each)
+    return event
+
+
+def _once_each(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    keys = [key for key, _ in pairs]
+    if len(set(keys)) < len(keys):
+        twice = next(key for i, key in enumerate(keys) if key in keys[:i])
+        raise ValueError(f"{_short(twice)!r} is given twice; give each field once")
+    return dict(pairs)
 
 
 def parse_command(line: str | bytes) -> Command:

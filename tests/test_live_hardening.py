@@ -62,6 +62,13 @@ def test_world_numbers_and_names_follow_the_input_files_rules(line: dict[str, An
         parse_event(json.dumps(line))
 
 
+def test_a_field_given_twice_is_refused() -> None:
+    for line in ('{"type": "stop", "type": "advance", "time": 0}',
+                 '{"type": "done", "id": "p0-1", "outcome": "failed", "outcome": "succeeded"}'):
+        with pytest.raises(ValueError, match="is given twice; give each field once"):
+            parse_event(line)
+
+
 def test_free_text_is_kept_cut_with_a_count() -> None:
     why = "é" * (MAX_WHY + 4321)
     event = parse_event(json.dumps({"type": "stop", "why": why}))
@@ -113,6 +120,8 @@ def test_wrongly_typed_facts_are_refused_and_the_run_goes_on() -> None:
         {"type": "facts", "time": 1, "delete": [["holding", "blue", "human"]]},
         {"type": "facts", "time": 1, "add": [["at", "blue", "wp9"]]},
         {"type": "facts", "time": 1, "add": [["at", *["wp1"] * 500]]},
+        {"type": "facts", "time": 1, "add": [["hand-free", "human"], ["at", "blue", "wp2"]],
+         "delete": [["at", "blue", "wp2"]]},
         {"type": "stop", "why": "enough"},
     ])
     drive(controller, world)
@@ -123,6 +132,8 @@ def test_wrongly_typed_facts_are_refused_and_the_run_goes_on() -> None:
         "blue is a box"]
     assert "'wp9' is not an agent, location or object" in world.rejected[2]
     assert "is not a fact of domain" in world.rejected[3] and len(world.rejected[3]) < 400
+    assert world.rejected[4] == ("facts: (at blue wp2) is both added and deleted; send the "
+                                 "two changes as two messages, in the order they happened")
     assert controller.changes == []  # none of them was taken in
     end = controller.result()
     assert end.ended == "stopped by the world: enough" and len(end.plans) == 1
