@@ -245,7 +245,9 @@ def _template_errors(template_path: Path) -> Iterator[None]:
                           "is not UTF-8 text; save it as UTF-8") from None
     except RecursionError:
         raise DomainError(f"{template_path}: the template recurses without end") from None
-    except (ArithmeticError, TypeError, ValueError, LookupError, AttributeError) as e:
-        # Runtime errors inside the template ({{ 1/0 }}, a filter on the wrong value).
+    except (ArithmeticError, TypeError, ValueError, LookupError, AttributeError,
+            AssertionError, RuntimeError) as e:
+        # Runtime errors inside the template ({{ 1/0 }}, a filter on the wrong value, an
+        # argument a filter asserts against: truncate(-1)).
         raise DomainError(f"{template_path}: the template failed: "
                           f"{type(e).__name__}: {str(e)[:200]}") from None

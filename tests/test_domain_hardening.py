@@ -193,6 +193,12 @@ def test_no_value_a_template_builds_grows_past_the_bound(tmp_path: Path, templat
     assert re.search(message, error), error
 
 
+def test_a_filter_that_asserts_against_its_argument_is_a_template_error(
+        tmp_path: Path) -> None:
+    _, error = _templated(tmp_path, '{{ "a b"|truncate(-1) }}')  # was an internal error
+    assert "the template failed: AssertionError: expected length >= 3" in error
+
+
 def test_a_template_that_renders_for_ever_is_stopped(tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
     import hrcplan.sandbox
