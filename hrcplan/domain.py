@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import os
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from functools import cache
@@ -132,12 +133,12 @@ def load_domain(directory: Path) -> Domain:
     user's cache directory (see ``_cache_path``).
     """
     directory = directory.resolve()
-    if not (directory / DOMAIN_FILE).is_file():
+    if not _present(directory / DOMAIN_FILE):
         raise DomainError(f"{directory}: no {DOMAIN_FILE}; a domain directory needs at least "
                           f"{DOMAIN_FILE} (see the manual's Domains, docs/formats.md)")
     durative, classical, roles = (_read(directory / name)
                                   for name in (DOMAIN_FILE, CLASSICAL_FILE, ROLES_FILE))
-    own_template = (directory / TEMPLATE_FILE).is_file()
+    own_template = _present(directory / TEMPLATE_FILE)
     loaded = (directory, durative, classical, roles, own_template)
     if (known := _LOADED.get(loaded)) is not None:
         return known
@@ -151,9 +152,22 @@ def load_domain(directory: Path) -> Domain:
     return domain
 
 
+def _present(path: Path) -> bool:
+    """Whether the domain file ``path`` is there; DomainError if something other than a
+    file is there (a directory, a pipe, a device, a broken link), which would otherwise
+    be taken silently for a file that is not there."""
+    if path.is_file():
+        return True
+    if not os.path.lexists(path):
+        return False
+    what = "a broken link" if not path.exists() else "not a regular file"
+    raise DomainError(f"{path}: {what} (a domain file must be a file): make it one, or "
+                      "remove it")
+
+
 def _read(path: Path) -> str:
     """A domain file's text; "" for an optional file that is not there."""
-    if not path.is_file():
+    if not _present(path):
         return ""
     try:
         with path.open("rb") as f:

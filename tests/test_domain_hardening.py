@@ -4,8 +4,10 @@ their directory or grow without bound."""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -160,6 +162,24 @@ def _templated(tmp_path: Path, template: str) -> tuple[Path, str]:
         render_problem(scenario, load_domain(directory))
     assert str(directory / "problem.pddl.j2") in str(error.value)
     return directory, str(error.value)
+
+
+@pytest.mark.parametrize(("name", "make"), [
+    ("domain.pddl", lambda path: path.mkdir()),
+    ("problem.pddl.j2", lambda path: os.mkfifo(path)),  # reading it would wait for ever
+    ("classical.pddl", lambda path: path.symlink_to(path.parent / "nowhere")),
+])
+def test_a_domain_file_that_is_not_a_file_is_refused(tmp_path: Path, name: str,
+                                                     make: Callable[[Path], None]) -> None:
+    # Each was taken for a file that is not there (the shipped template, a generated twin).
+    directory = _workshop(tmp_path)
+    path = directory / name
+    if path.exists():
+        path.unlink()
+    make(path)
+    with pytest.raises(DomainError, match=r"(not a regular file|a broken link) \(a domain "
+                       r"file must be a file\): make it one, or remove it"):
+        load_domain(directory)
 
 
 def test_a_template_reads_nothing_outside_its_directory(tmp_path: Path) -> None:
