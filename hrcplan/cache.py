@@ -35,6 +35,7 @@ import hmac
 import json
 import os
 import secrets
+import stat
 import tempfile
 import threading
 import time
@@ -184,7 +185,8 @@ def _secret(path: Path) -> bytes:
     try:
         if not path.exists():
             _make_secret(path)
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+        # Not blocking: a pipe put there would make the open wait for a writer for ever.
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
         try:
             status, data = os.fstat(fd), os.read(fd, KEY_BYTES + 1)
         finally:
@@ -193,6 +195,9 @@ def _secret(path: Path) -> bytes:
         raise OutputError(f"{path}: cannot read or make the plan cache's key: {e.strerror}; "
                           "check the directory, or plan without the cache (--no-cache)"
                           ) from None
+    if not stat.S_ISREG(status.st_mode):
+        raise OutputError(f"{path}: the plan cache's key is not a file; remove it, hrcplan "
+                          "makes a new one")
     if status.st_uid != os.getuid() or status.st_mode & 0o077:
         raise OutputError(f"{path}: the plan cache's key is not yours alone (others may "
                           "read or write it), so entries keyed with it prove nothing; "

@@ -275,3 +275,13 @@ def test_a_poisoned_plan_cache_entry_is_a_miss(tmp_path: Path) -> None:
     finally:
         os.chmod(key_file, 0o600)
         _secret.cache_clear()
+
+
+def test_a_plan_cache_key_that_is_a_pipe_is_refused_at_once(tmp_path: Path) -> None:
+    from hrcplan.cache import _secret
+
+    key_file = tmp_path / "plan-cache.key"
+    os.mkfifo(key_file, 0o600)  # reading it would wait for a writer for ever
+    with pytest.raises(OutputError, match=r"plan-cache\.key: the plan cache's key is not a "
+                       "file; remove it"):
+        _secret(key_file)
