@@ -95,9 +95,11 @@ def drive(controller: Controller, world: World, wall: WallClock | None = None) -
             _virtual(controller, world, gate)
         else:
             _wall(controller, world, wall, gate)
-    except (HrcplanError, KeyboardInterrupt) as e:
+    except (HrcplanError, KeyboardInterrupt, SystemExit) as e:
+        # SystemExit: the process ends on a signal (SIGHUP, the terminal closed); its
+        # world still hears that the run is over.
         out: list[Command] = []
-        why = "interrupted" if isinstance(e, KeyboardInterrupt) else str(e)
+        why = str(e) if isinstance(e, HrcplanError) else "interrupted"
         controller.stop(why, out)
         for command in out:
             with suppress(HrcplanError):  # a world that is gone gets what it can

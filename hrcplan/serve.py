@@ -11,7 +11,8 @@ Every client (each tab, a bridge) receives every message of the run: the
 controller's commands, and the world's messages the controller accepted, each
 once; one that connects later first receives the run so far, so every tab
 shows the same run. A message the controller cannot use is answered, to its
-sender only, with an ``error`` naming its number on that connection. The run
+sender only, with an ``error`` naming its number on that connection. A client
+that leaves more than MAX_UNREAD messages unread is disconnected. The run
 starts when the first client connects and ends with the controller's ``end``;
 the server then keeps serving the page and ``/run.json`` (the run as
 ``hrcplan simulate --json`` writes it) until it is stopped.

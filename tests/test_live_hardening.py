@@ -139,6 +139,24 @@ def test_wrongly_typed_facts_are_refused_and_the_run_goes_on() -> None:
     assert end.ended == "stopped by the world: enough" and len(end.plans) == 1
 
 
+class Hangup(Scripted):
+    """A world whose run the process's end (SIGHUP: the terminal closed) cuts short."""
+
+    def receive(self, timeout: float | None) -> Event | None:
+        if not self.lines:
+            raise SystemExit(129)
+        return super().receive(timeout)
+
+
+def test_a_run_cut_short_by_a_hangup_still_tells_its_world_the_end() -> None:
+    controller = Controller(load_scenario(PAPER), planner_named("kairos", Options()),
+                            Settings())
+    world = Hangup([{"type": "advance", "time": 0}])
+    with pytest.raises(SystemExit):
+        drive(controller, world)
+    assert world.commands[-1].type == "end" and controller.result().ended == "interrupted"
+
+
 # -- what hrcplan world takes from its controller ---------------------------------------------
 
 

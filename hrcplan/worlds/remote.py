@@ -239,7 +239,7 @@ def _backwards(command: Command, now: float) -> str | None:
     back in time (None: it does not)."""
     if not isinstance(command, (Dispatch, Waiting)):
         return None
-    times = [("time", command.time)]
+    times: list[tuple[str, float | None]] = [("time", command.time)]
     if isinstance(command, Waiting):
         times.append(("until", command.until))
     for field, value in times:
