@@ -4,8 +4,10 @@ their directory or grow without bound."""
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -162,6 +164,24 @@ def _templated(tmp_path: Path, template: str) -> tuple[Path, str]:
     return directory, str(error.value)
 
 
+@pytest.mark.parametrize(("name", "make"), [
+    ("domain.pddl", lambda path: path.mkdir()),
+    ("problem.pddl.j2", lambda path: os.mkfifo(path)),  # reading it would wait for ever
+    ("classical.pddl", lambda path: path.symlink_to(path.parent / "nowhere")),
+])
+def test_a_domain_file_that_is_not_a_file_is_refused(tmp_path: Path, name: str,
+                                                     make: Callable[[Path], None]) -> None:
+    # Each was taken for a file that is not there (the shipped template, a generated twin).
+    directory = _workshop(tmp_path)
+    path = directory / name
+    if path.exists():
+        path.unlink()
+    make(path)
+    with pytest.raises(DomainError, match=r"(not a regular file|a broken link) \(a domain "
+                       r"file must be a file\): make it one, or remove it"):
+        load_domain(directory)
+
+
 def test_a_template_reads_nothing_outside_its_directory(tmp_path: Path) -> None:
     outside = tmp_path / "secret.txt"
     outside.write_text("the machine's own file")
@@ -191,6 +211,12 @@ def test_no_value_a_template_builds_grows_past_the_bound(tmp_path: Path, templat
     # Each once took hundreds of megabytes (a MemoryError traceback) or minutes.
     _, error = _templated(tmp_path, template)
     assert re.search(message, error), error
+
+
+def test_a_filter_that_asserts_against_its_argument_is_a_template_error(
+        tmp_path: Path) -> None:
+    _, error = _templated(tmp_path, '{{ "a b"|truncate(-1) }}')  # was an internal error
+    assert "the template failed: AssertionError: expected length >= 3" in error
 
 
 def test_a_template_that_renders_for_ever_is_stopped(tmp_path: Path,
@@ -249,3 +275,13 @@ def test_a_poisoned_plan_cache_entry_is_a_miss(tmp_path: Path) -> None:
     finally:
         os.chmod(key_file, 0o600)
         _secret.cache_clear()
+
+
+def test_a_plan_cache_key_that_is_a_pipe_is_refused_at_once(tmp_path: Path) -> None:
+    from hrcplan.cache import _secret
+
+    key_file = tmp_path / "plan-cache.key"
+    os.mkfifo(key_file, 0o600)  # reading it would wait for a writer for ever
+    with pytest.raises(OutputError, match=r"plan-cache\.key: the plan cache's key is not a "
+                       "file; remove it"):
+        _secret(key_file)

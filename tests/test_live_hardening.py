@@ -62,6 +62,13 @@ def test_world_numbers_and_names_follow_the_input_files_rules(line: dict[str, An
         parse_event(json.dumps(line))
 
 
+def test_a_field_given_twice_is_refused() -> None:
+    for line in ('{"type": "stop", "type": "advance", "time": 0}',
+                 '{"type": "done", "id": "p0-1", "outcome": "failed", "outcome": "succeeded"}'):
+        with pytest.raises(ValueError, match="is given twice; give each field once"):
+            parse_event(line)
+
+
 def test_free_text_is_kept_cut_with_a_count() -> None:
     why = "é" * (MAX_WHY + 4321)
     event = parse_event(json.dumps({"type": "stop", "why": why}))
@@ -113,6 +120,8 @@ def test_wrongly_typed_facts_are_refused_and_the_run_goes_on() -> None:
         {"type": "facts", "time": 1, "delete": [["holding", "blue", "human"]]},
         {"type": "facts", "time": 1, "add": [["at", "blue", "wp9"]]},
         {"type": "facts", "time": 1, "add": [["at", *["wp1"] * 500]]},
+        {"type": "facts", "time": 1, "add": [["hand-free", "human"], ["at", "blue", "wp2"]],
+         "delete": [["at", "blue", "wp2"]]},
         {"type": "stop", "why": "enough"},
     ])
     drive(controller, world)
@@ -123,9 +132,29 @@ def test_wrongly_typed_facts_are_refused_and_the_run_goes_on() -> None:
         "blue is a box"]
     assert "'wp9' is not an agent, location or object" in world.rejected[2]
     assert "is not a fact of domain" in world.rejected[3] and len(world.rejected[3]) < 400
+    assert world.rejected[4] == ("facts: (at blue wp2) is both added and deleted; send the "
+                                 "two changes as two messages, in the order they happened")
     assert controller.changes == []  # none of them was taken in
     end = controller.result()
     assert end.ended == "stopped by the world: enough" and len(end.plans) == 1
+
+
+class Hangup(Scripted):
+    """A world whose run the process's end (SIGHUP: the terminal closed) cuts short."""
+
+    def receive(self, timeout: float | None) -> Event | None:
+        if not self.lines:
+            raise SystemExit(129)
+        return super().receive(timeout)
+
+
+def test_a_run_cut_short_by_a_hangup_still_tells_its_world_the_end() -> None:
+    controller = Controller(load_scenario(PAPER), planner_named("kairos", Options()),
+                            Settings())
+    world = Hangup([{"type": "advance", "time": 0}])
+    with pytest.raises(SystemExit):
+        drive(controller, world)
+    assert world.commands[-1].type == "end" and controller.result().ended == "interrupted"
 
 
 # -- what hrcplan world takes from its controller ---------------------------------------------
@@ -160,6 +189,34 @@ def test_world_answers_a_bad_dispatch_as_a_protocol_error() -> None:
     assert len(notes) == 5
 
 
+def test_world_refuses_commands_for_an_earlier_time() -> None:
+    scenario = load_scenario(PAPER)
+    move = {"type": "dispatch", "id": "p0-1", "agent": "robot", "name": "move",
+            "args": ["robot", "wp1", "wp3"], "duration": 50}
+    commands = [{**move, "time": 0}, {"type": "waiting", "time": 0, "until": None},
+                {**move, "id": "p0-2", "args": ["robot", "wp3", "wp1"], "time": 10},
+                {"type": "waiting", "time": 50, "until": 20},
+                {"type": "waiting", "time": 40, "until": None},
+                {"type": "end", "time": 50, "success": False, "why": "", "replans": 0,
+                 "executed": 1, "failed": 0, "assigned": {}, "succeeded": {}}]
+    source, feed = os.pipe()
+    out, sink = os.pipe()
+    os.write(feed, ("\n".join(json.dumps(c) for c in commands) + "\n").encode())
+    os.close(feed)
+    notes: list[str] = []
+    try:
+        serve_world(SimulatedWorld(scenario, Timeline(()), 1), source, sink, notes.append)
+        sent = os.read(out, 1 << 16).decode().splitlines()
+    finally:
+        for fd in (source, out, sink):
+            os.close(fd)
+    # After the move's done at 50: a dispatch at 10, a wake at 20, a waiting at 40.
+    assert [n.split(": ")[1] for n in notes] == ["dispatch.time", "waiting.until",
+                                                  "waiting.time"]
+    assert all("before the world's time 50" in n for n in notes)
+    assert [json.loads(line).get("time") for line in sent] == [0.0, 50.0, 50.0]
+
+
 # -- the console --------------------------------------------------------------------------------
 
 
@@ -185,6 +242,37 @@ def test_the_console_builds_run_json_only_when_asked(monkeypatch: pytest.MonkeyP
     assert world.snapshot() is first and len(built) == 1
     world.send(Waiting(time=201.0, until=None))
     assert world.snapshot()["success"] is False and len(built) == 2
+
+
+def test_a_client_that_leaves_too_many_messages_unread_is_disconnected(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import hrcplan.serve
+
+    monkeypatch.setattr(hrcplan.serve, "MAX_UNREAD", 3)
+    notes: list[str] = []
+    controller = Controller(load_scenario(PAPER), planner_named("kairos", Options()),
+                            Settings(), clock=OperatorClock(10.0))
+    world = ConsoleWorld(controller, Robots.SIMULATED, note=notes.append)
+    world.thread = threading.Thread(target=lambda: None)  # no run: only its clients
+    world.log = [f"earlier {i}" for i in range(10)]
+
+    async def session() -> None:
+        idle, reader = world.join(), world.join()
+        assert [await reader.next() for _ in range(10)] == world.log  # the run so far
+        for i in range(3):  # three unread are fine, besides the run so far
+            world._publish(f"new {i}")
+        assert not idle.dropped.is_set() and not reader.dropped.is_set()
+        for _ in range(3):
+            await reader.next()
+        world._publish("new 3")
+        world._publish("new 4")
+        assert idle.dropped.is_set() and idle not in world.clients
+        assert idle.outbox.qsize() == 0  # what it left unread is let go
+        assert not reader.dropped.is_set() and reader.outbox.qsize() == 2
+
+    asyncio.run(session())
+    assert notes == ["a client left more than 3 messages unread: it was disconnected "
+                     "(said once)"]
 
 
 def test_host_names_and_origins() -> None:
@@ -272,6 +360,42 @@ def test_one_connection_too_many_closes_the_oldest_idle_one(
         assert fine.recv(100).startswith(b"HTTP/1.1 200")
     for conn in held:
         conn.close()
+
+
+def test_a_peer_that_never_reads_cannot_hold_its_connection(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    import uvicorn
+
+    monkeypatch.setattr(netguard, "CLOSE_S", 0.3)
+    body = b"x" * (16 << 20)  # more than the kernel's buffers hold
+
+    async def big(scope: Any, receive: Any, send: Any) -> None:
+        await send({"type": "http.response.start", "status": 200, "headers": []})
+        await send({"type": "http.response.body", "body": body})
+
+    sock = socket.create_server(("127.0.0.1", 0))
+    server = uvicorn.Server(uvicorn.Config(big, http=netguard.guarded_http(),
+                                           lifespan="off", log_level="critical"))
+    thread = threading.Thread(target=lambda: asyncio.run(server.serve(sockets=[sock])))
+    thread.start()
+    try:
+        while not server.started:
+            time.sleep(0.01)
+        conn = socket.socket()
+        conn.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        conn.connect(sock.getsockname())
+        conn.sendall(b"GET / HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        for held in (True, False):  # the server takes it, closes it, and it is gone
+            for _ in range(1000):
+                if bool(server.server_state.connections) == held:
+                    break
+                time.sleep(0.01)
+        assert not server.server_state.connections  # though the peer never read
+        conn.close()
+    finally:
+        server.should_exit = True
+        thread.join(10)
+        sock.close()
 
 
 def test_server_errors_are_told_once() -> None:
