@@ -32,7 +32,7 @@ from hrcplan.sensing import Sensing
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
 from hrcplan.state import COMPONENTS, Change
 from hrcplan.sweep import Inputs, Row, RunSpec, aggregate, grouped, pct, summarize
-from hrcplan.sweep.row import Scalar
+from hrcplan.sweep.row import Draw, Scalar
 from hrcplan.sweep.stats import Interval
 from hrcplan.teams import hit_param, named, struck, struck_human, team_shares
 from hrcplan.teams import human_of as human_of  # the experiments' human, where it was
@@ -119,7 +119,7 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                     model=suffix != "a", planner=planner, planner_seed=seed,
                     timeout_s=timeout_s, events=(event,), sensing=sensing, inputs=inputs,
                     duration_noise=duration_noise, dispatch=dispatch,
-                    params=hit_param(humans, event) + execution))
+                    params=hit_param(humans, event) + execution, draw=drawn(i, event)))
     return sorted(specs, key=lambda s: s.key)
 
 
@@ -141,6 +141,13 @@ def case_draw(case: int, scenario: Scenario, seed: int, i: int,
         return Event(human, (Change(component, top),), at=at, drop=drop), draw.randrange(2**31)
     level, component = draw.randint(0, int(top)), draw.choice(COMPONENTS)
     return Event(human, (Change(component, float(level)),), at=0.0), draw.randrange(2**31)
+
+
+def drawn(index: int, event: Event) -> Draw:
+    """The draw of run ``index`` whose event is ``event`` (its first change), as its row
+    records it."""
+    change = event.changes[0]
+    return Draw(index, change.component, change.value, event.at)
 
 
 def parse_window(text: str) -> tuple[float, float]:
@@ -199,7 +206,7 @@ def fig5_specs(scenario_path: Path, costs: Sequence[float], runs: int, seed: int
                 key=f"{cost!r}/{i:04d}", group=repr(cost), scenario=str(scenario_path.resolve()),
                 seed=run_seed, planner=planner, planner_seed=seed, timeout_s=timeout_s,
                 events=(event,), params=(("cost", float(cost)), *hit_param(humans, event)),
-                inputs=inputs))
+                inputs=inputs, draw=drawn(i, event)))
     return specs
 
 
@@ -447,10 +454,11 @@ def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
             run_seed = random.Random(f"grid/{grid.seed}/{group}/{i}").randrange(2**31)
             events = states
             hit: tuple[tuple[str, Scalar], ...] = ()
+            draw = Draw(i)
             if window is not None:  # Table I's draws: the same for every point
                 event, run_seed = case_draw(settings["case"], scenario, grid.seed, i, window,
                                             human=humans or None)
-                events, hit = (*states, event), hit_param(humans, event)
+                events, hit, draw = (*states, event), hit_param(humans, event), drawn(i, event)
             sensing = settings.get("sensing")
             specs.append(RunSpec(
                 key=f"{group}/{i:04d}", group=group, scenario=path, seed=run_seed,
@@ -464,7 +472,7 @@ def _grid_runs(name: str, inputs: Inputs, grid: GridFile, timeline: str | None,
                 dispatch=str(settings.get("dispatch", DispatchMode.LINKS.value)),
                 planner_seed=grid.seed, timeout_s=grid.timeout, events=events,
                 timeline=timeline, scenario_fields=fields,
-                params=(("scenario", name), *params, *hit), inputs=inputs))
+                params=(("scenario", name), *params, *hit), inputs=inputs, draw=draw))
     return specs
 
 

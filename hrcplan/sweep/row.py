@@ -43,6 +43,36 @@ class Tally:
 
 
 @dataclass(frozen=True)
+class Draw:
+    """What an experiment drew for a run: its index among the runs of its draws (a and b
+    cases share it), and the human's state change: the component, its level and when
+    (None where the run draws no change, as a grid that varies no case)."""
+
+    index: int
+    component: str | None = None
+    level: float | None = None
+    at: float | None = None
+
+    def to_json(self) -> dict[str, object]:
+        return {"index": self.index, "component": self.component, "level": self.level,
+                "at": self.at}
+
+    @classmethod
+    def from_json(cls, data: object) -> Draw:
+        """The draw ``to_json`` wrote; ValueError if ``data`` is not one."""
+        if not isinstance(data, dict) or set(data) != {"index", "component", "level", "at"}:
+            raise ValueError("a draw has index, component, level and at")
+        index, component = data["index"], data["component"]
+        numbers = [data["level"], data["at"]]
+        if not _is_count(index) or not (component is None or isinstance(component, str)) or \
+                not all(v is None or (isinstance(v, int | float) and not isinstance(v, bool))
+                        for v in numbers):
+            raise ValueError("a draw's index is a count, its level and time numbers")
+        level, at = (None if v is None else float(v) for v in numbers)
+        return cls(index, component, level, at)
+
+
+@dataclass(frozen=True)
 class Row:
     """One run of a sweep: its spec's key, group and parameters, then what happened."""
 
@@ -68,6 +98,15 @@ class Row:
     cached_plans: int = 0
     """The run's plans that came from the plan cache: ``planner_time_s`` is the planner
     time the run spent, and such a plan cost it none."""
+    draw: Draw | None = None
+    """What the experiment drew for the run (None: a row written before runs recorded it)."""
+    busy: Mapping[str, float] | None = None
+    """Simulated time each agent spent in its dispatched actions: the rest of the
+    makespan it was idle (None: a row written before runs recorded it)."""
+
+    def idle(self, agent: str) -> float | None:
+        """The simulated time of the run ``agent`` spent in no action (None: not recorded)."""
+        return None if self.busy is None else round(self.makespan - self.busy.get(agent, 0.0), 6)
 
     def number(self, name: str) -> float:
         """The value of the parameter ``name``, a number."""
@@ -88,7 +127,9 @@ class Row:
                 "makespan": self.makespan, "planner_time_s": self.planner_time_s,
                 **({"cached_plans": self.cached_plans} if self.cached_plans else {}),
                 "ended": self.why,
-                **({} if self.interactions is None else {"interactions": self.interactions})}
+                **({} if self.interactions is None else {"interactions": self.interactions}),
+                **({} if self.draw is None else {"draw": self.draw.to_json()}),
+                **({} if self.busy is None else {"busy": dict(self.busy)})}
 
     @classmethod
     def from_json(cls, data: object) -> Row:
@@ -108,6 +149,8 @@ class Row:
         cached = data.get("cached_plans", 0)
         if not _is_count(cached):
             raise ValueError("cached_plans is a count")
+        draw = None if data.get("draw") is None else Draw.from_json(data["draw"])
+        busy = None if data.get("busy") is None else _times(data, "busy")
         return cls(_typed(data, "key", str), _typed(data, "spec", str),
                    _typed(data, "group", str),
                    params(list(data.items())[3:names.index("seed")]),
@@ -116,7 +159,7 @@ class Row:
                    None if after is None else _counts(data, "first_replan_assigned"),
                    _typed(data, "makespan", (int, float)),
                    _typed(data, "planner_time_s", (int, float)), Ending.of(why), why,
-                   interactions, cached)
+                   interactions, cached, draw, busy)
 
 
 def params(written: Sequence[tuple[str, Any]]) -> tuple[tuple[str, Scalar], ...]:
@@ -157,15 +200,28 @@ def _counts(data: Mapping[str, Any], name: str) -> dict[str, int]:
     return dict(counts)
 
 
+def _times(data: Mapping[str, Any], name: str) -> dict[str, float]:
+    times = _typed(data, name, dict)
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in times.values()):
+        raise ValueError(f"{name}: times are numbers")
+    return {k: float(v) for k, v in times.items()}
+
+
 def rows_csv(rows: Sequence[Row], agents: Sequence[str]) -> str:
-    """One line per run; per-agent counts in their own columns."""
+    """One line per run; per-agent counts and idle times in their own columns, and the
+    draw's fields as ``draw_...`` columns."""
     flat = []
     for row in rows:
         line = {k: v for k, v in row.to_json().items()
-                if k not in ("spec", "assigned", "succeeded", "first_replan_assigned")}
+                if k not in ("spec", "assigned", "succeeded", "first_replan_assigned", "draw",
+                             "busy")}
         for a in agents:
             line[f"assigned_{a}"] = row.tally.assigned.get(a, 0)
             line[f"succeeded_{a}"] = row.tally.succeeded.get(a, 0)
+        if row.draw is not None:
+            line.update({f"draw_{k}": v for k, v in row.draw.to_json().items()})
+        for a in agents if row.busy is not None else ():
+            line[f"idle_{a}"] = row.idle(a)
         flat.append(line)
     return records_csv(flat)
 

@@ -103,9 +103,11 @@ def run_row(run: Run, spec: RunSpec, parameters: tuple[tuple[str, Scalar], ...] 
         after = {a: sum(x.agent == a for x in run.plans[1].actions) for a in run.agents}
     tally = Tally(run.success, run.replans, len(run.executed), run.failed, run.assigned(),
                   run.succeeded())
+    busy = {a: round(sum(e.action.end - e.action.start for e in run.executed
+                         if e.agent == a), 6) for a in run.agents}
     return Row(spec.key, "", spec.group, parameters, spec.model, spec.sensing, spec.seed, tally,
                after, run.makespan, round(run.planner_time_s, 6),
-               run.ending or Ending.STOPPED, run.ended, interactions)
+               run.ending or Ending.STOPPED, run.ended, interactions, draw=spec.draw, busy=busy)
 
 
 _INPUTS: dict[str, Inputs] = {}

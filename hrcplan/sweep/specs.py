@@ -9,7 +9,7 @@ from pathlib import Path
 from hrcplan.domain import Domain, scenario_domain
 from hrcplan.scenario import Scenario, load_scenario
 from hrcplan.simulate import DEFAULT_MAX_REPLANS
-from hrcplan.sweep.row import Scalar
+from hrcplan.sweep.row import Draw, Scalar
 from hrcplan.timeline import Event
 
 
@@ -68,6 +68,9 @@ class RunSpec:
     a run with noise has it among its ``params`` too, which its digest covers."""
     dispatch: str = field(default="links", repr=False)
     """A DispatchMode value; other than links, it is among the ``params`` as well."""
+    draw: Draw | None = field(default=None, repr=False)
+    """What the experiment drew for the run, recorded in its row. Left out of the digest:
+    the events and seed it was drawn into are in it already."""
     inputs: Inputs | None = field(default=None, repr=False, compare=False)
     """The ``scenario`` file as read (None: the worker reads it). Not part of what the run
     is: a spec's digest is of its fields and its files' contents."""
