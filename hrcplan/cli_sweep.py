@@ -41,11 +41,12 @@ from hrcplan.sensing import Sensing
 
 # What a command needs is imported in its body, so that `--help` starts with Typer alone.
 if TYPE_CHECKING:
-    from rich.table import Table
+    from rich.console import RenderableType
 
     from hrcplan.cache import PlanCache
     from hrcplan.scenario import Scenario
     from hrcplan.sweep import Execution, Row, RunSpec
+    from hrcplan.sweep.row import Draw
 
 MAX_RUNS = 100_000
 """The most --runs a sweep takes: beyond, building its runs alone would take minutes."""
@@ -94,6 +95,14 @@ HumanOpt = Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
 HumansOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
     "--humans", help="all: every human of the scenario, as --human repeated.")]
 PAPER = Path("problems/paper.yaml")
+BREAKDOWNS = ("level", "component", "window")
+"""What table1's --by breaks the cases down by (hrcplan.science.LABELS)."""
+
+
+def _breakdown(value: str | None) -> str | None:
+    if value is not None and value not in BREAKDOWNS:
+        raise typer.BadParameter(f"{value!r}: choose one of {', '.join(BREAKDOWNS)}")
+    return value
 
 
 @dataclass(frozen=True)
@@ -188,14 +197,14 @@ def sweep_table1(
         "1d/2d (a noisy sensor), on the same draws.")] = False,
     dispatch: DispatchOpt = DispatchMode.LINKS,
     duration_noise: DurationNoiseOpt = 0.0,
+    by: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--by", callback=_breakdown, help="Also print the cases broken down by the drawn level, component or "
+        "window (case 1's change time, in bins of 10).")] = None,
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
     from hrcplan.check import refuse_idle
     from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
-    from hrcplan.report import table1_csv, table1_json, table1_table
-    from hrcplan.sweep import grouped, summarize
-    from hrcplan.teams import team_shares
 
     with reported(common.json_output, planner, common.verbose):
         check_planner(planner)
@@ -217,14 +226,43 @@ def sweep_table1(
                   **({"dispatch": dispatch.value} if dispatch is not DispatchMode.LINKS
                      else {})}
         rows = _run_specs(specs, common, how, config)
-        groups = grouped(rows)
-        cases = EXTENDED if extended else CASES
-        table = {case: summarize([r.tally for r in groups[case]], agents) for case in cases}
-        team = {case: team_shares(groups[case], who) for case in cases} if len(who) > 1 \
-            else None
-        _publish(common, "table1", table1_csv(table, agents, who, team),
-                 table1_json(table, agents, who, team), rows, agents,
-                 table1_table(table, agents, who, team))
+        _table1_results(common, rows, {s.key: s.draw for s in specs},
+                        EXTENDED if extended else CASES, agents, who, by)
+
+
+def _table1_results(common: Common, rows: Sequence[Row], draws: Mapping[str, Draw | None],
+                    cases: Sequence[str], agents: list[str], who: tuple[str, ...],
+                    by: str | None) -> None:
+    """Table I's files (table1.csv, table1.json with the paired comparisons, levels.csv,
+    levels.png) and tables."""
+    from rich.console import Group
+
+    from hrcplan.report import (
+        breakdown_table,
+        paired_table,
+        table1_csv,
+        table1_json,
+        table1_table,
+        timing_table,
+    )
+    from hrcplan.science import analysed, breakdown, draw_levels, levels_csv
+    from hrcplan.sweep import grouped, summarize
+    from hrcplan.teams import team_shares
+
+    groups = grouped(rows)
+    table = {case: summarize([r.tally for r in groups[case]], agents) for case in cases}
+    team = {case: team_shares(groups[case], who) for case in cases} if len(who) > 1 else None
+    data = analysed(table1_json(table, agents, who, team),
+                    {case: groups[case] for case in cases}, agents, who)
+    ordered = {case: groups[case] for case in cases}
+    draw_levels(breakdown(ordered, draws, who, "level"), common.out / "levels.png")
+    shown = [table1_table(table, agents, who, team), paired_table(data),
+             timing_table(data, agents)]
+    if by is not None:
+        shown.append(breakdown_table(breakdown(ordered, draws, who, by), by))
+    _publish(common, "table1", table1_csv(table, agents, who, team), data, rows, agents,
+             Group(*shown), drawn=("levels.png",),
+             extra={"levels.csv": levels_csv(breakdown(ordered, draws, who, "levels"))})
 
 
 @command("fig5", out=Path("out/fig5"))
@@ -454,16 +492,16 @@ def _run_specs(specs: list[RunSpec], common: Common, how: Execution,
 
 
 def _publish(common: Common, name: str, csv: str, data: Mapping[str, object],
-             rows: Sequence[Row], agents: Sequence[str], table: Table,
-             drawn: tuple[str, ...] = ()) -> None:
-    """Write a sweep's results, each file whole: NAME.csv, NAME.json (``data``) and
-    runs.csv; then show its table, or its JSON."""
+             rows: Sequence[Row], agents: Sequence[str], table: RenderableType,
+             drawn: tuple[str, ...] = (), extra: Mapping[str, str] | None = None) -> None:
+    """Write a sweep's results, each file whole: NAME.csv, NAME.json (``data``), runs.csv
+    and ``extra`` (by name); then show its table, or its JSON."""
     from hrcplan.files import write_whole
     from hrcplan.report import dumps
     from hrcplan.sweep import rows_csv
 
     files = {f"{name}.csv": csv, f"{name}.json": dumps(data) + "\n",
-             "runs.csv": rows_csv(rows, agents)}
+             "runs.csv": rows_csv(rows, agents), **(extra or {})}
     for file, text in files.items():
         write_whole(common.out / file, text)
     if common.json_output:

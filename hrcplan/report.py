@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator, Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from hrcplan.errors import HrcplanError
 from hrcplan.plan import Plan
@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from hrcplan.experiments import Fig5Point, PaperRow
     from hrcplan.messages import Command
     from hrcplan.pipeline import PlanResult
+    from hrcplan.science import Slice
     from hrcplan.sensing_experiments import InteractionPoint
     from hrcplan.simulate import Run
     from hrcplan.sweep.stats import Aggregate, Point
@@ -452,3 +453,84 @@ def command_note(command: Command) -> str | None:
                 f"{command.why} (replans {command.replans}, executed {command.executed}, "
                 f"failed {command.failed})")
     return None
+
+
+# -- Table I's science: paired comparisons, time, breakdowns -----------------------------
+
+
+def _p(value: object) -> str:
+    return f"{value:.2g}" if isinstance(value, float) else "-"
+
+
+def _diff(value: float, interval: Sequence[float]) -> str:
+    """A difference and its 95% interval, e.g. ``-1.12 [-1.8, -0.4]``."""
+    return f"{value:+.2f} [{interval[0]:.1f}, {interval[1]:.1f}]"
+
+
+def paired_table(data: Mapping[str, Mapping[str, Any]]) -> Table:
+    """Each model case against its a case on the same draws (``data``: table1.json's
+    cases with their ``paired``)."""
+    from rich.table import Table
+
+    table = Table(title="Paired on the same draws (model - baseline); success counts both / "
+                  "model only / baseline only / neither; [95% interval]",
+                  title_justify="left")
+    for column in ("case", "vs", "counts", "McNemar p", "success % diff", "replans diff",
+                   "failed % diff", "humans' assigned % diff", "makespan diff"):
+        table.add_column(column, justify="left" if column in ("case", "vs") else "right",
+                         overflow="fold")
+    for case, values in data.items():
+        p = values.get("paired")
+        if p is None:
+            continue
+        table.add_row(case, str(p["against"]),
+                      "/".join(str(p[k]) for k in ("both", "model_only", "baseline_only",
+                                                   "neither")),
+                      _p(p["mcnemar_p"]), _diff(p["success_diff"], p["success_diff_ci"]),
+                      _diff(p["replans_diff"], p["replans_diff_ci"]),
+                      _diff(p["failed_pct_diff"], p["failed_pct_diff_ci"]),
+                      _diff(p["human_assigned_pct_diff"], p["human_assigned_pct_diff_ci"]),
+                      _diff(p["makespan_diff"], p["makespan_diff_ci"]))
+    return table
+
+
+def timing_table(data: Mapping[str, Mapping[str, Any]], agents: list[str]) -> Table:
+    """Per case: Fisher's p against the paper's rate, the makespan (all runs, successful
+    ones) and each agent's idle time, with 95% intervals."""
+    from rich.table import Table
+
+    table = Table(title="Time (simulated) and the paper's rate: Fisher's exact p of our "
+                  f"success rate against the paper's {PAPER_RUNS} runs", title_justify="left")
+    for column in ("case", "vs paper p", "makespan", "makespan of successes",
+                   *(f"{a} idle" for a in agents)):
+        table.add_column(column, justify="left" if column == "case" else "right",
+                         overflow="fold")
+    for case, values in data.items():
+        t, vs = values["timing"], values.get("vs_paper")
+        success = "-" if t["makespan_successes"] is None else \
+            _ci(t["makespan_successes"], t["makespan_successes_ci"])
+        table.add_row(case, _p(vs["fisher_p"]) if isinstance(vs, dict) else "-",
+                      _ci(t["makespan"], t["makespan_ci"]), success,
+                      *(_ci(t["idle"][a], t["idle_ci"][a]) for a in agents))
+    return table
+
+
+def breakdown_table(slices: Sequence[Slice], by: str) -> Table:
+    """Table I's cases broken down by the draws' ``by`` (level, component or window)."""
+    from rich.table import Table
+
+    table = Table(title=f"Table I by the drawn {by}; the humans' shares in %, pooled over "
+                  "runs", title_justify="left")
+    for column in ("case", by, "runs", "success % [95%]", "replans", "failed %",
+                   "humans' assigned %", "humans' successful %", "makespan"):
+        table.add_column(column, justify="left" if column in ("case", by) else "right")
+    last = None
+    for s in slices:
+        label = dict(s.label)[by]
+        table.add_row(s.case if s.case != last else "",
+                      f"{label:g}" if isinstance(label, float) else str(label),
+                      str(s.runs), _ci(s.success_rate, s.success_ci), f"{s.replans:.2f}",
+                      f"{s.failed_pct:.2f}", f"{s.human_assigned_pct:.2f}",
+                      f"{s.human_succeeded_pct:.2f}", f"{s.makespan:.1f}")
+        last = s.case
+    return table

@@ -64,6 +64,10 @@ class Ratio:
             return pct(part, whole)
         return self.scale * part / whole if whole else 0.0
 
+    def unrounded(self, part: float, whole: float) -> float:
+        """``value`` before a percentage is rounded (differences are taken of these)."""
+        return (100.0 if self.percent else self.scale) * part / whole if whole else 0.0
+
 
 def bootstrap(ratios: Mapping[str, Ratio], n: int, seed: str = BOOTSTRAP_SEED,
               resamples: int = BOOTSTRAP_RESAMPLES) -> dict[str, Interval]:
@@ -80,6 +84,32 @@ def bootstrap(ratios: Mapping[str, Ratio], n: int, seed: str = BOOTSTRAP_SEED,
     result = {}
     for name, ratio in ratios.items():
         values = sorted(map(ratio.value, sums[id(ratio.parts)], sums[id(ratio.wholes)]))
+        result[name] = [round(values[low], 2), round(values[high], 2)]
+    return result
+
+
+def paired_bootstrap(differences: Mapping[str, tuple[Ratio, Ratio]], n: int,
+                     seed: str = BOOTSTRAP_SEED, resamples: int = BOOTSTRAP_RESAMPLES
+                     ) -> dict[str, Interval]:
+    """Percentile bootstrap 95% intervals of each difference ``second - first`` of two
+    ratios over ``n`` paired runs (the runs of two cases on the same draws): each resample
+    draws n draws with replacement, as ``bootstrap`` does, and takes both cases' runs of
+    them, so the pairing is kept."""
+    if n == 0:
+        return {name: [0.0, 0.0] for name in differences}
+    samples = resampled(random.Random(seed), n, resamples)
+    columns = list({id(c): c for pair in differences.values() for r in pair
+                    for c in (r.parts, r.wholes)}.values())
+    by_column = zip(*_column_sums(columns, samples), strict=True)
+    sums = dict(zip(map(id, columns), by_column, strict=True))
+    low, high = int(0.025 * resamples), int(0.975 * resamples) - 1
+    result = {}
+    for name, (first, second) in differences.items():
+        values = sorted(
+            b - a for a, b in zip(map(first.unrounded, sums[id(first.parts)],
+                                      sums[id(first.wholes)]),
+                                  map(second.unrounded, sums[id(second.parts)],
+                                      sums[id(second.wholes)]), strict=True))
         result[name] = [round(values[low], 2), round(values[high], 2)]
     return result
 
