@@ -99,6 +99,14 @@ BREAKDOWNS = ("level", "component", "window")
 """What table1's --by breaks the cases down by (hrcplan.science.LABELS)."""
 
 
+def _cost_model(value: str | None) -> str | None:
+    from hrcplan.costs import COST_MODELS
+
+    if value is not None and value not in COST_MODELS:
+        raise typer.BadParameter(f"{value!r}: choose one of {', '.join(COST_MODELS)}")
+    return value
+
+
 def _breakdown(value: str | None) -> str | None:
     if value is not None and value not in BREAKDOWNS:
         raise typer.BadParameter(f"{value!r}: choose one of {', '.join(BREAKDOWNS)}")
@@ -197,6 +205,10 @@ def sweep_table1(
         "1d/2d (a noisy sensor), on the same draws.")] = False,
     dispatch: DispatchOpt = DispatchMode.LINKS,
     duration_noise: DurationNoiseOpt = 0.0,
+    cost_model: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--cost-model", callback=_cost_model, help="How state values become costs, "
+        "replacing the scenario's: linear (the paper's) or expected (the expected failed "
+        "attempts); on the same draws.")] = None,
     by: Annotated[Optional[str], typer.Option(  # noqa: UP045
         "--by", callback=_breakdown, help="Also print the cases broken down by the drawn level, component or "
         "window (case 1's change time, in bins of 10).")] = None,
@@ -204,6 +216,7 @@ def sweep_table1(
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
     from hrcplan.check import refuse_idle
+    from hrcplan.costs import CostModel
     from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
 
     with reported(common.json_output, planner, common.verbose):
@@ -215,8 +228,9 @@ def sweep_table1(
         for name in who:
             refuse_idle(loaded, name)
         how = _execution(common)
+        mapping = CostModel(cost_model) if cost_model is not None else None
         specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
-                             who, _plan_cache(how), duration_noise, dispatch.value)
+                             who, _plan_cache(how), duration_noise, dispatch.value, mapping)
         config = {"kind": "table1", "scenario": str(scenario.resolve()),
                   **_humans_config(who), "runs": runs,
                   "seed": seed, "planner": planner, "timeout": timeout, "drop": drop,
@@ -224,7 +238,8 @@ def sweep_table1(
                   **({"extended": True} if extended else {}),
                   **({"duration_noise": duration_noise} if duration_noise else {}),
                   **({"dispatch": dispatch.value} if dispatch is not DispatchMode.LINKS
-                     else {})}
+                     else {}),
+                  **({"cost_model": cost_model} if cost_model is not None else {})}
         rows = _run_specs(specs, common, how, config)
         _table1_results(common, rows, {s.key: s.draw for s in specs},
                         EXTENDED if extended else CASES, agents, who, by)

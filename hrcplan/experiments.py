@@ -11,7 +11,7 @@ import itertools
 import math
 import random
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -20,6 +20,7 @@ from pydantic import Field, TypeAdapter
 from hrcplan.cache import PlanCache
 from hrcplan.check import refuse_idle
 from hrcplan.clock import DispatchMode
+from hrcplan.costs import CostModel
 from hrcplan.errors import InputError
 from hrcplan.examples import Kind, locate
 from hrcplan.files import write_whole
@@ -79,7 +80,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
                  change_window: tuple[float, float] | None = None,
                  extended: bool = False, human: str | Sequence[str] | None = None,
                  cache: PlanCache | None = None, duration_noise: float = 0.0,
-                 dispatch: str = "links") -> list[RunSpec]:
+                 dispatch: str = "links", cost_model: CostModel | None = None
+                 ) -> list[RunSpec]:
     """The paper's four cases for ``human`` (default: the scenario's only human; several:
     each run's event hits one of them, drawn, and the run's parameter ``human`` says whom);
     ``a`` without the model, ``b`` with it, on the same draws;
@@ -98,7 +100,8 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     case 1's change times (default: 0 to the nominal plan's makespan).
     ``duration_noise`` and ``dispatch``: how long human actions take, and how the
     controller dispatches (hrcplan.dispatch); each is a parameter of the runs when it is
-    not the default.
+    not the default. ``cost_model`` replaces the scenario's (a parameter of the runs
+    too); the draws stay those of the scenario as written, so mappings meet the same.
     """
     inputs = Inputs.load(scenario_path)
     scenario = inputs.scenario
@@ -108,6 +111,10 @@ def table1_specs(scenario_path: Path, runs: int, seed: int, planner: str,
     specs = []
     execution = ((("duration_noise", duration_noise),) if duration_noise else ()) + \
         ((("dispatch", dispatch),) if dispatch != "links" else ())
+    if cost_model is not None and cost_model is not scenario.cost_model:
+        execution += (("cost_model", cost_model.value),)
+        inputs = Inputs(replace(scenario, cost_model=cost_model), inputs.domain,
+                        f"{inputs.digest}/{cost_model.value}")
     for i in range(runs):
         for case in CASE_DRAWS:
             event, run_seed = case_draw(case, scenario, seed, i, window, drop, humans)

@@ -254,7 +254,7 @@ class _Model:
             term = self.domain.cost_terms.get(name)
             known = 0.0
             if term is not None:
-                state = self.request.state.of(args[0])
+                state = self.request.scenario.cost_model.agent(self.request.state, args[0])
                 known = term.evaluate(state.knowledge, state.motivation,
                                       state.capacity_at(args[term.location]),
                                       self.request.scenario.base_cost)

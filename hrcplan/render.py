@@ -6,7 +6,8 @@ extend the convention's template shipped with hrcplan
 Templates render in Jinja's sandbox. The template receives:
 ``name``, ``domain`` (the PDDL domain name), ``objects`` (pairs of type and
 sorted names), ``facts`` (sorted ground atoms), ``goal``, ``locations``,
-``state`` (pairs of agent and AgentState), ``base_cost``, ``time_weight``,
+``state`` (pairs of agent and AgentState, its values the costs they stand for under the
+scenario's ``cost_model``, hrcplan.costs), ``base_cost``, ``time_weight``,
 ``classical`` and, for the classical twin, ``action_costs``: tuples of
 (``cost-ACTION``, agent, location, cost) with cost = CLASSICAL_COST_SCALE *
 (the action's cost term on the agent's state at the location + time_weight *
@@ -171,7 +172,8 @@ def _variables(scenario: Scenario, domain: Domain, facts: frozenset[Atom], state
     grouped[domain.roles.location].extend(scenario.locations)
     for thing in scenario.objects:
         grouped[thing.type].append(thing.name)
-    agents = [(a.name, state.of(a.name)) for a in scenario.agents]
+    # The state as the costs it stands for (linear: the values themselves).
+    agents = [(a.name, scenario.cost_model.agent(state, a.name)) for a in scenario.agents]
     action_costs = [
         (f"cost-{action.name}", name, loc, round(CLASSICAL_COST_SCALE * (
             domain.cost_terms[action.name].evaluate(s.knowledge, s.motivation,
@@ -210,9 +212,12 @@ def _check_classical_range(scenario: Scenario, domain: Domain) -> None:
     event, a sensor's reading, the estimator's belief) keeps the classical costs within
     Fast Downward's limit: refused at the first plan, not when the run gets there."""
     top = scenario.state.max_cost
-    if (top, scenario.base_cost, scenario.time_weight) in domain._classical_ranges:
+    dearest = scenario.cost_model.cost(top, top)  # a cost model's cost grows with the value
+    checked = (dearest, scenario.base_cost, scenario.time_weight)
+    if checked in domain._classical_ranges:
         return  # checked already: a run renders many problems of one scenario
-    corners = [(k, m, c) for k in (0.0, top) for m in (0.0, top) for c in (0.0, top)]
+    corners = [(k, m, c) for k in (0.0, dearest) for m in (0.0, dearest)
+               for c in (0.0, dearest)]
     for action in sorted(domain.actions.values(), key=lambda a: a.name):
         term = domain.cost_terms[action.name]
         worst = max(term.evaluate(k, m, c, scenario.base_cost) for k, m, c in corners)
@@ -226,7 +231,7 @@ def _check_classical_range(scenario: Scenario, domain: Domain) -> None:
                 "planner, use a smaller max_cost (or base_cost, time_weight), or plan with a "
                 "temporal planner")
     with _KEEPING:
-        domain._classical_ranges.add((top, scenario.base_cost, scenario.time_weight))
+        domain._classical_ranges.add(checked)
 
 
 @contextlib.contextmanager

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hrcplan import __version__
+from hrcplan.costs import CostModel
 from hrcplan.errors import HrcplanError, InputError
 from hrcplan.examples import Kind, locate, names, shipped
 from hrcplan.files import user_cache_dir, write_whole
@@ -81,6 +82,8 @@ class Scenario:
     state: StateModel = field(default_factory=StateModel)
     base_cost: float = 1.0
     time_weight: float = 0.1
+    cost_model: CostModel = CostModel.LINEAR
+    """How the agents' state values become the costs the planner weighs."""
 
     def __post_init__(self) -> None:
         names = Counter([a.name for a in self.agents] + list(self.locations)
@@ -157,7 +160,8 @@ def _checked(path: Path, text: str, state_path: Path | None) -> tuple[Scenario, 
         agents=agents, locations=shape.locations,
         objects=tuple(Thing(o.name, o.type, o.at) for o in shape.objects),
         init=shape.init, goal=shape.goal, state=state,
-        base_cost=shape.base_cost, time_weight=shape.time_weight)
+        base_cost=shape.base_cost, time_weight=shape.time_weight,
+        cost_model=CostModel(shape.cost_model))
     _check_references(scenario, doc)
     return scenario, shape.domain
 
@@ -202,7 +206,7 @@ def _write_cached(kept: Path, scenario: Scenario, domain: str) -> None:
         "objects": [[o.name, o.type, o.location] for o in scenario.objects],
         "init": scenario.init, "goal": scenario.goal,
         "base_cost": scenario.base_cost, "time_weight": scenario.time_weight,
-        "max_cost": state.max_cost,
+        "max_cost": state.max_cost, "cost_model": scenario.cost_model.value,
         "state": [[agent, s.knowledge, s.motivation, s.capacity_default, s.capacity]
                   for agent, s in state.agents],
     }
@@ -231,7 +235,8 @@ def _read_cached(kept: Path, path: Path) -> Scenario | None:
             init=tuple(tuple(map(str, fact)) for fact in data["init"]),
             goal=tuple(tuple(map(str, fact)) for fact in data["goal"]),
             state=state, base_cost=float(data["base_cost"]),
-            time_weight=float(data["time_weight"]))
+            time_weight=float(data["time_weight"]),
+            cost_model=CostModel(data["cost_model"]))
     except (OSError, ValueError, KeyError, TypeError, RecursionError):
         return None  # json.JSONDecodeError and UnicodeDecodeError are ValueErrors
 

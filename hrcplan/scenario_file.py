@@ -7,6 +7,7 @@ from typing import Annotated, Any
 
 from pydantic import Field, PlainValidator
 
+from hrcplan.costs import COST_MODELS
 from hrcplan.inputs import Fact, Name, Shape, Word, between, is_text, non_empty, problem, valid
 from hrcplan.reading import MAX_VALUE, Document, cut, listing
 
@@ -46,6 +47,10 @@ class ScenarioFile(Shape):
                                           "../domains/paper")]
     base_cost: Annotated[float, between(0, MAX_VALUE)] = 1.0
     time_weight: Annotated[float, between(0, MAX_VALUE)] = 0.1
+    cost_model: Annotated[str, valid(lambda v: v in COST_MODELS,
+                                     f"{{value}}: choose from {', '.join(COST_MODELS)}")] = \
+        "linear"
+    """How state values become costs (hrcplan.costs)."""
     locations: tuple[Name, ...]
     agents: Annotated[tuple[AgentEntry, ...], non_empty("a scenario needs at least one agent")]
     objects: tuple[ObjectEntry, ...] = ()
