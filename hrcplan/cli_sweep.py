@@ -210,8 +210,8 @@ def sweep_table1(
         "replacing the scenario's: linear (the paper's) or expected (the expected failed "
         "attempts); on the same draws.")] = None,
     by: Annotated[Optional[str], typer.Option(  # noqa: UP045
-        "--by", callback=_breakdown, help="Also print the cases broken down by the drawn level, component or "
-        "window (case 1's change time, in bins of 10).")] = None,
+        "--by", callback=_breakdown, help="Also print the cases broken down by the drawn "
+        "level, component or window (case 1's change time, in bins of 10).")] = None,
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""

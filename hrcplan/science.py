@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any, cast
 
 from hrcplan.paired import Pairs, fisher_p, mcnemar_p
 from hrcplan.sweep import Row, pct, wilson
@@ -117,14 +118,14 @@ def timing(rows: Sequence[Row], agents: Sequence[str]) -> dict[str, object]:
         "idle_ci": idle_ci, "idle_runs": len(idle)}
 
 
-def analysed(data: Mapping[str, dict[str, object]], groups: Mapping[str, Sequence[Row]],
-             agents: Sequence[str], humans: Sequence[str]) -> dict[str, dict[str, object]]:
+def analysed(data: Mapping[str, object], groups: Mapping[str, Sequence[Row]],
+             agents: Sequence[str], humans: Sequence[str]) -> dict[str, dict[str, Any]]:
     """Table I's JSON (``data``, per case) with, added to each case: ``timing``; to each
     case with a paper row, ``vs_paper``; to each model case (b, c, d), ``paired`` against
     its a case."""
     from hrcplan.experiments import PAPER_TABLE1
 
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for case, values in data.items():
         rows = groups[case]
         extra: dict[str, object] = {"timing": timing(rows, agents)}
@@ -133,7 +134,7 @@ def analysed(data: Mapping[str, dict[str, object]], groups: Mapping[str, Sequenc
         baseline = f"{case[:-1]}a"
         if case != baseline and baseline in groups:
             extra["paired"] = paired(rows, groups[baseline], humans, baseline)
-        out[case] = {**values, **extra}
+        out[case] = {**cast(Mapping[str, object], values), **extra}
     return out
 
 

@@ -141,6 +141,7 @@ def test_a_scenario_chooses_its_cost_model_and_the_problem_carries_it(tmp_path: 
     plain, mapped = (render_problem(s, domain) for s in (linear, expected))
     assert "(= (knowledge human) 1)" in plain
     assert "(= (knowledge human) 1.111111)" in mapped
-    assert plain.replace("1.111111", "1") == plain.replace("1.111111", "1")
-    with pytest.raises(InputError, match="cost_model.*choose from linear, expected"):
+    # Only the human's one value above 0 is priced otherwise.
+    assert mapped.replace("human) 1.111111)", "human) 1)") == plain
+    with pytest.raises(InputError, match=r"cost_model.*choose from linear, expected"):
         parse_scenario(PAPER, "cost_model: quadratic\n" + text)

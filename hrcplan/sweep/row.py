@@ -64,7 +64,8 @@ class Draw:
             raise ValueError("a draw has index, component, level and at")
         index, component = data["index"], data["component"]
         numbers = [data["level"], data["at"]]
-        if not (_is_count(index) and index >= 0) or not (component is None or isinstance(component, str)) or \
+        named = component is None or isinstance(component, str)
+        if not (_is_count(index) and index >= 0 and named) or \
                 not all(v is None or (isinstance(v, int | float) and not isinstance(v, bool))
                         for v in numbers):
             raise ValueError("a draw's index is a count, its level and time numbers")
