@@ -55,6 +55,7 @@ async def _session(messages: int) -> dict[str, Any]:
     world = ConsoleWorld(controller, Robots.SIMULATED)
     began = time.perf_counter()
     client = world.join()
+    world.hear(client, json.dumps({"type": "start"}))  # the operator's Start
     while '"type":"plan"' not in await client.outbox.get():
         pass
     first_plan = time.perf_counter() - began

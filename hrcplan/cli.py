@@ -60,11 +60,13 @@ from hrcplan.sensing import Sensing, SensorModel
 # alone, and the planning commands without the sweep machinery and the plotting.
 if TYPE_CHECKING:
 
+    import socket
+
     from hrcplan.controller import Controller, Run, Settings
     from hrcplan.messages import Command
     from hrcplan.pipeline import Planner
     from hrcplan.scenario import Scenario
-    from hrcplan.serve import Robots
+    from hrcplan.serve import ConsoleWorld
     from hrcplan.timeline import Timeline
 
 app = typer.Typer(
@@ -401,40 +403,56 @@ def serve(
         "--time-scale", min=1e-3, max=1e6, callback=number,
         help="Time units per second of the wall clock (20 runs a 50-unit move in 2.5 s).")
     ] = 1.0,
-    out: RunOutOpt = None,
+    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--out", help="Keep each session in a new numbered folder in this directory "
+        "(session-001/, ...): its journal events.jsonl as it happens, run.json at the end, "
+        "each plan's planner files. An earlier session there without run.json (its server "
+        "died) gets it rebuilt from its journal.")] = None,
+    participant: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--participant", help="The participant's ID, kept in run.json.")] = None,
+    condition: Annotated[Optional[str], typer.Option(  # noqa: UP045
+        "--condition", help="The study condition's name, kept in run.json.")] = None,
     verbose: VerboseOpt = 0,
 ) -> None:
     """Serve the operator console: the plan controller live, in the browser.
 
     The page (at /) shows the plan as it runs; the operator reports the humans' state
     and whether their actions succeeded (a Wizard-of-Oz session). /ws speaks the
-    protocol of hrcplan run. The run starts when the first page (or bridge) connects;
-    Ctrl-C stops the server.
+    protocol of hrcplan run. The run starts when the operator presses Start (or a
+    bridge sends start); Ctrl-C stops the server.
     """
-    from hrcplan.controller import Controller
+    from hrcplan.examples import Kind, locate
     from hrcplan.scenario import load_scenario
-    from hrcplan.serve import OperatorClock, Robots
+    from hrcplan.serve import Address, ConsoleWorld, OperatorClock, Robots, bind
+    from hrcplan.session import Journaled, Recorded, Session, header, prepare
 
     with reported(verbose=verbose):
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
         settings = _settings(no_model, sensing, max_replans, seed, dispatch=dispatch)
         loaded = load_scenario(scenario, state)
-        controller = Controller(loaded, _planner(planner, planner_cmd, timeout, seed, out),
-                                settings, clock=OperatorClock(time_scale))
-        _serve_console(controller, Robots(robot), (host, port, allow_host or []), out)
+        name = _planner(planner, planner_cmd, timeout, seed).name
+        sock = bind(Address(host, port))
+        folder = None if out is None else prepare(out, untrusted_note)
+        chosen = _planner(planner, planner_cmd, timeout, seed, folder)
+        session = None if folder is None else Session(folder, header(
+            locate(scenario, Kind.SCENARIO), state, loaded.name, name, settings, time_scale,
+            robot, (participant, condition)))
+        controller = Journaled(loaded, chosen if session is None else Recorded(chosen, session),
+                               settings, clock=OperatorClock(time_scale))
+        world = ConsoleWorld(controller, Robots(robot), untrusted_note, session)
+        _serve_console(world, sock, (host, allow_host or []))
 
 
-def _serve_console(controller: Controller, robots: Robots, where: tuple[str, int, list[str]],
-                   out: Path | None) -> None:
-    """``serve``'s server on (host, port, other names), until Ctrl-C; the run is kept in
-    ``out``."""
-    from hrcplan.serve import Address, ConsoleWorld, bind
+def _serve_console(world: ConsoleWorld, sock: socket.socket, where: tuple[str, list[str]]
+                   ) -> None:
+    """``serve``'s server on ``sock`` (listening on host, answering other names too), until
+    Ctrl-C; the run is kept in the world's session."""
+    from hrcplan.serve import Address
     from hrcplan.serve import serve as serve_console
 
-    host, port, names = where
-    world = ConsoleWorld(controller, robots, untrusted_note)
-    sock = bind(Address(host, port))
+    host, names = where
+    controller, session = world.controller, world.session
 
     def started(address: Address) -> None:
         console().print(f"hrcplan console for {controller.scenario.name}: {address.url()}  "
@@ -446,7 +464,8 @@ def _serve_console(controller: Controller, robots: Robots, where: tuple[str, int
         raise typer.Exit(130) from None
     finally:
         console(stderr=True).print("the console server stopped", soft_wrap=True)
-        _save_run(out, controller.result() if controller.end is not None else None)
+        if session is not None:
+            untrusted_note(session.finish(controller.result() if controller.end else None))
 
 
 @app.command("examples")

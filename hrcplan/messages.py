@@ -173,6 +173,35 @@ class Stop(Message):
 Event = Annotated[Union[Done, State, Facts, Advance, Stop], Field(discriminator="type")]  # noqa: UP007
 
 
+# -- the console's operator -> the console (hrcplan serve; not for the controller) ----------
+
+
+class Start(Message):
+    """Start the run (the operator pressed Start); the console sends it on to every tab
+    with the run's time, 0."""
+
+    type: Literal["start"] = "start"
+    time: Time | None = None
+
+
+class Pause(Message):
+    """Stop the run's clock (a break); the console sends it on with the time it stopped."""
+
+    type: Literal["pause"] = "pause"
+    time: Time | None = None
+
+
+class Resume(Message):
+    """Run the clock again from where it stopped."""
+
+    type: Literal["resume"] = "resume"
+    time: Time | None = None
+
+
+Control = Annotated[Union[Start, Pause, Resume], Field(discriminator="type")]  # noqa: UP007
+CONTROLS = frozenset({"start", "pause", "resume"})
+
+
 # -- controller -> world ----------------------------------------------------------
 
 
@@ -266,12 +295,21 @@ Command = Annotated[Union[Plan, Dispatch, Cancel, Forecast, Waiting, End, Error]
 
 _EVENTS: TypeAdapter[Event] = TypeAdapter(Event)
 _COMMANDS: TypeAdapter[Command] = TypeAdapter(Command)
+_CONTROLS: TypeAdapter[Control] = TypeAdapter(Control)
 
 
 def parse_event(line: str | bytes) -> Event:
     """A world's message; ValueError says what is wrong with it."""
     try:
         return _EVENTS.validate_json(line)
+    except ValidationError as e:
+        raise ValueError(_explain(e)) from None
+
+
+def parse_control(line: str | bytes) -> Control:
+    """An operator's message to the console; ValueError says what is wrong with it."""
+    try:
+        return _CONTROLS.validate_json(line)
     except ValidationError as e:
         raise ValueError(_explain(e)) from None
 

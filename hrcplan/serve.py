@@ -12,9 +12,12 @@ controller's commands, and the world's messages the controller accepted, each
 once; one that connects later first receives the run so far, so every tab
 shows the same run. A message the controller cannot use is answered, to its
 sender only, with an ``error`` naming its number on that connection. The run
-starts when the first client connects and ends with the controller's ``end``;
-the server then keeps serving the page and ``/run.json`` (the run as
-``hrcplan simulate --json`` writes it) until it is stopped.
+starts when a client sends ``start`` (the operator's Start button, or a bridge);
+``pause`` and ``resume`` stop and run the clock again. It ends with the
+controller's ``end``; the server then keeps serving the page and ``/run.json``
+(the run as ``hrcplan simulate --json`` writes it) until it is stopped. With a
+session (hrcplan.session), every message the controller uses or sends, and the
+operator's start, pause and resume, go into its journal as they happen.
 """
 
 from __future__ import annotations
@@ -23,9 +26,12 @@ import asyncio
 import contextlib
 import errno
 import heapq
+import json
 import logging
 import math
 import queue
+import secrets
+import signal
 import socket
 import threading
 import time
@@ -35,12 +41,14 @@ from enum import Enum
 from importlib import resources
 from typing import TYPE_CHECKING, Any
 
-from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Run
 from hrcplan.errors import HrcplanError, WorldError
 from hrcplan.live import drive
 from hrcplan.messages import (
+    CONTROLS,
+    Advance,
     Command,
+    Control,
     Dispatch,
     Done,
     End,
@@ -48,13 +56,19 @@ from hrcplan.messages import (
     Event,
     Message,
     Outcome,
+    Pause,
+    Start,
     Stop,
+    Waiting,
     dump,
+    parse_control,
     parse_event,
 )
 from hrcplan.netguard import HostCheck, Once, guarded_http, loop_errors, own_names
 from hrcplan.report import run_json
 from hrcplan.scenario import AgentKind, Scenario
+from hrcplan.session import COMMANDS, Journaled, Session
+from hrcplan.session import OperatorClock as OperatorClock  # the console's clock, named here too
 
 if TYPE_CHECKING:
     from starlette.websockets import WebSocket
@@ -82,23 +96,14 @@ class Address:
         return f"http://{host}:{self.port}/"
 
 
-class OperatorClock(WallClock):
-    """The console's wall clock: planning takes its time, and no action is ever overdue.
-
-    The operator reports the humans' outcomes, however late; a robot bridge that
-    goes away leaves its action running until it is back or the run is stopped.
-    """
-
-    def least_margin(self, units: float, seconds: float) -> float:
-        return math.inf
-
-
 class _Client:
-    """One connection: its outgoing messages, and how many messages it has sent."""
+    """One connection: its outgoing messages, how many messages it has sent, and its
+    name in the journal (``connection N``, in the order they came)."""
 
-    def __init__(self) -> None:
+    def __init__(self, number: int) -> None:
         self.outbox: asyncio.Queue[str] = asyncio.Queue()
         self.lines = 0
+        self.name = f"connection {number}"
 
 
 class ConsoleWorld:
@@ -110,13 +115,22 @@ class ConsoleWorld:
     """
 
     def __init__(self, controller: Controller, robots: Robots,
-                 note: Callable[[str], None] = lambda text: None) -> None:
+                 note: Callable[[str], None] = lambda text: None,
+                 session: Session | None = None) -> None:
         """``controller`` runs on the wall clock (an OperatorClock); ``note`` tells the
-        person who started the server how the run ends (or breaks)."""
-        if controller.clock is None:
-            raise ValueError("the console's controller runs on the wall clock")
+        person who started the server how the run ends (or breaks); ``session`` keeps
+        the journal (its controller Journaled)."""
+        if not isinstance(controller.clock, OperatorClock):
+            raise ValueError("the console's controller runs on an OperatorClock")
         self.controller, self.robots, self.note = controller, robots, note
-        self.wall: WallClock = controller.clock  # the driver's, and the robots'
+        self.wall: OperatorClock = controller.clock  # the driver's, and the robots'
+        self.session = session
+        if session is not None:
+            if not isinstance(controller, Journaled):
+                raise ValueError("a session's controller is Journaled")
+            controller.used = self._used
+        self.instance = secrets.token_hex(6)  # a page knows a restarted server by it
+        self.connections = 0
         self.scale = self.wall.scale
         scenario = controller.scenario
         self.robot_agents = {a.name for a in scenario.agents if a.kind is AgentKind.ROBOT}
@@ -131,7 +145,7 @@ class ConsoleWorld:
         self._json: tuple[Run, dict[str, object]] | None = None
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
-        self._completions: list[tuple[float, str]] = []  # (time.monotonic() it ends, action id)
+        self._completions: list[tuple[float, str]] = []  # (the run's time it ends, action id)
 
     # -- the server's side ------------------------------------------------------------------
 
@@ -140,21 +154,18 @@ class ConsoleWorld:
         end = self.controller.end
         if end is not None:
             return end.time
-        if self.wall.began is None:
+        if self.thread is None:
             return 0.0
         return max(self.wall(), self.controller.time)
 
     def join(self) -> _Client:
-        """A new client: it first gets the run so far; the first one starts the run."""
+        """A new client: it first gets the run so far."""
         self.loop = asyncio.get_running_loop()
-        client = _Client()
+        self.connections += 1
+        client = _Client(self.connections)
         for line in self.log:
             client.outbox.put_nowait(line)
         self.clients.add(client)
-        if self.thread is None:
-            self.thread = threading.Thread(target=self._run, name="hrcplan-controller",
-                                           daemon=True)
-            self.thread.start()
         return client
 
     def leave(self, client: _Client) -> None:
@@ -162,6 +173,14 @@ class ConsoleWorld:
 
     def hear(self, client: _Client, text: str) -> None:
         """One message from a client, for the controller (or an error back to it)."""
+        if _kind(text) in CONTROLS:
+            try:
+                control = parse_control(text)
+            except ValueError as e:
+                self.refuse(client, str(e))
+                return
+            self.control(client, control)
+            return
         try:
             event = parse_event(text)
         except ValueError as e:
@@ -177,6 +196,45 @@ class ConsoleWorld:
         except queue.Full:
             self._tell(client, Error(line=client.lines, error=f"more than {MAX_QUEUED} messages "
                                      "are waiting for the controller; send this one again later"))
+
+    def control(self, client: _Client | None, message: Control) -> None:
+        """The operator starts, pauses or resumes the run (or is told why not)."""
+        why = self._cannot(message)
+        if why is not None:
+            if client is not None:
+                self.refuse(client, why)
+            return
+        if client is not None:
+            client.lines += 1
+        source = "server" if client is None else client.name
+        if isinstance(message, Start):
+            if self.session is not None:
+                self.session.start(source)
+            self.thread = threading.Thread(target=self._run, name="hrcplan-controller",
+                                           daemon=True)
+            self.thread.start()
+            self._publish(dump(Start(time=0.0)))
+            return
+        if isinstance(message, Pause):
+            self.wall.pause()
+        else:
+            self.wall.resume()
+        line = dump(message.model_copy(update={"time": self.now()}))
+        if self.session is not None:
+            self.session.record(source, json.loads(line))
+        self._publish(line)  # the controller's timers wake early after a pause, never late
+
+    def _cannot(self, message: Control) -> str | None:
+        """Why ``message`` cannot be done now (None: it can)."""
+        if isinstance(message, Start):
+            return None if self.thread is None else "start: the run has already started"
+        if self.thread is None:
+            return f"{message.type}: the run has not started; press Start first"
+        if self.controller.end is not None:
+            return f"{message.type}: the run has ended ({self.controller.end.why})"
+        if isinstance(message, Pause) == self.wall.paused:
+            return f"{message.type}: the run is {'' if self.wall.paused else 'not '}paused"
+        return None
 
     def refuse(self, client: _Client, why: str) -> None:
         """The client's next message cannot be used: the error names its number."""
@@ -225,7 +283,10 @@ class ConsoleWorld:
             timeout = None  # waiting for an action that is never overdue
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
-            due = self._completions[0][0] if self._completions else None
+            # A simulated robot's action ends at a time of the run: it waits out a pause.
+            due = None
+            if self._completions:
+                due = time.monotonic() + (self._completions[0][0] - self.wall()) / self.scale
             wake = min((t for t in (deadline, due) if t is not None), default=None)
             if due is not None and due <= time.monotonic():
                 _, action_id = heapq.heappop(self._completions)
@@ -251,11 +312,28 @@ class ConsoleWorld:
         if isinstance(command, Dispatch) and self.robots is Robots.SIMULATED and \
                 command.agent in self.robot_agents:
             # The robot starts it as it gets it: after the planning that preceded it.
-            heapq.heappush(self._completions,
-                           (time.monotonic() + command.duration / self.scale, command.id))
+            heapq.heappush(self._completions, (self.wall() + command.duration, command.id))
         if isinstance(command, End):
             self._completions.clear()
-        self._call(self._publish, dump(command))
+        line = dump(command)
+        if self.session is not None and command.type in COMMANDS:
+            self.session.record("controller", json.loads(line))
+        self._call(self._publish, line)
+
+    def _used(self, event: Event, before: float, out: list[Command]) -> None:
+        """The controller used ``event``: into the journal, as it used it (an ``advance``
+        of its own clock only if it did something then)."""
+        assert self.session is not None
+        if isinstance(event, Advance):
+            if all(isinstance(c, Waiting) for c in out):
+                return
+            source = "clock"
+        else:
+            client = self._last[1] if self._last is not None else None
+            source = client.name if client is not None else \
+                "simulated robot" if isinstance(event, Done) else "server"
+        extra = {"before": before} if isinstance(event, Stop) else {}
+        self.session.record(source, json.loads(dump(event)), **extra)
 
     def reject(self, why: str) -> None:
         last, self._last = self._last, None
@@ -287,7 +365,10 @@ class ConsoleWorld:
         """The run so far as ``hrcplan simulate --json`` writes it (``/run.json``)."""
         view, built = self.view, self._json
         if built is None or built[0] is not view:
-            built = self._json = (view, run_json(view))
+            data = run_json(view)
+            if self.session is not None:
+                data["session"] = self.session.meta()
+            built = self._json = (view, data)
         return built[1]
 
     def info(self) -> dict[str, object]:
@@ -311,10 +392,23 @@ class ConsoleWorld:
             "locations": locations,
             "agents": [{"name": a.name, "kind": a.kind.value, "state": state(a.name)}
                        for a in scenario.agents],
-            "started": self.wall.began is not None,
+            "started": self.thread is not None,
+            "paused": self.wall.paused,
             "ended": self.controller.end is not None,
             "now": self.now(),
+            "instance": self.instance,
+            "session": None if self.session is None else {
+                "folder": self.session.folder.name, **self.session.meta()},
         }
+
+
+def _kind(text: str) -> object:
+    """The ``type`` of a message, if it is a JSON object with one."""
+    try:
+        message = json.loads(text)
+    except (ValueError, RecursionError):  # the protocol's parser says what is wrong
+        return None
+    return message.get("type") if isinstance(message, dict) else None
 
 
 def page() -> str:
@@ -428,9 +522,28 @@ def serve(world: ConsoleWorld, sock: socket.socket, host: str,
         asyncio.get_running_loop().set_exception_handler(loop_errors(world.note))
         await server.serve(sockets=[sock])
 
+    hung_up: list[int] = []
+
+    def hang_up() -> None:
+        hung_up.append(1)
+        server.should_exit = True  # as uvicorn does on SIGTERM
+
+    previous = _on_hangup(hang_up)
     started(Address(host, port))
     try:
         asyncio.run(main())
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGHUP, previous)
         world.stop("the console server stopped", wait_s=5.0)
         sock.close()
+    if hung_up:  # stopped as SIGTERM stops it; now the program's own SIGHUP handling
+        signal.raise_signal(signal.SIGHUP)
+
+
+def _on_hangup(stop: Callable[[], None]) -> Any:
+    """SIGHUP (the terminal closed) stops the server as SIGTERM does, not in the middle
+    of a request; the handler it replaced (None: none replaced)."""
+    if not hasattr(signal, "SIGHUP") or threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGHUP, lambda signum, frame: stop())

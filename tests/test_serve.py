@@ -78,6 +78,10 @@ def served(*args: str | Path, scenario: Path = PAPER) -> Iterator[Server]:
         assert process.returncode == 130, server.stderr
 
 
+START = json.dumps({"type": "start"})
+"""The operator's Start (or a bridge's): the run starts on it, not on a connection."""
+
+
 def receive(ws: ClientConnection, until: str, timeout: float = 10.0,
             accept: Any = None) -> list[dict[str, Any]]:
     """Messages up to and including the first of type ``until`` (that ``accept`` accepts)."""
@@ -108,7 +112,7 @@ def complete(ws: ClientConnection, agents: set[str], timeout: float = 30.0) -> l
     return seen
 
 
-def test_page_console_and_a_plan_on_connect() -> None:
+def test_page_console_and_a_plan_on_start() -> None:
     with served("--time-scale", "10") as server:
         page = server.get("/")
         assert "<title>hrcplan console</title>" in page
@@ -120,6 +124,10 @@ def test_page_console_and_a_plan_on_connect() -> None:
                                                                   ("human", "human")]
         assert info["agents"][1]["state"]["knowledge"] == 1.0
         with connect(server.ws) as ws:
+            time.sleep(0.3)
+            assert server.get("/api/console")["started"] is False, "a connection starts nothing"
+            ws.send(START)
+            assert json.loads(ws.recv(timeout=10)) == {"type": "start", "time": 0.0}
             first = json.loads(ws.recv(timeout=10))
             assert first["type"] == "plan" and first["index"] == 0
             assert first["reason"] == "initial"
@@ -150,6 +158,7 @@ def test_bad_messages_are_answered_to_their_sender_only() -> None:
     ]
     with served("--time-scale", "10") as server, connect(server.ws) as a, \
             connect(server.ws) as b:
+        a.send(START)
         receive(a, "plan")
         receive(b, "plan")
         for line in bad:
@@ -158,7 +167,7 @@ def test_bad_messages_are_answered_to_their_sender_only() -> None:
         errors: list[dict[str, Any]] = []
         while len(errors) < len(bad) + 1:  # those the controller rejects come a little later
             errors += [m for m in receive(a, "error") if m["type"] == "error"]
-        assert sorted(e["line"] for e in errors) == list(range(1, len(bad) + 2))
+        assert sorted(e["line"] for e in errors) == list(range(2, len(bad) + 3))  # 1: start
         text = " | ".join(e["error"] for e in errors)
         for expected in ("nobody", "outside", "wp9", "valid number", "p7-1", "outcome", "advance",
                          "mars", "UTF-8", "argument 1 of at", "too small"):
@@ -184,6 +193,7 @@ def test_bad_messages_are_answered_to_their_sender_only() -> None:
 def test_every_tab_sees_the_same_run() -> None:
     with served("--time-scale", "10") as server, connect(server.ws) as a, \
             connect(server.ws) as b:
+        a.send(START)
         seen_a = receive(a, "dispatch", accept=lambda m: m["agent"] == "human")
         a.send(json.dumps({"type": "state", "agent": "human", "capacity": {"wp5": 10}}))
         seen_a += receive(a, "cancel")
@@ -201,6 +211,7 @@ def test_a_robot_bridge_runs_the_paper_example_to_its_end(tmp_path: Path) -> Non
     out = tmp_path / "out"
     with served("--robot", "bridge", "--time-scale", "200", "--out", out) as server, \
             connect(server.ws) as bridge:
+        bridge.send(START)
         seen = complete(bridge, {"robot", "human"})
         end = seen[-1]
         assert end["success"] is True and end["replans"] == 0 and end["executed"] == 7
@@ -210,7 +221,7 @@ def test_a_robot_bridge_runs_the_paper_example_to_its_end(tmp_path: Path) -> Non
                                        for m in dones)
         run = server.get("/run.json")
         assert run["success"] is True and run["ended"] == "goal reached"
-    kept = json.loads((out / "run.json").read_text(encoding="utf-8"))
+    kept = json.loads((out / "session-001" / "run.json").read_text(encoding="utf-8"))
     assert kept == run
     assert set(kept) >= {"success", "ended", "replans", "executed", "failed", "assigned",
                          "succeeded", "makespan", "plans", "actions", "state_changes"}
@@ -219,6 +230,7 @@ def test_a_robot_bridge_runs_the_paper_example_to_its_end(tmp_path: Path) -> Non
 def test_simulated_robots_complete_after_their_duration() -> None:
     scale = 100.0
     with served("--time-scale", str(scale)) as server, connect(server.ws) as ws:
+        ws.send(START)
         seen = complete(ws, {"human"})
         assert seen[-1]["success"] is True
         robot = [m for m in seen if m["type"] == "done" and m["id"] in
@@ -242,7 +254,8 @@ def test_only_this_site_and_this_machine() -> None:
             server.get("/", Host="evil.example:8765")
         assert refused.value.code == 400
         with connect(server.ws, origin=Origin(server.url.rstrip("/"))) as ws:
-            assert json.loads(ws.recv(timeout=10))["type"] == "plan"
+            ws.send(START)
+            assert json.loads(ws.recv(timeout=10))["type"] == "start"
 
 
 def _handshake(port: int, host: str) -> bytes:
@@ -287,6 +300,7 @@ def test_a_port_in_use_is_a_clear_error() -> None:
 
 def test_stop_from_the_page_ends_the_run() -> None:
     with served("--time-scale", "10") as server, connect(server.ws) as ws:
+        ws.send(START)
         receive(ws, "plan")
         ws.send(json.dumps({"type": "stop", "why": "the operator stopped the run"}))
         end = receive(ws, "end")[-1]
@@ -300,6 +314,7 @@ def test_stop_from_the_page_ends_the_run() -> None:
 def test_sensing_decides_what_a_report_does(sensing: str) -> None:
     with served("--time-scale", "10", "--sensing", sensing) as server, \
             connect(server.ws) as ws:
+        ws.send(START)
         receive(ws, "plan")
         ws.send(json.dumps({"type": "state", "agent": "human", "capacity": {"wp5": 10}}))
         assert receive(ws, "state")[-1]["capacity"] == {"wp5": 10.0}
@@ -318,6 +333,7 @@ def test_sensing_decides_what_a_report_does(sensing: str) -> None:
 def test_a_human_action_waits_for_the_operator_however_late() -> None:
     """The wall clock's overdue rule (2 s past the planned end) is not the console's."""
     with served("--time-scale", "100") as server, connect(server.ws) as ws:
+        ws.send(START)
         grasp = receive(ws, "dispatch", accept=lambda m: m["agent"] == "human")[-1]
         time.sleep(3.0)  # 300 time units after a 10-unit grasp was due to end
         assert not [a for a in server.get("/run.json")["actions"] if a["outcome"] == "failed"]
@@ -339,14 +355,17 @@ async def _console_with_a_slow_chef(dispatch: str, scale: float, until: Any
     from hrcplan.pipeline import planner_named
     from hrcplan.planners import Options
     from hrcplan.scenario import load_scenario
-    from hrcplan.serve import ConsoleWorld, OperatorClock, Robots
+    from hrcplan.serve import ConsoleWorld, Robots
+    from hrcplan.session import OperatorClock
 
     controller = Controller(load_scenario(KITCHEN), planner_named("kairos", Options(timeout_s=30)),
                             Settings(dispatch=DispatchMode(dispatch)), clock=OperatorClock(scale))
     world = ConsoleWorld(controller, Robots.SIMULATED)
     client = world.join()
+    world.hear(client, START)
     loop = asyncio.get_running_loop()
     seen: list[dict[str, Any]] = []
+    assert json.loads(await client.outbox.get())["type"] == "start"
     try:
         while not seen or not until(seen[-1]):
             seen.append(json.loads(await asyncio.wait_for(client.outbox.get(), 30)))
