@@ -125,10 +125,10 @@ class ConsoleWorld:
         self.controller, self.robots, self.note = controller, robots, note
         self.wall: OperatorClock = controller.clock  # the driver's, and the robots'
         self.session = session
-        if session is not None:
-            if not isinstance(controller, Journaled):
-                raise ValueError("a session's controller is Journaled")
+        if isinstance(controller, Journaled):  # the events as it used them, to every tab
             controller.used = self._used
+        elif session is not None:
+            raise ValueError("a session's controller is Journaled")
         self.instance = secrets.token_hex(6)  # a page knows a restarted server by it
         self.connections = 0
         self.scale = self.wall.scale
@@ -217,9 +217,10 @@ class ConsoleWorld:
             return
         if isinstance(message, Pause):
             self.wall.pause()
-        else:
+        at = self.now()  # a resume's: the time the clock stood still at
+        if not isinstance(message, Pause):
             self.wall.resume()
-        line = dump(message.model_copy(update={"time": self.now()}))
+        line = dump(message.model_copy(update={"time": at}))
         if self.session is not None:
             self.session.record(source, json.loads(line))
         self._publish(line)  # the controller's timers wake early after a pause, never late
@@ -321,19 +322,21 @@ class ConsoleWorld:
         self._call(self._publish, line)
 
     def _used(self, event: Event, before: float, out: list[Command]) -> None:
-        """The controller used ``event``: into the journal, as it used it (an ``advance``
-        of its own clock only if it did something then)."""
-        assert self.session is not None
+        """The controller used ``event`` (with the time it gave it): to every tab, and into
+        the journal (an ``advance`` of its own clock only if it did something then)."""
         if isinstance(event, Advance):
-            if all(isinstance(c, Waiting) for c in out):
-                return
-            source = "clock"
-        else:
-            client = self._last[1] if self._last is not None else None
+            if self.session is not None and not all(isinstance(c, Waiting) for c in out):
+                self.session.record("clock", json.loads(dump(event)))
+            return
+        client = self._last[1] if self._last is not None else None
+        self._last = None
+        line = dump(event)
+        if self.session is not None:
             source = client.name if client is not None else \
                 "simulated robot" if isinstance(event, Done) else "server"
-        extra = {"before": before} if isinstance(event, Stop) else {}
-        self.session.record(source, json.loads(dump(event)), **extra)
+            extra = {"before": before} if isinstance(event, Stop) else {}
+            self.session.record(source, json.loads(line), **extra)
+        self._call(self._publish, line)
 
     def reject(self, why: str) -> None:
         last, self._last = self._last, None

@@ -205,14 +205,14 @@ class Session:
         self.journal.write(header.model_dump(mode="json"))
         self.started: str | None = None
 
-    def record(self, source: str, message: dict[str, Any], **extra: Any) -> None:
-        """One line: ``message`` as ``source`` sent it, now."""
-        self.journal.write({"wall": round(time.time(), 3), "source": source,
-                            "message": message, **extra})
+    def record(self, source: str, message: dict[str, Any], **extra: Any) -> float:
+        """One line: ``message`` as ``source`` sent it, now; its wall-clock time."""
+        wall = round(time.time(), 3)
+        self.journal.write({"wall": wall, "source": source, "message": message, **extra})
+        return wall
 
     def start(self, source: str) -> None:
-        self.started = wall_clock()
-        self.record(source, {"type": "start"})
+        self.started = wall_clock(self.record(source, {"type": "start"}))
 
     def meta(self) -> dict[str, object]:
         """What run.json says of the session (``session``)."""

@@ -49,9 +49,10 @@ class Server:
 
 
 @contextmanager
-def served(*args: str | Path, scenario: Path = PAPER) -> Iterator[Server]:
-    """``hrcplan serve SCENARIO --port 0 ARGS``; on the way out Ctrl-C, which must end it
-    with exit code 130 and no traceback."""
+def served(*args: str | Path, scenario: Path = PAPER, ending: signal.Signals = signal.SIGINT,
+           code: int = 130) -> Iterator[Server]:
+    """``hrcplan serve SCENARIO --port 0 ARGS``; on the way out Ctrl-C (or ``ending``), which
+    must end it with exit code 130 (``code``) and no traceback."""
     command = [sys.executable, "-m", "hrcplan", "serve", str(scenario), "--port", "0",
                *map(str, args)]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -72,10 +73,10 @@ def served(*args: str | Path, scenario: Path = PAPER) -> Iterator[Server]:
     try:
         yield server
     finally:
-        process.send_signal(signal.SIGINT)
+        process.send_signal(ending)
         _, server.stderr = process.communicate(timeout=20)
         assert "Traceback" not in server.stderr, server.stderr
-        assert process.returncode == 130, server.stderr
+        assert process.returncode == code, server.stderr
 
 
 START = json.dumps({"type": "start"})
