@@ -198,6 +198,17 @@ class Resume(Message):
     time: Time | None = None
 
 
+class Pending(Message):
+    """The console to its tabs: a replan is due (for ``reason``: ``why``), and the
+    controller waits for the running actions ``ids`` to end before it replans."""
+
+    type: Literal["pending"] = "pending"
+    time: Stamp
+    reason: Reason
+    why: str
+    ids: tuple[str, ...]
+
+
 Control = Annotated[Union[Start, Pause, Resume], Field(discriminator="type")]  # noqa: UP007
 CONTROLS = frozenset({"start", "pause", "resume"})
 

@@ -57,6 +57,7 @@ from hrcplan.messages import (
     Message,
     Outcome,
     Pause,
+    Pending,
     Start,
     Stop,
     Waiting,
@@ -146,6 +147,7 @@ class ConsoleWorld:
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
         self._completions: list[tuple[float, str]] = []  # (the run's time it ends, action id)
+        self._pending: object = None  # the replan due and what it waits for, as last told
 
     # -- the server's side ------------------------------------------------------------------
 
@@ -189,6 +191,10 @@ class ConsoleWorld:
         if self.controller.end is not None:
             self.refuse(client, f"the run has ended ({self.controller.end.why}); nothing "
                         "more is read")
+            return
+        if self.thread is None:
+            self.refuse(client, f"{event.type}: the run has not started; press Start (or "
+                        "send start) first")
             return
         client.lines += 1
         try:
@@ -279,6 +285,7 @@ class ConsoleWorld:
 
     def receive(self, timeout: float | None) -> Event | None:
         self._accepted()
+        self._tell_pending()
         self.view = self.controller.so_far()
         if timeout is not None and not math.isfinite(timeout):
             timeout = None  # waiting for an action that is never overdue
@@ -316,10 +323,25 @@ class ConsoleWorld:
             heapq.heappush(self._completions, (self.wall() + command.duration, command.id))
         if isinstance(command, End):
             self._completions.clear()
+        self._tell_pending()
         line = dump(command)
         if self.session is not None and command.type in COMMANDS:
             self.session.record("controller", json.loads(line))
         self._call(self._publish, line)
+
+    def _tell_pending(self) -> None:
+        """Every tab is told when a replan is due and what the controller waits for."""
+        controller = self.controller
+        waits = tuple(sorted(r.id for r in controller.running.values()))
+        pending = None if controller.pending is None or controller.end is not None else \
+            (controller.pending, waits)
+        if pending == self._pending:
+            return
+        self._pending = pending
+        if pending is not None and waits:
+            reason, why = pending[0]
+            self._call(self._publish, dump(Pending(time=controller.time, reason=reason,
+                                                   why=why, ids=waits)))
 
     def _used(self, event: Event, before: float, out: list[Command]) -> None:
         """The controller used ``event`` (with the time it gave it): to every tab, and into
