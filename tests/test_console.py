@@ -216,12 +216,18 @@ def test_keys_undo_pause_a_narrow_page_and_a_server_that_stops(browser: Browser)
         expect(page.locator("g.bar")).to_have_count(before)
         expect(page.locator("input[data-agent=human][data-component=motivation]")
                ).to_have_value("4")
+        # A world change the domain cannot have is refused, saying why; it changes nothing.
+        page.locator("#facts-add").fill("(at blue mars)")
+        page.locator("#facts-send").click()
+        expect(page.locator("#holds")).to_contain_text("facts: +(at blue mars)")
+        _send_now(page)
+        expect(page.locator("#log li.error").last).to_contain_text("'mars' is not an agent")
         page.once("dialog", lambda dialog: dialog.accept())
         page.locator("#stop").click()
         expect(page.locator("#status")).to_have_text("ended: failure")
         expect(page.locator("#log li.end").last).to_contain_text("the operator stopped the run")
         # What ran when the run was stopped is drawn stopped, not failed.
-        expect(page.locator("g.bar.stopped")).to_have_count(2)
+        expect(page.locator("g.bar.stopped[data-agent=human]")).to_have_count(1)
         assert page.locator("g.bar.failed").count() == 0
         assert page.problems == []  # type: ignore[attr-defined]
     # The server is gone: the tab says so, and nothing can be pressed.
