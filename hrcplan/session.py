@@ -39,7 +39,7 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 from hrcplan.clock import DispatchMode, WallClock
 from hrcplan.controller import Controller, Run, Settings
-from hrcplan.errors import HrcplanError
+from hrcplan.errors import HrcplanError, OutputError
 from hrcplan.files import write_whole
 from hrcplan.messages import Advance, Command, Event, Stop, Waiting, dump, parse_event
 from hrcplan.pipeline import Found, Planner, PlanRequest, PlanResult, PlanStatus
@@ -57,10 +57,8 @@ goes to one tab and changes nothing)."""
 INPUTS = frozenset({"done", "state", "facts", "stop", "advance"})
 
 
-class SessionError(HrcplanError):
+class SessionError(OutputError):
     """A session folder cannot be made, or a journal cannot be read back."""
-
-    exit_code = 6
 
 
 class Header(BaseModel):
@@ -104,6 +102,9 @@ def wall_clock(at: float | None = None) -> str:
 def numbered(out: Path) -> Path:
     """A new session folder inside ``out`` (made, with ``out`` if need be): the next number
     after the highest there. Made with mkdir, so two servers never share one."""
+    if out.exists() and not out.is_dir():
+        raise SessionError(f"--out {out}: is a file, not a directory; give a directory (its "
+                           "sessions are kept in numbered folders inside it)")
     try:
         out.mkdir(parents=True, exist_ok=True)
         taken = [int(p.name[len(PREFIX):]) for p in out.iterdir()

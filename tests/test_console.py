@@ -54,12 +54,14 @@ def _send_now(page: Page) -> None:
     expect(page.locator("#holds")).to_be_hidden()
 
 
-CONTRAST = """() => [...document.querySelectorAll("g.bar")].filter(g => g.querySelector("text").textContent)
-  .map(g => {
+CONTRAST = """() => [...document.querySelectorAll("g.bar")]
+  .filter(g => g.querySelector("text").textContent).map(g => {
     const rgb = (el, p) => getComputedStyle(el)[p].match(/\\d+/g).slice(0, 3).map(Number);
-    const lum = ([r, g, b]) => [r, g, b].map(v => v / 255).map(v => v <= 0.03928 ? v / 12.92 :
-      Math.pow((v + 0.055) / 1.055, 2.4)).reduce((s, v, i) => s + v * [0.2126, 0.7152, 0.0722][i], 0);
-    const [a, b] = [lum(rgb(g.querySelector("rect"), "fill")), lum(rgb(g.querySelector("text"), "fill"))];
+    const lum = (c) => c.map(v => v / 255)
+      .map(v => v <= 0.03928 ? v / 12.92 : Math.pow((v + 0.055) / 1.055, 2.4))
+      .reduce((s, v, i) => s + v * [0.2126, 0.7152, 0.0722][i], 0);
+    const a = lum(rgb(g.querySelector("rect"), "fill"));
+    const b = lum(rgb(g.querySelector("text"), "fill"));
     return [g.dataset.status, (Math.max(a, b) + 0.05) / (Math.min(a, b) + 0.05)];
   })"""
 """Each labelled bar's status and the contrast of its label against its fill (WCAG's)."""
