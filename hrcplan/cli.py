@@ -66,7 +66,7 @@ if TYPE_CHECKING:
     from hrcplan.messages import Command
     from hrcplan.pipeline import Planner
     from hrcplan.scenario import Scenario
-    from hrcplan.serve import ConsoleWorld
+    from hrcplan.serve import ConsoleWorld, Robots
     from hrcplan.timeline import Timeline
 
 app = typer.Typer(
@@ -421,27 +421,39 @@ def serve(
     protocol of hrcplan run. The run starts when the operator presses Start (or a
     bridge sends start); Ctrl-C stops the server.
     """
-    from hrcplan.examples import Kind, locate
-    from hrcplan.scenario import load_scenario
-    from hrcplan.serve import Address, ConsoleWorld, OperatorClock, Robots, bind
-    from hrcplan.session import Journaled, Recorded, Session, header, prepare
+    from hrcplan.serve import Address, Robots, bind
 
     with reported(verbose=verbose):
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
         settings = _settings(no_model, sensing, max_replans, seed, dispatch=dispatch)
-        loaded = load_scenario(scenario, state)
-        name = _planner(planner, planner_cmd, timeout, seed).name
+        _planner(planner, planner_cmd, timeout, seed)  # a missing planner: before listening
         sock = bind(Address(host, port))
-        folder = None if out is None else prepare(out, untrusted_note)
-        chosen = _planner(planner, planner_cmd, timeout, seed, folder)
-        session = None if folder is None else Session(folder, header(
-            locate(scenario, Kind.SCENARIO), state, loaded.name, name, settings, time_scale,
-            robot, (participant, condition)))
-        controller = Journaled(loaded, chosen if session is None else Recorded(chosen, session),
-                               settings, clock=OperatorClock(time_scale))
-        world = ConsoleWorld(controller, Robots(robot), untrusted_note, session)
+        world = _console_world(scenario, state, settings, (planner, planner_cmd, timeout),
+                               (Robots(robot), time_scale), out, (participant, condition))
         _serve_console(world, sock, (host, allow_host or []))
+
+
+def _console_world(scenario: Path, state: Path | None, settings: Settings,
+                   planner: tuple[str, str | None, float], how: tuple[Robots, float],
+                   out: Path | None, study: tuple[str | None, str | None]) -> ConsoleWorld:
+    """The console's world: its controller on the operator's clock, and with ``out`` its
+    session (a new numbered folder, after rebuilding what earlier servers left)."""
+    from hrcplan.examples import Kind, locate
+    from hrcplan.scenario import load_scenario
+    from hrcplan.serve import ConsoleWorld, OperatorClock
+    from hrcplan.session import Journaled, Recorded, Session, header, prepare
+
+    loaded = load_scenario(scenario, state)
+    robots, time_scale = how
+    folder = None if out is None else prepare(out, untrusted_note)
+    chosen = _planner(*planner, settings.seed, folder)
+    session = None if folder is None else Session(folder, header(
+        locate(scenario, Kind.SCENARIO), state, loaded.name, chosen.name, settings, time_scale,
+        robots.value, study))
+    controller = Journaled(loaded, chosen if session is None else Recorded(chosen, session),
+                           settings, clock=OperatorClock(time_scale))
+    return ConsoleWorld(controller, robots, untrusted_note, session)
 
 
 def _serve_console(world: ConsoleWorld, sock: socket.socket, where: tuple[str, list[str]]
