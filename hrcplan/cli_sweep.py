@@ -254,13 +254,14 @@ def _table1_results(common: Common, rows: Sequence[Row], draws: Mapping[str, Dra
 
     from hrcplan.report import (
         breakdown_table,
+        levels_csv,
         paired_table,
         table1_csv,
         table1_json,
         table1_table,
         timing_table,
     )
-    from hrcplan.science import analysed, breakdown, draw_levels, levels_csv
+    from hrcplan.science import analysed, breakdown, draw_levels
     from hrcplan.sweep import grouped, summarize
     from hrcplan.teams import team_shares
 

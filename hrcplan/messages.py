@@ -174,6 +174,46 @@ class Stop(Message):
 Event = Annotated[Union[Done, State, Facts, Advance, Stop], Field(discriminator="type")]  # noqa: UP007
 
 
+# -- the console's operator -> the console (hrcplan serve; not for the controller) ----------
+
+
+class Start(Message):
+    """Start the run (the operator pressed Start); the console sends it on to every tab
+    with the run's time, 0."""
+
+    type: Literal["start"] = "start"
+    time: Time | None = None
+
+
+class Pause(Message):
+    """Stop the run's clock (a break); the console sends it on with the time it stopped."""
+
+    type: Literal["pause"] = "pause"
+    time: Time | None = None
+
+
+class Resume(Message):
+    """Run the clock again from where it stopped."""
+
+    type: Literal["resume"] = "resume"
+    time: Time | None = None
+
+
+class Pending(Message):
+    """The console to its tabs: a replan is due (for ``reason``: ``why``), and the
+    controller waits for the running actions ``ids`` to end before it replans."""
+
+    type: Literal["pending"] = "pending"
+    time: Stamp
+    reason: Reason
+    why: str
+    ids: tuple[str, ...]
+
+
+Control = Annotated[Union[Start, Pause, Resume], Field(discriminator="type")]  # noqa: UP007
+CONTROLS = frozenset({"start", "pause", "resume"})
+
+
 # -- controller -> world ----------------------------------------------------------
 
 
@@ -267,6 +307,7 @@ Command = Annotated[Union[Plan, Dispatch, Cancel, Forecast, Waiting, End, Error]
 
 _EVENTS: TypeAdapter[Event] = TypeAdapter(Event)
 _COMMANDS: TypeAdapter[Command] = TypeAdapter(Command)
+_CONTROLS: TypeAdapter[Control] = TypeAdapter(Control)
 
 
 def parse_event(line: str | bytes) -> Event:
@@ -286,6 +327,14 @@ def _once_each(pairs: list[tuple[str, object]]) -> dict[str, object]:
         twice = next(key for i, key in enumerate(keys) if key in keys[:i])
         raise ValueError(f"{_short(twice)!r} is given twice; give each field once")
     return dict(pairs)
+
+
+def parse_control(line: str | bytes) -> Control:
+    """An operator's message to the console; ValueError says what is wrong with it."""
+    try:
+        return _CONTROLS.validate_json(line)
+    except ValidationError as e:
+        raise ValueError(_explain(e)) from None
 
 
 def parse_command(line: str | bytes) -> Command:

@@ -23,14 +23,17 @@
 from __future__ import annotations
 
 import asyncio
+import errno
 import logging
 import resource
 import socket
 from collections.abc import Callable, Iterable
 from contextlib import suppress
+from dataclasses import dataclass
 from typing import Any
 from urllib.parse import urlsplit
 
+from hrcplan.errors import WorldError
 from hrcplan.reading import cut
 
 MAX_CONNECTIONS = 64
@@ -257,3 +260,38 @@ def loop_errors(note: Callable[[str], None]) -> Callable[[asyncio.AbstractEventL
                  + " (said once)")
 
     return handle
+
+
+@dataclass(frozen=True)
+class Address:
+    host: str = "127.0.0.1"
+    port: int = 8765
+
+    def url(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"http://{host}:{self.port}/"
+
+
+def bind(address: Address) -> socket.socket:
+    """The listening socket (port 0: any free port); WorldError if it cannot be had."""
+    family = socket.AF_INET6 if ":" in address.host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((address.host, address.port))
+        sock.listen(128)
+    except OSError as e:
+        sock.close()
+        advice = {
+            errno.EADDRINUSE: "something else listens there: choose another --port (0: any "
+                              "free one) or stop it",
+            errno.EADDRNOTAVAIL: "that is not an address of this machine: give one of its "
+                                 "own (127.0.0.1, the default; 0.0.0.0 for all)",
+            errno.EACCES: "ports below 1024 need more rights: choose a --port from 1024 on",
+        }.get(e.errno or 0, "check --host and --port")
+        what = e.strerror or str(e)
+        if isinstance(e, socket.gaierror):
+            advice = "no such host name: give an address of this machine, e.g. 127.0.0.1"
+        raise WorldError(f"--host {address.host} --port {address.port}: cannot listen there "
+                         f"({what}); {advice}") from None
+    return sock

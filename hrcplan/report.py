@@ -355,6 +355,11 @@ def points_csv(points: Sequence[Mapping[str, object]]) -> str:
     return records_csv([dict(_flat(point)) for point in points])
 
 
+def levels_csv(slices: Sequence[Slice]) -> str:
+    """levels.csv: one line a case, component and level (an interval is two columns)."""
+    return points_csv([s.to_json() for s in slices])
+
+
 def _flat(record: Mapping[str, object], prefix: str = "") -> Iterator[tuple[str, object]]:
     for key, value in record.items():
         if isinstance(value, dict):

@@ -219,13 +219,6 @@ def _order(value: object) -> tuple[float, str]:
     return (float(value), "") if isinstance(value, int | float) else (0.0, str(value))
 
 
-def levels_csv(slices: Sequence[Slice]) -> str:
-    """levels.csv: one line a case, component and level (an interval is two columns)."""
-    from hrcplan.report import points_csv
-
-    return points_csv([s.to_json() for s in slices])
-
-
 def draw_levels(slices: Sequence[Slice], path: Path, cases: Sequence[str] = ("2a", "2b")
                 ) -> None:
     """The threshold picture as a PNG in ``path``: per drawn level (``slices`` by level),

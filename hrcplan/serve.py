@@ -13,35 +13,41 @@ once; one that connects later first receives the run so far, so every tab
 shows the same run. A message the controller cannot use is answered, to its
 sender only, with an ``error`` naming its number on that connection. A client
 that leaves more than MAX_UNREAD messages unread is disconnected. The run
-starts when the first client connects and ends with the controller's ``end``;
-the server then keeps serving the page and ``/run.json`` (the run as
-``hrcplan simulate --json`` writes it) until it is stopped.
+starts when a client sends ``start`` (the operator's Start button, or a bridge);
+``pause`` and ``resume`` stop and run the clock again. It ends with the
+controller's ``end``; the server then keeps serving the page and ``/run.json``
+(the run as ``hrcplan simulate --json`` writes it) until it is stopped. With a
+session (hrcplan.session), every message the controller uses or sends, and the
+operator's start, pause and resume, go into its journal as they happen.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import errno
 import heapq
+import json
 import logging
 import math
 import queue
+import secrets
+import signal
 import socket
 import threading
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass
 from enum import Enum
 from importlib import resources
 from typing import TYPE_CHECKING, Any
 
-from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Run
-from hrcplan.errors import HrcplanError, WorldError
+from hrcplan.errors import HrcplanError
 from hrcplan.live import drive
 from hrcplan.messages import (
+    CONTROLS,
+    Advance,
     Command,
+    Control,
     Dispatch,
     Done,
     End,
@@ -49,13 +55,22 @@ from hrcplan.messages import (
     Event,
     Message,
     Outcome,
+    Pause,
+    Pending,
+    Start,
     Stop,
+    Waiting,
     dump,
+    parse_control,
     parse_event,
 )
+from hrcplan.netguard import Address as Address  # where the console listens, named here too
 from hrcplan.netguard import HostCheck, Once, guarded_http, loop_errors, own_names
+from hrcplan.netguard import bind as bind
 from hrcplan.report import run_json
 from hrcplan.scenario import AgentKind, Scenario
+from hrcplan.session import COMMANDS, Journaled, Session
+from hrcplan.session import OperatorClock as OperatorClock  # the console's clock, named here too
 
 if TYPE_CHECKING:
     from starlette.websockets import WebSocket
@@ -76,34 +91,15 @@ class Robots(str, Enum):
     BRIDGE = "bridge"  # a robot bridge connected to /ws sends their done messages
 
 
-@dataclass(frozen=True)
-class Address:
-    host: str = "127.0.0.1"
-    port: int = 8765
-
-    def url(self) -> str:
-        host = f"[{self.host}]" if ":" in self.host else self.host
-        return f"http://{host}:{self.port}/"
-
-
-class OperatorClock(WallClock):
-    """The console's wall clock: planning takes its time, and no action is ever overdue.
-
-    The operator reports the humans' outcomes, however late; a robot bridge that
-    goes away leaves its action running until it is back or the run is stopped.
-    """
-
-    def least_margin(self, units: float, seconds: float) -> float:
-        return math.inf
-
-
 class _Client:
-    """One connection: its outgoing messages, how many messages it has sent, and
-    whether it left too many unread (``dropped``: it is disconnected)."""
+    """One connection: its outgoing messages, how many messages it has sent, its name
+    in the journal (``connection N``, in the order they came), and whether it left too
+    many unread (``dropped``: it is disconnected)."""
 
-    def __init__(self) -> None:
+    def __init__(self, number: int) -> None:
         self.outbox: asyncio.Queue[str] = asyncio.Queue()
         self.lines = 0
+        self.name = f"connection {number}"
         self.replay = 0  # messages of the run so far, given on joining, not read yet
         self.dropped = asyncio.Event()
 
@@ -123,13 +119,22 @@ class ConsoleWorld:
     """
 
     def __init__(self, controller: Controller, robots: Robots,
-                 note: Callable[[str], None] = lambda text: None) -> None:
+                 note: Callable[[str], None] = lambda text: None,
+                 session: Session | None = None) -> None:
         """``controller`` runs on the wall clock (an OperatorClock); ``note`` tells the
-        person who started the server how the run ends (or breaks)."""
-        if controller.clock is None:
-            raise ValueError("the console's controller runs on the wall clock")
+        person who started the server how the run ends (or breaks); ``session`` keeps
+        the journal (its controller Journaled)."""
+        if not isinstance(controller.clock, OperatorClock):
+            raise ValueError("the console's controller runs on an OperatorClock")
         self.controller, self.robots, self.note = controller, robots, note
-        self.wall: WallClock = controller.clock  # the driver's, and the robots'
+        self.wall: OperatorClock = controller.clock  # the driver's, and the robots'
+        self.session = session
+        if isinstance(controller, Journaled):  # the events as it used them, to every tab
+            controller.used = self._used
+        elif session is not None:
+            raise ValueError("a session's controller is Journaled")
+        self.instance = secrets.token_hex(6)  # a page knows a restarted server by it
+        self.connections = 0
         self.scale = self.wall.scale
         scenario = controller.scenario
         self.robot_agents = {a.name for a in scenario.agents if a.kind is AgentKind.ROBOT}
@@ -144,7 +149,8 @@ class ConsoleWorld:
         self._json: tuple[Run, dict[str, object]] | None = None
         # the controller's thread only:
         self._last: tuple[Event, _Client | None, int] | None = None
-        self._completions: list[tuple[float, str]] = []  # (time.monotonic() it ends, action id)
+        self._completions: list[tuple[float, str]] = []  # (the run's time it ends, action id)
+        self._pending: object = None  # the replan due and what it waits for, as last told
         self._dropped_said = False
 
     # -- the server's side ------------------------------------------------------------------
@@ -154,22 +160,19 @@ class ConsoleWorld:
         end = self.controller.end
         if end is not None:
             return end.time
-        if self.wall.began is None:
+        if self.thread is None:
             return 0.0
         return max(self.wall(), self.controller.time)
 
     def join(self) -> _Client:
-        """A new client: it first gets the run so far; the first one starts the run."""
+        """A new client: it first gets the run so far."""
         self.loop = asyncio.get_running_loop()
-        client = _Client()
+        self.connections += 1
+        client = _Client(self.connections)
         for line in self.log:
             client.outbox.put_nowait(line)
         client.replay = len(self.log)
         self.clients.add(client)
-        if self.thread is None:
-            self.thread = threading.Thread(target=self._run, name="hrcplan-controller",
-                                           daemon=True)
-            self.thread.start()
         return client
 
     def leave(self, client: _Client) -> None:
@@ -177,6 +180,14 @@ class ConsoleWorld:
 
     def hear(self, client: _Client, text: str) -> None:
         """One message from a client, for the controller (or an error back to it)."""
+        if _kind(text) in CONTROLS:
+            try:
+                control = parse_control(text)
+            except ValueError as e:
+                self.refuse(client, str(e))
+                return
+            self.control(client, control)
+            return
         try:
             event = parse_event(text)
         except ValueError as e:
@@ -186,12 +197,56 @@ class ConsoleWorld:
             self.refuse(client, f"the run has ended ({self.controller.end.why}); nothing "
                         "more is read")
             return
+        if self.thread is None:
+            self.refuse(client, f"{event.type}: the run has not started; press Start (or "
+                        "send start) first")
+            return
         client.lines += 1
         try:
             self.inbox.put_nowait((event, client, client.lines))
         except queue.Full:
             self._tell(client, Error(line=client.lines, error=f"more than {MAX_QUEUED} messages "
                                      "are waiting for the controller; send this one again later"))
+
+    def control(self, client: _Client | None, message: Control) -> None:
+        """The operator starts, pauses or resumes the run (or is told why not)."""
+        why = self._cannot(message)
+        if why is not None:
+            if client is not None:
+                self.refuse(client, why)
+            return
+        if client is not None:
+            client.lines += 1
+        source = "server" if client is None else client.name
+        if isinstance(message, Start):
+            if self.session is not None:
+                self.session.start(source)
+            self.thread = threading.Thread(target=self._run, name="hrcplan-controller",
+                                           daemon=True)
+            self.thread.start()
+            self._publish(dump(Start(time=0.0)))
+            return
+        if isinstance(message, Pause):
+            self.wall.pause()
+        at = self.now()  # a resume's: the time the clock stood still at
+        if not isinstance(message, Pause):
+            self.wall.resume()
+        line = dump(message.model_copy(update={"time": at}))
+        if self.session is not None:
+            self.session.record(source, json.loads(line))
+        self._publish(line)  # the controller's timers wake early after a pause, never late
+
+    def _cannot(self, message: Control) -> str | None:
+        """Why ``message`` cannot be done now (None: it can)."""
+        if isinstance(message, Start):
+            return None if self.thread is None else "start: the run has already started"
+        if self.thread is None:
+            return f"{message.type}: the run has not started; press Start first"
+        if self.controller.end is not None:
+            return f"{message.type}: the run has ended ({self.controller.end.why})"
+        if isinstance(message, Pause) == self.wall.paused:
+            return f"{message.type}: the run is {'' if self.wall.paused else 'not '}paused"
+        return None
 
     def refuse(self, client: _Client, why: str) -> None:
         """The client's next message cannot be used: the error names its number."""
@@ -250,12 +305,16 @@ class ConsoleWorld:
 
     def receive(self, timeout: float | None) -> Event | None:
         self._accepted()
+        self._tell_pending()
         self.view = self.controller.so_far()
         if timeout is not None and not math.isfinite(timeout):
             timeout = None  # waiting for an action that is never overdue
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
-            due = self._completions[0][0] if self._completions else None
+            # A simulated robot's action ends at a time of the run: it waits out a pause.
+            due = None
+            if self._completions:
+                due = time.monotonic() + (self._completions[0][0] - self.wall()) / self.scale
             wake = min((t for t in (deadline, due) if t is not None), default=None)
             if due is not None and due <= time.monotonic():
                 _, action_id = heapq.heappop(self._completions)
@@ -281,11 +340,45 @@ class ConsoleWorld:
         if isinstance(command, Dispatch) and self.robots is Robots.SIMULATED and \
                 command.agent in self.robot_agents:
             # The robot starts it as it gets it: after the planning that preceded it.
-            heapq.heappush(self._completions,
-                           (time.monotonic() + command.duration / self.scale, command.id))
+            heapq.heappush(self._completions, (self.wall() + command.duration, command.id))
         if isinstance(command, End):
             self._completions.clear()
-        self._call(self._publish, dump(command))
+        self._tell_pending()
+        line = dump(command)
+        if self.session is not None and command.type in COMMANDS:
+            self.session.record("controller", json.loads(line))
+        self._call(self._publish, line)
+
+    def _tell_pending(self) -> None:
+        """Every tab is told when a replan is due and what the controller waits for."""
+        controller = self.controller
+        waits = tuple(sorted(r.id for r in controller.running.values()))
+        pending = None if controller.pending is None or controller.end is not None else \
+            (controller.pending, waits)
+        if pending == self._pending:
+            return
+        self._pending = pending
+        if pending is not None and waits:
+            reason, why = pending[0]
+            self._call(self._publish, dump(Pending(time=controller.time, reason=reason,
+                                                   why=why, ids=waits)))
+
+    def _used(self, event: Event, before: float, out: list[Command]) -> None:
+        """The controller used ``event`` (with the time it gave it): to every tab, and into
+        the journal (an ``advance`` of its own clock only if it did something then)."""
+        if isinstance(event, Advance):
+            if self.session is not None and not all(isinstance(c, Waiting) for c in out):
+                self.session.record("clock", json.loads(dump(event)))
+            return
+        client = self._last[1] if self._last is not None else None
+        self._last = None
+        line = dump(event)
+        if self.session is not None:
+            source = client.name if client is not None else \
+                "simulated robot" if isinstance(event, Done) else "server"
+            extra = {"before": before} if isinstance(event, Stop) else {}
+            self.session.record(source, json.loads(line), **extra)
+        self._call(self._publish, line)
 
     def reject(self, why: str) -> None:
         last, self._last = self._last, None
@@ -317,7 +410,10 @@ class ConsoleWorld:
         """The run so far as ``hrcplan simulate --json`` writes it (``/run.json``)."""
         view, built = self.view, self._json
         if built is None or built[0] is not view:
-            built = self._json = (view, run_json(view))
+            data = run_json(view)
+            if self.session is not None:
+                data["session"] = self.session.meta()
+            built = self._json = (view, data)
         return built[1]
 
     def info(self) -> dict[str, object]:
@@ -341,10 +437,23 @@ class ConsoleWorld:
             "locations": locations,
             "agents": [{"name": a.name, "kind": a.kind.value, "state": state(a.name)}
                        for a in scenario.agents],
-            "started": self.wall.began is not None,
+            "started": self.thread is not None,
+            "paused": self.wall.paused,
             "ended": self.controller.end is not None,
             "now": self.now(),
+            "instance": self.instance,
+            "session": None if self.session is None else {
+                "folder": self.session.folder.name, **self.session.meta()},
         }
+
+
+def _kind(text: str) -> object:
+    """The ``type`` of a message, if it is a JSON object with one."""
+    try:
+        message = json.loads(text)
+    except (ValueError, RecursionError):  # the protocol's parser says what is wrong
+        return None
+    return message.get("type") if isinstance(message, dict) else None
 
 
 def page() -> str:
@@ -420,31 +529,6 @@ def app(world: ConsoleWorld, names: frozenset[str]) -> Any:
     )
 
 
-def bind(address: Address) -> socket.socket:
-    """The listening socket (port 0: any free port); WorldError if it cannot be had."""
-    family = socket.AF_INET6 if ":" in address.host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind((address.host, address.port))
-        sock.listen(128)
-    except OSError as e:
-        sock.close()
-        advice = {
-            errno.EADDRINUSE: "something else listens there: choose another --port (0: any "
-                              "free one) or stop it",
-            errno.EADDRNOTAVAIL: "that is not an address of this machine: give one of its "
-                                 "own (127.0.0.1, the default; 0.0.0.0 for all)",
-            errno.EACCES: "ports below 1024 need more rights: choose a --port from 1024 on",
-        }.get(e.errno or 0, "check --host and --port")
-        what = e.strerror or str(e)
-        if isinstance(e, socket.gaierror):
-            advice = "no such host name: give an address of this machine, e.g. 127.0.0.1"
-        raise WorldError(f"--host {address.host} --port {address.port}: cannot listen there "
-                         f"({what}); {advice}") from None
-    return sock
-
-
 def serve(world: ConsoleWorld, sock: socket.socket, host: str,
           started: Callable[[Address], None], allowed: Iterable[str] = ()) -> None:
     """Serve the console on ``sock`` (listening on ``host``) until interrupted, to this
@@ -463,9 +547,28 @@ def serve(world: ConsoleWorld, sock: socket.socket, host: str,
         asyncio.get_running_loop().set_exception_handler(loop_errors(world.note))
         await server.serve(sockets=[sock])
 
+    hung_up: list[int] = []
+
+    def hang_up() -> None:
+        hung_up.append(1)
+        server.should_exit = True  # as uvicorn does on SIGTERM
+
+    previous = _on_hangup(hang_up)
     started(Address(host, port))
     try:
         asyncio.run(main())
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGHUP, previous)
         world.stop("the console server stopped", wait_s=5.0)
         sock.close()
+    if hung_up:  # stopped as SIGTERM stops it; now the program's own SIGHUP handling
+        signal.raise_signal(signal.SIGHUP)
+
+
+def _on_hangup(stop: Callable[[], None]) -> Any:
+    """SIGHUP (the terminal closed) stops the server as SIGTERM does, not in the middle
+    of a request; the handler it replaced (None: none replaced)."""
+    if not hasattr(signal, "SIGHUP") or threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGHUP, lambda signum, frame: stop())
