@@ -489,23 +489,17 @@ class Improving(Around):
     planner: Planner
     iterations: int = ITERATIONS
     tolerance: float = 0.01
-    min_agents: int = 1
-    """Improve plans of scenarios with at least this many agents (the default planner's:
-    TEAM, so that the paper's two agents keep the portfolio's plans and Table I)."""
 
     def __post_init__(self) -> None:
         if self.iterations < 0:
             raise ValueError("an improvement's budget is a number of candidates, 0 or more")
 
     def key(self, request: PlanRequest) -> tuple[object, ...]:
-        if len(request.scenario.agents) < self.min_agents:
-            return self.planner.key(request)
         return ("improving", self.iterations, self.tolerance, *self.planner.key(request))
 
     def solve(self, request: PlanRequest) -> PlanResult:
         result = self.planner.solve(request)
-        if result.found is None or not result.plan.actions or not self.iterations or \
-                len(request.scenario.agents) < self.min_agents:
+        if result.found is None or not result.plan.actions or not self.iterations:
             return result
         began = time.perf_counter()
         better = improve(request, result.plan, self.iterations, self.tolerance)
@@ -525,11 +519,6 @@ class Improving(Around):
 
 
 PORTFOLIO = "portfolio"
-TEAM = 3
-"""From how many agents the default planner improves the portfolio's plan. On two agents
-the portfolio's plans are kept: they are the paper's (on its scenario the portfolio
-finds the cheapest plan at every state level; after the distraction of Fig. 4 the
-search would find one that VAL values 30.26 against 32.75, and change the story)."""
 IMPROVED = ("fast-downward-lama",)
 """Planners whose plans the command line's name gives improved (hrcplan.improve): LAMA's
 first plan is far from the cheapest allocation, and what the optimal search would find."""
@@ -553,8 +542,7 @@ def planner_named(name: str | Adapter, options: Options | None = None, *,
 
     planner: Planner
     if name == PORTFOLIO:
-        planner = Improving(Portfolio(one(Kairos()), at_once=at_once and (os.cpu_count() or 1) > 1),
-                            min_agents=TEAM)
+        planner = Improving(Portfolio(one(Kairos()), at_once=at_once and (os.cpu_count() or 1) > 1))
         if cache is not None:
             planner = Cached(planner, cache, None)
     elif name in IMPROVED:

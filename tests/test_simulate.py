@@ -231,9 +231,15 @@ def test_simulate_story_golden(cli: Cli, golden: Callable[[str, str], None]) -> 
     assert model.replans == [(50.0, "state-change")]
     assert model.replans[0][0] < baseline.failures[0][0]  # before the baseline's first
     assert model.counts("failed") == {"robot": 0, "human": 0, "all": 0}
+    # The replan keeps the human away from wp5 only: the robot takes the blue box there,
+    # the human the green one to wp2 (cheaper than the robot doing both: 30.255 < 32.75).
+    replanned = model.text.split("Replan 1 ", 1)[1]
+    assert "(place robot blue wp5)" in replanned and "(place human green wp2)" in replanned
+    assert "human wp5" not in replanned.split("\ncost ", 1)[0]
+    assert "cost 30.255," in replanned
     assert model.counts("assigned") == model.counts("succeeded") == {
-        "robot": 8, "human": 2, "all": 10}
-    assert model.last_line.startswith("replans 1   makespan 240")
+        "robot": 5, "human": 6, "all": 11}
+    assert model.last_line.startswith("replans 1   makespan 180.04")
     # Without it: the human's move fails again and again until the replans run out.
     assert "FAILURE: replan limit reached (5 replans)" in baseline.text
     assert baseline.failures == [(t, "(move human wp4 wp5)") for t in (60, 110, 160, 210, 260, 310)]
@@ -278,7 +284,7 @@ def test_simulate_json_golden(cli: Cli, golden: Callable[[str, str], None],
     frozen = golden_json("simulate-paper-distracted.json")
     assert (frozen["success"], frozen["replans"], frozen["failed"]) == (True, 1, 0)
     assert {a["outcome"] for a in frozen["actions"]} == {"succeeded"}
-    assert frozen["assigned"] == frozen["succeeded"] == {"robot": 8, "human": 2}
+    assert frozen["assigned"] == frozen["succeeded"] == {"robot": 5, "human": 6}
     first, replan = frozen["plans"]
     assert (replan["reason"], replan["time"]) == ("state-change", 50.0)
     actions = json_actions(first["actions"])
