@@ -96,8 +96,14 @@ def test_slider_and_failed_button_make_replans(browser: Browser,
             page.wait_for_timeout(400)  # the now line a little past the replan
             page.screenshot(path=str(SCREENSHOT), full_page=True)
 
-        # The rest of the run: the human's place succeeds, the robot does the rest.
+        # The rest of the run: the human's place succeeds; the robot carries the blue box to
+        # wp5 while the human, away from wp5, takes the green one to wp2 (the cheaper plan).
         again.locator("button.succeeded").click()
+        for action in ("(move human wp4 wp3)", "(grasp human green wp3)", "(move human wp3 wp2)",
+                       "(place human green wp2)"):
+            running = page.locator(".running-action", has_text=action)
+            expect(running).to_be_visible(timeout=(60 / SCALE + 2.0) * 1000)
+            running.locator("button.succeeded").click()
         expect(page.locator("#status")).to_have_text("ended: success",
                                                      timeout=(200 / SCALE + 2.0) * 1000)
         expect(page.locator("#log li.end")).to_contain_text(["SUCCESS"])
@@ -105,6 +111,9 @@ def test_slider_and_failed_button_make_replans(browser: Browser,
             run = json.loads(response.read())
         assert run["success"] is True
         assert [p["reason"] for p in run["plans"]][:3] == ["initial", "state-change", "failure"]
+        placed = {(a["agent"], *a["args"][1:]) for a in run["actions"]
+                  if a["name"] == "place" and a["outcome"] == "succeeded"}
+        assert {("robot", "blue", "wp5"), ("human", "green", "wp2")} <= placed
         # More replans only if the click came after the robot's grasp of the box was due:
         # it then failed at its start (the box still in the human's hands), as it should.
         late = [a for a in run["actions"] if a["outcome"] == "failed" and a["agent"] == "robot"]
