@@ -423,6 +423,9 @@ def serve(
         "--participant", help="The participant's ID, kept in run.json.")] = None,
     condition: Annotated[Optional[str], typer.Option(  # noqa: UP045
         "--condition", help="The study condition's name, kept in run.json.")] = None,
+    replay: Annotated[bool, typer.Option(
+        "--replay", help="SCENARIO is a session folder (or its events.jsonl) of --out: "
+        "show that session again, read-only, with a scrubber, for debriefing.")] = False,
     verbose: VerboseOpt = 0,
 ) -> None:
     """Serve the operator console: the plan controller live, in the browser.
@@ -434,6 +437,9 @@ def serve(
     """
     from hrcplan.serve import Address, Robots, bind
 
+    if replay:
+        _replay_console(scenario, host, port, allow_host or [], verbose)
+        return
     with reported(verbose=verbose):
         if robot not in {r.value for r in Robots}:
             raise InputError(f"--robot: {robot!r} is not one of simulated, bridge")
@@ -468,6 +474,29 @@ def _console_world(scenario: Path, state: Path | None, settings: Settings,
     controller = Journaled(loaded, chosen if session is None else Recorded(chosen, session),
                            settings, clock=OperatorClock(time_scale))
     return ConsoleWorld(controller, robots, untrusted_note, session)
+
+
+def _replay_console(folder: Path, host: str, port: int, names: list[str], verbose: int
+                    ) -> None:
+    """``serve --replay``: a saved session in the console, read-only, until Ctrl-C."""
+    from hrcplan.consoleapp import load_replay
+    from hrcplan.serve import Address, bind
+    from hrcplan.serve import serve as serve_console
+
+    with reported(verbose=verbose):
+        replay, warning = load_replay(folder, untrusted_note)
+        if warning is not None:
+            untrusted_note(warning)
+        sock = bind(Address(host, port))
+
+        def started(address: Address) -> None:
+            console().print(f"hrcplan console, replaying {folder}: {address.url()}  "
+                            "(read-only; Ctrl-C stops it)", soft_wrap=True)
+
+        try:
+            serve_console(replay, sock, host, started, names)
+        except KeyboardInterrupt:
+            raise typer.Exit(130) from None
 
 
 def _serve_console(world: ConsoleWorld, sock: socket.socket, where: tuple[str, list[str]]

@@ -58,6 +58,7 @@ from hrcplan.messages import (
     Outcome,
     Plan,
     Reason,
+    Replan,
     State,
     Stop,
     Waiting,
@@ -295,7 +296,20 @@ class Controller:
         elif isinstance(event, Advance):
             self.time = event.time
             self._act(out)
+        elif isinstance(event, Replan):
+            self._asked(event, event.time, out)
         return out
+
+    def _asked(self, event: Replan, time: float, out: list[Command]) -> None:
+        """The world asks for a replan: due now, made at the next safe point (once no
+        action is running), as a state change's is."""
+        if not self.plans:
+            raise Rejected("replan: there is no plan yet; the first one is made at the start")
+        if self.pending is not None:
+            raise Rejected(f"replan: a replan is already due ({self.pending[1]}); it is made "
+                           "once no action is running")
+        self.time = time
+        self._due(Reason.REQUESTED, event.why or "the world asked for a replan", out)
 
     def stop(self, why: str, out: list[Command]) -> None:
         """End the run now, as a failure: the world stopped, closed or was interrupted."""

@@ -99,6 +99,8 @@ class Reason(str, Enum):
     STATE_CHANGE = "state-change"
     WORLD_CHANGE = "world-change"
     FAILURE = "failure"
+    REQUESTED = "requested"
+    """The world asked for it (``replan``: the operator's Replan now)."""
 
 
 class Outcome(str, Enum):
@@ -171,7 +173,17 @@ class Stop(Message):
     why: Why | None = None
 
 
-Event = Annotated[Union[Done, State, Facts, Advance, Stop], Field(discriminator="type")]  # noqa: UP007
+class Replan(Message):
+    """Replan at the next safe point: once no action is running, as after a state change
+    (the queued actions are cancelled now); ``why`` says why (the plan's ``why``)."""
+
+    type: Literal["replan"] = "replan"
+    time: Time | None = None
+    why: Why | None = None
+
+
+Event = Annotated[Union[Done, State, Facts, Advance, Stop, Replan],  # noqa: UP007
+                  Field(discriminator="type")]
 
 
 # -- the console's operator -> the console (hrcplan serve; not for the controller) ----------
@@ -210,8 +222,44 @@ class Pending(Message):
     ids: tuple[str, ...]
 
 
-Control = Annotated[Union[Start, Pause, Resume], Field(discriminator="type")]  # noqa: UP007
-CONTROLS = frozenset({"start", "pause", "resume"})
+class Hello(Message):
+    """A client says what it is: ``bridge``, a robot bridge (the console then leaves the
+    robots' outcomes to it), or ``tab``, an operator's page (the default of a client that
+    says nothing)."""
+
+    type: Literal["hello"] = "hello"
+    role: Literal["bridge", "tab"]
+    name: Text | None = None
+
+
+class Note(Message):
+    """The operator's note, typed into the log; the console sends it on to every tab with
+    the run's time and the connection that sent it (``source``)."""
+
+    type: Literal["note"] = "note"
+    text: Annotated[Why, Field(min_length=1)]
+    time: Time | None = None
+    source: Text | None = None
+
+
+class Bridges(Message):
+    """The console to its tabs: how many robot bridges are connected, now."""
+
+    type: Literal["bridges"] = "bridges"
+    connected: int
+
+
+class Notice(Message):
+    """The console to its tabs: something the operator must know (said once), e.g. that
+    the session's journal can no longer be written."""
+
+    type: Literal["notice"] = "notice"
+    text: str
+
+
+Control = Annotated[Union[Start, Pause, Resume, Hello, Note],  # noqa: UP007
+                    Field(discriminator="type")]
+CONTROLS = frozenset({"start", "pause", "resume", "hello", "note"})
 
 
 # -- controller -> world ----------------------------------------------------------

@@ -14,11 +14,15 @@ shows the same run. A message the controller cannot use is answered, to its
 sender only, with an ``error`` naming its number on that connection. A client
 that leaves more than MAX_UNREAD messages unread is disconnected. The run
 starts when a client sends ``start`` (the operator's Start button, or a bridge);
-``pause`` and ``resume`` stop and run the clock again. It ends with the
-controller's ``end``; the server then keeps serving the page and ``/run.json``
-(the run as ``hrcplan simulate --json`` writes it) until it is stopped. With a
-session (hrcplan.session), every message the controller uses or sends, and the
-operator's start, pause and resume, go into its journal as they happen.
+``pause`` and ``resume`` stop and run the clock again; ``note`` is the operator's
+note, to every tab; ``hello`` with role ``bridge`` says a client is a robot bridge
+(every tab is told how many are connected: ``bridges``). It ends with the
+controller's ``end``; the server then keeps serving the page, ``/run.json`` (the
+run as ``hrcplan simulate --json`` writes it) and ``/log.csv`` until it is
+stopped. Every message the controller uses or sends, and the operator's controls,
+are kept (hrcplan.session.Log); with a session, in its journal as they happen. A
+journal that cannot be written is said once, on stderr and to every tab
+(``notice``); the run goes on.
 """
 
 from __future__ import annotations
@@ -37,15 +41,16 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from enum import Enum
-from importlib import resources
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from hrcplan.consoleapp import Replay, app, describe, replay_app
 from hrcplan.controller import Controller, Run
 from hrcplan.errors import HrcplanError
 from hrcplan.live import drive
 from hrcplan.messages import (
     CONTROLS,
     Advance,
+    Bridges,
     Command,
     Control,
     Dispatch,
@@ -53,7 +58,10 @@ from hrcplan.messages import (
     End,
     Error,
     Event,
+    Hello,
     Message,
+    Note,
+    Notice,
     Outcome,
     Pause,
     Pending,
@@ -65,15 +73,12 @@ from hrcplan.messages import (
     parse_event,
 )
 from hrcplan.netguard import Address as Address  # where the console listens, named here too
-from hrcplan.netguard import HostCheck, Once, guarded_http, loop_errors, own_names
+from hrcplan.netguard import Once, guarded_http, loop_errors, own_names
 from hrcplan.netguard import bind as bind
 from hrcplan.report import run_json
-from hrcplan.scenario import AgentKind, Scenario
-from hrcplan.session import COMMANDS, Journaled, Session
+from hrcplan.scenario import AgentKind
+from hrcplan.session import COMMANDS, Journaled, Log, Session
 from hrcplan.session import OperatorClock as OperatorClock  # the console's clock, named here too
-
-if TYPE_CHECKING:
-    from starlette.websockets import WebSocket
 
 MAX_MESSAGE = 64 * 1024
 """The largest WebSocket message read, in bytes (a protocol message is far smaller)."""
@@ -93,13 +98,14 @@ class Robots(str, Enum):
 
 class _Client:
     """One connection: its outgoing messages, how many messages it has sent, its name
-    in the journal (``connection N``, in the order they came), and whether it left too
-    many unread (``dropped``: it is disconnected)."""
+    in the journal (``connection N``, in the order they came), what it said it is
+    (``hello``), and whether it left too many unread (``dropped``: it is disconnected)."""
 
     def __init__(self, number: int) -> None:
         self.outbox: asyncio.Queue[str] = asyncio.Queue()
         self.lines = 0
         self.name = f"connection {number}"
+        self.role = "tab"
         self.replay = 0  # messages of the run so far, given on joining, not read yet
         self.dropped = asyncio.Event()
 
@@ -129,12 +135,16 @@ class ConsoleWorld:
         self.controller, self.robots, self.note = controller, robots, note
         self.wall: OperatorClock = controller.clock  # the driver's, and the robots'
         self.session = session
+        self.book: Log = Log() if session is None else session  # what log.csv is made of
+        if session is not None:
+            session.journal.broken = self._journal_broken
         if isinstance(controller, Journaled):  # the events as it used them, to every tab
             controller.used = self._used
         elif session is not None:
             raise ValueError("a session's controller is Journaled")
         self.instance = secrets.token_hex(6)  # a page knows a restarted server by it
         self.connections = 0
+        self.bridges = 0  # clients that said they are robot bridges, connected now
         self.scale = self.wall.scale
         scenario = controller.scenario
         self.robot_agents = {a.name for a in scenario.agents if a.kind is AgentKind.ROBOT}
@@ -176,7 +186,21 @@ class ConsoleWorld:
         return client
 
     def leave(self, client: _Client) -> None:
+        if client in self.clients and client.role == "bridge":
+            self.bridges -= 1
+            self._bridged(client, "left")
         self.clients.discard(client)
+
+    def _bridged(self, client: _Client, how: str) -> None:
+        """Every tab is told how many robot bridges are connected now."""
+        self.book.record(client.name, {"type": "bridges", "connected": self.bridges,
+                                       "why": f"a robot bridge {how}"})
+        self._publish(dump(Bridges(connected=self.bridges)))
+
+    def _journal_broken(self, why: str) -> None:
+        """The journal cannot be written (said once): on stderr, and in every tab."""
+        self.note(why)
+        self._call(self._publish, dump(Notice(text=why)))
 
     def hear(self, client: _Client, text: str) -> None:
         """One message from a client, for the controller (or an error back to it)."""
@@ -209,7 +233,8 @@ class ConsoleWorld:
                                      "are waiting for the controller; send this one again later"))
 
     def control(self, client: _Client | None, message: Control) -> None:
-        """The operator starts, pauses or resumes the run (or is told why not)."""
+        """The operator starts, pauses or resumes the run, or notes something; a client says
+        what it is (or is told why not)."""
         why = self._cannot(message)
         if why is not None:
             if client is not None:
@@ -218,9 +243,11 @@ class ConsoleWorld:
         if client is not None:
             client.lines += 1
         source = "server" if client is None else client.name
+        if isinstance(message, Hello | Note):
+            self._said(client, source, message)
+            return
         if isinstance(message, Start):
-            if self.session is not None:
-                self.session.start(source)
+            self.book.start(source)
             self.thread = threading.Thread(target=self._run, name="hrcplan-controller",
                                            daemon=True)
             self.thread.start()
@@ -232,12 +259,24 @@ class ConsoleWorld:
         if not isinstance(message, Pause):
             self.wall.resume()
         line = dump(message.model_copy(update={"time": at}))
-        if self.session is not None:
-            self.session.record(source, json.loads(line))
+        self.book.record(source, json.loads(line))
         self._publish(line)  # the controller's timers wake early after a pause, never late
+
+    def _said(self, client: _Client | None, source: str, message: Hello | Note) -> None:
+        """A note, to every tab with the run's time and its sender; or a client's hello."""
+        if isinstance(message, Note):
+            line = dump(message.model_copy(update={"time": self.now(), "source": source}))
+            self.book.record(source, json.loads(line))
+            self._publish(line)
+        elif client is not None and message.role != client.role:
+            client.role = message.role
+            self.bridges += 1 if message.role == "bridge" else -1
+            self._bridged(client, "connected" if message.role == "bridge" else "left")
 
     def _cannot(self, message: Control) -> str | None:
         """Why ``message`` cannot be done now (None: it can)."""
+        if isinstance(message, Hello | Note):
+            return None  # at any time, even after the end: a debriefing note
         if isinstance(message, Start):
             return None if self.thread is None else "start: the run has already started"
         if self.thread is None:
@@ -345,8 +384,8 @@ class ConsoleWorld:
             self._completions.clear()
         self._tell_pending()
         line = dump(command)
-        if self.session is not None and command.type in COMMANDS:
-            self.session.record("controller", json.loads(line))
+        if command.type in COMMANDS:
+            self.book.record("controller", json.loads(line))
         self._call(self._publish, line)
 
     def _tell_pending(self) -> None:
@@ -367,17 +406,16 @@ class ConsoleWorld:
         """The controller used ``event`` (with the time it gave it): to every tab, and into
         the journal (an ``advance`` of its own clock only if it did something then)."""
         if isinstance(event, Advance):
-            if self.session is not None and not all(isinstance(c, Waiting) for c in out):
-                self.session.record("clock", json.loads(dump(event)))
+            if not all(isinstance(c, Waiting) for c in out):
+                self.book.record("clock", json.loads(dump(event)))
             return
         client = self._last[1] if self._last is not None else None
         self._last = None
         line = dump(event)
-        if self.session is not None:
-            source = client.name if client is not None else \
-                "simulated robot" if isinstance(event, Done) else "server"
-            extra = {"before": before} if isinstance(event, Stop) else {}
-            self.session.record(source, json.loads(line), **extra)
+        source = client.name if client is not None else \
+            "simulated robot" if isinstance(event, Done) else "server"
+        extra = {"before": before} if isinstance(event, Stop) else {}
+        self.book.record(source, json.loads(line), **extra)
         self._call(self._publish, line)
 
     def reject(self, why: str) -> None:
@@ -418,25 +456,15 @@ class ConsoleWorld:
 
     def info(self) -> dict[str, object]:
         """The scenario and settings the page is built from, and the run's time now."""
-        scenario: Scenario = self.controller.scenario
-        locations = list(scenario.locations)
-
-        def state(agent: str) -> dict[str, object]:
-            s = scenario.state.of(agent)
-            return {"knowledge": s.knowledge, "motivation": s.motivation,
-                    "capacity": dict(s.capacities(locations))}
-
         return {
-            "scenario": scenario.name,
+            **describe(self.controller.scenario),
             "planner": self.controller.planner.name,
             "model": self.controller.settings.model,
             "sensing": self.controller.settings.sensing.value,
             "robot": self.robots.value,
             "time_scale": self.scale,
-            "max_cost": scenario.state.max_cost,
-            "locations": locations,
-            "agents": [{"name": a.name, "kind": a.kind.value, "state": state(a.name)}
-                       for a in scenario.agents],
+            "bridges": self.bridges,
+            "replay": None,
             "started": self.thread is not None,
             "paused": self.wall.paused,
             "ended": self.controller.end is not None,
@@ -456,87 +484,19 @@ def _kind(text: str) -> object:
     return message.get("type") if isinstance(message, dict) else None
 
 
-def page() -> str:
-    return resources.files("hrcplan").joinpath("static/console.html").read_text("utf-8")
-
-
-async def _hear(websocket: WebSocket, world: ConsoleWorld, client: _Client) -> None:
-    """Hand each message of ``client``'s connection to the world, until it closes."""
-    while True:
-        message = await websocket.receive()
-        if message["type"] == "websocket.disconnect":
-            return
-        text = message.get("text")
-        if text is None:
-            try:
-                text = (message.get("bytes") or b"").decode("utf-8")
-            except UnicodeDecodeError:
-                world.refuse(client, "the message is not UTF-8 text")
-                continue
-        world.hear(client, text)
-
-
-def app(world: ConsoleWorld, names: frozenset[str]) -> Any:
-    """The console's ASGI application: ``/``, ``/api/console``, ``/run.json``, ``/ws``,
-    for requests to ``names`` only (hrcplan.netguard)."""
-    from starlette.applications import Starlette
-    from starlette.middleware import Middleware
-    from starlette.requests import Request
-    from starlette.responses import HTMLResponse, JSONResponse, Response
-    from starlette.routing import Route, WebSocketRoute
-    from starlette.websockets import WebSocketDisconnect
-
-    html = page()
-
-    async def index(request: Request) -> Response:
-        return HTMLResponse(html, headers={"Cache-Control": "no-store"})
-
-    async def console(request: Request) -> Response:
-        return JSONResponse(world.info(), headers={"Cache-Control": "no-store"})
-
-    async def run(request: Request) -> Response:
-        return JSONResponse(world.snapshot(), headers={"Cache-Control": "no-store"})
-
-    async def ws(websocket: WebSocket) -> None:
-        await websocket.accept()  # its Host and Origin checked (hrcplan.netguard)
-        client = world.join()
-
-        async def forward() -> None:
-            try:
-                while True:
-                    await websocket.send_text(await client.next())
-            except Exception:  # the connection is gone: the receiving loop below ends it
-                return
-
-        tasks = (asyncio.create_task(forward()), asyncio.create_task(client.dropped.wait()),
-                 hearing := asyncio.create_task(_hear(websocket, world, client)))
-        try:
-            # Dropped, it is left without a closing handshake: a peer that does not read
-            # would not take one (hrcplan.netguard cuts the connection).
-            await asyncio.wait(tasks[1:], return_when=asyncio.FIRST_COMPLETED)
-            if hearing.done():
-                with contextlib.suppress(WebSocketDisconnect):
-                    hearing.result()
-        finally:
-            world.leave(client)
-            for task in tasks:
-                task.cancel()
-
-    return Starlette(
-        routes=[Route("/", index), Route("/api/console", console), Route("/run.json", run),
-                WebSocketRoute("/ws", ws)],
-        middleware=[Middleware(HostCheck, names=names)],
-    )
-
-
-def serve(world: ConsoleWorld, sock: socket.socket, host: str,
+def serve(world: ConsoleWorld | Replay, sock: socket.socket, host: str,
           started: Callable[[Address], None], allowed: Iterable[str] = ()) -> None:
     """Serve the console on ``sock`` (listening on ``host``) until interrupted, to this
-    machine's names and ``allowed``; the run is stopped on the way out."""
+    machine's names and ``allowed``: a live run (stopped on the way out), or a saved
+    session's replay."""
     import uvicorn
 
     port = sock.getsockname()[1]
-    config = uvicorn.Config(app(world, own_names(host, allowed)), log_level="warning",
+    names = own_names(host, allowed)
+    live = world if isinstance(world, ConsoleWorld) else None
+    note = world.note
+    application = replay_app(world, names) if live is None else app(world, names)
+    config = uvicorn.Config(application, log_level="warning",
                             lifespan="off", http=guarded_http(), ws="websockets-sansio",
                             ws_max_size=MAX_MESSAGE, access_log=False,
                             timeout_keep_alive=5)
@@ -544,7 +504,7 @@ def serve(world: ConsoleWorld, sock: socket.socket, host: str,
     server = uvicorn.Server(config)
 
     async def main() -> None:
-        asyncio.get_running_loop().set_exception_handler(loop_errors(world.note))
+        asyncio.get_running_loop().set_exception_handler(loop_errors(note))
         await server.serve(sockets=[sock])
 
     hung_up: list[int] = []
@@ -560,7 +520,8 @@ def serve(world: ConsoleWorld, sock: socket.socket, host: str,
     finally:
         if previous is not None:
             signal.signal(signal.SIGHUP, previous)
-        world.stop("the console server stopped", wait_s=5.0)
+        if live is not None:
+            live.stop("the console server stopped", wait_s=5.0)
         sock.close()
     if hung_up:  # stopped as SIGTERM stops it; now the program's own SIGHUP handling
         signal.raise_signal(signal.SIGHUP)

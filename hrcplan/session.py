@@ -15,19 +15,25 @@ is killed keeps everything up to its last line:
   answer (``planned``), and the operator's ``start``, ``pause``, ``resume``; each
   with the wall-clock time it was written (``wall``) and who sent it (``source``).
 
-run.json is written at the end. A session whose server died before it has none:
-the next ``hrcplan serve --out DIR`` rebuilds it (``rebuild``) by replaying the
-journal through the controller, with the journaled planner answers in place of
-the planner, and checks that the controller says again exactly what it said.
+run.json and log.csv (hrcplan.sessionlog) are written at the end. A session whose
+server died before it has none: the next ``hrcplan serve --out DIR`` rebuilds them
+(``rebuild``) by replaying the journal through the controller, with the journaled
+planner answers in place of the planner, and checks that the controller says again
+exactly what it said.
+
+A journal that cannot be written (the disk full, the folder removed) does not end
+the run: it says so once (``Journal.broken``) and writes no more; the session keeps
+every entry in memory too, and at the end writes the journal again, whole, with
+run.json and log.csv (making the folder again if it was removed).
 """
 
 from __future__ import annotations
 
 import contextlib
-import datetime
 import hashlib
 import json
 import math
+import os
 import threading
 import time
 from collections import deque
@@ -46,6 +52,7 @@ from hrcplan.pipeline import Found, Planner, PlanRequest, PlanResult, PlanStatus
 from hrcplan.plan import Plan, PlanAction
 from hrcplan.report import dumps, run_json
 from hrcplan.sensing import Sensing
+from hrcplan.sessionlog import LOG, log_csv, wall_clock
 from hrcplan.validate import Validation
 
 JOURNAL = "events.jsonl"
@@ -54,7 +61,7 @@ PREFIX = "session-"
 COMMANDS = frozenset({"plan", "dispatch", "cancel", "forecast", "end"})
 """The controller's messages a journal holds (``waiting`` is the driver's, ``error``
 goes to one tab and changes nothing)."""
-INPUTS = frozenset({"done", "state", "facts", "stop", "advance"})
+INPUTS = frozenset({"done", "state", "facts", "stop", "advance", "replan"})
 
 
 class SessionError(OutputError):
@@ -91,12 +98,6 @@ def fingerprint(scenario_file: Path, state_file: Path | None) -> str:
     if state_file is not None:
         digest.update(state_file.read_bytes())
     return digest.hexdigest()
-
-
-def wall_clock(at: float | None = None) -> str:
-    """A wall-clock time as ISO 8601 with the local offset, to the millisecond."""
-    moment = datetime.datetime.fromtimestamp(time.time() if at is None else at)
-    return moment.astimezone().isoformat(timespec="milliseconds")
 
 
 def numbered(out: Path) -> Path:
@@ -171,11 +172,16 @@ class OperatorClock(WallClock):
 
 
 class Journal:
-    """``events.jsonl``, appended to from any thread, each line flushed as written."""
+    """``events.jsonl``, appended to from any thread, each line flushed as written.
+
+    A line that cannot be written (``failure`` then says why) ends the writing: ``broken``
+    is told once, from the thread that wrote; the run goes on."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self.lock = threading.Lock()
+        self.failure: str | None = None
+        self.broken: Callable[[str], None] = lambda why: None
         try:
             self.file: IO[str] | None = path.open("a", encoding="utf-8")
         except OSError as e:
@@ -187,8 +193,22 @@ class Journal:
         with self.lock:
             if self.file is None:
                 return
-            self.file.write(line)
-            self.file.flush()  # a killed server keeps every line written so far
+            try:
+                # Removed with its folder, the file would take every line and keep none.
+                if os.fstat(self.file.fileno()).st_nlink == 0:
+                    raise OSError(f"{self.path.name} was removed (its folder too?)")
+                self.file.write(line)
+                self.file.flush()  # a killed server keeps every line written so far
+                return
+            except OSError as e:
+                self.failure = (f"{self.path}: cannot write the session's journal "
+                                f"({e.strerror or e}); the run goes on, kept in memory, and "
+                                "its journal, run.json and log.csv are written again at the "
+                                "end")
+                with contextlib.suppress(OSError):
+                    self.file.close()
+                self.file = None
+        self.broken(self.failure)
 
     def close(self) -> None:
         with self.lock:
@@ -197,23 +217,45 @@ class Journal:
                 self.file = None
 
 
-class Session:
-    """One session folder: its journal as the run happens, run.json at its end."""
+class Log:
+    """What a run said and was told, as it happened (the journal's entries), in memory."""
 
-    def __init__(self, folder: Path, header: Header) -> None:
-        self.folder, self.header = folder, header
-        self.journal = Journal(folder / JOURNAL)
-        self.journal.write(header.model_dump(mode="json"))
+    def __init__(self) -> None:
+        self.entries: list[dict[str, Any]] = []
         self.started: str | None = None
+        """When the run started: wall clock, ISO 8601 (None: not yet)."""
 
     def record(self, source: str, message: dict[str, Any], **extra: Any) -> float:
-        """One line: ``message`` as ``source`` sent it, now; its wall-clock time."""
+        """One entry: ``message`` as ``source`` sent it, now; its wall-clock time."""
         wall = round(time.time(), 3)
-        self.journal.write({"wall": wall, "source": source, "message": message, **extra})
+        entry = {"wall": wall, "source": source, "message": message, **extra}
+        self.entries.append(entry)
+        self.write(entry)
         return wall
 
     def start(self, source: str) -> None:
+        """The run starts now, as ``source`` said."""
         self.started = wall_clock(self.record(source, {"type": "start"}))
+
+    def write(self, entry: dict[str, Any]) -> None:
+        """Keep ``entry`` beyond memory (a session: in its journal)."""
+
+    def csv(self) -> str:
+        """The entries so far as log.csv (hrcplan.sessionlog)."""
+        return log_csv(list(self.entries))
+
+
+class Session(Log):
+    """One session folder: its journal as the run happens, run.json and log.csv at its end."""
+
+    def __init__(self, folder: Path, header: Header) -> None:
+        super().__init__()
+        self.folder, self.header = folder, header
+        self.journal = Journal(folder / JOURNAL)
+        self.journal.write(header.model_dump(mode="json"))
+
+    def write(self, entry: dict[str, Any]) -> None:
+        self.journal.write(entry)
 
     def meta(self) -> dict[str, object]:
         """What run.json says of the session (``session``)."""
@@ -227,14 +269,23 @@ class Session:
         """
         self.journal.close()
         if run is None and self.started is None:
-            (self.folder / JOURNAL).unlink(missing_ok=True)
             with contextlib.suppress(OSError):  # a planner's files, or the user's: kept
+                (self.folder / JOURNAL).unlink(missing_ok=True)
                 self.folder.rmdir()
             return f"no run was started: nothing kept in {self.folder}"
-        if run is None:
-            return (f"the run did not end: {self.folder / JOURNAL} is kept; the next "
-                    f"hrcplan serve --out {self.folder.parent} rebuilds {RUN} from it")
-        write_whole(self.folder / RUN, dumps({**run_json(run), "session": self.meta()}) + "\n")
+        try:
+            if self.journal.failure is not None:  # written again whole, from memory
+                lines = [self.header.model_dump(mode="json"), *self.entries]
+                write_whole(self.folder / JOURNAL, "".join(
+                    json.dumps(e, ensure_ascii=False, allow_nan=False) + "\n" for e in lines))
+            if run is None:
+                return (f"the run did not end: {self.folder / JOURNAL} is kept; the next "
+                        f"hrcplan serve --out {self.folder.parent} rebuilds {RUN} from it")
+            write_whole(self.folder / RUN,
+                        dumps({**run_json(run), "session": self.meta()}) + "\n")
+            write_whole(self.folder / LOG, self.csv())
+        except (OutputError, OSError) as e:
+            return f"the session could not be kept: {e}"
         return f"the session is kept in {self.folder}"
 
 
@@ -355,7 +406,8 @@ class _ReplayClock(OperatorClock):
         return self.plan_times[made] if made < len(self.plan_times) else self.controller.time
 
 
-def _header(journal: Path, lines: list[tuple[int, dict[str, Any]]]) -> Header:
+def session_header(journal: Path, lines: list[tuple[int, dict[str, Any]]]) -> Header:
+    """The journal's first line (``lines``: the journal's, numbered)."""
     if not lines:
         raise SessionError(f"{journal}: empty: nothing to rebuild")
     try:
@@ -395,11 +447,11 @@ def _replaying(header: Header, lines: list[tuple[int, dict[str, Any]]], journal:
 
 
 def rebuild(folder: Path) -> Path:
-    """Write ``folder``'s run.json from its journal; SessionError if the journal cannot be
-    read, or the controller, replaying it, says something else than it says."""
+    """Write ``folder``'s run.json and log.csv from its journal; SessionError if the journal
+    cannot be read, or the controller, replaying it, says something else than it says."""
     journal = folder / JOURNAL
     lines = list(entries(journal))
-    header = _header(journal, lines)
+    header = session_header(journal, lines)
     try:
         controller = _replaying(header, lines[1:], journal)
         _replay(controller, lines[1:], journal)
@@ -413,6 +465,7 @@ def rebuild(folder: Path) -> Path:
     path = folder / RUN
     write_whole(path, dumps({**run_json(controller.result()),
                              "session": meta(header, started, rebuilt=True)}) + "\n")
+    write_whole(folder / LOG, log_csv(entry for _, entry in lines[1:]))
     return path
 
 
