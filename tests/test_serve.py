@@ -411,3 +411,59 @@ def test_the_console_fails_the_robot_on_a_slow_chef_by_the_timetable() -> None:
     chop = next(a["id"] for a in seen[0]["actions"] if a["name"] == "chop" and
                 a["args"][1] == "carrot")
     assert seen[-1]["ids"] == [chop], "every tab is told"
+
+
+def test_replan_now_a_bridge_that_says_hello_notes_and_the_log_csv(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    with served("--robot", "bridge", "--time-scale", "200", "--out", out) as server, \
+            connect(server.ws) as tab, connect(server.ws) as bridge:
+        assert server.get("/api/console")["bridges"] == 0
+        bridge.send(json.dumps({"type": "hello", "role": "bridge"}))
+        assert receive(tab, "bridges")[-1] == {"type": "bridges", "connected": 1}
+        assert server.get("/api/console")["bridges"] == 1
+        tab.send(START)
+        seen = receive(bridge, "dispatch", accept=lambda m: m["agent"] == "human")
+        tab.send(json.dumps({"type": "replan", "why": "the participant asked to swap"}))
+        tab.send(json.dumps({"type": "replan"}))
+        assert "already due" in receive(tab, "error")[-1]["error"]
+        seen += receive(bridge, "cancel")
+        assert seen[-1]["why"] == "the participant asked to swap"
+        for running in (m for m in seen if m["type"] == "dispatch"):  # done: then the replan
+            bridge.send(json.dumps({"type": "done", "id": running["id"], "outcome": "succeeded"}))
+        tab.send(json.dumps({"type": "note", "text": "P07 asks a question"}))
+        note = receive(bridge, "note")[-1]
+        assert note["source"] == "connection 1" and note["text"] == "P07 asks a question"
+        seen = complete(bridge, {"robot", "human"})
+        plans = [m for m in seen if m["type"] == "plan"]
+        assert plans[0]["reason"] == "requested", "replanned once the running actions ended"
+        assert seen[-1]["success"] is True
+        log = server.get("/log.csv")
+    bridge_left = [line for line in log.splitlines() if ",bridges," in line]
+    assert bridge_left and "connection 2" in bridge_left[0]
+    assert ",connection 1,note,P07 asks a question" in log
+    assert ",connection 1,replan," in log
+    folder = out / "session-001"
+    kept = (folder / "log.csv").read_text("utf-8")
+    assert kept.splitlines()[0] == "wall_clock,run_time,source,type,summary"
+    assert kept.count("\n") >= log.count("\n"), "the bridge's leaving is kept too"
+    run = json.loads((folder / "run.json").read_text("utf-8"))
+    assert [p["reason"] for p in run["plans"]] == ["initial", "requested"]
+    # The journal has the replan: a rebuild makes the same run.
+    from hrcplan.session import rebuild
+
+    (folder / "run.json").rename(tmp_path / "kept.json")
+    rebuild(folder)
+    again = json.loads((folder / "run.json").read_text("utf-8"))
+    assert again["plans"] == run["plans"] and again["actions"] == run["actions"]
+
+    # The session again, read-only: what its tabs were sent, its run.json, its log.
+    with served("--replay", scenario=folder) as replay:
+        info = replay.get("/api/console")
+        assert info["replay"] == {"run": True} and info["agents"][0]["name"] == "robot"
+        played = replay.get("/api/replay")
+        kinds = [e["message"]["type"] for e in played]
+        assert kinds[:2] == ["bridges", "start"] and {"note", "replan", "end"} <= set(kinds)
+        assert "planned" not in kinds and "advance" not in kinds
+        assert replay.get("/run.json") == again
+        with pytest.raises((InvalidStatus, OSError)):
+            connect(replay.ws, open_timeout=5)
