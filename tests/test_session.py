@@ -3,7 +3,9 @@ written as the run happens, run.json rebuilt from it after the server was killed
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import shutil
 import signal
 import time
@@ -13,7 +15,7 @@ from typing import Any
 import pytest
 from websockets.sync.client import connect
 
-from hrcplan.session import JOURNAL, SessionError, rebuild
+from hrcplan.session import JOURNAL, Journal, SessionError, rebuild
 from tests.test_serve import START, complete, receive, served
 
 
@@ -116,3 +118,56 @@ def test_a_finished_session_rebuilds_to_the_same_run_json(tmp_path: Path) -> Non
     (copy / JOURNAL).write_text("\n".join([header, *map(json.dumps, lines)]) + "\n", "utf-8")
     with pytest.raises(SessionError, match=r"line \d+: the replayed controller says"):
         rebuild(copy)
+
+
+def test_a_journal_that_cannot_be_written_does_not_end_the_run(tmp_path: Path) -> None:
+    """The folder removed mid-run: every tab and stderr are told once, the run goes on, and
+    at its end the journal, run.json and log.csv are written again, whole."""
+    out = tmp_path / "out"
+    folder = out / "session-001"
+    with served("--time-scale", "20", "--out", out) as server, connect(server.ws) as ws:
+        ws.send(START)
+        receive(ws, "dispatch", accept=lambda m: m["agent"] == "human")
+        shutil.rmtree(folder)
+        ws.send(json.dumps({"type": "note", "text": "after the folder went"}))
+        notice = receive(ws, "notice")[-1]
+        assert "cannot write the session's journal" in notice["text"]
+        ws.send(json.dumps({"type": "state", "agent": "human", "motivation": 3}))
+        receive(ws, "state")
+        ws.send(json.dumps({"type": "stop", "why": "enough"}))
+        receive(ws, "end")
+        with connect(server.ws) as late:  # a tab that comes later is told too
+            assert [m for m in receive(late, "end") if m["type"] == "notice"]
+    assert server.stderr.count("cannot write the session's journal") == 1, server.stderr
+    run = json.loads((folder / "run.json").read_text("utf-8"))
+    assert "enough" in run["ended"]
+    kinds = [line["message"]["type"] for line in _journal(folder)[1:]]
+    assert kinds[0] == "start" and {"note", "state", "stop", "end"} <= set(kinds)
+    assert "after the folder went" in (folder / "log.csv").read_text("utf-8")
+
+
+def test_a_full_disk_is_said_once(tmp_path: Path) -> None:
+    """A stand-in file that fails as a full disk does (no real one on demand)."""
+    journal = Journal(tmp_path / JOURNAL)
+    told: list[str] = []
+    journal.broken = told.append
+
+    real = journal.file
+    assert real is not None
+
+    class Full:
+        def fileno(self) -> int:
+            return real.fileno()
+
+        def write(self, text: str) -> int:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+        def close(self) -> None:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    journal.file = Full()  # type: ignore[assignment]
+    journal.write({"n": 1})
+    journal.write({"n": 2})
+    assert len(told) == 1 and "No space left on device" in told[0]
+    assert journal.failure == told[0] and journal.file is None
+    real.close()
