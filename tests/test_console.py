@@ -67,9 +67,9 @@ CONTRAST = """() => [...document.querySelectorAll("g.bar")]
 """Each labelled bar's status and the contrast of its label against its fill (WCAG's)."""
 
 
-def test_slider_and_failed_button_make_replans(browser: Browser,
+def test_slider_and_failed_button_make_replans(browser: Browser, tmp_path: Path,
                                                request: pytest.FixtureRequest) -> None:
-    with served("--time-scale", str(SCALE)) as server:
+    with served("--time-scale", str(SCALE), "--out", tmp_path) as server:
         page = _open(browser, server.url)
         bars = page.locator("g.bar")
         expect(page.locator("#status")).to_have_text("not started: press Start")
@@ -165,6 +165,22 @@ def test_slider_and_failed_button_make_replans(browser: Browser,
         href = page.locator("#download").get_attribute("href")
         assert href == "/run.json"
         assert page.problems == [] and other.problems == []  # type: ignore[attr-defined]
+    # Debriefing: the session again, read-only, with a scrubber.
+    with served("--replay", scenario=tmp_path / "session-001") as replay:
+        view = _open(browser, replay.url)
+        expect(view.locator("#status")).to_have_text("replay, read-only · ended: success")
+        expect(view.locator("g.replan")).to_have_count(run["replans"])
+        for control in ("#start", "#stop", "#replan", "#note-text"):
+            expect(view.locator(control)).to_be_disabled()
+        expect(view.locator("#server-banner")).to_be_hidden()
+        scrub = view.locator("#scrub")
+        scrub.fill("3")  # the start, plan 0 and its first dispatch
+        expect(view.locator("#scrub-at")).to_contain_text("message 3 of")
+        expect(view.locator("g.replan")).to_have_count(0)
+        expect(view.locator("g.bar[data-status=running]")).to_have_count(1)
+        view.locator("#replay-on").click()
+        expect(view.locator("g.bar[data-status=running]")).to_have_count(2)
+        assert view.problems == []  # type: ignore[attr-defined]
 
 
 def test_keys_undo_pause_a_narrow_page_and_a_server_that_stops(browser: Browser) -> None:
@@ -224,6 +240,17 @@ def test_keys_undo_pause_a_narrow_page_and_a_server_that_stops(browser: Browser)
         expect(page.locator("#holds")).to_contain_text("facts: +(at blue mars)")
         _send_now(page)
         expect(page.locator("#log li.error").last).to_contain_text("'mars' is not an agent")
+        # Replan now is held like the rest; a note goes at once, to the log and log.csv.
+        page.keyboard.press("r")
+        expect(page.locator("#holds")).to_contain_text("replan now")
+        page.keyboard.press("u")
+        expect(page.locator("#holds")).to_be_hidden()
+        page.keyboard.press("n")
+        page.keyboard.type("P07 asks where the box goes")
+        page.keyboard.press("Enter")
+        expect(page.locator("#log li.note")).to_contain_text(["P07 asks where the box goes"])
+        with urllib.request.urlopen(server.url + "log.csv", timeout=10) as response:
+            assert ",note,P07 asks where the box goes" in response.read().decode("utf-8")
         page.once("dialog", lambda dialog: dialog.accept())
         page.locator("#stop").click()
         expect(page.locator("#status")).to_have_text("ended: failure")
