@@ -495,7 +495,8 @@ def serve(world: ConsoleWorld | Replay, sock: socket.socket, host: str,
     names = own_names(host, allowed)
     live = world if isinstance(world, ConsoleWorld) else None
     note = world.note
-    application = replay_app(world, names) if live is None else app(world, names)
+    application = app(world, names) if isinstance(world, ConsoleWorld) else \
+        replay_app(world, names)
     config = uvicorn.Config(application, log_level="warning",
                             lifespan="off", http=guarded_http(), ws="websockets-sansio",
                             ws_max_size=MAX_MESSAGE, access_log=False,

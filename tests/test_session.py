@@ -154,10 +154,11 @@ def test_a_full_disk_is_said_once(tmp_path: Path) -> None:
 
     real = journal.file
     assert real is not None
+    descriptor = real.fileno()
 
     class Full:
         def fileno(self) -> int:
-            return real.fileno()
+            return descriptor
 
         def write(self, text: str) -> int:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
