@@ -18,7 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from hrcplan.netguard import HostCheck
 from hrcplan.scenario import Scenario
@@ -29,7 +29,28 @@ if TYPE_CHECKING:
     from starlette.responses import Response
     from starlette.websockets import WebSocket
 
-    from hrcplan.serve import ConsoleWorld, _Client
+    from hrcplan.session import Log
+
+
+class Client(Protocol):
+    """One connection to a live console, as its application sees it."""
+
+    dropped: asyncio.Event  # set: it is disconnected (it left too many messages unread)
+
+    async def next(self) -> str: ...
+
+
+class Live(Protocol):
+    """A live console (hrcplan.serve.ConsoleWorld), as its application sees it."""
+
+    book: Log  # what log.csv is made of
+
+    def join(self) -> Any: ...
+    def leave(self, client: Any) -> None: ...
+    def hear(self, client: Any, text: str) -> None: ...
+    def refuse(self, client: Any, why: str) -> None: ...
+    def info(self) -> dict[str, object]: ...
+    def snapshot(self) -> dict[str, object]: ...
 
 
 def describe(scenario: Scenario) -> dict[str, object]:
@@ -59,7 +80,7 @@ def page() -> str:
     return resources.files("hrcplan").joinpath("static/console.html").read_text("utf-8")
 
 
-async def _hear(websocket: WebSocket, world: ConsoleWorld, client: _Client) -> None:
+async def _hear(websocket: WebSocket, world: Live, client: Client) -> None:
     """Hand each message of ``client``'s connection to the world, until it closes."""
     while True:
         message = await websocket.receive()
@@ -75,7 +96,7 @@ async def _hear(websocket: WebSocket, world: ConsoleWorld, client: _Client) -> N
         world.hear(client, text)
 
 
-def app(world: ConsoleWorld, names: frozenset[str]) -> Any:
+def app(world: Live, names: frozenset[str]) -> Any:
     """The console's ASGI application: ``/``, ``/api/console``, ``/run.json``, ``/log.csv``,
     ``/ws``, for requests to ``names`` only (hrcplan.netguard)."""
     from starlette.applications import Starlette
@@ -101,7 +122,7 @@ def app(world: ConsoleWorld, names: frozenset[str]) -> Any:
 
     async def ws(websocket: WebSocket) -> None:
         await websocket.accept()  # its Host and Origin checked (hrcplan.netguard)
-        client = world.join()
+        client: Client = world.join()
 
         async def forward() -> None:
             try:
