@@ -15,9 +15,18 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(COMPILE)
 	touch $@
 
+# hrcplan's bytecode, compiled here because an editable install has none and an environment
+# with PYTHONDONTWRITEBYTECODE set never writes it: each start would compile some forty
+# modules (about 50 ms). checked-hash: Python checks each file's hash of its source before
+# using it, so an edited module is compiled afresh, never read stale (a time stamp, kept to
+# the second, misses an edit of the same size in the same second; -f replaces such files).
+COMPILE = $(BIN)/python -m compileall -q -f --invalidation-mode checked-hash hrcplan
+
 install: $(STAMP) ## Create .venv and install hrcplan, its planners and VAL
+	@$(COMPILE)
 
 demo: $(STAMP) ## The paper's example (Fig. 4) simulated with the model, then without it
 	$(BIN)/hrcplan simulate problems/paper.yaml --timeline problems/timelines/paper-distracted.yaml --seed 1

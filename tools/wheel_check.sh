@@ -24,6 +24,15 @@ step "install $(basename "$wheel") into a fresh virtual environment"
 "$python" -m venv "$work/venv"
 "$work/venv/bin/python" -m pip install --quiet "$wheel"
 
+step "hrcplan's modules are installed compiled (pip compiles a wheel's files by default)"
+"$work/venv/bin/python" -c '
+import importlib.util, pathlib, sys
+import hrcplan
+root = pathlib.Path(hrcplan.__file__).parent
+missing = [str(p.relative_to(root)) for p in sorted(root.rglob("*.py"))
+           if not pathlib.Path(importlib.util.cache_from_source(str(p))).is_file()]
+sys.exit(f"modules installed without bytecode: {missing}" if missing else None)'
+
 mkdir "$work/empty"
 cd "$work/empty"
 run() {
