@@ -445,12 +445,32 @@ class Cached(Around):
         return result
 
     def _hit(self, key: str, request: PlanRequest) -> PlanResult | None:
-        if (hit := self.cache.get(key)) is None:
-            return None
+        where = (self.cache.directory, key)
+        if (result := _HITS.get(where)) is None:
+            if (hit := self.cache.get(key)) is None:
+                return None
+            result = PlanResult(PlanStatus.SOLVED, hit.planner, request.problem(),
+                                hit.planner_time_s,
+                                Found(hit.plan, Validation(hit.value, "(from the plan cache)")),
+                                stopped_at_limit=hit.stopped_at_limit)
+            with _KEEPING_HITS:
+                if len(_HITS) >= HITS_KEPT:
+                    del _HITS[next(iter(_HITS))]  # the oldest
+                _HITS[where] = result
         log.info("%s: a plan from the cache (%s)", self.name, key[:12])
-        return PlanResult(PlanStatus.SOLVED, hit.planner, request.problem(), hit.planner_time_s,
-                          Found(hit.plan, Validation(hit.value, "(from the plan cache)")),
-                          stopped_at_limit=hit.stopped_at_limit)
+        return result
+
+
+HITS_KEPT = 1024
+_HITS: dict[tuple[Path, str], PlanResult] = {}
+"""The results of the last HITS_KEPT cache entries this process read and verified, by
+cache directory and key: a sweep worker meets the same requests run after run, and
+reading, verifying and decoding an entry, and rendering its problem again, took a
+third of a warm run. A key is all that the answer depends on (Planner.key), its
+stated problem too, so a kept result is what reading the entry again would give; only
+entries read are kept (one just written is read back first, as before)."""
+_KEEPING_HITS = threading.Lock()
+"""Held while _HITS changes: Dask's threads share it."""
 
 
 @dataclass(frozen=True)
