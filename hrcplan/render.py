@@ -64,8 +64,9 @@ def pddl_number(value: float) -> str:
 @cache
 def _environment(directory: Path) -> jinja2.Environment:
     """The templates of one domain directory, kept for the process: Jinja compiles each
-    template once and recompiles it only when its file changes. They render in
-    hrcplan.sandbox's environment: confined to the directory, every value bounded."""
+    template once; render_problem reads them all again when one's file changes. They
+    render in hrcplan.sandbox's environment: confined to the directory, every value
+    bounded."""
     import jinja2  # imported here: commands that render nothing need not load it
 
     from hrcplan.sandbox import ConfinedLoader, Sandbox
@@ -76,6 +77,7 @@ def _environment(directory: Path) -> jinja2.Environment:
         keep_trailing_newline=True,
         autoescape=False,  # PDDL, not HTML
         bytecode_cache=_compiled_cache(),
+        auto_reload=False,  # render_problem checks the files, once a problem
     )
     # Unchecked: hrcplan's own filter, a number's short text (and the one a problem calls
     # most often).
@@ -134,24 +136,26 @@ def render_problem(
 
     facts = frozenset(scenario.initial_facts(domain.roles) if facts is None else facts)
     state = scenario.state if state is None else state
-    template_path = domain.directory / domain.template_name
     environment = _environment(domain.directory)
-    with _template_errors(template_path):
-        template = environment.get_template(domain.template_name)
     assert environment.cache is not None  # Jinja keeps the templates it has read
     if not all(t.is_up_to_date for t in environment.cache.values()):
+        # A file changed: every template is read again, and a template read again is a
+        # new key, for every domain of the directory.
         with _KEEPING:
+            environment.cache.clear()
             domain._rendered.clear()
+    with _template_errors(domain):
+        template = environment.get_template(domain.template_name)
     key = (template, scenario, facts, state, classical)
     if (text := domain._rendered.get(key)) is None:
         variables = _variables(scenario, domain, facts, state, classical)
         pieces: list[str] = []
         size = 0
-        with _template_errors(template_path), Deadline():
+        with _template_errors(domain), Deadline():
             for piece in template.generate(**variables):
                 size += len(piece)
                 if size > MAX_PROBLEM_CHARS:
-                    raise DomainError(f"{template_path}: renders more than "
+                    raise DomainError(f"{_template_path(domain)}: renders more than "
                                       f"{MAX_PROBLEM_CHARS // 2**20} MiB; check its loops")
                 pieces.append(piece)
         text = "".join(pieces)
@@ -229,9 +233,14 @@ def _check_classical_range(scenario: Scenario, domain: Domain) -> None:
         domain._classical_ranges.add((top, scenario.base_cost, scenario.time_weight))
 
 
+def _template_path(domain: Domain) -> Path:
+    return domain.directory / domain.template_name
+
+
 @contextlib.contextmanager
-def _template_errors(template_path: Path) -> Iterator[None]:
-    """A template's failures as one DomainError that names it."""
+def _template_errors(domain: Domain) -> Iterator[None]:
+    """A failure of ``domain``'s template as one DomainError that names it (its path made
+    only then: a warm sweep renders thousands of problems from memory)."""
     import jinja2
 
     try:
@@ -239,13 +248,14 @@ def _template_errors(template_path: Path) -> Iterator[None]:
     except jinja2.TemplateError as e:
         line = getattr(e, "lineno", None)
         where = f"line {line}: " if line else ""
-        raise DomainError(f"{template_path}: {where}{str(e)[:200]}") from None
+        raise DomainError(f"{_template_path(domain)}: {where}{str(e)[:200]}") from None
     except UnicodeDecodeError as e:
-        raise DomainError(f"{template_path} (or a template it extends): byte {e.start + 1} "
-                          "is not UTF-8 text; save it as UTF-8") from None
+        raise DomainError(f"{_template_path(domain)} (or a template it extends): byte "
+                          f"{e.start + 1} is not UTF-8 text; save it as UTF-8") from None
     except RecursionError:
-        raise DomainError(f"{template_path}: the template recurses without end") from None
+        raise DomainError(f"{_template_path(domain)}: the template recurses without end"
+                          ) from None
     except (ArithmeticError, TypeError, ValueError, LookupError, AttributeError) as e:
         # Runtime errors inside the template ({{ 1/0 }}, a filter on the wrong value).
-        raise DomainError(f"{template_path}: the template failed: "
+        raise DomainError(f"{_template_path(domain)}: the template failed: "
                           f"{type(e).__name__}: {str(e)[:200]}") from None
