@@ -139,6 +139,10 @@ class PlanResult:
     planner: str
     problem: str
     planner_time_s: float = 0.0
+    """The time the answer waited on planner runs (wall clock, VAL's runs not counted): a
+    portfolio's variants' times, a variant without a plan's too, added when they ran one
+    after another, the longest when they ran at once (each run's own is in ``runs``).
+    For a plan from the plan cache, the time it took when it was solved."""
     found: Found | None = None
     error: HrcplanError | None = None
     stopped_at_limit: bool = False
@@ -294,7 +298,8 @@ class Portfolio:
 
     def solve(self, request: PlanRequest) -> PlanResult:
         variants = self._variants(request)
-        results = iter(self._solved_at_once(variants) if self.at_once and len(variants) > 1
+        together = self.at_once and len(variants) > 1
+        results = iter(self._solved_at_once(variants) if together
                        else (self.planner.solve(variant) for _, variant in variants))
         best = next(results)
         if best.found is None:
@@ -306,10 +311,12 @@ class Portfolio:
             if result.status is PlanStatus.REFUSED:
                 return replace(result, planner=f"{self.name}/{result.planner}",
                                runs=tuple(runs))
+            # The time waited on planners: variants run at once overlap, in turn add up.
+            spent = max(spent, result.planner_time_s) if together \
+                else spent + result.planner_time_s
             if result.found is None:
                 complete = False
                 continue
-            spent += result.planner_time_s
             try:
                 verdict = stated_value(request.domain.text(False), best.problem, result)
             except (InvalidPlan, PlannerTimeout):

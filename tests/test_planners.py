@@ -275,3 +275,6 @@ def test_a_portfolio_at_once_chooses_as_one_at_a_time(motivation: float) -> None
         (in_turn.plan, in_turn.cost, in_turn.planner, in_turn.problem)
     assert [a.where for a in at_once.runs] == [a.where for a in in_turn.runs] == \
         ["", "time-x10"]
+    # The planner time is what the answer waited on: runs at once overlap, in turn add up.
+    assert at_once.planner_time_s == max(a.run.wall_time_s for a in at_once.runs)
+    assert in_turn.planner_time_s == sum(a.run.wall_time_s for a in in_turn.runs)
