@@ -21,7 +21,8 @@ own filled by a first run.
 
 The before tree runs as `python -c` with the tree first on sys.path (the console
 script always loads the installed tree); row 1 shows that launcher for the after
-tree too. The live replan's goal is bench/live_replan.py's.
+tree too, and for a copy of its hrcplan without the bytecode make install compiles.
+The live replan's goal is bench/live_replan.py's.
 
     python bench/compare.py [--repeat 10] [--before 65be8fe] [--rows 1,2,3,4,5,6]
                             [--runs 200]
@@ -35,6 +36,7 @@ import io
 import itertools
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -251,24 +253,28 @@ def plan_row(run: Runner, trees: dict[str, Path], scratch: Path, repeat: int) ->
     kairos_alone(run, scratch / "kairos")
     floor = [sys.executable, "-c", floor_script(scratch / "kairos")]
     plan = ["plan", PAPER, *KAIROS, "--json"]
-    bytecode = {**run.env, "PYTHONPYCACHEPREFIX": str(scratch / "pycache")}
-    bytecode.pop("PYTHONDONTWRITEBYTECODE", None)
-    with_bytecode = Runner(bytecode)
-    with_bytecode.seconds([*child_command(ROOT), *plan], ROOT)  # compiles it, once
+    # This tree's hrcplan without its compiled bytecode (as an editable install had it before
+    # make install compiled it), through the launcher: compiled at every start.
+    uncompiled = scratch / "uncompiled"
+    shutil.copytree(ROOT / "hrcplan", uncompiled / "hrcplan",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    no_bytecode = Runner({**run.env, "PYTHONDONTWRITEBYTECODE": "1"})
     times = interleaved(repeat, {
         "floor": partial(run.seconds, floor, ROOT),
         **{name: partial(run.seconds, [*child_command(tree), *plan], tree)
            for name, tree in trees.items()},
         "launcher": partial(run.seconds, [sys.executable, "-c", LAUNCH.format(tree=str(ROOT)),
                                           *plan], ROOT),
-        "bytecode": partial(with_bytecode.seconds, [*child_command(ROOT), *plan], ROOT),
+        "uncompiled": partial(no_bytecode.seconds, [sys.executable, "-c",
+                                                     LAUNCH.format(tree=str(uncompiled)), *plan],
+                              ROOT),
         "portfolio": partial(run.seconds, [*child_command(ROOT), "plan", PAPER, "--json"],
                              ROOT)})
     show(1, ".venv/bin/hrcplan plan problems/paper.yaml -p kairos --json / its plain floor",
          "floor", {"before": times["floor"], "after": times["floor"]}, times)
     base = statistics.median(times["floor"])
     for name, what in (("launcher", "after, through the launcher the before tree runs with"),
-                       ("bytecode", "after, with hrcplan's bytecode cached"),
+                       ("uncompiled", "after, through the launcher, hrcplan not compiled"),
                        ("portfolio", "after, the default planner (the portfolio)")):
         print(f"   {what}: {stats(times[name])}, "
               f"{statistics.median(times[name]) / base:.2f}x the floor")
