@@ -170,8 +170,11 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
         for spec in specs:
             yield execute(spec, cache)
     else:
+        # The specs' inputs go to each worker once, at its start, rather than with every
+        # spec: pickling them with each one cost more than a run from the plan cache.
+        inputs = {s.inputs.digest: s.inputs for s in specs if s.inputs is not None}
         pool = ProcessPoolExecutor(max_workers=how.workers, initializer=_start_worker,
-                                   initargs=(os.getpid(),))
+                                   initargs=(os.getpid(), tuple(inputs.values())))
         # Finished runs come through a queue their futures put themselves in: waiting on
         # the futures themselves (as_completed) takes each one's lock in turn, and a
         # signal that ends the command mid-way left locks held that the shutdown below
@@ -180,7 +183,9 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
         finished = False
         try:
             for spec in _in_turn(specs):
-                pool.submit(execute, spec, cache).add_done_callback(ended.put)
+                digest = spec.inputs.digest if spec.inputs is not None else None
+                pool.submit(_execute_given, replace(spec, inputs=None), digest,
+                            cache).add_done_callback(ended.put)
             for _ in specs:
                 yield ended.get().result()
             finished = True
@@ -205,15 +210,24 @@ def _in_turn(specs: Sequence[RunSpec]) -> list[RunSpec]:
             if spec is not None]
 
 
-def _start_worker(parent: int) -> None:
+def _execute_given(spec: RunSpec, digest: str | None, cache_dir: str | None) -> Row:
+    """execute() of a spec sent without its inputs, those of ``digest`` that the worker
+    was given at its start (None: the spec had none)."""
+    return execute(spec if digest is None else replace(spec, inputs=_INPUTS[digest]),
+                   cache_dir)
+
+
+def _start_worker(parent: int, inputs: Sequence[Inputs] = ()) -> None:
     """Set up a sweep worker: it ends, with its planner, when the sweep's main process
-    ends, even by kill -9 (Linux: the parent-death signal)."""
+    ends, even by kill -9 (Linux: the parent-death signal); it keeps the specs' ``inputs``."""
     for name in ("SIGTERM", "SIGHUP"):
         signal.signal(getattr(signal, name), _worker_terminated)
     prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     become_subreaper()
     if os.getppid() != parent:  # the parent died before the signal was set up
         _worker_terminated(signal.SIGTERM, None)
+    for given in inputs:
+        _INPUTS.setdefault(given.digest, given)
 
 
 def _worker_terminated(signum: int, frame: object) -> None:
