@@ -58,6 +58,7 @@ bench: $(STAMP) ## Benchmarks (bench/): plan quality, the speed goals before/aft
 	cd bench && ../$(BIN)/python planner_quality.py --team
 	$(BIN)/python bench/compare.py
 	$(BIN)/python bench/live_replan.py
+	$(BIN)/python bench/console_session.py
 	$(BIN)/python bench/plan_overhead.py
 	$(BIN)/python bench/simulator_overhead.py
 	$(BIN)/python bench/sweep_bench.py
