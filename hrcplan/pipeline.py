@@ -139,6 +139,10 @@ class PlanResult:
     planner: str
     problem: str
     planner_time_s: float = 0.0
+    """The time the answer waited on planner runs (wall clock, VAL's runs not counted): a
+    portfolio's variants' times, a variant without a plan's too, added when they ran one
+    after another, the longest when they ran at once (each run's own is in ``runs``).
+    For a plan from the plan cache, the time it took when it was solved."""
     found: Found | None = None
     error: HrcplanError | None = None
     stopped_at_limit: bool = False
@@ -294,7 +298,8 @@ class Portfolio:
 
     def solve(self, request: PlanRequest) -> PlanResult:
         variants = self._variants(request)
-        results = iter(self._solved_at_once(variants) if self.at_once and len(variants) > 1
+        together = self.at_once and len(variants) > 1
+        results = iter(self._solved_at_once(variants) if together
                        else (self.planner.solve(variant) for _, variant in variants))
         best = next(results)
         if best.found is None:
@@ -306,10 +311,12 @@ class Portfolio:
             if result.status is PlanStatus.REFUSED:
                 return replace(result, planner=f"{self.name}/{result.planner}",
                                runs=tuple(runs))
+            # The time waited on planners: variants run at once overlap, in turn add up.
+            spent = max(spent, result.planner_time_s) if together \
+                else spent + result.planner_time_s
             if result.found is None:
                 complete = False
                 continue
-            spent += result.planner_time_s
             try:
                 verdict = stated_value(request.domain.text(False), best.problem, result)
             except (InvalidPlan, PlannerTimeout):
@@ -445,12 +452,32 @@ class Cached(Around):
         return result
 
     def _hit(self, key: str, request: PlanRequest) -> PlanResult | None:
-        if (hit := self.cache.get(key)) is None:
-            return None
+        where = (self.cache.directory, key)
+        if (result := _HITS.get(where)) is None:
+            if (hit := self.cache.get(key)) is None:
+                return None
+            result = PlanResult(PlanStatus.SOLVED, hit.planner, request.problem(),
+                                hit.planner_time_s,
+                                Found(hit.plan, Validation(hit.value, "(from the plan cache)")),
+                                stopped_at_limit=hit.stopped_at_limit)
+            with _KEEPING_HITS:
+                if len(_HITS) >= HITS_KEPT:
+                    del _HITS[next(iter(_HITS))]  # the oldest
+                _HITS[where] = result
         log.info("%s: a plan from the cache (%s)", self.name, key[:12])
-        return PlanResult(PlanStatus.SOLVED, hit.planner, request.problem(), hit.planner_time_s,
-                          Found(hit.plan, Validation(hit.value, "(from the plan cache)")),
-                          stopped_at_limit=hit.stopped_at_limit)
+        return result
+
+
+HITS_KEPT = 1024
+_HITS: dict[tuple[Path, str], PlanResult] = {}
+"""The results of the last HITS_KEPT cache entries this process read and verified, by
+cache directory and key: a sweep worker meets the same requests run after run, and
+reading, verifying and decoding an entry, and rendering its problem again, took a
+third of a warm run. A key is all that the answer depends on (Planner.key), its
+stated problem too, so a kept result is what reading the entry again would give; only
+entries read are kept (one just written is read back first, as before)."""
+_KEEPING_HITS = threading.Lock()
+"""Held while _HITS changes: Dask's threads share it."""
 
 
 @dataclass(frozen=True)
