@@ -251,7 +251,7 @@ def _check(directory: Path, durative_text: str, classical_text: str, roles_text:
     try:
         if generated:
             classical_text = classical_twin(source, terms, agent_type, location_type, path)
-        classical = _parse_twin(classical_text, twin_path)
+        classical = _parse_twin(classical_text, twin_path, path if generated else None)
         if roles.problems:
             return replace(seen, problems=roles.problems)
         _check_twin(classical, schemas, terms, twin_path)
@@ -302,15 +302,20 @@ def _agent_types(source: DurativeSource, path: Path) -> tuple[
     return types, agent_type, location_type, problems[:1]
 
 
-def _parse_twin(text: str, path: Path) -> Any:
-    """The ``pddl`` package's model of the classical twin."""
+def _parse_twin(text: str, path: Path, source: Path | None) -> Any:
+    """The ``pddl`` package's model of the classical twin (generated from ``source``)."""
     # The parser takes much of a command's start-up: imported only on a cache miss.
     from pddl.parser.domain import DomainParser
 
     try:
         return DomainParser()(text)
     except Exception as e:  # the pddl package raises its own errors and lark's
-        raise DomainError(f"{path}: cannot parse: {str(e)[:300]}") from None
+        # A generated twin copies domain.pddl's declarations: what it lacks (a
+        # requirement such as :equality or :typing) is domain.pddl's to fix.
+        cause = "" if source is None else (
+            f"; the twin is generated from {source}, so the cause is there (a requirement "
+            "it does not declare, say): fix it there, or write classical.pddl")
+        raise DomainError(f"{path}: cannot parse: {str(e)[:300]}{cause}") from None
 
 
 def _check_twin(classical: Any, schemas: Mapping[str, ActionSchema],

@@ -184,12 +184,27 @@ def _check_declaration(part: list[SExpr], path: Path) -> None:
     if head in (":types", ":constants") and any(
             isinstance(item, list) and part[i - 1] != "-" for i, item in enumerate(part)):
         raise at(path, part, f"({head} ...) lists names, each group followed by - TYPE")
+    if head in (":types", ":constants"):
+        _check_one_type(part[1:], path, f"({head} ...)")
     if head in (":predicates", ":functions"):
         for entry in part[1:]:
+            if isinstance(entry, list):
+                _check_one_type(entry[1:], path, f"{_brief(entry[0])} in {head}")
             if not (isinstance(entry, list) and entry and _is_name(entry[0])) and \
                     not (head == ":functions" and entry in ("-", "number")):
                 raise at(path, entry if isinstance(entry, list) else part,
                          f"{_brief(entry)} in {head}: expected (NAME ?x - TYPE ...)")
+
+
+def _check_one_type(items: Sequence[SExpr], path: Path, where: str) -> None:
+    """One type per name: everything that reads types (the fact checks, the roles, the
+    classical twin's parameters) takes a type as one name, and ``(either A B)`` would be
+    read as ``object``, any object at all."""
+    for i, item in enumerate(items):
+        if isinstance(item, list) and i > 0 and items[i - 1] == "-":
+            raise at(path, item, f"{where}: the type {_brief(item)}: hrcplan reads one type "
+                     "per name, not (either ...); declare a type with these below it "
+                     "(A B - COMMON in :types) and use that")
 
 
 def _is_name(expr: SExpr) -> bool:
@@ -230,6 +245,9 @@ def _check_action(action: list[SExpr], path: Path) -> None:
     missing = [k for k in keys[:2] if k not in action[2::2]]
     if missing:
         raise at(path, action, f"action {action[1]} has no {missing[0]}")
+    params = keyword(action, ":parameters")
+    if isinstance(params, list):
+        _check_one_type(params, path, f"action {action[1]}'s parameters")
 
 
 def number_problems(source: DurativeSource, path: Path) -> list[DomainError]:
