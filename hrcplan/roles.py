@@ -27,6 +27,8 @@ if TYPE_CHECKING:
 
 ROLES_FILE = "domain.yaml"
 ROLE_NAMES = ("location", "agent_at", "object_at", "holds", "hands_free")
+MAX_ROLES_CHARS = 64 * 1024
+"""A domain.yaml's largest size: its roles, with comments, are a few lines."""
 OPTIONAL = ("object_at", "holds", "hands_free")
 """The roles a domain may lack (declared ``null``, or inferred absent when nothing fits)."""
 MEANING = {
@@ -70,6 +72,10 @@ def declared_roles(directory: Path, text: str) -> dict[str, str | None]:
     a role declared ``null`` is None."""
     from hrcplan.roles_file import RolesFile  # pydantic: only when a domain is parsed
 
+    if len(text) > MAX_ROLES_CHARS:  # YAML reads some 100 kB a second, in 250x the memory
+        raise DomainError(f"{directory / ROLES_FILE}: larger than {MAX_ROLES_CHARS // 1024} "
+                          "KiB; a domain.yaml holds its roles (five names at most): is this "
+                          "the right file?")
     try:
         doc = parse_document(text, directory / ROLES_FILE)
         if doc.data is None:
@@ -115,10 +121,10 @@ def read_roles(predicates: Mapping[str, tuple[str, ...]], types: Mapping[str, st
     """Every role as declared or inferred, with every problem found (see RoleReading)."""
     file = path.parent / ROLES_FILE
     problems: list[DomainError] = []
-    if declared.get("location", location_type) != location_type:
+    if (given := declared.get("location", location_type)) != location_type:
         problems.append(DomainError(
-            f"{file}: roles.location: {declared['location']!r}, but (capacity ?a ?l) takes a "
-            f"{location_type} as ?l; the location type is capacity's"))
+            f"{file}: roles.location: {'null' if given is None else repr(given)}, but "
+            f"(capacity ?a ?l) takes a {location_type} as ?l; the location type is capacity's"))
     chosen: dict[str, str | None] = {"location": location_type}
     how = {"location": "capacity's location type"}
     fits = _fits(types, agent_type, location_type)
