@@ -270,6 +270,10 @@ def _check_numbers(action: str, expr: SExpr, within: SExpr, path: Path) -> None:
             raise at(path, within, f"action {action}: {_brief(expr)} is not a number that "
                      "planners read; write digits with an optional decimal part, like 50 "
                      "or 2.5 (no exponent, no '+', no '_', no point without digits after it)")
+        if _NUMBER.fullmatch(expr) and number(expr) is None:  # LPG crashes on long numbers
+            raise at(path, within, f"action {action}: {_brief(expr)} is larger than {MAX_VALUE:g} "
+                     "in size, or longer than 40 characters; planners read numbers of bounded "
+                     "size")
         return
     for part in expr:
         _check_numbers(action, part, part if isinstance(part, Located) else within, path)

@@ -82,7 +82,11 @@ WINDOW = """  (:durative-action hold
      "(at end (not (welding ?y)))|:parameters (?a - agent ?x - part ?p - place ?y - part)",
      r"action weld: it adds \(welding \?x\) at start and deletes \(welding \?y\) at end, "
      r"which may be one fact"),
-], ids=["concurrency", "start-undoes-over-all", "start-undoes-at-end", "aliasing"])
+    # Fast Downward refused the twin's comparison at plan time (exit 12, "Error in
+    # requirements"), after the load had passed.
+    ("(over all (at ?a ?p))", "(over all (at ?a ?p)) (at start (<= (knowledge ?a) 5))",
+     r"action weld has the numeric condition \(<= \(knowledge \?a\) 5\)"),
+], ids=["concurrency", "start-undoes-over-all", "start-undoes-at-end", "aliasing", "numeric"])
 def test_what_the_twin_cannot_carry_is_refused_at_load(tmp_path: Path, old: str, new: str,
                                                       message: str) -> None:
     directory = _workshop(tmp_path, old, new)
@@ -120,6 +124,59 @@ def test_every_number_of_an_action_is_one_planners_read(tmp_path: Path, value: s
                           f"(over all (at ?a ?p)) (at start (>= (knowledge ?a) {value}))")
     with pytest.raises(DomainError, match=rf"domain\.pddl: line 35, column 53: action weld: "
                        rf"'{re.escape(value)}' is not a number that planners read"):
+        load_domain(directory)
+
+
+@pytest.mark.parametrize("value", ["1000001", "-99999999", "1." + "0" * 40 + "1"])
+def test_every_number_of_an_action_is_of_bounded_size(tmp_path: Path, value: str) -> None:
+    # Taken before whatever its size: LPG crashes on long numbers.
+    directory = _workshop(tmp_path, "(over all (at ?a ?p))",
+                          f"(over all (at ?a ?p)) (at start (>= (knowledge ?a) {value}))")
+    with pytest.raises(DomainError, match=r"domain\.pddl: line 35, column 53: action weld: "
+                       r".* is larger than 1e\+06 in size, or longer than 40 characters"):
+        load_domain(directory)
+
+
+@pytest.mark.parametrize(("old", "new", "line"), [
+    ("?a - agent ?x - part ?p - place)\n    :duration (= ?duration 20)",
+     "?a - (either robot human) ?x - part ?p - place)\n    :duration (= ?duration 20)", 31),
+    ("(welded ?x - part))", "(welded ?x - part) (near ?x - (either part place)))", 13),
+])
+def test_an_either_type_is_refused_naming_its_line(tmp_path: Path, old: str, new: str,
+                                                   line: int) -> None:
+    # It was read as object: the twin's parameter lost its type (the twin did not parse,
+    # blaming classical.pddl), and facts of any type were taken.
+    with pytest.raises(DomainError, match=rf"domain\.pddl: line {line}, column \d+: .*the type "
+                       r"'\(either .*not \(either \.\.\.\); declare a type"):
+        load_domain(_workshop(tmp_path, old, new))
+
+
+def test_the_generated_twin_carries_domain_pddl_requirements(tmp_path: Path) -> None:
+    # Without :equality the generated twin does not parse: the error says the cause is
+    # domain.pddl's, not the generated file's.
+    directory = _workshop(tmp_path, "(at start (part-at ?x ?p))",
+                          "(at start (part-at ?x ?p)) (at start (not (= ?a ?a)))")
+    with pytest.raises(DomainError, match=r"classical\.pddl \(generated\): cannot parse: .*"
+                       r":equality.*the twin is generated from .*domain\.pddl, so the cause "
+                       "is there"):
+        load_domain(directory)
+    # A requirement given twice is written once: Fast Downward refused the twin (exit 12).
+    directory = _workshop(tmp_path / "twice", ":negative-preconditions)",
+                          ":negative-preconditions :typing :negative-preconditions)")
+    assert load_domain(directory).classical_text.count(":negative-preconditions") == 1
+    scenario = replace(load_scenario(FIXTURES / "workshop.yaml"), domain_dir=directory)
+    result = solve(scenario, planner_named("fast-downward", Options(timeout_s=60, seed=1)))
+    assert result.status is PlanStatus.SOLVED
+
+
+def test_a_roles_file_is_small_and_said_as_written(tmp_path: Path) -> None:
+    directory = _workshop(tmp_path)
+    (directory / "domain.yaml").write_text("roles:\n" + "  holds: null\n" * 10_000)
+    with pytest.raises(DomainError, match=r"domain\.yaml: larger than 64 KiB; a domain\.yaml "
+                       "holds its roles"):
+        load_domain(directory)
+    (directory / "domain.yaml").write_text("roles:\n  location: null\n")
+    with pytest.raises(DomainError, match=r"roles\.location: null, but \(capacity"):
         load_domain(directory)
 
 
