@@ -73,6 +73,9 @@ from hrcplan.twin import StateEffect, domain_state_effects
 log = logging.getLogger(__name__)
 DEFAULT_MAX_REPLANS = 5
 OVERDUE_MIN = 5.0
+MAX_CHANGES = 10_000
+"""The state and world changes a run's record keeps (those that replanned always): a
+world may report for ever; the rest are counted (see Controller._record)."""
 """Wall clock: an action is overdue once a share of its duration (half by timetable,
 hrcplan.dispatch), and at least the controller's ``overdue`` margin, have passed after
 its planned end without its ``done``. The margin is 5 time units and 2 s of wall time,
@@ -254,6 +257,7 @@ class Controller:
         self.plans: list[PlanRecord] = []
         self.executed: list[Executed] = []
         self.changes: list[StateChange] = []
+        self.changes_cut = 0  # changes not kept in the record (see _record)
         self.pending: tuple[Reason, str] | None = None
         self.queues: dict[str, deque[tuple[str, PlanAction]]] = {a: deque() for a in self.order}
         self.running: dict[str, _Running] = {}
@@ -337,7 +341,7 @@ class Controller:
         for effect in self.effects.get(action.name, ()):
             self._expect(effect, action)
         if (belief := self.state_belief.settled()) is not None:
-            self.changes.append(StateChange(self.time, belief, True,
+            self._record(StateChange(self.time, belief, True,
                                             self._due(Reason.STATE_CHANGE, belief, out)))
 
     def _expect(self, effect: StateEffect, action: PlanAction) -> None:
@@ -373,7 +377,7 @@ class Controller:
         seen = self.state_belief.report(event, changes, new, time, why)
         replan = seen.trigger is not None and self._due(Reason.STATE_CHANGE, seen.trigger, out)
         if replan or not seen.quiet:  # a periodic reading that changes no plan goes unsaid
-            self.changes.append(StateChange(time, seen.why, seen.sensed, replan))
+            self._record(StateChange(time, seen.why, seen.sensed, replan))
 
     def _facts(self, event: Facts, time: float, out: list[Command]) -> None:
         for side, facts in (("add", event.add), ("delete", event.delete)):
@@ -396,7 +400,15 @@ class Controller:
                                           *(f"-({' '.join(f)})" for f in event.delete)]))
         changed = self.belief != before
         replan = changed and self._due(Reason.WORLD_CHANGE, why, out)
-        self.changes.append(StateChange(time, why, True, replan))
+        self._record(StateChange(time, why, True, replan))
+
+    def _record(self, change: StateChange) -> None:
+        """Keep ``change`` in the record while it holds fewer than MAX_CHANGES (a change
+        that replanned always: replans are bounded); count the others."""
+        if change.replan or len(self.changes) < MAX_CHANGES:
+            self.changes.append(change)
+        else:
+            self.changes_cut += 1
 
     # -- decisions --------------------------------------------------------------------
 
@@ -568,8 +580,14 @@ class Controller:
         """The run as it ended, or, before its end, what happened so far (a live view)."""
         return self.result() if self.end is not None else self._run("not ended")
 
+    def _cut(self) -> tuple[StateChange, ...]:
+        """The record's last line when changes were not kept: how many."""
+        return (StateChange(self.time, f"{self.changes_cut} more changes that replanned "
+                            f"nothing, not kept (the record keeps {MAX_CHANGES})", False,
+                            False),) if self.changes_cut else ()
+
     def _run(self, ended: str) -> Run:
         return Run(self.scenario.name, self.planner.name, self.settings,
                    self.ending is Ending.GOAL_REACHED, ended, tuple(self.plans),
-                   tuple(self.executed), tuple(self.changes), self.time, self.order,
+                   tuple(self.executed), tuple(self.changes) + self._cut(), self.time, self.order,
                    self.ending)

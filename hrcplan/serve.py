@@ -67,6 +67,9 @@ MAX_QUEUED = 1000
 MAX_UNREAD = 1000
 """Messages a client may leave unread, besides the run so far it is sent on joining; one
 more disconnects it (a tab that never reads would otherwise hold them all)."""
+MAX_REPORTS_KEPT = 10_000
+"""The world's state and facts messages kept for clients that join later; the rest reach
+the clients connected then, and are counted (a tab may report for ever)."""
 
 
 class Robots(str, Enum):
@@ -146,6 +149,7 @@ class ConsoleWorld:
         self._last: tuple[Event, _Client | None, int] | None = None
         self._completions: list[tuple[float, str]] = []  # (time.monotonic() it ends, action id)
         self._dropped_said = False
+        self.reports_kept = self.reports_cut = 0  # the server's side only
 
     # -- the server's side ------------------------------------------------------------------
 
@@ -209,8 +213,15 @@ class ConsoleWorld:
     def _tell(self, client: _Client, message: Message) -> None:
         self._put(client, dump(message))
 
-    def _publish(self, line: str) -> None:
-        self.log.append(line)
+    def _publish(self, line: str, report: bool = False) -> None:
+        if report and self.reports_kept >= MAX_REPORTS_KEPT:
+            if not self.reports_cut:
+                self.note(f"more than {MAX_REPORTS_KEPT} state and facts messages: the later "
+                          "ones are not kept for pages that join later (said once)")
+            self.reports_cut += 1
+        else:
+            self.log.append(line)
+            self.reports_kept += report
         for client in list(self.clients):
             self._put(client, line)
 
@@ -305,7 +316,7 @@ class ConsoleWorld:
             self._last = None
             if event.type != "stop":
                 event = event.model_copy(update={"time": self.controller.time})
-            self._call(self._publish, dump(event))
+            self._call(self._publish, dump(event), event.type in ("state", "facts"))
 
     def _call(self, function: Callable[..., None], *args: Any) -> None:
         if self.loop is not None and not self.loop.is_closed():

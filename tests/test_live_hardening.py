@@ -415,3 +415,42 @@ def test_server_errors_are_told_once() -> None:
     once = netguard.Once()
     assert sum(once.filter(r) for r in records) == 1
 
+
+
+def test_the_record_of_changes_is_bounded_with_a_count(monkeypatch: pytest.MonkeyPatch) -> None:
+    # A world that reports for ever (a fact already true, again and again) grew the run's
+    # record without bound; replans are always kept (there are few of them).
+    import hrcplan.controller
+
+    monkeypatch.setattr(hrcplan.controller, "MAX_CHANGES", 3)
+    controller = Controller(load_scenario(PAPER), planner_named("kairos", Options(timeout_s=30)),
+                            Settings())
+    again = {"type": "facts", "time": 1, "add": [["hand-free", "robot"]], "why": "again"}
+    world = Scripted([{"type": "advance", "time": 0}, *[again] * 8,
+                      {"type": "facts", "time": 2, "delete": [["hand-free", "robot"]]},
+                      {"type": "stop", "why": "enough"}])
+    drive(controller, world)
+    changes = controller.result().state_changes
+    assert [c.event for c in changes[:3]] == ["again"] * 3
+    assert changes[3].replan and changes[3].event == "-(hand-free robot)"
+    assert changes[4].event == "5 more changes that replanned nothing, not kept (the record " \
+        "keeps 3)" and not changes[4].replan and len(changes) == 5
+
+
+def test_the_console_keeps_a_bounded_history_of_reports(monkeypatch: pytest.MonkeyPatch) -> None:
+    import hrcplan.serve
+
+    monkeypatch.setattr(hrcplan.serve, "MAX_REPORTS_KEPT", 2)
+    notes: list[str] = []
+    controller = Controller(load_scenario(PAPER), planner_named("kairos", Options()),
+                            Settings(), clock=OperatorClock(10.0))
+    world = ConsoleWorld(controller, Robots.SIMULATED, note=notes.append)
+    for i in range(5):
+        world._publish(f"state {i}", report=True)
+        world._publish(f"dispatch {i}")
+    # Commands (bounded by the plans) are all kept, reports up to the bound.
+    assert world.log == ["state 0", "dispatch 0", "state 1", *[f"dispatch {i}" for i in
+                                                                 range(1, 5)]]
+    assert world.reports_cut == 3
+    assert notes == ["more than 2 state and facts messages: the later ones are not kept for "
+                     "pages that join later (said once)"]
