@@ -13,6 +13,7 @@ import math
 import os
 import re
 import shlex
+import signal
 import sys
 import tempfile
 import time
@@ -125,8 +126,20 @@ def _script(name: str) -> str:
 
 def _no_plan_or_crash(name: str, run: Finished) -> None:
     if run.returncode not in (0, None):
-        raise PlannerCrashed(f"{name} exited with code {run.returncode} and no plan; "
+        raise PlannerCrashed(f"{name} {_ended(run.returncode)} and no plan; "
                              f"it said:\n{run.excerpt()}")
+
+
+def _ended(code: int) -> str:
+    """How a planner's process ended: a signal (another's kill -9, the kernel's
+    out-of-memory killer) is said by name, for the user to look outside hrcplan."""
+    if code >= 0:
+        return f"exited with code {code}"
+    try:
+        name = signal.Signals(-code).name
+    except ValueError:
+        name = f"signal {-code}"
+    return f"was killed by {name} (not by hrcplan)"
 
 
 class Kairos(Adapter):
@@ -160,7 +173,8 @@ class Kairos(Adapter):
             raise PlannerTimeout("kairos reached its time limit without a plan; raise --timeout")
         if run.returncode is None:
             return None
-        what = f"failed ({last})" if last else "ended with no plan and no status"
+        what = f"failed ({last})" if last else _ended(run.returncode) if run.returncode < 0 \
+            else "ended with no plan and no status"
         raise PlannerCrashed(f"kairos {what}; it said:\n{run.excerpt()}")
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
 
-from hrcplan.errors import InvalidPlan, PlannerTimeout
+from hrcplan.errors import InvalidPlan, PlannerCrashed, PlannerTimeout
 from hrcplan.files import at_exit
 from hrcplan.process import package_file, run_process
 
@@ -53,6 +53,9 @@ def validate(domain_text: str, problem_text: str, plan_text: str) -> Validation:
     if finished.returncode is None:
         raise PlannerTimeout(f"VAL did not finish checking the plan in {VALIDATE_TIMEOUT_S:g} s; "
                              "is the plan or the problem very large?")
+    if finished.returncode < 0:  # a signal (another's kill, a crash): no verdict on the plan
+        raise PlannerCrashed(f"VAL was killed by signal {-finished.returncode} while checking "
+                             "the plan (not by hrcplan): no verdict on the plan; run again")
     value = FINAL_VALUE.search(finished.output)
     if finished.returncode != 0 or "Plan valid" not in finished.output or value is None:
         log.info("VAL rejected the plan (%.3f s)", finished.wall_time_s)

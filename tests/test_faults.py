@@ -200,3 +200,25 @@ def test_a_planner_run_has_a_plan_or_an_error() -> None:
         PlannerRun("kairos", "(domain)", "(problem)", "", 0.1)
     with pytest.raises(ValueError, match="a plan or an error"):
         PlannerRun("kairos", "(domain)", "(problem)", "", 0.1, Plan(()), Unsolvable("none"))
+
+
+def test_a_planner_killed_by_another_is_said_so() -> None:
+    # kill -9 by someone else (or the kernel's out-of-memory killer) was "exited with
+    # code -9": the signal is named, and that it did not come from hrcplan.
+    with pytest.raises(PlannerCrashed, match=r"was killed by SIGKILL \(not by hrcplan\) and no "
+                       "plan"):
+        _solve(CommandTemplate("sh -c 'kill -9 $$' DOMAIN PROBLEM"))
+
+
+def test_val_killed_is_no_verdict_on_the_plan(tmp_path: Path,
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    # It was "VAL rejected the plan" (exit 9), a verdict VAL never gave.
+    import hrcplan.validate
+
+    killed = tmp_path / "Validate"
+    killed.write_text("#!/bin/sh\nkill -9 $$\n")
+    killed.chmod(0o755)
+    monkeypatch.setattr(hrcplan.validate, "_validator", lambda: killed)
+    with pytest.raises(PlannerCrashed, match=r"VAL was killed by signal 9 while checking the "
+                       r"plan \(not by hrcplan\): no verdict"):
+        hrcplan.validate.validate("(define)", "(define)", "")
