@@ -188,12 +188,12 @@ def _check_declaration(part: list[SExpr], path: Path) -> None:
         _check_one_type(part[1:], path, f"({head} ...)")
     if head in (":predicates", ":functions"):
         for entry in part[1:]:
-            if isinstance(entry, list):
-                _check_one_type(entry[1:], path, f"{_brief(entry[0])} in {head}")
             if not (isinstance(entry, list) and entry and _is_name(entry[0])) and \
                     not (head == ":functions" and entry in ("-", "number")):
                 raise at(path, entry if isinstance(entry, list) else part,
                          f"{_brief(entry)} in {head}: expected (NAME ?x - TYPE ...)")
+            if isinstance(entry, list):
+                _check_one_type(entry[1:], path, f"{_brief(entry[0])} in {head}")
 
 
 def _check_one_type(items: Sequence[SExpr], path: Path, where: str) -> None:
