@@ -21,25 +21,35 @@ from hrcplan.clock import Clock, DispatchMode, WallClock
 from hrcplan.command_line import (
     DEFAULT_MAX_REPLANS,
     DEFAULT_PLANNER,
+    AllowHostOpt,
     Answers,
     ClockOpt,
+    ConditionOpt,
+    ConsoleSensingOpt,
+    ConsoleTimeScaleOpt,
     DelayOpt,
     DispatchOpt,
     DropOpt,
     DurationNoiseOpt,
     FilterSigmaOpt,
+    HostOpt,
     JsonOpt,
     MaxReplansOpt,
     NoModelOpt,
+    ParticipantOpt,
     PlanFormatOpt,
     PlannerCmdOpt,
     PlannerOpt,
     PlannerSeedOpt,
+    PortOpt,
+    ReplayOpt,
     RobotDurationNoiseOpt,
+    RobotOpt,
     RunOutOpt,
     ScenarioArg,
     SeedOpt,
     SensingOpt,
+    SessionsOpt,
     SigmaOpt,
     StateOpt,
     Terminated,
@@ -385,47 +395,24 @@ def world_command(
 def serve(
     scenario: ScenarioArg,
     state: StateOpt = None,
-    host: Annotated[str, typer.Option(
-        "--host", help="The address to listen on. The default lets only this machine in; "
-        "another address opens the console to the network.")] = "127.0.0.1",
-    port: Annotated[int, typer.Option(
-        "--port", min=0, max=65535, help="The port (0: any free one; the URL printed says "
-        "which).")] = 8765,
-    allow_host: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
-        "--allow-host", help="Another name (or address) of this machine the console answers "
-        "to, as browsers reach it (repeatable); it always answers to its own names.")] = None,
+    host: HostOpt = "127.0.0.1",
+    port: PortOpt = 8765,
+    allow_host: AllowHostOpt = None,
     planner: PlannerOpt = DEFAULT_PLANNER,
     planner_cmd: PlannerCmdOpt = None,
     plan_format: PlanFormatOpt = "popf",
     timeout: TimeoutOpt = 30.0,
     seed: PlannerSeedOpt = 1,
     no_model: NoModelOpt = False,
-    sensing: Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
-        "--sensing", help="What the controller makes of the operator's state reports: "
-        "perfect (default: they are the state), none (the baseline: recorded, not sensed), "
-        "estimated (observations for a belief that also learns from outcomes) or noisy "
-        "(readings of a noisy sensor, filtered).")] = None,
+    sensing: ConsoleSensingOpt = None,
     max_replans: MaxReplansOpt = DEFAULT_MAX_REPLANS,
     dispatch: DispatchOpt = DispatchMode.LINKS,
-    robot: Annotated[str, typer.Option(
-        "--robot", help="simulated: each robot action succeeds after its duration; bridge: a "
-        "robot bridge connected to /ws sends the robots' done messages.")] = "simulated",
-    time_scale: Annotated[float, typer.Option(
-        "--time-scale", min=1e-3, max=1e6, callback=number,
-        help="Time units per second of the wall clock (20 runs a 50-unit move in 2.5 s).")
-    ] = 1.0,
-    out: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--out", help="Keep each session in a new numbered folder in this directory "
-        "(session-001/, ...): its journal events.jsonl as it happens, run.json at the end, "
-        "each plan's planner files. An earlier session there without run.json (its server "
-        "died) gets it rebuilt from its journal.")] = None,
-    participant: Annotated[Optional[str], typer.Option(  # noqa: UP045
-        "--participant", help="The participant's ID, kept in run.json.")] = None,
-    condition: Annotated[Optional[str], typer.Option(  # noqa: UP045
-        "--condition", help="The study condition's name, kept in run.json.")] = None,
-    replay: Annotated[bool, typer.Option(
-        "--replay", help="SCENARIO is a session folder (or its events.jsonl) of --out: "
-        "show that session again, read-only, with a scrubber, for debriefing.")] = False,
+    robot: RobotOpt = "simulated",
+    time_scale: ConsoleTimeScaleOpt = 1.0,
+    out: SessionsOpt = None,
+    participant: ParticipantOpt = None,
+    condition: ConditionOpt = None,
+    replay: ReplayOpt = False,
     verbose: VerboseOpt = 0,
 ) -> None:
     """Serve the operator console: the plan controller live, in the browser.

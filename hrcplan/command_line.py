@@ -280,6 +280,39 @@ RobotDurationNoiseOpt = Annotated[float, typer.Option(
     help="The same for robot actions (default: exactly as planned).")]
 MaxReplansOpt = Annotated[int, typer.Option(
     "--max-replans", min=0, help="The run fails when it needs more replans than this.")]
+# The console's own options (hrcplan serve).
+HostOpt = Annotated[str, typer.Option(
+    "--host", help="The address to listen on. The default lets only this machine in; "
+    "another address opens the console to the network.")]
+PortOpt = Annotated[int, typer.Option(
+    "--port", min=0, max=65535, help="The port (0: any free one; the URL printed says "
+    "which).")]
+AllowHostOpt = Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+    "--allow-host", help="Another name (or address) of this machine the console answers "
+    "to, as browsers reach it (repeatable); it always answers to its own names.")]
+ConsoleSensingOpt = Annotated[Optional[Sensing], typer.Option(  # noqa: UP045
+    "--sensing", help="What the controller makes of the operator's state reports: "
+    "perfect (default: they are the state), none (the baseline: recorded, not sensed), "
+    "estimated (observations for a belief that also learns from outcomes) or noisy "
+    "(readings of a noisy sensor, filtered).")]
+RobotOpt = Annotated[str, typer.Option(
+    "--robot", help="simulated: each robot action succeeds after its duration; bridge: a "
+    "robot bridge connected to /ws sends the robots' done messages.")]
+ConsoleTimeScaleOpt = Annotated[float, typer.Option(
+    "--time-scale", min=1e-3, max=1e6, callback=number,
+    help="Time units per second of the wall clock (20 runs a 50-unit move in 2.5 s).")]
+SessionsOpt = Annotated[Optional[Path], typer.Option(  # noqa: UP045
+    "--out", help="Keep each session in a new numbered folder in this directory "
+    "(session-001/, ...): its journal events.jsonl as it happens, run.json at the end, "
+    "each plan's planner files. An earlier session there without run.json (its server "
+    "died) gets it rebuilt from its journal.")]
+ParticipantOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--participant", help="The participant's ID, kept in run.json.")]
+ConditionOpt = Annotated[Optional[str], typer.Option(  # noqa: UP045
+    "--condition", help="The study condition's name, kept in run.json.")]
+ReplayOpt = Annotated[bool, typer.Option(
+    "--replay", help="SCENARIO is a session folder (or its events.jsonl) of --out: "
+    "show that session again, read-only, with a scrubber, for debriefing.")]
 
 
 class Terminated(SystemExit):

@@ -30,11 +30,14 @@ import socket
 from collections.abc import Callable, Iterable
 from contextlib import suppress
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, ClassVar
 from urllib.parse import urlsplit
 
 from hrcplan.errors import WorldError
 from hrcplan.reading import cut
+
+if TYPE_CHECKING:
+    import h11
 
 MAX_CONNECTIONS = 64
 """Connections at once: a console has a few tabs and a bridge, each with one WebSocket."""
@@ -125,39 +128,22 @@ async def _refuse(scope: Any, receive: Any, send: Any, why: str) -> None:
 
 def guarded_http() -> type[asyncio.Protocol]:
     """uvicorn's HTTP/1.1 protocol with the console's bounds on connections and time."""
-    import h11
     from uvicorn.protocols.http.h11_impl import H11Protocol
 
-    waiting = (h11.IDLE, h11.SEND_BODY)  # the client's request is not in yet
-    answering = (h11.SEND_RESPONSE, h11.SEND_BODY)  # its response is not out yet
-    # Below the process's file descriptors too, so that an accept never fails for want of one.
-    descriptors = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
-    spare = descriptors // 2 if descriptors != resource.RLIM_INFINITY else MAX_CONNECTIONS
-    slow: dict[asyncio.Protocol, None] = {}  # connections waiting for a request, oldest first
+    limit = _connection_limit()
 
-    class Guarded(H11Protocol):
+    class Guarded(_Clocked, H11Protocol):
         """At most MAX_CONNECTIONS at once; a request in within REQUEST_S seconds, its
         response taken within RESPONSE_S; closed means gone within CLOSE_S."""
 
-        timer: asyncio.TimerHandle | None = None
-        waits_for: str | None = None  # what the timer runs for: "request", "response"
-
-        upgraded = False  # a WebSocket now: its own protocol has the connection
+        slow: ClassVar[dict[_Clocked, None]] = {}
 
         def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
             super().connection_made(transport)
             _cut_when_closed(transport, self.loop)
-            if len(self.connections) > min(MAX_CONNECTIONS, spare):
-                # The oldest connection still waiting for its request makes room: holding
-                # idle connections cannot lock the console out.
-                oldest = next(iter(slow), None)
-                self.logger.warning("more than %d connections at once: the oldest that has "
-                                    "not sent its request is closed", MAX_CONNECTIONS)
-                if oldest is None:
-                    transport.abort()
-                    return
-                slow.pop(oldest)
-                oldest.transport.abort()  # type: ignore[attr-defined]
+            if len(self.connections) > limit and \
+                    not _make_room(self.slow, transport, self.logger):
+                return
             self.watch()
 
         def data_received(self, data: bytes) -> None:
@@ -177,38 +163,85 @@ def guarded_http() -> type[asyncio.Protocol]:
             self.stop_clock()
             super().handle_websocket_upgrade(event)
 
-        def watch(self) -> None:
-            """Run the clock for a request that has not come in whole, or for a response
-            not taken yet; stop it otherwise."""
-            waits_for: str | None = None
-            if not self.upgraded and not self.transport.is_closing():
-                if self.conn.their_state in waiting:
-                    waits_for = "request"
-                elif self.conn.our_state in answering:
-                    waits_for = "response"
-            if waits_for != self.waits_for:
-                self.stop_clock()
-                self.waits_for = waits_for
-                if waits_for == "request":
-                    self.timer = self.loop.call_later(REQUEST_S, self.too_slow)
-                    slow[self] = None
-                elif waits_for == "response":
-                    self.timer = self.loop.call_later(RESPONSE_S, self.transport.abort)
-
-        def stop_clock(self) -> None:
-            self.waits_for = None
-            if self.timer is not None:
-                self.timer.cancel()
-                self.timer = None
-            slow.pop(self, None)
-
-        def too_slow(self) -> None:
-            self.timer = None
-            slow.pop(self, None)
-            if self.conn.their_state in waiting and not self.transport.is_closing():
-                self.transport.close()
-
     return Guarded
+
+
+class _Clocked:
+    """An HTTP connection's one clock: for its request to come in whole (REQUEST_S), or
+    for its response to be taken (RESPONSE_S); ``slow`` holds the connections waiting
+    for a request, oldest first (one registry a server)."""
+
+    loop: asyncio.AbstractEventLoop
+    transport: asyncio.Transport
+    conn: h11.Connection
+    slow: ClassVar[dict[_Clocked, None]]
+    timer: asyncio.TimerHandle | None = None
+    waits_for: str | None = None  # what the timer runs for: "request", "response"
+    upgraded = False  # a WebSocket now: its own protocol has the connection
+
+    def watch(self) -> None:
+        """Run the clock for a request that has not come in whole, or for a response
+        not taken yet; stop it otherwise."""
+        waits_for = None if self.upgraded or self.transport.is_closing() else \
+            _awaited(self.conn)
+        if waits_for != self.waits_for:
+            self.stop_clock()
+            self.waits_for = waits_for
+            if waits_for == "request":
+                self.timer = self.loop.call_later(REQUEST_S, self.too_slow)
+                self.slow[self] = None
+            elif waits_for == "response":
+                self.timer = self.loop.call_later(RESPONSE_S, self.transport.abort)
+
+    def stop_clock(self) -> None:
+        self.waits_for = None
+        if self.timer is not None:
+            self.timer.cancel()
+            self.timer = None
+        self.slow.pop(self, None)
+
+    def too_slow(self) -> None:
+        self.timer = None
+        self.slow.pop(self, None)
+        if _awaited(self.conn) == "request" and not self.transport.is_closing():
+            self.transport.close()
+
+
+def _connection_limit() -> int:
+    """Connections at once: MAX_CONNECTIONS, and below the process's file descriptors too,
+    so that an accept never fails for want of one."""
+    descriptors = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+    spare = descriptors // 2 if descriptors != resource.RLIM_INFINITY else MAX_CONNECTIONS
+    return min(MAX_CONNECTIONS, spare)
+
+
+def _make_room(slow: dict[_Clocked, None], transport: asyncio.Transport,
+               logger: logging.Logger) -> bool:
+    """One connection too many (``transport``'s): the oldest connection still waiting for
+    its request (``slow``, oldest first) makes room, so that holding idle connections
+    cannot lock the console out; if there is none, the new one is closed. Whether the
+    new one stays."""
+    oldest = next(iter(slow), None)
+    logger.warning("more than %d connections at once: the oldest that has not sent its "
+                   "request is closed", MAX_CONNECTIONS)
+    if oldest is None:
+        transport.abort()
+        return False
+    slow.pop(oldest)
+    oldest.transport.abort()
+    return True
+
+
+def _awaited(conn: h11.Connection) -> str | None:
+    """What an HTTP connection's clock runs for: "request", its client's request is not in
+    whole yet; "response", its response is not out yet; None: neither."""
+    import h11
+
+    if conn.their_state in (h11.IDLE, h11.SEND_BODY):
+        return "request"
+    if conn.our_state in (h11.SEND_RESPONSE, h11.SEND_BODY):
+        return "response"
+    return None
 
 
 def _cut_when_closed(transport: asyncio.Transport, loop: asyncio.AbstractEventLoop) -> None:

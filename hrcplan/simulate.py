@@ -11,19 +11,12 @@ from __future__ import annotations
 
 import math
 
-from hrcplan.controller import (
-    DEFAULT_MAX_REPLANS,
-    Controller,
-    Executed,
-    PlanRecord,
-    Run,
-    Settings,
-    StateChange,
-)
+from hrcplan.controller import DEFAULT_MAX_REPLANS, Controller, Run, Settings
 from hrcplan.domain import Domain
 from hrcplan.live import drive
 from hrcplan.messages import Outcome, Reason
 from hrcplan.pipeline import Planner
+from hrcplan.record import Executed, PlanRecord, StateChange
 from hrcplan.scenario import Scenario
 from hrcplan.sensing import Sensing
 from hrcplan.timeline import Timeline

@@ -360,15 +360,9 @@ def _compressed(action: list[SExpr], types: Mapping[str, str], path: Path) -> _C
     DomainError that names the action.
     """
     name, durative = str(action[1]), action[0] == ":durative-action"
-    conditions = _parts(keyword(action, ":condition" if durative else ":precondition"),
-                        None if durative else "start")
+    conditions = _conditions(action, durative, path)
     effects = [e for e in _parts(keyword(action, ":effect"), None if durative else "end")
                if not _is_total_cost(e.expr)]
-    for c in conditions:
-        if _numeric(c.expr):
-            raise DomainError(f"{path}: action {name} has the numeric condition {show(c.expr)}, "
-                              "which a classical twin cannot carry (Fast Downward refuses "
-                              "it); write classical.pddl by hand, or use a temporal planner")
     params = parameters(action)
     aliasing = _Aliasing(dict(params), types, frozenset(
         frozenset(map(str, c.expr[1][1:])) for c in conditions
@@ -409,6 +403,20 @@ def _compressed(action: list[SExpr], types: Mapping[str, str], path: Path) -> _C
                        list(dict.fromkeys(kept)), frozenset(windows),
                        frozenset((str(c.atom[0]), not c.negated) for c in needed
                                  if c.atom is not None))
+
+
+def _conditions(action: list[SExpr], durative: bool, path: Path) -> list[_Part]:
+    """The conditions of ``action`` (a plain action's precondition holds at its start);
+    a numeric one is a DomainError: a classical twin cannot carry it."""
+    conditions = _parts(keyword(action, ":condition" if durative else ":precondition"),
+                        None if durative else "start")
+    for c in conditions:
+        if _numeric(c.expr):
+            raise DomainError(f"{path}: action {action[1]} has the numeric condition "
+                              f"{show(c.expr)}, which a classical twin cannot carry (Fast "
+                              "Downward refuses it); write classical.pddl by hand, or use a "
+                              "temporal planner")
+    return conditions
 
 
 def _numeric(condition: SExpr) -> bool:
