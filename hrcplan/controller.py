@@ -267,9 +267,11 @@ class Controller:
         self.time = time
         self._due(Reason.REQUESTED, event.why or "the world asked for a replan", out)
 
-    def stop(self, why: str, out: list[Command]) -> None:
-        """End the run now, as a failure: the world stopped, closed or was interrupted."""
+    def stop(self, why: str, out: list[Command], time: float | None = None) -> None:
+        """End the run now, as a failure: the world stopped, closed or was interrupted;
+        at ``time`` (an interrupt's, on the wall clock), else at the last event's time."""
         if self.end is None:
+            self.time = self.time if time is None else max(self.time, time)
             self._finish(Ending.STOPPED, why, out)
 
     def _done(self, event: Done, time: float, out: list[Command]) -> None:

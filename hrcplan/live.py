@@ -6,7 +6,9 @@ Wall: time is seconds since the start times ``scale``; the controller acts on
 its own timers (planned starts, overdue deadlines) and on each message,
 stamped with the time it was read; ``advance`` and ``waiting`` are not used.
 Either way the run ends with the controller's ``end``; a world that closes,
-or an interrupt, ends it at once as a failure (the ``end`` is still sent).
+or an interrupt, ends it at once as a failure (the ``end`` is still sent). On
+the wall clock a stop or an interrupt ends the run at the clock's time then,
+not at the last message's: the run lasted until it was stopped.
 
 A world's facts are checked as strictly as the scenario's own (``Gate``): a
 fact the planner would refuse is answered with an error, not planned with.
@@ -20,7 +22,7 @@ from contextlib import suppress
 from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Rejected
 from hrcplan.errors import HrcplanError
-from hrcplan.messages import Advance, Command, Event, Facts, Waiting
+from hrcplan.messages import Advance, Command, Event, Facts, Stop, Waiting
 from hrcplan.reading import ECHO_CHARS, Atom, listing
 from hrcplan.worlds import World
 
@@ -100,7 +102,10 @@ def drive(controller: Controller, world: World, wall: WallClock | None = None) -
         # world still hears that the run is over.
         out: list[Command] = []
         why = str(e) if isinstance(e, HrcplanError) else "interrupted"
-        controller.stop(why, out)
+        # An interrupt on the wall clock ends the run at the clock's time; an error ends
+        # it where the controller was (a journal replays that).
+        at = wall() if wall is not None and not isinstance(e, HrcplanError) else None
+        controller.stop(why, out, at)
         for command in out:
             with suppress(HrcplanError):  # a world that is gone gets what it can
                 world.send(command)
@@ -143,7 +148,11 @@ def _wall(controller: Controller, world: World, clock: WallClock, gate: Gate) ->
                 world.reject("advance: the controller runs on the wall clock (--clock wall); "
                              "advance is for --clock virtual")
                 continue
-            if event.type != "stop":
+            if isinstance(event, Stop):
+                # A stop has no time: the controller's clock comes up to now first, so
+                # that the run ends when it was stopped, not at the last message.
+                act()
+            else:
                 event = event.model_copy(update={"time": now()})
             try:
                 _send(world, controller.handle(gate.admit(event)))

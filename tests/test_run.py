@@ -22,12 +22,13 @@ from typing import Any
 import pytest
 
 from hrcplan.cache import PlanCache
+from hrcplan.clock import WallClock
 from hrcplan.controller import Controller
 from hrcplan.domain import load_domain
 from hrcplan.errors import WorldError
 from hrcplan.experiments import table1_specs
 from hrcplan.live import drive
-from hrcplan.messages import Error
+from hrcplan.messages import Cancel, Command, End, Error, Stop
 from hrcplan.pipeline import planner_named
 from hrcplan.planners import Options
 from hrcplan.report import run_json
@@ -616,3 +617,56 @@ def test_run_estimated_takes_reported_states_as_observations(session: Start) -> 
     assert end["success"] is True and end["failed"] == 0
     code, err = run.finish()
     assert code == 0, err
+
+
+# -- a stop ends the run at the clock's time -------------------------------------------
+
+
+class _SetClock(WallClock):
+    """A wall clock that reads what the test sets: time passes only when it says so."""
+
+    now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class _Stopping:
+    """A world that says nothing while the clock runs to ``at``, then stops the run (or is
+    interrupted, as by Ctrl-C)."""
+
+    def __init__(self, clock: _SetClock, at: float, interrupt: bool) -> None:
+        self.clock, self.at, self.interrupt = clock, at, interrupt
+        self.got: list[Command] = []
+
+    def receive(self, timeout: float | None) -> Stop | None:
+        self.clock.now = self.at
+        if self.interrupt:
+            raise KeyboardInterrupt
+        return Stop(why="the operator pressed stop")
+
+    def send(self, command: Command) -> None:
+        self.got.append(command)
+
+    def reject(self, why: str) -> None:
+        raise AssertionError(why)
+
+
+@pytest.mark.parametrize("interrupt", [False, True])
+def test_on_the_wall_clock_a_stop_ends_the_run_when_it_came(interrupt: bool) -> None:
+    """Not at the controller's last event (the plan at 0): the run lasted until 30."""
+    clock = _SetClock()
+    controller = Controller(load_scenario(PAPER), planner_named("kairos", Options()),
+                            Settings(), clock=clock)
+    world = _Stopping(clock, 30.0, interrupt)
+    if interrupt:
+        with pytest.raises(KeyboardInterrupt):
+            drive(controller, world, clock)
+    else:
+        drive(controller, world, clock)
+    end = world.got[-1]
+    assert isinstance(end, End) and end.time == 30.0 == controller.result().makespan
+    assert end.why == ("interrupted" if interrupt else
+                       "stopped by the world: the operator pressed stop")
+    cancel = next(c for c in world.got if isinstance(c, Cancel))
+    assert cancel.time == 30.0 and cancel.ids
