@@ -216,8 +216,9 @@ class Lpg(Adapter):
 def _without_numeric_fluents(text: str) -> str:
     """The classical twin as a classical planner reads it. The twin declares
     :numeric-fluents for the pddl package; Fast Downward's translator rejects that
-    requirement but reads static cost fluents under :action-costs alone."""
-    return re.sub(r"\s:numeric-fluents\b", "", text, count=1)
+    requirement but reads static cost fluents under :action-costs alone. Every
+    occurrence goes (a hand-written twin may name it twice)."""
+    return re.sub(r"\s:numeric-fluents(?![\w-])", "", text)
 
 
 class FastDownward(Adapter):

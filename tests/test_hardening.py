@@ -10,6 +10,7 @@ import os
 import random
 import re
 import shlex
+import shutil
 import signal
 import subprocess
 import sys
@@ -797,3 +798,19 @@ def test_a_thread_holding_a_lock_file_does_not_wait_for_itself(tmp_path: Path) -
     assert time.monotonic() - began < 10, "it waited for its own lock"
     with cache.solving("ab" + "1" * 62, 30):  # released: taken again at once
         pass
+
+
+def test_fast_downward_plans_with_a_twin_that_names_numeric_fluents_twice(
+        tmp_path: Path) -> None:
+    """Fast Downward's translator refuses :numeric-fluents: every occurrence is taken out
+    of a hand-written twin, not only the first."""
+    directory = tmp_path / "domain"
+    shutil.copytree(load_scenario(PAPER).domain_dir, directory)
+    twin = directory / "classical.pddl"
+    text = twin.read_text()
+    assert text.count(":numeric-fluents") == 1
+    twin.write_text(text.replace(":numeric-fluents", ":numeric-fluents :numeric-fluents"))
+    scenario = tmp_path / "scenario.yaml"
+    scenario.write_text(PAPER.read_text().replace("../domains/paper", str(directory)))
+    result = solve(load_scenario(scenario), planner_named("fast-downward", Options(timeout_s=30)))
+    assert result.plan.actions and result.cost > 0
