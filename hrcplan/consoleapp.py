@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 from hrcplan.netguard import HostCheck
+from hrcplan.roles import Roles
 from hrcplan.scenario import Scenario
 from hrcplan.session import JOURNAL, RUN, SessionError, entries, fingerprint, session_header
 from hrcplan.sessionlog import log_csv, shown
@@ -66,6 +67,18 @@ def describe(scenario: Scenario) -> dict[str, object]:
             "locations": locations,
             "agents": [{"name": a.name, "kind": a.kind.value, "state": state(a.name)}
                        for a in scenario.agents]}
+
+
+def facts_example(scenario: Scenario, roles: Roles) -> dict[str, str]:
+    """The world-change form's placeholders, in the scenario's own facts (as the form
+    reads them: a predicate and its arguments, ``;`` between facts): something that was
+    somewhere at the start and is now at another location."""
+    where = [(roles.object_at, o.name, o.location) for o in scenario.objects
+             if roles.object_at is not None and o.location]
+    where += [(roles.agent_at, a.name, a.location) for a in scenario.agents]
+    predicate, thing, there = where[0]  # a scenario has an agent
+    elsewhere = next((loc for loc in scenario.locations if loc != there), there)
+    return {"add": f"{predicate} {thing} {elsewhere}", "delete": f"{predicate} {thing} {there}"}
 
 
 def _csv(text: str) -> Response:

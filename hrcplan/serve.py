@@ -43,7 +43,7 @@ from collections.abc import Callable, Iterable
 from enum import Enum
 from typing import Any
 
-from hrcplan.consoleapp import Replay, app, describe, replay_app
+from hrcplan.consoleapp import Replay, app, describe, facts_example, replay_app
 from hrcplan.controller import Controller, Run
 from hrcplan.errors import HrcplanError
 from hrcplan.live import drive
@@ -90,6 +90,12 @@ more disconnects it (a tab that never reads would otherwise hold them all)."""
 MAX_REPORTS_KEPT = 10_000
 """The world's state and facts messages kept for clients that join later; the rest reach
 the clients connected then, and are counted (a tab may report for ever)."""
+TAKE_END_S = 2.0
+"""On the way out, how long the clients have to take what they were sent (the run's
+``end``) before the server closes their connections."""
+STOP_S = 5.0
+"""On the way out, how long the controller has to end the run (it may be planning)."""
+STOPPED = "the console server stopped"
 
 
 class Robots(str, Enum):
@@ -304,6 +310,17 @@ class ConsoleWorld:
             self.inbox.put((Stop(why=why), None, 0), timeout=wait_s)
         self.thread.join(wait_s)
 
+    async def ending(self, why: str) -> None:
+        """On the way out, while the connections are still open: end the run (if it runs)
+        and give every client up to TAKE_END_S to take what it was sent, so that every
+        tab learns how the run ended before it learns that the server stopped."""
+        loop = asyncio.get_running_loop()
+        await loop.run_in_executor(None, self.stop, why, STOP_S)
+        deadline = loop.time() + TAKE_END_S
+        while loop.time() < deadline and any(
+                not c.outbox.empty() for c in self.clients if not c.dropped.is_set()):
+            await asyncio.sleep(0.02)
+
     def _tell(self, client: _Client, message: Message) -> None:
         self._put(client, dump(message))
 
@@ -469,6 +486,8 @@ class ConsoleWorld:
         """The scenario and settings the page is built from, and the run's time now."""
         return {
             **describe(self.controller.scenario),
+            "facts_example": facts_example(self.controller.scenario,
+                                           self.controller.domain.roles),
             "planner": self.controller.planner.name,
             "model": self.controller.settings.model,
             "sensing": self.controller.settings.sensing.value,
@@ -513,7 +532,14 @@ def serve(world: ConsoleWorld | Replay, sock: socket.socket, host: str,
                             ws_max_size=MAX_MESSAGE, access_log=False,
                             timeout_keep_alive=5)
     logging.getLogger("uvicorn.error").addFilter(Once())
-    server = uvicorn.Server(config)
+
+    class Server(uvicorn.Server):
+        async def shutdown(self, sockets: list[socket.socket] | None = None) -> None:
+            if live is not None:  # before uvicorn closes the connections
+                await live.ending(STOPPED)
+            await super().shutdown(sockets)
+
+    server = Server(config)
 
     async def main() -> None:
         asyncio.get_running_loop().set_exception_handler(loop_errors(note))
@@ -533,7 +559,7 @@ def serve(world: ConsoleWorld | Replay, sock: socket.socket, host: str,
         if previous is not None:
             signal.signal(signal.SIGHUP, previous)
         if live is not None:
-            live.stop("the console server stopped", wait_s=5.0)
+            live.stop(STOPPED, wait_s=STOP_S)  # if the server did not shut down
         sock.close()
     if hung_up:  # stopped as SIGTERM stops it; now the program's own SIGHUP handling
         signal.raise_signal(signal.SIGHUP)

@@ -467,3 +467,25 @@ def test_replan_now_a_bridge_that_says_hello_notes_and_the_log_csv(tmp_path: Pat
         assert replay.get("/run.json") == again
         with pytest.raises((InvalidStatus, OSError)):
             connect(replay.ws, open_timeout=5)
+
+
+def test_the_world_change_example_is_the_scenarios_and_ctrl_c_tells_every_tab_the_end(
+        ) -> None:
+    """The form's placeholders are facts of this scenario (the kitchen's, not the paper's),
+    which the console takes; on Ctrl-C every open tab gets the run's ``end`` before its
+    connection closes."""
+    with served("--time-scale", "10", scenario=PAPER.parent / "kitchen.yaml") as server:
+        example = server.get("/api/console")["facts_example"]
+        assert example == {"add": "item-at onion pantry", "delete": "item-at onion board"}
+        with connect(server.ws) as ws, connect(server.ws) as other:
+            ws.send(START)
+            receive(ws, "plan")
+            ws.send(json.dumps({"type": "facts", "add": [example["add"].split()],
+                                "delete": [example["delete"].split()]}))
+            assert receive(ws, "facts")[-1]["add"] == [["item-at", "onion", "pantry"]]
+            server.process.send_signal(signal.SIGINT)
+            for tab in (ws, other):
+                end = receive(tab, "end")[-1]
+                assert end["why"] == "stopped by the world: the console server stopped"
+                assert end["success"] is False
+            server.process.wait(20)
