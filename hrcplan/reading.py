@@ -58,6 +58,12 @@ MIN_MAGNITUDE = 1e-12
 """Smallest non-zero number: planners read a limited number of digits (LPG crashes on
 long numbers), and finer values change no plan."""
 MAX_INPUT_BYTES = 4 * 1024 * 1024
+MAX_YAML_CHARS = 256 * 1024
+"""Characters of a YAML input (scenario, agent state, timeline, grid, roles file): the
+largest real one is a few KiB (the 20-box, 6-agent family scenario of bench/family.py,
+1.8 KiB; a timeline of thousands of events fits). The YAML reader takes seconds for
+each MiB (1.6 s for 256 KiB of timeline events, on a loaded machine): a larger file is
+refused at once (in milliseconds), not read for a minute."""
 MAX_ALIASES = 100
 """YAML aliases per file: each may stand for a whole tree (an 'alias bomb')."""
 ECHO_CHARS = 80
@@ -178,6 +184,10 @@ def read_document(path: Path) -> Document:
 
 def parse_document(text: str, path: Path) -> Document:
     """YAML read from ``path``, parsed; every failure is an InputError naming its line."""
+    if len(text) > MAX_YAML_CHARS:
+        raise InputError(f"{path}: {len(text)} characters, more than the "
+                         f"{MAX_YAML_CHARS // 1024} KiB a YAML input may have (a scenario, "
+                         "state or timeline is a few KiB); is this the right file?")
     try:
         node, data = _load(text)
     except yaml.reader.ReaderError as e:  # a character YAML does not allow, such as NUL

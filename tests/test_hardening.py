@@ -39,7 +39,7 @@ from hrcplan.pipeline import PLANNER_NAMES, planner_named, solve
 from hrcplan.plan import Plan
 from hrcplan.planners import ADAPTERS, FastDownward, Kairos, Options, run_planner
 from hrcplan.process import Finished
-from hrcplan.reading import MAX_ALIASES, MAX_INPUT_BYTES
+from hrcplan.reading import MAX_ALIASES, MAX_INPUT_BYTES, MAX_YAML_CHARS, read_document
 from hrcplan.render import pddl_number, render_problem
 from hrcplan.scenario import load_scenario
 from hrcplan.sweep import results_lock
@@ -411,7 +411,7 @@ def test_yaml_alias_bombs_huge_files_and_long_lists_are_refused_briefly(tmp_path
 
 
 def test_the_duplicate_name_check_names_a_few(tmp_path: Path) -> None:
-    names = [f"wp{i}" for i in range(40_000)]  # many: a check quadratic in them would hang
+    names = [f"wp{i}" for i in range(25_000)]  # many: a check quadratic in them would hang
     path = _scenario_text(tmp_path, locations="[" + ", ".join(names + names[:30]) + "]")
     with pytest.raises(InputError, match=r"names used twice: wp0, wp1, .* \(20 more\)") as raised:
         load_scenario(path)
@@ -814,3 +814,17 @@ def test_fast_downward_plans_with_a_twin_that_names_numeric_fluents_twice(
     scenario.write_text(PAPER.read_text().replace("../domains/paper", str(directory)))
     result = solve(load_scenario(scenario), planner_named("fast-downward", Options(timeout_s=30)))
     assert result.plan.actions and result.cost > 0
+
+
+def test_a_yaml_input_larger_than_a_scenario_needs_is_refused_before_it_is_read(
+        tmp_path: Path) -> None:
+    """YAML takes seconds a MiB: a file far larger than any scenario, state or timeline is
+    refused at once, saying the limit; one just under it is read."""
+    events = "- {at: 1.5, agent: human, knowledge: 3}\n"
+    path = tmp_path / "timeline.yaml"
+    path.write_text("events:\n" + events * (MAX_YAML_CHARS // len(events) + 1))
+    with pytest.raises(InputError, match=r"timeline.yaml: \d+ characters, more than the 256 KiB "
+                                         r"a YAML input may have .*is this the right file\?"):
+        read_document(path)
+    path.write_text("events:\n" + events * ((MAX_YAML_CHARS - 8) // len(events)))
+    assert len(read_document(path).data["events"]) == (MAX_YAML_CHARS - 8) // len(events)
