@@ -42,10 +42,17 @@ calls for a replan when some component's planning value has moved by at least
 ``threshold`` from the value the current plan was made with; every plan
 resets the reference. Drift below the threshold never replans, and a belief
 that wobbles around the planned value cannot flip the decision back and forth.
+
+**Scale.** ``threshold`` (2), the planning values' rounding (0.01) and the
+levels' (6 decimals) are written for M = 10 (UNITS): with another max_cost the
+dead band is ``threshold`` · M/10, and the roundings have as many more decimals
+as M is powers of ten below 10 (fewer above), so that a scenario with M = 1 or
+M = 100 replans as one with M = 10 does on the same timeline scaled.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
@@ -53,6 +60,14 @@ from hrcplan.scenario import AgentState, StateModel
 
 GLOBAL = ("knowledge", "motivation", "capacity")
 """The components of a cause; capacity may also be at one location."""
+UNITS = 10.0
+"""The max_cost the estimator's constants are written in (the paper's, the default)."""
+
+
+def _decimals(places: int, max_cost: float) -> int:
+    """``places`` decimals at max_cost UNITS; one more for each power of ten max_cost is
+    below it, one fewer for each above (the same precision, relative to max_cost)."""
+    return places - round(math.log10(max_cost / UNITS))
 
 
 @dataclass(frozen=True)
@@ -63,7 +78,7 @@ class EstimatorSettings:
     onset: float = 0.05
     recovery: float = 0.2
     levels: int = 10
-    threshold: float = 2.0
+    threshold: float = 2.0  # at max_cost UNITS; scaled with max_cost (Estimator.trigger)
     risk: float | None = 0.9
 
     def __post_init__(self) -> None:
@@ -108,7 +123,8 @@ NONE = Hypothesis("", None, 0.0)
 
 def hypotheses(locations: Sequence[str], max_cost: float, levels: int) -> tuple[Hypothesis, ...]:
     """``none`` first, then each component's levels in a fixed order."""
-    steps = [round(max_cost * i / levels, 6) for i in range(1, levels + 1)]
+    places = _decimals(6, max_cost)
+    steps = [round(max_cost * i / levels, places) for i in range(1, levels + 1)]
     kinds: list[tuple[str, str | None]] = [(c, None) for c in GLOBAL]
     kinds += [("capacity", loc) for loc in locations]
     return (NONE, *(Hypothesis(c, loc, level) for c, loc in kinds for level in steps))
@@ -216,17 +232,22 @@ class Belief:
     def state(self, nominal: AgentState, locations: Iterable[str],
               risk: float | None = None) -> AgentState:
         """The state the planner sees: each component's posterior mean (``risk`` None) or
-        its ``risk``-quantile, rounded to 0.01."""
+        its ``risk``-quantile, rounded to 0.01 (at max_cost 10; scaled with it)."""
+        places = _decimals(2, self.max_cost)
+
+        def value(component: str, location: str | None, nominal: float) -> float:
+            return round(self.cost(component, location, nominal, risk) + 0.0,
+                         places) + 0.0  # + 0.0: never -0.0
+
         # Capacity at a location outside ``locations``: only capacity everywhere bears on it.
-        default = _round(self.cost("capacity", None, nominal.capacity_default, risk))
+        default = value("capacity", None, nominal.capacity_default)
         capacity = []
         for loc in locations:
-            value = _round(self.cost("capacity", loc, nominal.capacity_at(loc), risk))
-            if value != default:
-                capacity.append((loc, value))
-        return AgentState(knowledge=_round(self.cost("knowledge", None, nominal.knowledge, risk)),
-                          motivation=_round(self.cost("motivation", None, nominal.motivation,
-                                                      risk)),
+            at = value("capacity", loc, nominal.capacity_at(loc))
+            if at != default:
+                capacity.append((loc, at))
+        return AgentState(knowledge=value("knowledge", None, nominal.knowledge),
+                          motivation=value("motivation", None, nominal.motivation),
                           capacity_default=default, capacity=tuple(sorted(capacity)))
 
     def top(self, n: int = 2) -> list[tuple[Hypothesis, float]]:
@@ -241,10 +262,6 @@ class Belief:
 def _normalised(values: Sequence[float]) -> tuple[float, ...]:
     total = sum(values)
     return tuple(v / total for v in values)
-
-
-def _round(value: float) -> float:
-    return round(value + 0.0, 2) + 0.0  # + 0.0: never -0.0
 
 
 class Estimator:
@@ -324,6 +341,7 @@ class Estimator:
         if self.planned is None:
             return None
         now = self.state()
+        band = self.settings.threshold * (self.nominal.max_cost / UNITS)
         for agent in self.beliefs:
             old, new = self.planned.of(agent), now.of(agent)
             pairs = [("knowledge", old.knowledge, new.knowledge),
@@ -331,7 +349,7 @@ class Estimator:
             pairs += [(f"capacity at {loc}", old.capacity_at(loc), new.capacity_at(loc))
                       for loc in self.locations]
             for name, before, after in pairs:
-                if abs(after - before) >= self.settings.threshold:
+                if abs(after - before) >= band:
                     return (f"belief: {agent} {name} {before:g} -> {after:g} "
                             f"({self.beliefs[agent].describe()})")
         return None

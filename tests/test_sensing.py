@@ -307,3 +307,51 @@ def test_a_reported_value_is_an_observation_under_single_causes() -> None:
     assert belief.probs[0] == pytest.approx(0.7 / (0.7 + 0.3 * (2 / 3 + 1 / 12)))
     assert not any(p for h, p in zip(belief.space, belief.probs, strict=True)
                    if h.component == "capacity" and h.location in (None, "a"))
+
+
+# (kind, location, success) outcomes and (kind, component, location, value at max_cost 10)
+# reports: a distracted human who fails at a, is reported low at b, and recovers (a
+# drift of one level at b, below the dead band, replans nothing).
+SCALED_TIMELINE: tuple[tuple[Any, ...], ...] = (
+    ("outcome", "a", True), ("outcome", "a", False), ("outcome", "b", True),
+    ("report", "capacity", "b", 7.0), ("outcome", "a", False), ("outcome", "a", True),
+    ("report", "capacity", "b", 1.0), ("report", "capacity", "b", 2.0), ("outcome", "a", True),
+    ("outcome", "b", True), ("outcome", "a", True))
+
+
+def _belief_replans(max_cost: float) -> list[tuple[bool, AgentState]]:
+    """At each step of SCALED_TIMELINE (values times max_cost / 10): whether the belief
+    called for a replan (the controller then plans with its state), and that state."""
+    scale = max_cost / 10
+    nominal = StateModel(agents=(("h", AgentState(knowledge=1.0 * scale,
+                                                   capacity_default=1.0 * scale)),),
+                         max_cost=max_cost)
+    estimator = Estimator(nominal, ["h"], ["a", "b"])
+    estimator.plan_made(estimator.state())
+    seen = []
+    for step in SCALED_TIMELINE:
+        if step[0] == "outcome":
+            estimator.observe("h", step[1], step[2])
+        else:
+            estimator.observe_value("h", step[1], step[2], step[3] * scale)
+        replan = estimator.trigger() is not None
+        if replan:
+            estimator.plan_made(estimator.state())
+        seen.append((replan, estimator.state().of("h")))
+    return seen
+
+
+@pytest.mark.parametrize("max_cost", [1.0, 100.0])
+def test_the_belief_replans_at_any_max_cost_as_at_10(max_cost: float) -> None:
+    """The dead band and the roundings scale with max_cost: the same replans, at the same
+    steps, with the planning values scaled (at max_cost 1 a band of 2 never replanned)."""
+    at_10, scaled = _belief_replans(10.0), _belief_replans(max_cost)
+    assert [r for r, _ in scaled] == [r for r, _ in at_10]
+    assert sum(r for r, _ in at_10) >= 2
+    scale = max_cost / 10
+    for (_, ten), (_, other) in zip(at_10, scaled, strict=True):
+        for field in ("knowledge", "motivation", "capacity_default"):
+            assert getattr(other, field) == pytest.approx(getattr(ten, field) * scale,
+                                                          abs=0.01 * scale)
+        assert other.capacity_at("b") == pytest.approx(ten.capacity_at("b") * scale,
+                                                       abs=0.01 * scale)
