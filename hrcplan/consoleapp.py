@@ -72,13 +72,15 @@ def describe(scenario: Scenario) -> dict[str, object]:
 def facts_example(scenario: Scenario, roles: Roles) -> dict[str, str]:
     """The world-change form's placeholders, in the scenario's own facts (as the form
     reads them: a predicate and its arguments, ``;`` between facts): something that was
-    somewhere at the start and is now at another location."""
+    somewhere at the start and is now at another location (none to add if there is no
+    other location)."""
     where = [(roles.object_at, o.name, o.location) for o in scenario.objects
              if roles.object_at is not None and o.location]
     where += [(roles.agent_at, a.name, a.location) for a in scenario.agents]
     predicate, thing, there = where[0]  # a scenario has an agent
-    elsewhere = next((loc for loc in scenario.locations if loc != there), there)
-    return {"add": f"{predicate} {thing} {elsewhere}", "delete": f"{predicate} {thing} {there}"}
+    elsewhere = next((loc for loc in scenario.locations if loc != there), None)
+    return {"add": "" if elsewhere is None else f"{predicate} {thing} {elsewhere}",
+            "delete": f"{predicate} {thing} {there}"}
 
 
 def _csv(text: str) -> Response:
