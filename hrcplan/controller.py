@@ -74,10 +74,10 @@ from hrcplan.twin import StateEffect, domain_state_effects
 
 log = logging.getLogger(__name__)
 DEFAULT_MAX_REPLANS = 5
-OVERDUE_MIN = 5.0
 MAX_CHANGES = 10_000
 """The state and world changes a run's record keeps (those that replanned always): a
 world may report for ever; the rest are counted (see Controller._record)."""
+OVERDUE_MIN = 5.0
 """Wall clock: an action is overdue once a share of its duration (half by timetable,
 hrcplan.dispatch), and at least the controller's ``overdue`` margin, have passed after
 its planned end without its ``done``. The margin is 5 time units and 2 s of wall time,
