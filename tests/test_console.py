@@ -274,3 +274,19 @@ def test_keys_undo_pause_a_narrow_page_and_a_server_that_stops(browser: Browser)
     expect(page.locator("#server-banner")).to_be_visible()
     expect(page.locator("#start")).to_be_disabled()
     page.close()
+
+
+def test_robots_without_a_bridge_are_the_operators(browser: Browser) -> None:
+    with served("--robot", "bridge", "--time-scale", str(SCALE)) as server:
+        page = _open(browser, server.url)
+        expect(page.locator("#bridge")).to_have_text("robot bridge: none connected")
+        page.locator("#start").click()
+        # No bridge: the robot's move waits for one, says so, and the operator can play it.
+        expect(page.locator("#bridge-banner")).to_contain_text("(move robot wp1 wp3)")
+        move = page.locator(".running-action", has_text="(move robot wp1 wp3)")
+        expect(move).to_contain_text("waiting for the robot bridge")
+        move.locator("button.succeeded").click()
+        _send_now(page)
+        expect(page.locator("#log li")).to_contain_text(["done (move robot wp1 wp3): succeeded"])
+        assert page.problems == []  # type: ignore[attr-defined]
+        page.close()
