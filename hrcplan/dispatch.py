@@ -40,6 +40,7 @@ exactly (the timetable's, bit for bit).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -143,10 +144,38 @@ class Links:
         return tuple(ends)
 
 
+DERIVED_KEPT = 256
+"""Links (or why there are none) kept per process: a sweep's runs derive the same plans in
+the same worlds again and again (every run's first plan, many of its replans)."""
+_Derived = tuple["weakref.ref[Domain]", "Links | str"]
+_derived: dict[tuple[int, tuple[PlanAction, ...], frozenset[Atom]], _Derived] = {}
+
+
 def derive(actions: Sequence[PlanAction], domain: Domain, facts: Iterable[Atom]) -> Links:
     """The links of the plan ``actions`` (in start order) in the world ``facts`` (what
-    holds when it starts). Underivable if they cannot be."""
+    holds when it starts). Underivable if they cannot be.
+
+    Kept per process for the same actions, facts and domain object (a domain is frozen;
+    the entry keeps a weak reference to it, so another domain given the same ``id`` after
+    the first is gone never meets the first one's links)."""
     actions = tuple(actions)
+    key = (id(domain), actions, frozenset(facts))
+    known = _derived.get(key)
+    if known is None or known[0]() is not domain:
+        try:
+            result: Links | str = _derive(actions, domain, key[2])
+        except Underivable as e:
+            result = str(e)
+        if len(_derived) >= DERIVED_KEPT:
+            del _derived[next(iter(_derived))]
+        known = _derived[key] = (weakref.ref(domain), result)
+    if isinstance(known[1], str):
+        raise Underivable(known[1])
+    return known[1]
+
+
+def _derive(actions: tuple[PlanAction, ...], domain: Domain, facts: frozenset[Atom]
+            ) -> Links:
     ground = [domain.ground(a.name, a.args) for a in actions]
     need: dict[tuple[Node, int], tuple[LinkKind, str]] = {}
 
@@ -159,7 +188,7 @@ def derive(actions: Sequence[PlanAction], domain: Domain, facts: Iterable[Atom])
             need.setdefault((before, after[0]), (kind, why))
 
     _agents(actions, require)
-    _conditions(actions, ground, set(facts), when, require)
+    _conditions(actions, ground, facts, when, require)
     _interference(actions, ground, when, require)
     _state(actions, domain, require)
     links = []
@@ -195,7 +224,7 @@ def _happenings(ground: Sequence[GroundAction]) -> list[tuple[Node, frozenset[At
 
 
 def _conditions(actions: Sequence[PlanAction], ground: Sequence[GroundAction],
-                facts: set[Atom], when: _When, require: _Require) -> None:
+                facts: frozenset[Atom], when: _When, require: _Require) -> None:
     """Causal links and threats, for every condition of every action."""
     happenings = _happenings(ground)
     for j, g in enumerate(ground):
@@ -208,7 +237,7 @@ def _conditions(actions: Sequence[PlanAction], ground: Sequence[GroundAction],
 
 def _condition(actions: Sequence[PlanAction],
                happenings: list[tuple[Node, frozenset[Atom], frozenset[Atom]]],
-               facts: set[Atom], when: _When, require: _Require, first: Node, last: Node,
+               facts: frozenset[Atom], when: _When, require: _Require, first: Node, last: Node,
                atom: Atom, positive: bool, open_interval: bool) -> None:
     """One condition of action ``first[0]``, to hold from ``first`` to ``last``; over all
     (``open_interval``) it need not hold at the two instants themselves, as in VAL."""

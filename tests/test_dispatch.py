@@ -84,6 +84,18 @@ def test_a_plan_that_holds_only_by_its_exact_timing_falls_back_to_the_timetable(
         derive(nothing_adds, domain, facts)
 
 
+def test_derived_links_are_kept_per_domain_object_and_facts() -> None:
+    links, domain, facts = _kitchen_links()
+    assert derive(links.actions, domain, list(facts)) is links  # kept: the same frozen links
+    again = derive(links.actions, replace(domain), facts)  # an equal domain, another object
+    assert again == links and again is not links
+    # Other facts are another world: nothing holds at the start, so the plan's first
+    # condition is unmet, and said so each time it is asked.
+    for _ in range(2):
+        with pytest.raises(Underivable, match="which no earlier action makes true"):
+            derive(links.actions, domain, ())
+
+
 def _run(scenario: Any, mode: DispatchMode, durations: DurationNoise, seed: int = 1,
          timeline: Timeline | None = None) -> Run:
     return simulate(scenario, timeline or Timeline(), planner_named("kairos"),
