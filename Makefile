@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 CHROMIUM ?= /usr/bin/chromium
 
 .DEFAULT_GOAL := help
-.PHONY: help install demo test lint check bench browser docs wheel-check clean
+.PHONY: help install demo test lint check bench bench-goals browser docs wheel-check clean
 
 help: ## Show the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-11s %s\n", $$1, $$2}'
@@ -53,12 +53,20 @@ test: lint browser docs ## Lint, build the docs, then run the whole test suite w
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests: that is a failure here"; exit 1; fi; \
 	exit $$status
 
+# The commit the speed goals are measured against (default: the scripts', bench/compare.py's
+# BEFORE); e.g. make bench-goals BEFORE=0507b3f.
+BEFORE ?=
+GOALS_BEFORE = $(if $(BEFORE),--before $(BEFORE))
+
+bench-goals: $(STAMP) ## The speed goals alone, each with before/after and whether it holds
+	$(BIN)/python bench/compare.py $(GOALS_BEFORE)
+	$(BIN)/python bench/live_replan.py $(GOALS_BEFORE)
+	$(BIN)/python bench/console_session.py $(GOALS_BEFORE)
+
 bench: $(STAMP) ## Benchmarks (bench/): plan quality, the speed goals before/after, overheads, sweeps
 	$(BIN)/python bench/planner_quality.py
 	cd bench && ../$(BIN)/python planner_quality.py --team
-	$(BIN)/python bench/compare.py
-	$(BIN)/python bench/live_replan.py
-	$(BIN)/python bench/console_session.py
+	$(MAKE) --no-print-directory bench-goals
 	$(BIN)/python bench/plan_overhead.py
 	$(BIN)/python bench/simulator_overhead.py
 	$(BIN)/python bench/sweep_bench.py

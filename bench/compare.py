@@ -24,7 +24,7 @@ script always loads the installed tree); row 1 shows that launcher for the after
 tree too, and for a copy of its hrcplan without the bytecode make install compiles.
 The live replan's goal is bench/live_replan.py's.
 
-    python bench/compare.py [--repeat 10] [--before 65be8fe] [--rows 1,2,3,4,5,6]
+    python bench/compare.py [--repeat 10] [--before 34a290c] [--rows 1,2,3,4,5,6]
                             [--runs 200]
 """
 
@@ -50,7 +50,9 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = "problems/paper.yaml"
-BEFORE = "65be8fe"
+BEFORE = "34a290c"
+"""The commit measured as before by every goal's script (also bench/live_replan.py and
+bench/console_session.py): main before this round of speed work."""
 KAIROS = ("--planner", "kairos")
 """The planner of every measure: Kairos, the default before, so that both trees plan alike."""
 GOALS = {1: 1.35, 2: 6.0, 3: 1.10, 4: 1.6, 5: 0.25, 6: 1.15}

@@ -14,7 +14,7 @@ working tree. Each session runs in a child process with its tree first on the
 path, and before and after alternate (interleaved), so other load on the
 machine falls on both alike.
 
-    python bench/console_session.py [--repeat 10] [--before 65be8fe] [--messages 1500]
+    python bench/console_session.py [--repeat 10] [--before 34a290c] [--messages 1500]
 """
 
 from __future__ import annotations
@@ -32,9 +32,8 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from compare import environment, unpack  # noqa: E402
+from compare import BEFORE, environment, unpack  # noqa: E402
 
-BEFORE = "65be8fe"
 MESSAGES = 1500
 WINDOW = 100
 GOAL = 1.2

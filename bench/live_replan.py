@@ -10,7 +10,7 @@ replan's own files (kept by `run --out`). Before (a commit, unpacked with `git
 archive`) and after (this tree) are measured back to back, 10 repeats by default;
 medians with min-max.
 
-    python bench/live_replan.py [--repeat 10] [--before 65be8fe]
+    python bench/live_replan.py [--repeat 10] [--before 34a290c]
 """
 
 from __future__ import annotations
@@ -27,9 +27,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from compare import ROOT, child_command, stats, unpack
+from compare import BEFORE, ROOT, child_command, stats, unpack
 
-BEFORE = "65be8fe"
 GOAL = 1.6
 SCENARIO = "problems/paper.yaml"
 TIMELINE = "problems/timelines/paper-distracted.yaml"

@@ -59,7 +59,7 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
                         max_replans=spec.max_replans, seed=spec.seed,
                         sensor=SensorModel(**dict(spec.sensor)),
                         dispatch=DispatchMode(spec.dispatch))
-    cache = PlanCache(Path(cache_dir)) if cache_dir else None
+    cache = _plan_cache(cache_dir) if cache_dir else None
     planner = _Spending(planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
                                                             seed=spec.planner_seed),
                                       cache=cache, at_once=False))  # the others' cores
@@ -75,6 +75,16 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
     row = run_row(run, spec, params([(k, own.get(k, v)) for k, v in spec.params]),
                   interactions)
     return replace(row, planner_time_s=round(planner.seconds, 6), cached_plans=planner.cached)
+
+
+_CACHES: dict[str, PlanCache] = {}
+"""The plan cache of each directory, one per process: making one reads the user's key."""
+
+
+def _plan_cache(directory: str) -> PlanCache:
+    if (cache := _CACHES.get(directory)) is None:
+        cache = _CACHES[directory] = PlanCache(Path(directory))
+    return cache
 
 
 @dataclass
