@@ -20,8 +20,9 @@ own filled by a first run.
      tables are checked to be byte-identical
 
 The before tree runs as `python -c` with the tree first on sys.path (the console
-script always loads the installed tree); row 1 shows that launcher for the after
-tree too, and for a copy of its hrcplan without the bytecode make install compiles.
+script always loads the installed tree), its bytecode compiled as make install
+compiles this one's; row 1 shows that launcher for the after tree too, and for a
+copy of its hrcplan without the bytecode make install compiles.
 The live replan's goal is bench/live_replan.py's.
 
     python bench/compare.py [--repeat 10] [--before 34a290c] [--rows 1,2,3,4,5,6]
@@ -152,11 +153,16 @@ def _child_solve(pairs: int) -> dict[str, Any]:
 
 
 def unpack(commit: str, into: Path) -> Path:
-    """The project's files at ``commit``, in ``into``."""
+    """The project's files at ``commit``, in ``into``, hrcplan's bytecode compiled as make
+    install compiles this tree's (else, with PYTHONDONTWRITEBYTECODE set, every start of
+    the before tree would compile its modules and before would be measured slower than it
+    is)."""
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", commit],
                              capture_output=True, check=True).stdout
     with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
         tar.extractall(into, filter="data")
+    subprocess.run([sys.executable, "-m", "compileall", "-q", "--invalidation-mode",
+                    "checked-hash", str(into / "hrcplan")], check=True)
     return into
 
 
