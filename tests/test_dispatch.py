@@ -203,7 +203,7 @@ def test_a_grid_varies_duration_noise_and_dispatch(tmp_path: Any) -> None:
     assert dict(noisy.params) == {"scenario": str(KITCHEN), "duration_noise": 0.4,
                                   "dispatch": "time"}
     row = execute(noisy)
-    run = simulate(load_scenario(KITCHEN), Timeline(), planner_named("kairos"),
+    run = simulate(load_scenario(KITCHEN), Timeline(), planner_named(noisy.planner),
                    Settings(dispatch=DispatchMode.TIME, seed=noisy.seed),
                    durations=DurationNoise(0.4))
     assert (row.tally.failed, row.tally.replans) == (run.failed, run.replans)
