@@ -49,7 +49,7 @@ docs: $(STAMP) ## Build the manual (docs/) into site/, strictly: a broken link o
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 test: lint browser docs ## Lint, build the docs, then run the whole test suite with the real planners
-	$(BIN)/python -m pytest; status=$$?; \
+	$(BIN)/python -m pytest -n auto; status=$$?; \
 	if [ $$status -eq 5 ]; then echo "pytest collected no tests: that is a failure here"; exit 1; fi; \
 	exit $$status
 
