@@ -74,6 +74,7 @@ if TYPE_CHECKING:
 
     import socket
 
+    from hrcplan.consoleapp import Replay
     from hrcplan.controller import Controller, Run, Settings
     from hrcplan.messages import Command
     from hrcplan.pipeline import Planner
@@ -468,46 +469,45 @@ def _replay_console(folder: Path, host: str, port: int, names: list[str], verbos
     """``serve --replay``: a saved session in the console, read-only, until Ctrl-C."""
     from hrcplan.consoleapp import load_replay
     from hrcplan.serve import Address, bind
-    from hrcplan.serve import serve as serve_console
 
     with reported(verbose=verbose):
         replay, warning = load_replay(folder, untrusted_note)
         if warning is not None:
             untrusted_note(warning)
-        sock = bind(Address(host, port))
-
-        def started(address: Address) -> None:
-            console().print(f"hrcplan console, replaying {folder}: {address.url()}  "
-                            "(read-only; Ctrl-C stops it)", soft_wrap=True)
-
-        try:
-            serve_console(replay, sock, host, started, names)
-        except KeyboardInterrupt:
-            raise typer.Exit(130) from None
+        _until_interrupted(replay, bind(Address(host, port)), (host, names),
+                           f"hrcplan console, replaying {folder}", "read-only; Ctrl-C stops it")
 
 
 def _serve_console(world: ConsoleWorld, sock: socket.socket, where: tuple[str, list[str]]
                    ) -> None:
     """``serve``'s server on ``sock`` (listening on host, answering other names too), until
     Ctrl-C; the run is kept in the world's session."""
+    controller, session = world.controller, world.session
+    try:
+        _until_interrupted(world, sock, where, f"hrcplan console for {controller.scenario.name}",
+                           "Ctrl-C stops it")
+    finally:
+        console(stderr=True).print("the console server stopped", soft_wrap=True)
+        if session is not None:
+            untrusted_note(session.finish(controller.result() if controller.end else None))
+
+
+def _until_interrupted(world: ConsoleWorld | Replay, sock: socket.socket,
+                       where: tuple[str, list[str]], title: str, hint: str) -> None:
+    """The console's server for ``world`` (a live world or a replay) on ``sock`` until
+    Ctrl-C (exit 130), its address said once it listens."""
     from hrcplan.serve import Address
     from hrcplan.serve import serve as serve_console
 
     host, names = where
-    controller, session = world.controller, world.session
 
     def started(address: Address) -> None:
-        console().print(f"hrcplan console for {controller.scenario.name}: {address.url()}  "
-                         "(Ctrl-C stops it)", soft_wrap=True)
+        console().print(f"{title}: {address.url()}  ({hint})", soft_wrap=True)
 
     try:
         serve_console(world, sock, host, started, names)
     except KeyboardInterrupt:
         raise typer.Exit(130) from None
-    finally:
-        console(stderr=True).print("the console server stopped", soft_wrap=True)
-        if session is not None:
-            untrusted_note(session.finish(controller.result() if controller.end else None))
 
 
 @app.command("examples")

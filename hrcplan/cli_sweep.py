@@ -215,7 +215,6 @@ def sweep_table1(
 ) -> None:
     """The paper's Table I: cases 1a/1b (human stops contributing) and 2a/2b (varying
     contribution), without (a) and with (b) the agent-state model."""
-    from hrcplan.check import refuse_idle
     from hrcplan.costs import CostModel
     from hrcplan.experiments import CASES, EXTENDED, parse_window, table1_specs
 
@@ -225,8 +224,6 @@ def sweep_table1(
         agents = [a.name for a in loaded.agents]
         window = parse_window(change_window) if change_window is not None else None
         who = _humans(loaded, human, humans)
-        for name in who:
-            refuse_idle(loaded, name)
         how = _execution(common)
         mapping = CostModel(cost_model) if cost_model is not None else None
         specs = table1_specs(scenario, runs, seed, planner, timeout, drop, window, extended,
@@ -296,7 +293,6 @@ def sweep_fig5(
 ) -> None:
     """The paper's Figure 5: the human's motivation cost raised early in the run to each
     value; the share of actions allocated to the human, as data and a PNG plot."""
-    from hrcplan.check import refuse_idle
     from hrcplan.experiments import draw_fig5, fig5_points, fig5_specs, parse_costs
     from hrcplan.report import fig5_table, points_csv
 
@@ -306,8 +302,6 @@ def sweep_fig5(
         loaded = _experiment_scenario(scenario, "--scenario")
         agents = [a.name for a in loaded.agents]
         who = _humans(loaded, human, humans)
-        for name in who:
-            refuse_idle(loaded, name)
         specs = fig5_specs(scenario, values, runs, seed, planner, timeout, human=who)
         config = {"kind": "fig5", "scenario": str(scenario.resolve()), **_humans_config(who),
                   "costs": values,
@@ -433,10 +427,15 @@ def _experiment_scenario(path: Path, option: str) -> Scenario:
 
 def _humans(scenario: Scenario, names: Sequence[str] | None, every: str | None
             ) -> tuple[str, ...]:
-    """The humans --human (repeated) or --humans all name."""
+    """The humans --human (repeated) or --humans all name; an experiment about one who
+    can perform no action is refused (hrcplan.check.refuse_idle)."""
+    from hrcplan.check import refuse_idle
     from hrcplan.teams import humans_of, parse_humans
 
-    return humans_of(scenario, names or (), every is not None and parse_humans(every))
+    who = humans_of(scenario, names or (), every is not None and parse_humans(every))
+    for name in who:
+        refuse_idle(scenario, name)
+    return who
 
 
 def _humans_config(humans: Sequence[str]) -> dict[str, object]:
