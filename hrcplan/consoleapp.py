@@ -20,10 +20,11 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
+from hrcplan.errors import InputError
 from hrcplan.netguard import HostCheck
 from hrcplan.roles import Roles
 from hrcplan.scenario import Scenario
-from hrcplan.session import JOURNAL, RUN, SessionError, entries, fingerprint, session_header
+from hrcplan.session import JOURNAL, RUN, entries, fingerprint, session_header
 from hrcplan.sessionlog import log_csv, shown
 
 if TYPE_CHECKING:
@@ -183,13 +184,13 @@ class Replay:
 
 def load_replay(path: Path, note: Callable[[str], None]) -> tuple[Replay, str | None]:
     """The session in folder ``path`` (or of journal ``path``), and a warning, if any;
-    SessionError if it cannot be read."""
+    InputError if it cannot be read: it is the command's input, not its output."""
     from hrcplan.scenario import load_scenario
 
     folder = path.parent if path.name == JOURNAL else path
     journal = folder / JOURNAL
     if not journal.is_file():
-        raise SessionError(f"--replay {path}: no {JOURNAL} there; give a session folder "
+        raise InputError(f"--replay {path}: no {JOURNAL} there; give a session folder "
                            "(session-001/) or its journal")
     lines = list(entries(journal))
     header = session_header(journal, lines)
@@ -199,7 +200,7 @@ def load_replay(path: Path, note: Callable[[str], None]) -> tuple[Replay, str | 
         scenario = load_scenario(scenario_file, state_file)
         same = fingerprint(scenario_file, state_file) == header.fingerprint
     except (OSError, ValueError) as e:
-        raise SessionError(f"{journal}: cannot read the session's scenario {scenario_file} "
+        raise InputError(f"{journal}: cannot read the session's scenario {scenario_file} "
                            f"({e}); put it back to replay the session") from None
     warning = None if same else (f"{scenario_file} changed since the session: the lanes are "
                                  "drawn from the scenario as it is now")
