@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import gc
 import signal
 import sys
 from pathlib import Path
@@ -550,6 +551,10 @@ def main() -> None:
             only(app, sys.argv[1:])()
         finally:
             sys.stdout.flush()  # here, where a failure can be reported, not at exit
+            # The process ends next. Python's last collection would walk every object
+            # the command made (30 ms on this project's machine, a seventh of `plan`),
+            # to free memory the system takes back anyway; frozen, they are left to it.
+            gc.freeze()
     except StdoutLost as e:  # a command's answer, or its --help, that stdout cannot take
         say_error(e)
         raise SystemExit(e.exit_code) from None
