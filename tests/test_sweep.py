@@ -19,7 +19,7 @@ from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.pipeline import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
-from hrcplan.sweep.runner import DASK_CHUNKS_A_THREAD, _in_turn, chunks
+from hrcplan.sweep.runner import chunks
 from tests.conftest import CONSOLE_ENV, PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -90,22 +90,18 @@ def test_the_nominal_plan_goes_through_the_sweeps_cache(tmp_path: Path) -> None:
     assert len(list(tmp_path.rglob("*.json"))) == 1
 
 
-def test_runs_are_handed_out_a_case_at_a_time_in_turn() -> None:
-    specs = table1_specs(PAPER, 3, 1, "kairos", 30)
-    order = _in_turn(specs)
-    assert sorted(order, key=lambda s: s.key) == specs
-    assert [s.group for s in order[:8]] == ["1a", "1b", "2a", "2b"] * 2
-
-
-def test_dask_chunks_hold_the_runs_in_turn() -> None:
+def test_runs_are_handed_out_in_chunks_of_one_case_in_turn() -> None:
     specs = table1_specs(PAPER, 5, 1, "kairos", 30)
-    for threads in (1, 2, 3, 40):
-        parts = chunks(specs, threads)
-        assert [s for part in parts for s in part] == _in_turn(specs)
-        assert len(parts) <= threads * DASK_CHUNKS_A_THREAD
-    assert [s.group for s in chunks(specs, 2)[0]] == ["1a", "1b", "2a"]
-
-
+    for size in (1, 2, 3, 40):
+        parts = chunks(specs, size)
+        assert sorted((s for part in parts for s in part), key=lambda s: s.key) == specs
+        assert all(len(part) <= size and len({s.group for s in part}) == 1 for part in parts)
+        # A case's runs keep their order, each chunk's case in turn.
+        for case in ("1a", "1b", "2a", "2b"):
+            assert [s for part in parts for s in part if s.group == case] == \
+                [s for s in specs if s.group == case]
+    assert [part[0].group for part in chunks(specs, 2)[:8]] == ["1a", "1b", "2a", "2b"] * 2
+    assert [len(part) for part in chunks(specs, 2)[-4:]] == [1, 1, 1, 1]
 @pytest.mark.parametrize("window", ["10:5", "-1:5", "a:b", "5", "0:inf"])
 def test_a_bad_change_window_is_refused(cli: Cli, tmp_path: Path, window: str) -> None:
     result = cli("sweep", "table1", "--runs", "1", "--change-window", window, "--out", tmp_path)

@@ -191,15 +191,16 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
         # the futures themselves (as_completed) takes each one's lock in turn, and a
         # signal that ends the command mid-way left locks held that the shutdown below
         # then waited for, for good.
-        ended: queue.SimpleQueue[Future[Row]] = queue.SimpleQueue()
+        ended: queue.SimpleQueue[Future[list[Row]]] = queue.SimpleQueue()
         finished = False
         try:
-            for spec in _in_turn(specs):
-                digest = spec.inputs.digest if spec.inputs is not None else None
-                pool.submit(_execute_given, replace(spec, inputs=None), digest,
-                            cache).add_done_callback(ended.put)
-            for _ in specs:
-                yield ended.get().result()
+            handed = chunks(specs, LOCAL_CHUNK)
+            for chunk in handed:
+                given = [(replace(s, inputs=None), s.inputs.digest if s.inputs else None)
+                         for s in chunk]
+                pool.submit(_execute_given, given, cache).add_done_callback(ended.put)
+            for _ in handed:
+                yield from ended.get().result()
             finished = True
         except BrokenProcessPool:
             raise ExecutorError("a sweep worker process died (killed, or out of memory); the "
@@ -211,22 +212,33 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
             pool.shutdown(wait=True, cancel_futures=True)  # the workers are ended
 
 
-def _in_turn(specs: Sequence[RunSpec]) -> list[RunSpec]:
-    """The specs a group at a time in turn (1a, 1b, 2a, 2b, 1a, ...): workers running at
-    once then mostly plan for different cases, rather than one waiting for the other's
-    plan of the problem that both a case's runs start with."""
+LOCAL_CHUNK = 4
+"""How many runs a local worker is handed at once: a task a run cost the sweep's main
+process more than the run when its plans came from the cache (Table I's 800 runs: 0.32 s
+of its processor against 0.16 s, and 1.05 s of wall against 0.82, on two workers); a
+few runs still share the work out evenly, and an interrupted sweep loses at most the
+chunks that were running."""
+
+
+def chunks(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
+    """The specs cut into chunks of at most ``size`` runs of one group, the groups' chunks
+    in turn (1a, 1b, 2a, 2b, 1a, ...): workers running at once then mostly plan for
+    different cases, rather than one waiting for the other's plan of a problem both
+    meet (a case's runs share their problems)."""
     groups: dict[str, list[RunSpec]] = {}
     for spec in specs:
         groups.setdefault(spec.group, []).append(spec)
-    return [spec for turn in itertools.zip_longest(*groups.values()) for spec in turn
-            if spec is not None]
+    cut = [[runs[i:i + size] for i in range(0, len(runs), size)] for runs in groups.values()]
+    return [chunk for turn in itertools.zip_longest(*cut) for chunk in turn
+            if chunk is not None]
 
 
-def _execute_given(spec: RunSpec, digest: str | None, cache_dir: str | None) -> Row:
-    """execute() of a spec sent without its inputs, those of ``digest`` that the worker
+def _execute_given(given: Sequence[tuple[RunSpec, str | None]],
+                   cache_dir: str | None) -> list[Row]:
+    """execute() of each spec sent without its inputs, those of its digest that the worker
     was given at its start (None: the spec had none)."""
-    return execute(spec if digest is None else replace(spec, inputs=_INPUTS[digest]),
-                   cache_dir)
+    return [execute(spec if digest is None else replace(spec, inputs=_INPUTS[digest]),
+                    cache_dir) for spec, digest in given]
 
 
 def _start_worker(parent: int, inputs: Sequence[Inputs] = ()) -> None:
@@ -268,24 +280,17 @@ def _dask_completed(specs: Sequence[RunSpec], how: Execution,
                             f"({e}); check the address and that the scheduler runs") from None
     with client:
         threads = sum(client.nthreads().values()) or 1  # type: ignore[no-untyped-call]
-        futures = client.map(execute_chunk, chunks(specs, threads), cache_dir=cache,
-                             pure=False)
+        size = max(1, -(-len(specs) // (threads * DASK_CHUNKS_A_THREAD)))
+        futures = client.map(execute_chunk, chunks(specs, size), cache_dir=cache, pure=False)
         for future in dask_completed(futures):  # type: ignore[no-untyped-call]
             yield from future.result()
 
 
 DASK_CHUNKS_A_THREAD = 4
-"""How many chunks of runs a Dask sweep gives each worker thread: a task a run cost the
-scheduler more than the run when its plans came from the cache; a few chunks a thread
-still share the runs out evenly when some take longer."""
-
-
-def chunks(specs: Sequence[RunSpec], threads: int) -> list[list[RunSpec]]:
-    """The specs in turn (as local workers take them, see _in_turn), cut into chunks of
-    consecutive ones, about DASK_CHUNKS_A_THREAD a thread."""
-    ordered = _in_turn(specs)
-    size = max(1, -(-len(ordered) // (threads * DASK_CHUNKS_A_THREAD)))
-    return [ordered[i:i + size] for i in range(0, len(ordered), size)]
+"""How many chunks of runs a Dask sweep gives each worker thread (about: a group's last
+chunk may be short): a task a run cost the scheduler more than the run when its plans
+came from the cache; a few chunks a thread still share the runs out evenly when some
+take longer."""
 
 
 def execute_chunk(specs: Sequence[RunSpec], cache_dir: str | None = None) -> list[Row]:
