@@ -236,7 +236,7 @@ class Solver:
             if self.adapter.classical:
                 validate(request.domain.text(True), given, "".join(
                     f"({' '.join((name, *args))})\n" for name, args in plan.sequence))
-            verdict = validate(request.domain.text(False), request.problem(), plan.to_val())
+            verdict = validated(request.domain.text(False), request.problem(), plan)
             if not self.adapter.classical and self.adapter.reports_metric:
                 check_cost(verdict, plan.planner_cost, self.name)
         except (InvalidPlan, PlannerTimeout) as rejected:  # or VAL ran out of time
@@ -377,26 +377,62 @@ SHORT_DIGITS = 8
 
 def stated_value(domain: str, stated: str, result: PlanResult) -> Validation:
     """VAL's verdict on the plan of ``result`` (solved for a variant of the problem
-    ``stated`` whose metric weighs the makespan differently) under ``stated``.
+    ``stated`` whose metric weighs the makespan differently) under ``stated``: computed
+    from the variant's verdict where revalued() can, else VAL's, run on ``stated``."""
+    return revalued(result.validation, result.plan, result.problem, stated) or \
+        validate(domain, stated, result.plan.to_val())
 
-    When the two problems differ in the metric's time weight alone, the plan is
-    valid for both, and its value under ``stated`` is its value under the
-    variant less the difference of the weights times the makespan, which is
-    computed here: it is VAL's to the digit when both values are short decimals
-    (as the shipped domains' costs and weights make them), where the 10 digits
-    VAL prints round neither. Otherwise VAL is run on ``stated``.
+
+def revalued(verdict: Validation, plan: Plan, problem: str, other: str) -> Validation | None:
+    """VAL's ``verdict`` on ``plan`` for ``problem``, as VAL would give it for ``other``,
+    when the two problems differ in the metric's time weight alone (a portfolio's
+    variants); None otherwise.
+
+    The plan is then valid for both, and its value under ``other`` is its value
+    under ``problem`` plus the difference of the weights times the makespan: VAL's
+    to the digit when both values are short decimals (as the shipped domains' costs
+    and weights make them), where the 10 digits VAL prints round neither.
     """
-    plan, variant = result.plan, result.validation
-    ours, theirs = METRIC.search(stated), METRIC.search(result.problem)
-    if ours is not None and theirs is not None and \
-            stated[:ours.start(1)] + theirs.group(1) + stated[ours.end(1):] == result.problem:
-        makespan = max((float(f"{a.start:.4f}") + float(f"{a.duration:.4f}")
-                        for a in plan.actions), default=0.0)  # as VAL reads the plan
-        value = variant.value - (float(theirs.group(1)) - float(ours.group(1))) * makespan
-        if _short(variant.value) and _short(value):
-            return Validation(float(f"{value:.10g}"), variant.report +
-                              f"\n(value under the metric as stated: {value:.10g})\n")
-    return validate(domain, stated, plan.to_val())
+    ours, theirs = METRIC.search(problem), METRIC.search(other)
+    if ours is None or theirs is None or \
+            problem[:ours.start(1)] + theirs.group(1) + problem[ours.end(1):] != other:
+        return None
+    makespan = max((float(f"{a.start:.4f}") + float(f"{a.duration:.4f}")
+                    for a in plan.actions), default=0.0)  # as VAL reads the plan
+    value = verdict.value + (float(theirs.group(1)) - float(ours.group(1))) * makespan
+    if not (_short(verdict.value) and _short(value)):
+        return None
+    return Validation(float(f"{value:.10g}"), verdict.report +
+                      f"\n(value under the metric of another time weight: {value:.10g})\n")
+
+
+VERDICTS_KEPT = 64
+_VERDICTS: dict[tuple[str, str, str], tuple[str, Validation]] = {}
+"""VAL's last verdicts in this process, by domain, problem without its metric's time
+weight, and plan: each with the problem it was given for."""
+_VERDICTS_LOCK = threading.Lock()
+
+
+def validated(domain: str, problem: str, plan: Plan) -> Validation:
+    """VAL's verdict on ``plan`` for ``problem`` (InvalidPlan if it rejects it); a plan VAL
+    accepted for a problem that differs only in the metric's time weight is revalued
+    instead of run through VAL again: a portfolio's variants get the same plan more
+    often than not (63 of Table I's 97 problems)."""
+    text = plan.to_val()
+    weight = METRIC.search(problem)
+    if weight is None:
+        return validate(domain, problem, text)
+    key = (domain, problem[:weight.start(1)] + problem[weight.end(1):], text)
+    with _VERDICTS_LOCK:
+        seen = _VERDICTS.get(key)
+    if seen is not None and (verdict := revalued(seen[1], plan, seen[0], problem)) is not None:
+        return verdict
+    verdict = validate(domain, problem, text)
+    with _VERDICTS_LOCK:
+        if len(_VERDICTS) >= VERDICTS_KEPT:
+            del _VERDICTS[next(iter(_VERDICTS))]  # the oldest
+        _VERDICTS[key] = (problem, verdict)
+    return verdict
 
 
 def _short(value: float) -> bool:

@@ -250,7 +250,7 @@ def test_a_variants_value_as_stated_is_vals(path: Path, motivation: float) -> No
     the same number."""
     request, result = _variant_solved(path, motivation)
     computed = pipeline.stated_value(request.domain.text(False), request.problem(), result)
-    assert "under the metric as stated" in computed.report, "computed, not VAL's"
+    assert "under the metric of another time weight" in computed.report, "computed, not VAL's"
     assert computed.value == validate(request.domain.text(False), request.problem(),
                                       result.plan.to_val()).value
 
@@ -259,9 +259,29 @@ def test_a_value_under_another_metric_is_vals() -> None:
     request, result = _variant_solved(PAPER, 2.0)
     stated = request.problem().replace("(+ (total-cost) (* ", "(+ (* 2 (total-cost)) (* ")
     computed = pipeline.stated_value(request.domain.text(False), stated, result)
-    assert "under the metric as stated" not in computed.report, "VAL's, not computed"
+    assert "another time weight" not in computed.report, "VAL's, not computed"
     assert computed.value == validate(request.domain.text(False), stated,
                                       result.plan.to_val()).value
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-interact", "team"])
+def test_a_variant_whose_plan_val_checked_already_is_valued_without_it(
+        name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A plan VAL accepted for the problem as stated, planned again for a variant that
+    differs in the metric's time weight, is revalued rather than checked by VAL again:
+    its value is the one VAL gives it for the variant."""
+    request = pipeline.PlanRequest.of(load_scenario(ROOT / "problems" / f"{name}.yaml"))
+    variant = replace(request, scenario=replace(
+        request.scenario, time_weight=request.scenario.time_weight * 10))
+    stated = Solver(Kairos(), OPTIONS).solve(request)
+    checked: list[str] = []
+    monkeypatch.setattr(pipeline, "validate",
+                        lambda *files: checked.append(files[1]) or validate(*files))
+    result = Solver(Kairos(), OPTIONS).solve(variant)
+    assert result.plan.to_val() == stated.plan.to_val(), "the same plan for both (Kairos)"
+    assert checked == [] and "another time weight" in result.validation.report
+    assert result.cost == validate(request.domain.text(False), variant.problem(),
+                                   result.plan.to_val()).value
 
 
 @pytest.mark.parametrize("motivation", [0.0, 3.0])
