@@ -26,7 +26,7 @@ from hrcplan.pipeline import (
 from hrcplan.planners import ADAPTERS, CommandTemplate, Kairos, Options, run_planner
 from hrcplan.process import Finished
 from hrcplan.scenario import AgentState, load_scenario
-from hrcplan.validate import validate
+from hrcplan.validate import Validation, validate
 from tests.conftest import PAPER, ROOT, SCENARIOS
 
 OPTIONS = Options(timeout_s=60, seed=1)
@@ -275,8 +275,12 @@ def test_a_variant_whose_plan_val_checked_already_is_valued_without_it(
         request.scenario, time_weight=request.scenario.time_weight * 10))
     stated = Solver(Kairos(), OPTIONS).solve(request)
     checked: list[str] = []
-    monkeypatch.setattr(pipeline, "validate",
-                        lambda *files: checked.append(files[1]) or validate(*files))
+
+    def counted(*files: str) -> Validation:
+        checked.append(files[1])
+        return validate(*files)
+
+    monkeypatch.setattr(pipeline, "validate", counted)
     result = Solver(Kairos(), OPTIONS).solve(variant)
     assert result.plan.to_val() == stated.plan.to_val(), "the same plan for both (Kairos)"
     assert checked == [] and "another time weight" in result.validation.report
