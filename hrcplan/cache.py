@@ -52,6 +52,8 @@ from hrcplan.plan import Plan, PlanAction
 FORMAT = 4
 KEY_FILE = "plan-cache.key"
 KEY_BYTES = 32
+KEYS_KEPT = 1024
+"""Keys computed lately, kept per cache (see PlanCache.key)."""
 _HELD = threading.local()
 """The lock files this thread holds."""
 
@@ -87,10 +89,24 @@ class PlanCache:
     def __init__(self, directory: Path) -> None:
         self.directory = directory
         self._secret = secret()
+        self._keys: dict[tuple[object, ...], str] = {}
 
     def key(self, *parts: object) -> str:
         """The keyed hash of ``parts``, each one's length before it, so that no two lists
-        of parts hash alike but by a collision."""
+        of parts hash alike but by a collision. The last KEYS_KEPT are kept: a sweep's
+        runs ask for the same few problems again and again, their texts the same
+        objects (hrcplan.render keeps them), whose hashes Python keeps."""
+        try:
+            known = self._keys.get(parts)
+        except TypeError:  # a part Python cannot hash: computed, not kept
+            return self._hashed(parts)
+        if known is None:
+            if len(self._keys) >= KEYS_KEPT:
+                self._keys.clear()
+            known = self._keys[parts] = self._hashed(parts)
+        return known
+
+    def _hashed(self, parts: tuple[object, ...]) -> str:
         digest = hmac.new(self._secret, f"hrcplan plan cache {FORMAT}".encode(), "sha256")
         for part in parts:
             data = str(part).encode("utf-8")

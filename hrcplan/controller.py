@@ -190,7 +190,8 @@ class Controller:
 
     def __init__(self, scenario: Scenario, planner: Planner, settings: Settings, *,
                  clock: WallClock | None = None, max_value: float | None = None,
-                 observed_states: bool = True, domain: Domain | None = None) -> None:
+                 observed_states: bool = True, domain: Domain | None = None,
+                 announce: bool = True) -> None:
         """``planner`` answers the run's plan requests; ``clock``: the wall clock, if time is real:
         planning then takes the time it takes, and actions whose done is late fail;
         ``max_value``: the highest state value a world may report (default the
@@ -198,8 +199,11 @@ class Controller:
         ``observed_states``: with estimated sensing, the world's state reports are
         observations (False: they are the true state, which it must not see);
         ``domain``: the scenario's, read and checked (default: read now), which the
-        run then plans in throughout."""
+        run then plans in throughout; ``announce``: each new plan is sent to the world
+        (a ``plan`` message, its actions with what each waits for); the simulated
+        world does not read them."""
         self.scenario, self.planner, self.settings, self.clock = scenario, planner, settings, clock
+        self.announce = announce
         self.domain = scenario_domain(scenario) if domain is None else domain
         self.order = tuple(a.name for a in scenario.agents)
         self.names = {a.name for a in scenario.agents} | set(scenario.locations) | \
@@ -450,8 +454,9 @@ class Controller:
             self.plans[-1] = replace(self.plans[-1], dispatch=self.schedule.note)
         for action_id, action in zip(ids, actions, strict=True):
             self.queues[action.agent].append((action_id, action))
-        out.append(Plan(index=index, reason=reason, why=why, time=self.time, cost=result.cost,
-                        actions=self._announced(ids, actions)))
+        if self.announce:
+            out.append(Plan(index=index, reason=reason, why=why, time=self.time,
+                            cost=result.cost, actions=self._announced(ids, actions)))
         return True
 
     def _announced(self, ids: list[str], actions: tuple[PlanAction, ...]

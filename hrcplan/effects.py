@@ -25,6 +25,8 @@ class Started:
 def unmet(ground: GroundAction, facts: set[Atom], when: Iterable[str]) -> str:
     """The conditions of ``ground`` at the time points ``when`` that ``facts`` miss, as PDDL."""
     when = tuple(when)
+    if all(ground.cond_pos[w] <= facts and ground.cond_neg[w].isdisjoint(facts) for w in when):
+        return ""  # the usual case, without sorting anything
     missing = [f"({' '.join(a)})" for w in when for a in sorted(ground.cond_pos[w])
                if a not in facts]
     missing += [f"(not ({' '.join(a)}))" for w in when for a in sorted(ground.cond_neg[w])

@@ -24,6 +24,7 @@ import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 from enum import Enum
+from functools import cached_property
 from pathlib import Path
 from typing import Protocol
 
@@ -201,13 +202,18 @@ class Solver:
     def name(self) -> str:
         return self.adapter.name
 
+    @cached_property
+    def _placeholder(self) -> str:
+        """The planner's command line, its files' names left out (as a text: a key's
+        parts are hashed as their texts)."""
+        return str(self.adapter.command(Path("DOMAIN"), Path("PROBLEM"), self.options))
+
     def key(self, request: PlanRequest) -> tuple[object, ...]:
         classical = self.adapter.classical
-        placeholder = self.adapter.command(Path("DOMAIN"), Path("PROBLEM"), self.options)
         # The time limit too: not every planner's command line carries it (LPG's does not,
         # a template's need not), and a plan found in 30 s may not come in 1.
         stated = request.problem()  # looked up once: each lookup checks the template files
-        return (placeholder, self.options.timeout_s, self.options.patience_s,
+        return (self._placeholder, self.options.timeout_s, self.options.patience_s,
                 request.domain.text(classical), request.domain.text(False),
                 request.problem(True) if classical else stated, stated)
 

@@ -38,7 +38,7 @@ def simulate(scenario: Scenario, timeline: Timeline, planner: Planner, settings:
     # The simulated world's state reports are the true state: an estimating controller
     # must not read them, and a noisy one gets them through the world's sensor.
     controller = Controller(scenario, planner, settings, max_value=math.inf,
-                            observed_states=False, domain=domain)
+                            observed_states=False, domain=domain, announce=False)
     sensor = settings.sensor if settings.sensing is Sensing.NOISY else None
     drive(controller, SimulatedWorld(scenario, timeline, settings.seed, sensor,
                                      domain=controller.domain, durations=durations))

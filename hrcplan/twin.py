@@ -484,11 +484,12 @@ class DurativeText(Protocol):
 
 def domain_state_effects(domain: DurativeText) -> dict[str, tuple[StateEffect, ...]]:
     """The state effects of a loaded domain's actions (read once per domain text)."""
-    return _state_effects(domain.durative_text, domain.directory / "domain.pddl")
+    return _state_effects(domain.durative_text, domain.directory)
 
 
 @cache
-def _state_effects(text: str, path: Path) -> dict[str, tuple[StateEffect, ...]]:
+def _state_effects(text: str, directory: Path) -> dict[str, tuple[StateEffect, ...]]:
+    path = directory / "domain.pddl"
     return state_effects(read_durative(text, path), path)
 
 

@@ -4,6 +4,7 @@ cluster; a worker ends with its planners when the sweep does."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import itertools
 import os
 import queue
@@ -59,10 +60,7 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
                         max_replans=spec.max_replans, seed=spec.seed,
                         sensor=SensorModel(**dict(spec.sensor)),
                         dispatch=DispatchMode(spec.dispatch))
-    cache = _plan_cache(cache_dir) if cache_dir else None
-    planner = _Spending(planner_named(spec.planner, Options(timeout_s=spec.timeout_s,
-                                                            seed=spec.planner_seed),
-                                      cache=cache, at_once=False))  # the others' cores
+    planner = _Spending(_planner(spec.planner, spec.timeout_s, spec.planner_seed, cache_dir))
     run = simulate(scenario, Timeline(events), planner, settings, domain=inputs.domain,
                    durations=DurationNoise(spec.duration_noise))
     # Interactions are the actions with effects on an agent's state, in a domain with any.
@@ -77,14 +75,13 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
     return replace(row, planner_time_s=round(planner.seconds, 6), cached_plans=planner.cached)
 
 
-_CACHES: dict[str, PlanCache] = {}
-"""The plan cache of each directory, one per process: making one reads the user's key."""
-
-
-def _plan_cache(directory: str) -> PlanCache:
-    if (cache := _CACHES.get(directory)) is None:
-        cache = _CACHES[directory] = PlanCache(Path(directory))
-    return cache
+@functools.cache
+def _planner(name: str, timeout_s: float, seed: int, cache_dir: str | None) -> Planner:
+    """The planner of a spec, one per process: its stages keep nothing of a run's, and
+    the plan cache reads the user's key when it is made."""
+    cache = PlanCache(Path(cache_dir)) if cache_dir else None
+    return planner_named(name, Options(timeout_s=timeout_s, seed=seed), cache=cache,
+                         at_once=False)  # the other workers have the other cores
 
 
 @dataclass
