@@ -19,7 +19,7 @@ from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.pipeline import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
-from hrcplan.sweep.runner import chunks
+from hrcplan.sweep.runner import DASK_CHUNKS_A_THREAD, chunks, dask_chunks
 from tests.conftest import CONSOLE_ENV, PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -102,6 +102,16 @@ def test_runs_are_handed_out_in_chunks_of_one_case_in_turn() -> None:
                 [s for s in specs if s.group == case]
     assert [part[0].group for part in chunks(specs, 2)[:8]] == ["1a", "1b", "2a", "2b"] * 2
     assert [len(part) for part in chunks(specs, 2)[-4:]] == [1, 1, 1, 1]
+
+
+def test_dask_chunks_hold_the_runs_in_turn() -> None:
+    specs = table1_specs(PAPER, 5, 1, "kairos", 30)
+    in_turn = [part[0] for part in chunks(specs, 1)]
+    assert [s.group for s in in_turn[:8]] == ["1a", "1b", "2a", "2b"] * 2
+    for threads in (1, 2, 3, 40):
+        parts = dask_chunks(specs, threads)
+        assert [s for part in parts for s in part] == in_turn
+        assert len(parts) <= threads * DASK_CHUNKS_A_THREAD
 @pytest.mark.parametrize("window", ["10:5", "-1:5", "a:b", "5", "0:inf"])
 def test_a_bad_change_window_is_refused(cli: Cli, tmp_path: Path, window: str) -> None:
     result = cli("sweep", "table1", "--runs", "1", "--change-window", window, "--out", tmp_path)

@@ -277,17 +277,27 @@ def _dask_completed(specs: Sequence[RunSpec], how: Execution,
                             f"({e}); check the address and that the scheduler runs") from None
     with client:
         threads = sum(client.nthreads().values()) or 1  # type: ignore[no-untyped-call]
-        size = max(1, -(-len(specs) // (threads * DASK_CHUNKS_A_THREAD)))
-        futures = client.map(execute_chunk, chunks(specs, size), cache_dir=cache, pure=False)
+        futures = client.map(execute_chunk, dask_chunks(specs, threads), cache_dir=cache,
+                             pure=False)
         for future in dask_completed(futures):  # type: ignore[no-untyped-call]
             yield from future.result()
 
 
-DASK_CHUNKS_A_THREAD = 4
-"""How many chunks of runs a Dask sweep gives each worker thread (about: a group's last
-chunk may be short): a task a run cost the scheduler more than the run when its plans
-came from the cache; a few chunks a thread still share the runs out evenly when some
-take longer."""
+DASK_CHUNKS_A_THREAD = 2
+"""How many chunks of runs a Dask sweep gives each worker thread: a task a run cost the
+scheduler more than the run when its plans came from the cache, and fewer, longer tasks
+cost it less (Table I's 800 runs on two threads: 3.7 s in 4 chunks against 4.0 s in 8
+and 4.1 s in 16, two local workers 3.4 s)."""
+
+
+def dask_chunks(specs: Sequence[RunSpec], threads: int) -> list[list[RunSpec]]:
+    """The specs one run of each group in turn (1a, 1b, 2a, 2b, 1a, ...), cut into about
+    DASK_CHUNKS_A_THREAD chunks a thread: long chunks, so each holds every group (a
+    chunk of one group takes as long as that group's runs do, and the last ones left
+    a worker idle: 4.8 s against 3.7 s)."""
+    order = [chunk[0] for chunk in chunks(specs, 1)]
+    size = max(1, -(-len(order) // (threads * DASK_CHUNKS_A_THREAD)))
+    return [order[i:i + size] for i in range(0, len(order), size)]
 
 
 def execute_chunk(specs: Sequence[RunSpec], cache_dir: str | None = None) -> list[Row]:
