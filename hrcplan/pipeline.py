@@ -423,7 +423,8 @@ def validated(domain: str, problem: str, plan: Plan) -> Validation:
     """VAL's verdict on ``plan`` for ``problem`` (InvalidPlan if it rejects it); a plan VAL
     accepted for a problem that differs only in the metric's time weight is revalued
     instead of run through VAL again: a portfolio's variants get the same plan more
-    often than not (63 of Table I's 97 problems)."""
+    often than not (63 of Table I's 97 problems). The same problem and plan again go to
+    VAL again (a plan cache keeps repeated requests' results)."""
     text = plan.to_val()
     weight = METRIC.search(problem)
     if weight is None:
@@ -431,7 +432,8 @@ def validated(domain: str, problem: str, plan: Plan) -> Validation:
     key = (domain, problem[:weight.start(1)] + problem[weight.end(1):], text)
     with _VERDICTS_LOCK:
         seen = _VERDICTS.get(key)
-    if seen is not None and (verdict := revalued(seen[1], plan, seen[0], problem)) is not None:
+    if seen is not None and seen[0] != problem and \
+            (verdict := revalued(seen[1], plan, seen[0], problem)) is not None:
         return verdict
     verdict = validate(domain, problem, text)
     with _VERDICTS_LOCK:

@@ -273,6 +273,7 @@ def test_a_variant_whose_plan_val_checked_already_is_valued_without_it(
     request = pipeline.PlanRequest.of(load_scenario(ROOT / "problems" / f"{name}.yaml"))
     variant = replace(request, scenario=replace(
         request.scenario, time_weight=request.scenario.time_weight * 10))
+    monkeypatch.setattr(pipeline, "_VERDICTS", {})  # what other tests' plans left
     stated = Solver(Kairos(), OPTIONS).solve(request)
     checked: list[str] = []
 
