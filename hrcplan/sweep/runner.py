@@ -49,10 +49,11 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
     """
     inputs = _INPUTS.setdefault(spec.inputs.digest, spec.inputs) if spec.inputs \
         else _load(spec.scenario)
-    fields = dict(spec.scenario_fields)
-    scenario = replace(inputs.scenario,
-                       base_cost=fields.get("base_cost", inputs.scenario.base_cost),
-                       time_weight=fields.get("time_weight", inputs.scenario.time_weight))
+    # The scenario itself where the spec changes none of its fields: a sweep's runs then
+    # share one, which the problems rendered and the plans kept are keyed by (an equal
+    # copy a run is compared field by field, each time).
+    scenario = replace(inputs.scenario, **dict(spec.scenario_fields)) \
+        if spec.scenario_fields else inputs.scenario
     events = spec.events
     if spec.timeline is not None:
         events = _timeline(spec.timeline, inputs).events + events
