@@ -1,5 +1,9 @@
 """The speed goals, before and after: each one's medians (min-max) and ratios, on this machine.
 
+A goal's ratio is the median of its repeats' ratios (with their min-max), each repeat's
+measure to the baseline measured beside it: the machine's speed drifts between repeats,
+not within a pair.
+
 "Before" is the commit --before (main before this round of speed work), unpacked
 with `git archive` into a temporary directory; "after" is this working tree. Every
 repeat measures before and after back to back (interleaved), so other load on
@@ -195,16 +199,25 @@ def stats(values: list[float], unit: str = "ms") -> str:
             f"({min(values) * scale:.1f}-{max(values) * scale:.1f})")
 
 
+def paired(values: list[float], bases: list[float]) -> tuple[float, float, float]:
+    """The ratios of each repeat's measure to its baseline, measured back to back: their
+    median, least and largest. The machine's speed drifts between repeats (by a third
+    over an hour on this project's); a pair shares its moment, so its ratio does not."""
+    ratios = [v / b for v, b in zip(values, bases, strict=True)]
+    return statistics.median(ratios), min(ratios), max(ratios)
+
+
 def show(row: int, title: str, base_name: str, bases: dict[str, list[float]],
          values: dict[str, list[float]], unit: str = "ms") -> None:
-    """One goal: each tree's measure, its baseline and their ratio of medians; whether
-    the goal holds after."""
+    """One goal: each tree's measure, its baseline, and the median of their ratios repeat
+    by repeat (min-max); whether the goal holds after."""
     print(f"\n{row}. {title}   (goal <= {GOALS[row]:g})")
     ratios = {}
     for tree in ("before", "after"):
-        ratios[tree] = statistics.median(values[tree]) / statistics.median(bases[tree])
+        ratios[tree], least, most = paired(values[tree], bases[tree])
         print(f"   {tree:<7} {stats(values[tree], unit):<28} {base_name} "
-              f"{stats(bases[tree], unit):<28} ratio {ratios[tree]:6.2f}")
+              f"{stats(bases[tree], unit):<28} ratio {ratios[tree]:6.2f} "
+              f"({least:.2f}-{most:.2f})")
     verdict = "holds" if ratios["after"] <= GOALS[row] else "does not hold"
     print(f"   goal {verdict}: {ratios['before']:.2f} before, {ratios['after']:.2f} after",
           flush=True)
@@ -280,12 +293,11 @@ def plan_row(run: Runner, trees: dict[str, Path], scratch: Path, repeat: int) ->
                              ROOT)})
     show(1, ".venv/bin/hrcplan plan problems/paper.yaml -p kairos --json / its plain floor",
          "floor", {"before": times["floor"], "after": times["floor"]}, times)
-    base = statistics.median(times["floor"])
     for name, what in (("launcher", "after, through the launcher the before tree runs with"),
                        ("uncompiled", "after, through the launcher, hrcplan not compiled"),
                        ("portfolio", "after, the default planner (the portfolio)")):
         print(f"   {what}: {stats(times[name])}, "
-              f"{statistics.median(times[name]) / base:.2f}x the floor")
+              f"{paired(times[name], times['floor'])[0]:.2f}x the floor")
 
 
 def sweep_rows(run: Runner, trees: dict[str, Path], scratch: Path, repeat: int, runs: int,

@@ -8,7 +8,7 @@ JSON lines itself and times that message's write to the plan line's read, agains
 the floor measured in the same repeat: one Kairos run and one VAL run on the
 replan's own files (kept by `run --out`). Before (a commit, unpacked with `git
 archive`) and after (this tree) are measured back to back, 10 repeats by default;
-medians with min-max.
+medians with min-max, and the ratio of each repeat's latency to its floor (median, min-max).
 
     python bench/live_replan.py [--repeat 10] [--before 34a290c]
 """
@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -27,7 +26,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from compare import BEFORE, ROOT, child_command, stats, unpack
+from compare import BEFORE, ROOT, child_command, paired, stats, unpack
 
 GOAL = 1.6
 SCENARIO = "problems/paper.yaml"
@@ -115,12 +114,11 @@ def main() -> None:
                 times[name].append(replan_latency(tree))
     print(f"live replan (world message -> plan line), {args.repeat} interleaved repeats; "
           f"load average {os.getloadavg()[0]:.2f}")
-    floor = statistics.median(times["floor"])
     print(f"   floor (one Kairos run + one VAL run on the replan's files) {stats(times['floor'])}")
     for name in ("before", "after"):
-        ratio = statistics.median(times[name]) / floor
-        print(f"   {name:<7} {stats(times[name]):<28} ratio {ratio:5.2f}")
-    ratio = statistics.median(times["after"]) / floor
+        ratio, least, most = paired(times[name], times["floor"])
+        print(f"   {name:<7} {stats(times[name]):<28} ratio {ratio:5.2f} ({least:.2f}-{most:.2f})")
+    ratio = paired(times["after"], times["floor"])[0]
     print(f"   goal <= {GOAL}x: {'holds' if ratio <= GOAL else 'does not hold'} ({ratio:.2f}x)")
 
 

@@ -52,8 +52,10 @@ def execute(spec: RunSpec, cache_dir: str | None = None) -> Row:
     # The scenario itself where the spec changes none of its fields: a sweep's runs then
     # share one, which the problems rendered and the plans kept are keyed by (an equal
     # copy a run is compared field by field, each time).
-    scenario = replace(inputs.scenario, **dict(spec.scenario_fields)) \
-        if spec.scenario_fields else inputs.scenario
+    scenario, fields = inputs.scenario, dict(spec.scenario_fields)
+    if fields:
+        scenario = replace(scenario, base_cost=fields.get("base_cost", scenario.base_cost),
+                           time_weight=fields.get("time_weight", scenario.time_weight))
     events = spec.events
     if spec.timeline is not None:
         events = _timeline(spec.timeline, inputs).events + events
