@@ -297,7 +297,7 @@ def dask_chunks(specs: Sequence[RunSpec], threads: int) -> list[list[RunSpec]]:
     """The specs one run of each group in turn (1a, 1b, 2a, 2b, 1a, ...), cut into about
     DASK_CHUNKS_A_THREAD chunks a thread: long chunks, so each holds every group (a
     chunk of one group takes as long as that group's runs do, and the last ones left
-    a worker idle: 4.8 s against 3.7 s)."""
+    a worker idle: 4.8 s against 3.4 s)."""
     order = [chunk[0] for chunk in chunks(specs, 1)]
     size = max(1, -(-len(order) // (threads * DASK_CHUNKS_A_THREAD)))
     return [order[i:i + size] for i in range(0, len(order), size)]
