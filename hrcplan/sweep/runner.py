@@ -214,8 +214,8 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
 
 LOCAL_CHUNK = 4
 """How many runs a local worker is handed at once: a task a run cost the sweep's main
-process more than the run when its plans came from the cache (Table I's 800 runs: 0.32 s
-of its processor against 0.16 s, and 1.05 s of wall against 0.82, on two workers); a
+process more than the run when its plans came from the cache (Table I's 800 warm runs on
+two workers: 0.34 s of its processor against 0.19 s, and 1.15 s of wall against 0.91); a
 few runs still share the work out evenly, and an interrupted sweep loses at most the
 chunks that were running."""
 
