@@ -19,7 +19,13 @@ from hrcplan.errors import ExecutorError, InputError
 from hrcplan.experiments import fig5_specs, grid_specs, parse_costs, table1_specs
 from hrcplan.pipeline import DEFAULT_PLANNER
 from hrcplan.sweep import Execution, RunSpec, aggregate, execute, wilson
-from hrcplan.sweep.runner import DASK_CHUNKS_A_THREAD, chunks, dask_chunks
+from hrcplan.sweep.runner import (
+    DASK_CHUNKS_A_THREAD,
+    LOCAL_CHUNK,
+    chunks,
+    dask_chunks,
+    local_chunk,
+)
 from tests.conftest import CONSOLE_ENV, PAPER, ROOT
 
 Cli = Callable[..., Any]
@@ -102,6 +108,12 @@ def test_runs_are_handed_out_in_chunks_of_one_case_in_turn() -> None:
                 [s for s in specs if s.group == case]
     assert [part[0].group for part in chunks(specs, 2)[:8]] == ["1a", "1b", "2a", "2b"] * 2
     assert [len(part) for part in chunks(specs, 2)[-4:]] == [1, 1, 1, 1]
+
+
+def test_a_local_worker_gets_chunks_of_at_most_16_runs_and_at_least_8_chunks() -> None:
+    assert local_chunk(800, 2) == LOCAL_CHUNK == 16
+    assert local_chunk(160, 2) == 10  # Table I at 40 runs a case: 8 chunks a worker
+    assert local_chunk(12, 2) == local_chunk(1, 8) == 1
 
 
 def test_dask_chunks_hold_the_runs_in_turn() -> None:

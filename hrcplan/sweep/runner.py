@@ -194,7 +194,7 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
         ended: queue.SimpleQueue[Future[list[Row]]] = queue.SimpleQueue()
         finished = False
         try:
-            handed = chunks(specs, LOCAL_CHUNK)
+            handed = chunks(specs, local_chunk(len(specs), how.workers))
             for chunk in handed:
                 given = [(replace(s, inputs=None), s.inputs.digest if s.inputs else None)
                          for s in chunk]
@@ -212,12 +212,20 @@ def _completed(specs: Sequence[RunSpec], how: Execution) -> Iterator[Row]:
             pool.shutdown(wait=True, cancel_futures=True)  # the workers are ended
 
 
-LOCAL_CHUNK = 4
-"""How many runs a local worker is handed at once: a task a run cost the sweep's main
-process more than the run when its plans came from the cache (Table I's 800 warm runs on
-two workers: 0.34 s of its processor against 0.19 s, and 1.15 s of wall against 0.91); a
-few runs still share the work out evenly, and an interrupted sweep loses at most the
-chunks that were running."""
+LOCAL_CHUNK = 16
+"""The most runs a local worker is handed at once: a task a run cost the sweep more than a
+run from the plan cache (Table I's 800 warm runs on two workers, 10 interleaved repeats:
+0.72 s in chunks of 4, 0.65 s in chunks of 8, 0.59 s in chunks of 16; cold, the three
+within each other's noise); an interrupted sweep loses at most the chunks that were
+running."""
+LOCAL_CHUNKS_A_WORKER = 8
+"""The fewest chunks a local worker is handed, runs permitting: the last ones then share
+the work out evenly, however long a run takes."""
+
+
+def local_chunk(runs: int, workers: int) -> int:
+    """How many runs a local worker is handed at once, of ``runs`` among ``workers``."""
+    return min(LOCAL_CHUNK, runs // (workers * LOCAL_CHUNKS_A_WORKER)) or 1
 
 
 def chunks(specs: Sequence[RunSpec], size: int) -> list[list[RunSpec]]:
