@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hrcplan.domain import DomainCheck, check_directory, check_scenario, scenario_domain
+from hrcplan.durative import is_a
 from hrcplan.errors import DomainError, HrcplanError, InputError
 from hrcplan.roles import ROLE_NAMES
 from hrcplan.scenario import AgentKind, load_scenario
@@ -33,15 +34,11 @@ def performable(actions: Mapping[str, ActionSchema], types: Mapping[str, str],
     """The actions an agent of type ``kind`` can perform: those whose first parameter
     (the acting agent) admits the type."""
 
-    def below(t: str, ancestor: str) -> bool:
-        while t != ancestor:
-            if t not in types:
-                return ancestor == "object"
-            t = types[t]
-        return True
+    def below(ancestor: str) -> bool:
+        return ancestor == "object" or is_a(types, kind, ancestor)  # every type is an object
 
     return tuple(name for name, action in actions.items()
-                 if action.parameters and below(kind, action.parameters[0][1]))
+                 if action.parameters and below(action.parameters[0][1]))
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,7 @@ from hrcplan.durative import (
     GroundAction,
     action_schemas,
     first_problem,
+    is_a,
     literal_problems,
     number_problems,
     read_durative,
@@ -234,8 +235,8 @@ def _check(directory: Path, durative_text: str, classical_text: str, roles_text:
     problems += wrong
     if agent_type is None or location_type is None:
         return DomainCheck(directory, tuple(problems), actions=schemas, types=types)
-    terms, wrong = cost_terms(source, path, lambda t: _is_subtype(types, t, location_type),
-                              lambda t: _is_subtype(types, t, agent_type))
+    terms, wrong = cost_terms(source, path, lambda t: is_a(types, t, location_type),
+                              lambda t: is_a(types, t, agent_type))
     problems += wrong + number_problems(source, path)
     try:
         declared = declared_roles(directory, roles_text)
@@ -298,7 +299,7 @@ def _agent_types(source: DurativeSource, path: Path) -> tuple[
                 "in :types")]
     problems = [DomainError(f"{path}: declare the agent types as robot human - {agent_type} "
                             "in :types; scenarios name agents of type robot or human")
-                for kind in ("robot", "human") if not _is_subtype(types, kind, agent_type)]
+                for kind in ("robot", "human") if not is_a(types, kind, agent_type)]
     return types, agent_type, location_type, problems[:1]
 
 
@@ -426,14 +427,6 @@ def _read_cached(path: Path, directory: Path, durative_text: str, classical_text
         return None  # a missing or damaged entry is a miss; it is written anew
 
 
-def _is_subtype(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
-    while kind != ancestor:
-        if kind not in types:
-            return False
-        kind = types[kind]
-    return True
-
-
 def _cost_location(action: Any, path: Path) -> int:
     """Which parameter of a twin action names the location in its ``(cost-A ?a ?l)``."""
     # An action with one effect has no (and ...): the pddl package gives the effect itself.
@@ -480,7 +473,7 @@ def check_scenario(scenario: Scenario, domain: Domain) -> None:
                                                    strict=False), 1):
                 kind = kinds.get(arg)
                 if allowed and "object" not in allowed and kind is not None and \
-                        not any(_is_subtype(domain.types, kind, t) for t in allowed):
+                        not any(is_a(domain.types, kind, t) for t in allowed):
                     raise InputError(f"{where}: {section}[{i}]: ({' '.join(fact)}): argument "
                                      f"{n} of {fact[0]} must be a {' or '.join(sorted(allowed))}"
                                      f"; {arg} is a {kind}")

@@ -332,6 +332,17 @@ def timed(expr: SExpr) -> tuple[str | None, SExpr]:
     return None, expr
 
 
+def is_a(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
+    """Whether type ``kind`` is ``ancestor`` or below it (``types``: each declared type's
+    parent, as types_of gives them; a type not declared has no parent; no type is its own
+    ancestor, checked at reading)."""
+    while kind != ancestor:
+        if kind not in types:
+            return False
+        kind = types[kind]
+    return True
+
+
 def types_of(source: DurativeSource) -> dict[str, str]:
     """Every declared type and its parent (``object`` for the roots)."""
     types: dict[str, str] = {}

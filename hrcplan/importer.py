@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from hrcplan.domain import Domain, check_scenario, load_domain
-from hrcplan.durative import SExpr, number, show
+from hrcplan.durative import SExpr, is_a, number, show
 from hrcplan.errors import InputError
 from hrcplan.files import write_whole
 from hrcplan.problem_pddl import ProblemSource, read_problem
@@ -88,14 +88,6 @@ def import_problem(problem_path: Path, domain_dir: Path, out: Path | None = None
     return Imported(text, tuple(parts.notes))
 
 
-def _below(domain: Domain, kind: str, ancestor: str) -> bool:
-    while kind != ancestor:
-        if kind not in domain.types:
-            return False
-        kind = domain.types[kind]
-    return True
-
-
 def _sorted_objects(source: ProblemSource, domain: Domain, path: Path) -> _Parts:
     """The problem's objects as locations, agents (robot or human) and objects."""
     parts = _Parts()
@@ -104,15 +96,15 @@ def _sorted_objects(source: ProblemSource, domain: Domain, path: Path) -> _Parts
         if kind not in domain.types:
             raise InputError(f"{path}: (:objects ... {name} - {kind}): {kind} is not a type of "
                              f"domain {domain.name}; its types: {', '.join(sorted(domain.types))}")
-        if _below(domain, kind, domain.roles.location):
+        if is_a(domain.types, kind, domain.roles.location):
             parts.locations.append(name)
-        elif _below(domain, kind, "robot") or _below(domain, kind, "human"):
-            agent = "robot" if _below(domain, kind, "robot") else "human"
+        elif is_a(domain.types, kind, "robot") or is_a(domain.types, kind, "human"):
+            agent = "robot" if is_a(domain.types, kind, "robot") else "human"
             parts.agents.append((name, agent))
             if kind != agent:
                 parts.notes.append(f"{name} is a {kind}: a scenario's agents are robots or "
                                    f"humans, so it is a {agent}")
-        elif _below(domain, kind, agent_type):
+        elif is_a(domain.types, kind, agent_type):
             raise InputError(f"{path}: {name} is a {kind}, an agent but neither a robot nor a "
                              "human; a scenario's agents are robot or human: type it so")
         else:

@@ -45,7 +45,7 @@ from itertools import product
 from typing import Protocol
 
 from hrcplan.domain import Domain
-from hrcplan.durative import GroundAction
+from hrcplan.durative import GroundAction, is_a
 from hrcplan.plan import SEPARATION, Plan, Step, schedule
 from hrcplan.scenario import Atom, Scenario, StateModel
 
@@ -141,12 +141,8 @@ class _Model:
 
     def admits(self, name: str, agent: str) -> bool:
         """Whether action ``name``'s agent parameter may be ``agent`` (by type)."""
-        kind, wanted = self.agent_types[agent], self.domain.actions[name].parameters[0][1]
-        while kind != wanted:
-            if kind not in self.domain.types:
-                return False
-            kind = self.domain.types[kind]
-        return True
+        return is_a(self.domain.types, self.agent_types[agent],
+                    self.domain.actions[name].parameters[0][1])
 
     @staticmethod
     def apply(ground: GroundAction, facts: set[Atom]) -> bool:

@@ -16,11 +16,12 @@ fact the planner would refuse is answered with an error, not planned with.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from contextlib import suppress
 
 from hrcplan.clock import WallClock
 from hrcplan.controller import Controller, Rejected
+from hrcplan.durative import is_a
 from hrcplan.errors import HrcplanError
 from hrcplan.messages import Advance, Command, Event, Facts, Stop, Waiting
 from hrcplan.reading import ECHO_CHARS, Atom, listing
@@ -67,7 +68,7 @@ class Gate:
                                                strict=False), 1):
             kind = self.kinds[arg]
             if allowed and "object" not in allowed and \
-                    not any(_is_a(domain.types, kind, t) for t in allowed):
+                    not any(is_a(domain.types, kind, t) for t in allowed):
                 return (f"({shown}): argument {n} of {fact[0]} must be of type "
                         f"{' or '.join(sorted(allowed))}; {arg} is a {kind}")
         return None
@@ -76,15 +77,6 @@ class Gate:
 def _shown(fact: Atom) -> str:
     text = " ".join(fact)
     return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS - 3] + "..."
-
-
-def _is_a(types: Mapping[str, str], kind: str, ancestor: str) -> bool:
-    """Whether type ``kind`` is ``ancestor`` or below it (``types``: each one's parent)."""
-    while kind != ancestor:
-        if kind not in types:
-            return False
-        kind = types[kind]
-    return True
 
 
 def drive(controller: Controller, world: World, wall: WallClock | None = None) -> None:

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from hrcplan.durative import is_a
 from hrcplan.errors import DomainError, InputError
 from hrcplan.reading import parse_document
 
@@ -90,11 +91,7 @@ def _fits(types: Mapping[str, str], agent_type: str,
     """Per predicate role, whether a signature fits it."""
 
     def sub(kind: str, ancestor: str) -> bool:
-        while kind != ancestor:
-            if kind not in types:
-                return ancestor == "object"
-            kind = types[kind]
-        return True
+        return ancestor == "object" or is_a(types, kind, ancestor)  # every type is an object
 
     agents = [t for t in types if sub(t, agent_type)] or [agent_type]
     things = [t for t in types if not sub(t, agent_type) and not sub(t, location_type)

@@ -30,6 +30,7 @@ from hrcplan.durative import (
     SExpr,
     at,
     conjuncts,
+    is_a,
     keyword,
     number,
     parameters,
@@ -310,11 +311,7 @@ class _Aliasing:
         return self._below(kx, ky) or self._below(ky, kx)
 
     def _below(self, kind: str, ancestor: str) -> bool:
-        while kind != ancestor and ancestor != "object":  # no circles: checked at reading
-            if kind not in self.types:
-                return False
-            kind = self.types[kind]
-        return True
+        return ancestor == "object" or is_a(self.types, kind, ancestor)  # all are objects
 
 
 @dataclass(frozen=True)
