@@ -47,6 +47,7 @@ from typing import Any
 
 from hrcplan.errors import OutputError
 from hrcplan.files import make_dir, user_cache_dir, write_whole
+from hrcplan.memo import Recent
 from hrcplan.plan import Plan, PlanAction
 
 FORMAT = 4
@@ -89,7 +90,7 @@ class PlanCache:
     def __init__(self, directory: Path) -> None:
         self.directory = directory
         self._secret = secret()
-        self._keys: dict[tuple[object, ...], str] = {}
+        self._keys: Recent[tuple[object, ...], str] = Recent(KEYS_KEPT)
 
     def key(self, *parts: object) -> str:
         """The keyed hash of ``parts``, each one's length before it, so that no two lists
@@ -101,9 +102,8 @@ class PlanCache:
         except TypeError:  # a part Python cannot hash: computed, not kept
             return self._hashed(parts)
         if known is None:
-            if len(self._keys) >= KEYS_KEPT:
-                self._keys.clear()
-            known = self._keys[parts] = self._hashed(parts)
+            known = self._hashed(parts)
+            self._keys.put(parts, known)
         return known
 
     def _hashed(self, parts: tuple[object, ...]) -> str:

@@ -48,6 +48,7 @@ from enum import Enum
 from hrcplan.clock import DispatchMode
 from hrcplan.domain import Domain
 from hrcplan.durative import GroundAction
+from hrcplan.memo import Recent
 from hrcplan.plan import SEPARATION, PlanAction
 from hrcplan.scenario import Atom
 
@@ -148,7 +149,8 @@ DERIVED_KEPT = 256
 """Links (or why there are none) kept per process: a sweep's runs derive the same plans in
 the same worlds again and again (every run's first plan, many of its replans)."""
 _Derived = tuple["weakref.ref[Domain]", "Links | str"]
-_derived: dict[tuple[int, tuple[PlanAction, ...], frozenset[Atom]], _Derived] = {}
+_derived: Recent[tuple[int, tuple[PlanAction, ...], frozenset[Atom]], _Derived] = \
+    Recent(DERIVED_KEPT)
 
 
 def derive(actions: Sequence[PlanAction], domain: Domain, facts: Iterable[Atom]) -> Links:
@@ -166,9 +168,8 @@ def derive(actions: Sequence[PlanAction], domain: Domain, facts: Iterable[Atom])
             result: Links | str = _derive(actions, domain, key[2])
         except Underivable as e:
             result = str(e)
-        if len(_derived) >= DERIVED_KEPT:
-            del _derived[next(iter(_derived))]
-        known = _derived[key] = (weakref.ref(domain), result)
+        known = (weakref.ref(domain), result)
+        _derived.put(key, known)
     if isinstance(known[1], str):
         raise Underivable(known[1])
     return known[1]

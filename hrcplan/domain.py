@@ -47,6 +47,7 @@ from hrcplan.durative import (
 )
 from hrcplan.errors import DomainError, HrcplanError, InputError
 from hrcplan.files import user_cache_dir, write_whole
+from hrcplan.memo import Recent
 from hrcplan.reading import MAX_INPUT_BYTES, not_utf8
 from hrcplan.roles import ROLES_FILE, RoleReading, Roles, declared_roles, read_roles
 from hrcplan.twin import CostTerm, classical_twin, cost_terms
@@ -63,6 +64,7 @@ CACHE_FORMAT = 1
 
 
 GROUNDED_KEPT = 4096
+RENDERED_KEPT = 256
 
 
 @dataclass(frozen=True)
@@ -90,8 +92,8 @@ class Domain:
     _grounded: dict[tuple[str, tuple[str, ...]], GroundAction] = field(
         default_factory=dict, init=False, repr=False, compare=False)
     """Actions grounded so far: a run grounds the same few actions again and again."""
-    _rendered: dict[tuple[object, ...], str] = field(
-        default_factory=dict, init=False, repr=False, compare=False)
+    _rendered: Recent[tuple[object, ...], str] = field(
+        default_factory=lambda: Recent(RENDERED_KEPT), init=False, repr=False, compare=False)
     """Problems rendered lately (see render.render_problem): a sweep's runs plan the same
     few problems again and again."""
     _classical_ranges: set[tuple[float, float, float]] = field(

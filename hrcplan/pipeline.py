@@ -41,6 +41,7 @@ from hrcplan.errors import (
 )
 from hrcplan.files import write_whole
 from hrcplan.improve import ITERATIONS, improve
+from hrcplan.memo import Recent
 from hrcplan.plan import Plan
 from hrcplan.planners import ADAPTERS, Adapter, Kairos, Options, PlannerRun, run_planner
 from hrcplan.process import end_running_planners
@@ -413,10 +414,9 @@ def revalued(verdict: Validation, plan: Plan, problem: str, other: str) -> Valid
 
 
 VERDICTS_KEPT = 64
-_VERDICTS: dict[tuple[str, str, str], tuple[str, Validation]] = {}
+_VERDICTS: Recent[tuple[str, str, str], tuple[str, Validation]] = Recent(VERDICTS_KEPT)
 """VAL's last verdicts in this process, by domain, problem without its metric's time
 weight, and plan: each with the problem it was given for."""
-_VERDICTS_LOCK = threading.Lock()
 
 
 def validated(domain: str, problem: str, plan: Plan) -> Validation:
@@ -430,16 +430,12 @@ def validated(domain: str, problem: str, plan: Plan) -> Validation:
     if weight is None:
         return validate(domain, problem, text)
     key = (domain, problem[:weight.start(1)] + problem[weight.end(1):], text)
-    with _VERDICTS_LOCK:
-        seen = _VERDICTS.get(key)
+    seen = _VERDICTS.get(key)
     if seen is not None and seen[0] != problem and \
             (verdict := revalued(seen[1], plan, seen[0], problem)) is not None:
         return verdict
     verdict = validate(domain, problem, text)
-    with _VERDICTS_LOCK:
-        if len(_VERDICTS) >= VERDICTS_KEPT:
-            del _VERDICTS[next(iter(_VERDICTS))]  # the oldest
-        _VERDICTS[key] = (problem, verdict)
+    _VERDICTS.put(key, (problem, verdict))
     return verdict
 
 
@@ -504,24 +500,19 @@ class Cached(Around):
                                 hit.planner_time_s,
                                 Found(hit.plan, Validation(hit.value, "(from the plan cache)")),
                                 stopped_at_limit=hit.stopped_at_limit)
-            with _KEEPING_HITS:
-                if len(_HITS) >= HITS_KEPT:
-                    del _HITS[next(iter(_HITS))]  # the oldest
-                _HITS[where] = result
+            _HITS.put(where, result)
         log.info("%s: a plan from the cache (%s)", self.name, key[:12])
         return result
 
 
 HITS_KEPT = 1024
-_HITS: dict[tuple[Path, str], PlanResult] = {}
+_HITS: Recent[tuple[Path, str], PlanResult] = Recent(HITS_KEPT)
 """The results of the last HITS_KEPT cache entries this process read and verified, by
 cache directory and key: a sweep worker meets the same requests run after run, and
 reading, verifying and decoding an entry, and rendering its problem again, took a
 third of a warm run. A key is all that the answer depends on (Planner.key), its
 stated problem too, so a kept result is what reading the entry again would give; only
 entries read are kept (one just written is read back first, as before)."""
-_KEEPING_HITS = threading.Lock()
-"""Held while _HITS changes: Dask's threads share it."""
 
 
 @dataclass(frozen=True)

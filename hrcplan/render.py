@@ -41,10 +41,10 @@ MAX_CLASSICAL_COST = 10**7
 """Largest whole action cost for Fast Downward, which sums costs in 32-bit integers."""
 MAX_PROBLEM_CHARS = 64 * 1024 * 1024
 """A template whose output grows past this is stopped."""
-RENDERED_KEPT = 256
 
 _KEEPING = threading.Lock()
-"""Held while a domain's rendered problems change: Dask's threads share a domain."""
+"""Held while what a domain keeps of its templates' work is dropped or added to: Dask's
+threads share a domain."""
 
 
 def pddl_number(value: float) -> str:
@@ -129,7 +129,7 @@ def render_problem(
 ) -> str:
     """The problem text; ``facts`` and ``state`` default to the scenario's initial ones.
 
-    The last RENDERED_KEPT problems are kept with the domain, keyed by the template
+    The last RENDERED_KEPT (hrcplan.domain) problems are kept with the domain, keyed by the template
     and all that goes into it, and forgotten when a template file that Jinja has read
     (the template, one it extends or includes) changes.
     """
@@ -160,10 +160,7 @@ def render_problem(
                                       f"{MAX_PROBLEM_CHARS // 2**20} MiB; check its loops")
                 pieces.append(piece)
         text = "".join(pieces)
-        with _KEEPING:
-            if len(domain._rendered) >= RENDERED_KEPT:
-                del domain._rendered[next(iter(domain._rendered))]  # the oldest
-            domain._rendered[key] = text
+        domain._rendered.put(key, text)
     return text
 
 

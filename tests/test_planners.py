@@ -13,6 +13,7 @@ from hrcplan import pipeline
 from hrcplan.cache import PlanCache
 from hrcplan.domain import load_domain
 from hrcplan.errors import PlannerRejected, PlannerTimeout, Unsolvable
+from hrcplan.memo import Recent
 from hrcplan.pipeline import (
     DEFAULT_PLANNER,
     PLANNER_NAMES,
@@ -273,7 +274,7 @@ def test_a_variant_whose_plan_val_checked_already_is_valued_without_it(
     request = pipeline.PlanRequest.of(load_scenario(ROOT / "problems" / f"{name}.yaml"))
     variant = replace(request, scenario=replace(
         request.scenario, time_weight=request.scenario.time_weight * 10))
-    monkeypatch.setattr(pipeline, "_VERDICTS", {})  # what other tests' plans left
+    monkeypatch.setattr(pipeline, "_VERDICTS", Recent(pipeline.VERDICTS_KEPT))  # others' left
     stated = Solver(Kairos(), OPTIONS).solve(request)
     checked: list[str] = []
 
